@@ -1,0 +1,148 @@
+//! Environment ids, their spaces and limits, and construction of batched instances.
+
+use super::{acrobot, lunar_lander, ActionSpace, EnvError, Precision, VecEnv};
+
+/// The environments vec-train implements (Gymnasium ids).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum EnvId {
+    Acrobot,
+    LunarLander,
+    LunarLanderContinuous,
+}
+
+impl EnvId {
+    pub const ALL: [EnvId; 3] = [
+        EnvId::Acrobot,
+        EnvId::LunarLander,
+        EnvId::LunarLanderContinuous,
+    ];
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            EnvId::Acrobot => "Acrobot-v1",
+            EnvId::LunarLander => "LunarLander-v3",
+            EnvId::LunarLanderContinuous => "LunarLanderContinuous-v3",
+        }
+    }
+
+    /// Parse a Gymnasium id; the error lists the known ones.
+    pub fn parse(id: &str) -> Result<EnvId, EnvError> {
+        Self::ALL
+            .into_iter()
+            .find(|e| e.as_str() == id)
+            .ok_or_else(|| EnvError::UnknownEnv {
+                id: id.to_string(),
+                known: Self::known_list(),
+            })
+    }
+
+    pub fn known_list() -> String {
+        Self::ALL
+            .iter()
+            .map(|e| e.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        match self {
+            EnvId::Acrobot => 6,
+            EnvId::LunarLander | EnvId::LunarLanderContinuous => 8,
+        }
+    }
+
+    pub fn action_space(&self) -> ActionSpace {
+        match self {
+            EnvId::Acrobot => ActionSpace::Discrete(3),
+            EnvId::LunarLander => ActionSpace::Discrete(4),
+            EnvId::LunarLanderContinuous => ActionSpace::Box {
+                dim: 2,
+                low: -1.0,
+                high: 1.0,
+            },
+        }
+    }
+
+    /// Gymnasium's TimeLimit (envs.md §A.4, §B.1).
+    pub fn max_episode_steps(&self) -> u32 {
+        match self {
+            EnvId::Acrobot => 500,
+            EnvId::LunarLander | EnvId::LunarLanderContinuous => 1000,
+        }
+    }
+
+    /// Gymnasium's `reward_threshold` ("solved").
+    pub fn reward_threshold(&self) -> f64 {
+        match self {
+            EnvId::Acrobot => -100.0,
+            EnvId::LunarLander | EnvId::LunarLanderContinuous => 200.0,
+        }
+    }
+
+    /// Observation space bounds as Gymnasium declares them (low, high).
+    pub fn obs_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        use std::f32::consts::PI;
+        match self {
+            EnvId::Acrobot => {
+                let high = vec![1.0, 1.0, 1.0, 1.0, 4.0 * PI, 9.0 * PI];
+                (high.iter().map(|h| -h).collect(), high)
+            }
+            EnvId::LunarLander | EnvId::LunarLanderContinuous => (
+                vec![-2.5, -2.5, -10.0, -10.0, -2.0 * PI, -10.0, -0.0, -0.0],
+                vec![2.5, 2.5, 10.0, 10.0, 2.0 * PI, 10.0, 1.0, 1.0],
+            ),
+        }
+    }
+}
+
+impl std::fmt::Display for EnvId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Options that change an environment's behaviour (each a config field).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvOptions {
+    pub precision: Precision,
+    pub acrobot_reward: acrobot::RewardKind,
+    pub lunar: lunar_lander::LunarOptions,
+}
+
+impl Default for EnvOptions {
+    fn default() -> Self {
+        Self {
+            precision: Precision::F32,
+            acrobot_reward: acrobot::RewardKind::Gymnasium,
+            lunar: lunar_lander::LunarOptions::default(),
+        }
+    }
+}
+
+/// Build `num_envs` instances of `id` on the CPU, keyed by `seed`.
+pub fn make_cpu_env(
+    id: EnvId,
+    num_envs: usize,
+    seed: u64,
+    options: &EnvOptions,
+) -> Result<Box<dyn VecEnv>, EnvError> {
+    if num_envs == 0 {
+        return Err(EnvError::ZeroEnvs(0));
+    }
+    Ok(match id {
+        EnvId::Acrobot => Box::new(acrobot::AcrobotVec::new(
+            num_envs,
+            seed,
+            options.precision,
+            options.acrobot_reward,
+        )),
+        EnvId::LunarLander | EnvId::LunarLanderContinuous => Box::new(
+            lunar_lander::LunarLanderVec::new(
+                id == EnvId::LunarLanderContinuous,
+                num_envs,
+                seed,
+                options.lunar.clone(),
+            )?,
+        ),
+    })
+}

@@ -1,0 +1,10 @@
+//! vec-train: batched RL environments (Acrobot-v1, LunarLander-v3), exploration strategies
+//! (ε-greedy, Softmax, RBE-Softmax, VDBE-Softmax) and learners (DQN, DDPG), with a WGSL compute
+//! backend and a plain-Rust CPU backend that compute the same things.
+
+pub mod backend;
+pub mod envs;
+pub mod explore;
+pub mod math;
+pub mod parallel;
+pub mod rng;

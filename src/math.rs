@@ -1,0 +1,111 @@
+//! Float helpers shared by the CPU f32 paths and mirrored in the shaders.
+//!
+//! `sin_cos_f32` is a branch-free Cody–Waite reduction to [−π/4, π/4] plus Cephes' minimax
+//! polynomials (≈ 1 ulp for |x| ≲ 1e3). It is used instead of libm so that (a) the batched CPU
+//! loops vectorise (libm calls are scalar) and (b) `shaders/acrobot.wgsl` runs the very same
+//! arithmetic, which keeps CPU-vs-WGSL parity independent of a driver's `sin`/`cos`.
+
+/// 2/π, and π/2 split in three parts so `q·C1` and `q·C2` are exact for |q| < 2^12.
+const FRAC_2_PI: f32 = std::f32::consts::FRAC_2_PI;
+const PIO2_1: f32 = 1.570_312_5;
+const PIO2_2: f32 = 4.837_513e-4;
+const PIO2_3: f32 = 7.549_79e-8;
+
+/// Arithmetic the environment kernels need, implemented for f32 (shader twin) and f64 (libm, for
+/// Gymnasium parity).
+pub trait Real:
+    Copy
+    + PartialOrd
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::Neg<Output = Self>
+{
+    fn lit(x: f64) -> Self;
+    fn sin_cos(self) -> (Self, Self);
+    fn cos(self) -> Self {
+        self.sin_cos().1
+    }
+    fn to_f32(self) -> f32;
+    fn to_f64(self) -> f64;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn lit(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        (self.sin(), self.cos())
+    }
+    #[inline(always)]
+    fn cos(self) -> Self {
+        f64::cos(self)
+    }
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Real for f32 {
+    #[inline(always)]
+    fn lit(x: f64) -> Self {
+        x as f32
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        sin_cos_f32(self)
+    }
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+/// (sin x, cos x) in f32, branch-free. Mirrored by `sin_cos_f32` in `shaders/math.wgsl`.
+#[inline(always)]
+pub fn sin_cos_f32(x: f32) -> (f32, f32) {
+    // Quadrant q = round(x·2/π), ties to even (WGSL `round`), and r = x − q·π/2 in three parts.
+    let q = (x * FRAC_2_PI).round_ties_even();
+    let r = ((x - q * PIO2_1) - q * PIO2_2) - q * PIO2_3;
+    let z = r * r;
+    // Cephes sinf / cosf minimax polynomials on [−π/4, π/4].
+    let s = r + r * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
+    let c = 1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
+    let qi = q as i32;
+    let swap = (qi & 1) != 0;
+    let (sn, cs) = if swap { (c, s) } else { (s, c) };
+    let sn = if (qi & 2) != 0 { -sn } else { sn };
+    let cs = if (qi.wrapping_add(1) & 2) != 0 { -cs } else { cs };
+    (sn, cs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sin_cos_f32_matches_libm() {
+        let mut worst = 0.0f64;
+        let mut x = -40.0f64;
+        while x < 40.0 {
+            let (s, c) = sin_cos_f32(x as f32);
+            let xf = x as f32 as f64;
+            worst = worst.max((s as f64 - xf.sin()).abs());
+            worst = worst.max((c as f64 - xf.cos()).abs());
+            x += 0.000_731;
+        }
+        assert!(worst < 3e-7, "max abs error {worst}");
+    }
+}

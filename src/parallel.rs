@@ -1,0 +1,21 @@
+//! How many worker threads a batched CPU loop uses.
+
+/// Worker threads for `n` independent items: one per `min_chunk` items, at most the machine's
+/// parallelism (override with `VEC_TRAIN_THREADS`).
+pub fn threads_for(n: usize, min_chunk: usize) -> usize {
+    let max = max_threads();
+    (n / min_chunk.max(1)).clamp(1, max)
+}
+
+/// The machine's available parallelism, or `VEC_TRAIN_THREADS` if set.
+pub fn max_threads() -> usize {
+    std::env::var("VEC_TRAIN_THREADS")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+        .filter(|&t| t > 0)
+        .unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        })
+}
