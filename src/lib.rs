@@ -3,8 +3,10 @@
 //! backend and a plain-Rust CPU backend that compute the same things.
 
 pub mod backend;
+pub mod cli;
 pub mod envs;
 pub mod explore;
 pub mod math;
 pub mod parallel;
 pub mod rng;
+pub mod trace;

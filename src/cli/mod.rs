@@ -1,0 +1,83 @@
+//! The `vec-train` command line (clap). Each subcommand lives in its own module; `run` returns
+//! the process exit code. Errors print one line and exit 2 (bad input) or 1 (a run that failed).
+
+pub mod bench;
+pub mod envs;
+pub mod eval;
+pub mod heuristic;
+pub mod replay;
+pub mod train;
+
+use clap::{Parser, Subcommand};
+
+/// A run that started but failed (exit code 1), as opposed to bad input (exit code 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct RunFailure(pub String);
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "vec-train",
+    version,
+    about = "Train DQN/DDPG agents on thousands of Acrobot-v1 / LunarLander instances at once, \
+             with RBE-Softmax exploration and its baselines.",
+    long_about = "Train DQN/DDPG agents on thousands of Acrobot-v1 / LunarLander instances at once, \
+                  with RBE-Softmax exploration and its baselines.\n\nWithout a subcommand, \
+                  `vec-train [FLAGS]` runs `train` with configs/default.toml (RB-DQN on \
+                  Acrobot-v1); e.g. `vec-train --envs 4096`.",
+    args_conflicts_with_subcommands = true
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub train: train::TrainArgs,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Train an agent (the default when no subcommand is given).
+    Train(train::TrainArgs),
+    /// Score a saved policy greedily on fresh instances.
+    Eval(eval::EvalArgs),
+    /// Replay a vec-train-trace/1 file through the project's environment and report the errors.
+    Replay(replay::ReplayArgs),
+    /// Measure environment (and fused act-and-step) throughput.
+    Bench(bench::BenchArgs),
+    /// List environment ids, their spaces, and the backends available here.
+    Envs(envs::EnvsArgs),
+    /// Run Gymnasium's LunarLander heuristic controller and print return statistics.
+    Heuristic(heuristic::HeuristicArgs),
+}
+
+/// Parse the command line, run, and return the exit code.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    let result = match cli.command {
+        None => train::run(cli.train),
+        Some(Command::Train(a)) => train::run(a),
+        Some(Command::Eval(a)) => eval::run(a),
+        Some(Command::Replay(a)) => replay::run(a),
+        Some(Command::Bench(a)) => bench::run(a),
+        Some(Command::Envs(a)) => envs::run(a),
+        Some(Command::Heuristic(a)) => heuristic::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if e.downcast_ref::<RunFailure>().is_some() {
+                1
+            } else {
+                2
+            }
+        }
+    }
+}
