@@ -3,7 +3,15 @@
 //! into a rollout buffer of K × N rows. The trainer holds a `Box<dyn Backend>` and does not know
 //! which one it has.
 //!
-//! STATUS: the trait and shared types are fixed; `cpu` and `wgpu` implementations are issue 3.
+//! `cpu` is the plain-Rust engine, `wgpu` the WGSL one; [`create`] picks one from
+//! `--backend auto|wgpu|cpu` (design.md §Backends and fallback).
+
+pub mod cpu;
+pub mod mlp;
+pub mod select;
+pub mod wgpu;
+
+pub use select::create;
 
 use crate::envs::{EnvId, EnvOptions};
 use crate::explore::StrategyConfig;
@@ -119,6 +127,59 @@ impl Rollout {
     pub fn done(&self, row: usize) -> bool {
         self.terminated[row] != 0 || self.truncated[row] != 0
     }
+
+    /// Size every field for `rows` rows (keeps `k`, `n`, `obs_dim`).
+    pub fn resize(&mut self, rows: usize) {
+        let od = self.obs_dim;
+        self.obs.resize(rows * od, 0.0);
+        self.next_obs.resize(rows * od, 0.0);
+        self.actions.resize(rows, 0);
+        self.rewards.resize(rows, 0.0);
+        self.terminated.resize(rows, 0);
+        self.truncated.resize(rows, 0);
+        self.episode_return.resize(rows, 0.0);
+        self.episode_length.resize(rows, 0);
+        self.epsilon.resize(rows, 0.0);
+    }
+}
+
+/// Counters of a [`Backend::run_steps`] call (the env-only benchmark's result).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepStats {
+    /// Env steps taken (all instances together).
+    pub steps: u64,
+    /// Episodes that ended during the call.
+    pub episodes: u64,
+    /// Sum of the returns and lengths of those episodes.
+    pub return_sum: f64,
+    pub length_sum: u64,
+}
+
+impl StepStats {
+    pub fn add(&self, o: &StepStats) -> StepStats {
+        StepStats {
+            steps: self.steps + o.steps,
+            episodes: self.episodes + o.episodes,
+            return_sum: self.return_sum + o.return_sum,
+            length_sum: self.length_sum + o.length_sum,
+        }
+    }
+
+    /// The counters of one rollout.
+    pub fn of_rollout(r: &Rollout) -> StepStats {
+        let mut s = StepStats {
+            steps: r.rows() as u64,
+            ..StepStats::default()
+        };
+        for row in 0..r.rows() {
+            if r.done(row) {
+                s.episodes += 1;
+                s.return_sum += r.episode_return[row] as f64;
+                s.length_sum += r.episode_length[row] as u64;
+            }
+        }
+        s
+    }
 }
 
 /// The fused act-and-step engine, on the CPU or in WGSL compute shaders.
@@ -135,4 +196,10 @@ pub trait Backend {
     fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout>;
     /// Mean ε and mean Δr over instances now.
     fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)>;
+    /// Run K steps on every instance without recording transitions (only counters cross back):
+    /// the env-only benchmark. The same streams and state evolution as `collect`.
+    fn run_steps(&mut self, k: usize) -> anyhow::Result<StepStats> {
+        let r = self.collect(k)?;
+        Ok(StepStats::of_rollout(r))
+    }
 }

@@ -1,0 +1,109 @@
+// Acrobot-v1 in f32, the twin of the f32 path of src/envs/acrobot.rs (envs.md §A): "book"
+// dynamics, one RK4 step of dt = 0.2, wrap and clip, observation, reward, termination, reset.
+// Same formulas in the same order, so CPU and WGSL states agree to f32 rounding.
+
+const ACRO_PI: f32 = 3.141592653589793f;
+const ACRO_TAU: f32 = 6.283185307179586f;
+const ACRO_HALF_PI: f32 = 1.5707963267948966f;
+const ACRO_DT: f32 = 0.2f;
+const ACRO_HALF_DT: f32 = 0.1f;
+// h / 6 of the RK4 combination, as the Rust code computes it in f32.
+const ACRO_SIXTH_DT: f32 = 0.2f / 6.0f;
+const ACRO_MAX_VEL_1: f32 = 12.566370614359172f;
+const ACRO_MAX_VEL_2: f32 = 28.274333882308138f;
+
+// §A.5 "book" dynamics: derivatives of [θ1, θ2, θ̇1, θ̇2] under torque `a`.
+fn acrobot_dsdt(s: vec4<f32>, a: f32) -> vec4<f32> {
+    let theta1 = s.x;
+    let theta2 = s.y;
+    let dtheta1 = s.z;
+    let dtheta2 = s.w;
+    let m1 = 1.0f;
+    let m2 = 1.0f;
+    let l1 = 1.0f;
+    let lc1 = 0.5f;
+    let lc2 = 0.5f;
+    let i1 = 1.0f;
+    let i2 = 1.0f;
+    let g = 9.8f;
+    let sc2 = sin_cos_f32(theta2);
+    let sin_t2 = sc2.x;
+    let cos_t2 = sc2.y;
+    let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * cos_t2) + i1 + i2;
+    let d2 = m2 * (lc2 * lc2 + l1 * lc2 * cos_t2) + i2;
+    let phi2 = m2 * lc2 * g * sin_cos_f32(theta1 + theta2 - ACRO_HALF_PI).y;
+    let phi1 = -m2 * l1 * lc2 * dtheta2 * dtheta2 * sin_t2
+        - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin_t2
+        + (m1 * lc1 + m2 * l1) * g * sin_cos_f32(theta1 - ACRO_HALF_PI).y
+        + phi2;
+    let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * dtheta1 * dtheta1 * sin_t2 - phi2)
+        / (m2 * lc2 * lc2 + i2 - d2 * d2 / d1);
+    let ddtheta1 = -(d2 * ddtheta2 + phi1) / d1;
+    return vec4<f32>(dtheta1, dtheta2, ddtheta1, ddtheta2);
+}
+
+// Wrap into [−π, π]: two conditional corrections each way (|x| < 5π after one step).
+fn acrobot_wrap(x0: f32) -> f32 {
+    var x = x0;
+    x = select(x, x - ACRO_TAU, x > ACRO_PI);
+    x = select(x, x - ACRO_TAU, x > ACRO_PI);
+    x = select(x, x + ACRO_TAU, x < -ACRO_PI);
+    x = select(x, x + ACRO_TAU, x < -ACRO_PI);
+    return x;
+}
+
+fn acrobot_clip(x: f32, lim: f32) -> f32 {
+    return select(select(x, lim, x > lim), -lim, x < -lim);
+}
+
+// §A.4: RK4 over [0, 0.2] with constant torque, then wrap θ1, θ2 and clip θ̇1, θ̇2.
+fn acrobot_step_state(s: vec4<f32>, torque: f32) -> vec4<f32> {
+    let k1 = acrobot_dsdt(s, torque);
+    let k2 = acrobot_dsdt(s + ACRO_HALF_DT * k1, torque);
+    let k3 = acrobot_dsdt(s + ACRO_HALF_DT * k2, torque);
+    let k4 = acrobot_dsdt(s + ACRO_DT * k3, torque);
+    let ns = s + ACRO_SIXTH_DT * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+    return vec4<f32>(
+        acrobot_wrap(ns.x),
+        acrobot_wrap(ns.y),
+        acrobot_clip(ns.z, ACRO_MAX_VEL_1),
+        acrobot_clip(ns.w, ACRO_MAX_VEL_2),
+    );
+}
+
+// §A.4 steps 5–6: terminated iff −cos θ1 − cos(θ1 + θ2) > 1.
+fn acrobot_height(s: vec4<f32>) -> f32 {
+    return -sin_cos_f32(s.x).y - sin_cos_f32(s.x + s.y).y;
+}
+
+// Reward of a step that ended in state `s`: kind 0 Gymnasium, 1 the paper's height reward.
+fn acrobot_reward(kind: u32, s: vec4<f32>, terminated: bool) -> f32 {
+    if (kind == 0u) {
+        return select(-1.0, 0.0, terminated);
+    }
+    return -1.0 - sin_cos_f32(s.x).y - sin_cos_f32(s.x + s.y).y;
+}
+
+// §A.2 observation [cos θ1, sin θ1, cos θ2, sin θ2, θ̇1, θ̇2] into act_a[0..6].
+fn acrobot_observe_into_input(s: vec4<f32>) {
+    let a = sin_cos_f32(s.x);
+    let b = sin_cos_f32(s.y);
+    act_a[0] = a.y;
+    act_a[1] = a.x;
+    act_a[2] = b.y;
+    act_a[3] = b.x;
+    act_a[4] = s.z;
+    act_a[5] = s.w;
+}
+
+// §A.3 reset: (u − 2^23)·(0.2 / 2^24) from the top 24 bits u of each of four Philox words.
+fn acrobot_reset_state(instance: u32, step: u32) -> vec4<f32> {
+    let x = rng_u32x4(instance, step, PURPOSE_RESET, 0u);
+    let c = 0.2f / 16777216.0f;
+    return vec4<f32>(
+        f32(i32(x.x >> 8u) - 8388608) * c,
+        f32(i32(x.y >> 8u) - 8388608) * c,
+        f32(i32(x.z >> 8u) - 8388608) * c,
+        f32(i32(x.w >> 8u) - 8388608) * c,
+    );
+}

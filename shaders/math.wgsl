@@ -1,0 +1,24 @@
+// Twin of src/math.rs: branch-free f32 (sin x, cos x), Cody–Waite reduction to [−π/4, π/4] and
+// Cephes' minimax polynomials, so the shader does not depend on a driver's `sin`/`cos`.
+
+const FRAC_2_PI: f32 = 0.63661977236758134f;
+const PIO2_1: f32 = 1.5703125f;
+const PIO2_2: f32 = 4.837513e-4f;
+const PIO2_3: f32 = 7.54979e-8f;
+
+fn sin_cos_f32(x: f32) -> vec2<f32> {
+    // Quadrant q = round(x·2/π), ties to even, and r = x − q·π/2 in three parts.
+    let q = round(x * FRAC_2_PI);
+    let r = ((x - q * PIO2_1) - q * PIO2_2) - q * PIO2_3;
+    let z = r * r;
+    // Cephes sinf / cosf minimax polynomials on [−π/4, π/4].
+    let s = r + r * z * (-1.6666655e-1f + z * (8.332161e-3f + z * -1.9515296e-4f));
+    let c = 1.0 - 0.5 * z + z * z * (4.1666646e-2f + z * (-1.3887316e-3f + z * 2.4433157e-5f));
+    let qi = i32(q);
+    let swap = (qi & 1) != 0;
+    var sn = select(s, c, swap);
+    var cs = select(c, s, swap);
+    sn = select(sn, -sn, (qi & 2) != 0);
+    cs = select(cs, -cs, ((qi + 1) & 2) != 0);
+    return vec2<f32>(sn, cs);
+}

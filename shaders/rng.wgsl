@@ -1,0 +1,59 @@
+// Philox4x32-10, the twin of src/rng.rs (Salmon et al., SC'11; Random123 `philox.h`).
+// counter = (instance, step, purpose, block), key = run seed (design.md §Randomness).
+// WGSL has no 64-bit integers: the 32×32→64 multiply is built from 16-bit halves.
+
+const PHILOX_M0: u32 = 0xD2511F53u;
+const PHILOX_M1: u32 = 0xCD9E8D57u;
+const PHILOX_W0: u32 = 0x9E3779B9u;
+const PHILOX_W1: u32 = 0xBB67AE85u;
+
+const PURPOSE_RESET: u32 = 1u;
+const PURPOSE_RANDOM_ACTION: u32 = 2u;
+const PURPOSE_EXPLORE_TEST: u32 = 3u;
+const PURPOSE_EXPLORE_SAMPLE: u32 = 4u;
+
+// (hi, lo) of the 64-bit product a·b.
+fn mul_hi_lo(a: u32, b: u32) -> vec2<u32> {
+    let a_lo = a & 0xFFFFu;
+    let a_hi = a >> 16u;
+    let b_lo = b & 0xFFFFu;
+    let b_hi = b >> 16u;
+    let ll = a_lo * b_lo;
+    let lh = a_lo * b_hi;
+    let hl = a_hi * b_lo;
+    let hh = a_hi * b_hi;
+    let mid = (ll >> 16u) + (lh & 0xFFFFu) + (hl & 0xFFFFu);
+    let lo = (mid << 16u) | (ll & 0xFFFFu);
+    let hi = hh + (lh >> 16u) + (hl >> 16u) + (mid >> 16u);
+    return vec2<u32>(hi, lo);
+}
+
+// One round: two 32×32→64 multiplies, then the word permutation of Random123.
+fn philox_round(c: vec4<u32>, k: vec2<u32>) -> vec4<u32> {
+    let p0 = mul_hi_lo(PHILOX_M0, c.x);
+    let p1 = mul_hi_lo(PHILOX_M1, c.z);
+    return vec4<u32>(p1.x ^ c.y ^ k.x, p1.y, p0.x ^ c.w ^ k.y, p0.y);
+}
+
+// Ten rounds, the key bumped by the Weyl constants before rounds 2..10.
+fn philox4x32_10(counter: vec4<u32>, key: vec2<u32>) -> vec4<u32> {
+    var c = counter;
+    var k = key;
+    c = philox_round(c, k);
+    for (var r = 1u; r < 10u; r += 1u) {
+        k.x += PHILOX_W0;
+        k.y += PHILOX_W1;
+        c = philox_round(c, k);
+    }
+    return c;
+}
+
+// u32 → uniform f32 in [0, 1): the top 24 bits, exactly representable, never 1.0.
+fn u32_to_unit_f32(x: u32) -> f32 {
+    return f32(x >> 8u) * (1.0 / 16777216.0);
+}
+
+// Four u32 for (instance, step, purpose, block) under the run's key.
+fn rng_u32x4(instance: u32, step: u32, purpose: u32, block: u32) -> vec4<u32> {
+    return philox4x32_10(vec4<u32>(instance, step, purpose, block), vec2<u32>(params.key0, params.key1));
+}

@@ -1,0 +1,601 @@
+//! The CPU backend: the fused act-and-step loop of design.md §Data flow in plain Rust.
+//!
+//! Acrobot-v1 in f32 (the shader's arithmetic) takes the fused path: the N instances are split
+//! into one shard per worker thread, and each shard walks its instances in chunks of [`CHUNK`]:
+//! for each of the K steps, the chunk's observations go through the blocked MLP forward
+//! ([`super::mlp`]), then per instance the strategy picks an action from Philox uniforms
+//! (counter = (instance, instance's step, purpose)), the physics pass steps all lanes of the chunk
+//! (branch-free, vectorises), and a scalar pass does reward, counters, the exploration update,
+//! auto-reset and the rollout row. `shaders/fused.wgsl` runs the same sequence per invocation.
+//!
+//! Any other env (LunarLander, Acrobot in f64) goes through its [`VecEnv`] with the same
+//! per-instance RNG streams, batched over all instances per step.
+
+use super::mlp::{init_weights, MlpCpu, Scratch};
+use super::{Backend, BackendConfig, Policy, Rollout, StepStats};
+use crate::envs::acrobot::{self, RewardKind};
+use crate::envs::registry::make_cpu_env;
+use crate::envs::{ActionSpace, Actions, EnvId, Precision, VecEnv};
+use crate::explore::{uniform_action, Explorer, StrategyConfig};
+use crate::rng::{u32_to_unit_f32, Philox, Purpose};
+use anyhow::{bail, Context};
+
+/// Instances per chunk of the fused loop: the chunk's state, activations and Q-values stay in L1.
+pub const CHUNK: usize = 64;
+/// Fewest instances per worker thread (below this one thread is faster than forking).
+const MIN_PER_THREAD: usize = 1024;
+
+/// The strategy-independent per-step inputs every shard needs.
+#[derive(Clone, Copy)]
+struct StepCtx<'a> {
+    rng: Philox,
+    kind: RewardKind,
+    gamma: f32,
+    net: Option<&'a MlpCpu>,
+    /// Env steps taken by all instances before this `collect` (ε-greedy schedule).
+    total_before: u64,
+    n_total: usize,
+    record: bool,
+}
+
+/// Rollout rows of one shard, `[K × len]`, scattered into the global rollout after the join.
+#[derive(Default)]
+struct LocalRollout {
+    obs: Vec<f32>,
+    actions: Vec<u32>,
+    rewards: Vec<f32>,
+    next_obs: Vec<f32>,
+    terminated: Vec<u32>,
+    truncated: Vec<u32>,
+    episode_return: Vec<f32>,
+    episode_length: Vec<u32>,
+    epsilon: Vec<f32>,
+}
+
+impl LocalRollout {
+    fn resize(&mut self, rows: usize, obs_dim: usize) {
+        self.obs.resize(rows * obs_dim, 0.0);
+        self.actions.resize(rows, 0);
+        self.rewards.resize(rows, 0.0);
+        self.next_obs.resize(rows * obs_dim, 0.0);
+        self.terminated.resize(rows, 0);
+        self.truncated.resize(rows, 0);
+        self.episode_return.resize(rows, 0.0);
+        self.episode_length.resize(rows, 0);
+        self.epsilon.resize(rows, 0.0);
+    }
+}
+
+/// One worker's contiguous range of Acrobot instances.
+struct Shard {
+    start: usize,
+    len: usize,
+    th1: Vec<f32>,
+    th2: Vec<f32>,
+    dth1: Vec<f32>,
+    dth2: Vec<f32>,
+    /// Steps this instance has taken since construction: the RNG step counter.
+    global_step: Vec<u32>,
+    ep_step: Vec<u32>,
+    ep_return: Vec<f32>,
+    explorer: Option<Explorer>,
+    local: LocalRollout,
+    stats: StepStats,
+    scratch: Scratch,
+}
+
+const OBS: usize = acrobot::OBS_DIM;
+const NA: usize = acrobot::N_ACTIONS;
+
+impl Shard {
+    fn new(start: usize, len: usize, rng: &Philox, explorer: Option<Explorer>) -> Self {
+        let mut s = Self {
+            start,
+            len,
+            th1: vec![0.0; len],
+            th2: vec![0.0; len],
+            dth1: vec![0.0; len],
+            dth2: vec![0.0; len],
+            global_step: vec![0; len],
+            ep_step: vec![0; len],
+            ep_return: vec![0.0; len],
+            explorer,
+            local: LocalRollout::default(),
+            stats: StepStats::default(),
+            scratch: Scratch::default(),
+        };
+        for j in 0..len {
+            s.set(j, acrobot::reset_state(rng, (start + j) as u32, 0));
+        }
+        s
+    }
+
+    #[inline(always)]
+    fn get(&self, j: usize) -> [f32; 4] {
+        [self.th1[j], self.th2[j], self.dth1[j], self.dth2[j]]
+    }
+
+    #[inline(always)]
+    fn set(&mut self, j: usize, s: [f32; 4]) {
+        self.th1[j] = s[0];
+        self.th2[j] = s[1];
+        self.dth1[j] = s[2];
+        self.dth2[j] = s[3];
+    }
+
+    /// K steps of every instance of the shard.
+    fn run(&mut self, k: usize, ctx: StepCtx<'_>) {
+        if ctx.record {
+            self.local.resize(k * self.len, OBS);
+        }
+        self.stats = StepStats::default();
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { self.run_avx2(k, ctx) };
+                return;
+            }
+        }
+        self.run_impl(k, ctx);
+    }
+
+    /// The same code compiled for AVX2: wider lanes for the physics pass. Plain `+`/`*` are never
+    /// contracted into FMAs by rustc, so the results are bit-identical to the SSE2 build.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_avx2(&mut self, k: usize, ctx: StepCtx<'_>) {
+        self.run_impl(k, ctx)
+    }
+
+    #[inline(always)]
+    fn run_impl(&mut self, k: usize, ctx: StepCtx<'_>) {
+        let mut c0 = 0;
+        while c0 < self.len {
+            let nb = CHUNK.min(self.len - c0);
+            for t in 0..k {
+                self.chunk_step(c0, nb, t, k, &ctx);
+            }
+            c0 += nb;
+        }
+    }
+
+    /// One step of instances c0..c0+nb (local indices).
+    #[inline(always)]
+    fn chunk_step(&mut self, c0: usize, nb: usize, t: usize, k: usize, ctx: &StepCtx<'_>) {
+        let mut obs = [0.0f32; CHUNK * OBS];
+        let mut q = [0.0f32; CHUNK * NA];
+        let mut act = [0u32; CHUNK];
+        let mut eps_used = [1.0f32; CHUNK];
+        // obs → MLP forward → strategy (Eq. 1, 2, 8), or a uniform random action.
+        for b in 0..nb {
+            let o = acrobot::observe(self.get(c0 + b));
+            obs[b * OBS..(b + 1) * OBS].copy_from_slice(&o);
+        }
+        let total_steps = ctx.total_before + ((t + 1) * ctx.n_total) as u64;
+        match (&self.explorer, ctx.net) {
+            (Some(ex), Some(net)) => {
+                net.forward(&obs[..nb * OBS], nb, &mut q[..nb * NA], &mut self.scratch);
+                for b in 0..nb {
+                    let j = c0 + b;
+                    let (gi, gs) = ((self.start + j) as u32, self.global_step[j]);
+                    let xi = ctx.rng.uniform4(gi, gs, Purpose::ExploreTest, 0)[0];
+                    let u = ctx.rng.uniform4(gi, gs, Purpose::ExploreSample, 0)[0];
+                    eps_used[b] = ex.epsilon[j];
+                    act[b] = ex.select_one(j, &q[b * NA..(b + 1) * NA], xi, u);
+                }
+            }
+            _ => {
+                for b in 0..nb {
+                    let j = c0 + b;
+                    let (gi, gs) = ((self.start + j) as u32, self.global_step[j]);
+                    let x = ctx.rng.u32x4(gi, gs, Purpose::RandomAction, 0)[0];
+                    act[b] = uniform_action(u32_to_unit_f32(x), NA);
+                }
+            }
+        }
+        // Physics pass (envs.md §A.4), branch-free over the chunk's lanes.
+        let mut ns = [[0.0f32; 4]; CHUNK];
+        for b in 0..nb {
+            ns[b] = acrobot::step_state(self.get(c0 + b), act[b] as f32 - 1.0);
+        }
+        let mut next_obs = [0.0f32; CHUNK * OBS];
+        for b in 0..nb {
+            let o = acrobot::observe(ns[b]);
+            next_obs[b * OBS..(b + 1) * OBS].copy_from_slice(&o);
+        }
+        // VDBE's TD error needs max_a Q(s', a) from the acting net (method.md §1).
+        let mut qn = [0.0f32; CHUNK * NA];
+        let vdbe = matches!(
+            self.explorer.as_ref().map(|e| &e.config),
+            Some(StrategyConfig::VdbeSoftmax(_))
+        );
+        if let (true, Some(net)) = (vdbe, ctx.net) {
+            net.forward(&next_obs[..nb * OBS], nb, &mut qn[..nb * NA], &mut self.scratch);
+        }
+        // Scalar pass: reward, counters, time limit, exploration update, rollout row, auto-reset.
+        for b in 0..nb {
+            let j = c0 + b;
+            let s1 = ns[b];
+            let terminated = acrobot::height(s1) > 1.0;
+            let r = acrobot::reward(ctx.kind, s1, terminated);
+            self.global_step[j] = self.global_step[j].wrapping_add(1);
+            self.ep_step[j] += 1;
+            self.ep_return[j] += r;
+            let truncated = !terminated && self.ep_step[j] >= acrobot::MAX_EPISODE_STEPS;
+            let done = terminated || truncated;
+            if let Some(ex) = self.explorer.as_mut() {
+                let td = if vdbe {
+                    let qb = &qn[b * NA..(b + 1) * NA];
+                    let max_next = qb.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                    let not_term = if terminated { 0.0 } else { 1.0 };
+                    r + ctx.gamma * not_term * max_next - q[b * NA + act[b] as usize]
+                } else {
+                    0.0
+                };
+                ex.update_one(j, r, done, self.ep_return[j], td, total_steps);
+            }
+            if ctx.record {
+                let row = t * self.len + j;
+                let l = &mut self.local;
+                l.obs[row * OBS..(row + 1) * OBS].copy_from_slice(&obs[b * OBS..(b + 1) * OBS]);
+                l.next_obs[row * OBS..(row + 1) * OBS]
+                    .copy_from_slice(&next_obs[b * OBS..(b + 1) * OBS]);
+                l.actions[row] = act[b];
+                l.rewards[row] = r;
+                l.terminated[row] = terminated as u32;
+                l.truncated[row] = truncated as u32;
+                l.episode_return[row] = if done { self.ep_return[j] } else { 0.0 };
+                l.episode_length[row] = if done { self.ep_step[j] } else { 0 };
+                l.epsilon[row] = eps_used[b];
+            }
+            if done {
+                self.stats.episodes += 1;
+                self.stats.return_sum += self.ep_return[j] as f64;
+                self.stats.length_sum += self.ep_step[j] as u64;
+                let s0 =
+                    acrobot::reset_state(&ctx.rng, (self.start + j) as u32, self.global_step[j]);
+                self.set(j, s0);
+                self.ep_step[j] = 0;
+                self.ep_return[j] = 0.0;
+            } else {
+                self.set(j, s1);
+            }
+        }
+        self.stats.steps += nb as u64;
+        let _ = k;
+    }
+}
+
+/// The generic path: any [`VecEnv`], batched over all instances per step.
+struct Generic {
+    env: Box<dyn VecEnv>,
+    global_step: Vec<u32>,
+    explorer: Option<Explorer>,
+    scratch: Scratch,
+    q: Vec<f32>,
+    qn: Vec<f32>,
+    act_u32: Vec<u32>,
+    act_f32: Vec<f32>,
+    eps_used: Vec<f32>,
+}
+
+enum Engine {
+    Fused(Vec<Shard>),
+    Generic(Box<Generic>),
+}
+
+/// The CPU implementation of [`Backend`].
+pub struct CpuBackend {
+    config: BackendConfig,
+    rng: Philox,
+    net: Option<MlpCpu>,
+    engine: Engine,
+    rollout: Rollout,
+    /// Env steps taken by all instances together.
+    total_steps: u64,
+    threads: usize,
+}
+
+impl CpuBackend {
+    pub fn new(config: &BackendConfig) -> anyhow::Result<Self> {
+        let n = config.num_envs;
+        if n == 0 {
+            bail!(crate::envs::EnvError::ZeroEnvs(0));
+        }
+        if u32::try_from(n).is_err() {
+            bail!("--envs {n} is more than the 2^32 instances the RNG counter can name");
+        }
+        let rng = Philox::new(config.seed);
+        let obs_dim = config.env.obs_dim();
+        let (net, strategy) = match &config.policy {
+            Policy::Random => (None, None),
+            Policy::Mlp { shape, strategy } => {
+                let ActionSpace::Discrete(na) = config.env.action_space() else {
+                    bail!(
+                        "policy `mlp` picks discrete actions; {} has continuous actions",
+                        config.env
+                    );
+                };
+                if shape.input() != obs_dim || shape.output() != na {
+                    bail!(
+                        "MLP shape {:?} does not fit {} (obs {obs_dim}, {na} actions)",
+                        shape.sizes,
+                        config.env
+                    );
+                }
+                strategy.validate().map_err(anyhow::Error::msg)?;
+                let net = MlpCpu::new(shape, &init_weights(shape, config.seed))?;
+                (Some(net), Some((strategy.clone(), na)))
+            }
+        };
+        let fused = config.env == EnvId::Acrobot && config.env_options.precision == Precision::F32;
+        let (engine, threads) = if fused {
+            let threads = crate::parallel::threads_for(n, MIN_PER_THREAD);
+            let per = n.div_ceil(threads);
+            let shards = (0..n)
+                .step_by(per)
+                .map(|start| {
+                    let len = per.min(n - start);
+                    let ex = strategy
+                        .as_ref()
+                        .map(|(s, na)| Explorer::new(s.clone(), len, *na));
+                    Shard::new(start, len, &rng, ex)
+                })
+                .collect::<Vec<_>>();
+            (Engine::Fused(shards), threads)
+        } else {
+            let env = make_cpu_env(config.env, n, config.seed, &config.env_options)
+                .with_context(|| format!("building {} on the CPU", config.env))?;
+            let explorer = strategy.map(|(s, na)| Explorer::new(s, n, na));
+            let g = Generic {
+                env,
+                global_step: vec![0; n],
+                explorer,
+                scratch: Scratch::default(),
+                q: Vec::new(),
+                qn: Vec::new(),
+                act_u32: vec![0; n],
+                act_f32: vec![0.0; n * config.env.action_space().width()],
+                eps_used: vec![1.0; n],
+            };
+            (Engine::Generic(Box::new(g)), 1)
+        };
+        Ok(Self {
+            config: config.clone(),
+            rng,
+            net,
+            engine,
+            rollout: Rollout {
+                n,
+                obs_dim,
+                ..Rollout::default()
+            },
+            total_steps: 0,
+            threads,
+        })
+    }
+
+    /// Worker threads of the fused loop.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    fn run(&mut self, k: usize, record: bool) -> anyhow::Result<StepStats> {
+        if k == 0 {
+            bail!("steps per collect must be at least 1");
+        }
+        let n = self.config.num_envs;
+        let obs_dim = self.rollout.obs_dim;
+        if record {
+            let r = &mut self.rollout;
+            r.k = k;
+            r.obs.resize(k * n * obs_dim, 0.0);
+            r.next_obs.resize(k * n * obs_dim, 0.0);
+            r.actions.resize(k * n, 0);
+            r.rewards.resize(k * n, 0.0);
+            r.terminated.resize(k * n, 0);
+            r.truncated.resize(k * n, 0);
+            r.episode_return.resize(k * n, 0.0);
+            r.episode_length.resize(k * n, 0);
+            r.epsilon.resize(k * n, 0.0);
+        }
+        let ctx = StepCtx {
+            rng: self.rng,
+            kind: self.config.env_options.acrobot_reward,
+            gamma: self.config.gamma,
+            net: self.net.as_ref(),
+            total_before: self.total_steps,
+            n_total: n,
+            record,
+        };
+        let stats = match &mut self.engine {
+            Engine::Fused(shards) => {
+                if shards.len() == 1 {
+                    shards[0].run(k, ctx);
+                } else {
+                    std::thread::scope(|scope| {
+                        for sh in shards.iter_mut() {
+                            scope.spawn(move || sh.run(k, ctx));
+                        }
+                    });
+                }
+                if record {
+                    scatter(shards, &mut self.rollout, k, n);
+                }
+                shards.iter().fold(StepStats::default(), |a, s| a.add(&s.stats))
+            }
+            Engine::Generic(g) => g.run(k, &ctx, &self.config, &mut self.rollout)?,
+        };
+        self.total_steps += (k * n) as u64;
+        Ok(stats)
+    }
+}
+
+/// Copy each shard's `[K × len]` rows to rows t·N + start.. of the global rollout.
+fn scatter(shards: &[Shard], r: &mut Rollout, k: usize, n: usize) {
+    for sh in shards {
+        let l = &sh.local;
+        for t in 0..k {
+            let (src, dst, len) = (t * sh.len, t * n + sh.start, sh.len);
+            let o = OBS;
+            r.obs[dst * o..(dst + len) * o].copy_from_slice(&l.obs[src * o..(src + len) * o]);
+            r.next_obs[dst * o..(dst + len) * o]
+                .copy_from_slice(&l.next_obs[src * o..(src + len) * o]);
+            r.actions[dst..dst + len].copy_from_slice(&l.actions[src..src + len]);
+            r.rewards[dst..dst + len].copy_from_slice(&l.rewards[src..src + len]);
+            r.terminated[dst..dst + len].copy_from_slice(&l.terminated[src..src + len]);
+            r.truncated[dst..dst + len].copy_from_slice(&l.truncated[src..src + len]);
+            r.episode_return[dst..dst + len].copy_from_slice(&l.episode_return[src..src + len]);
+            r.episode_length[dst..dst + len].copy_from_slice(&l.episode_length[src..src + len]);
+            r.epsilon[dst..dst + len].copy_from_slice(&l.epsilon[src..src + len]);
+        }
+    }
+}
+
+impl Generic {
+    fn run(
+        &mut self,
+        k: usize,
+        ctx: &StepCtx<'_>,
+        config: &BackendConfig,
+        r: &mut Rollout,
+    ) -> anyhow::Result<StepStats> {
+        let n = config.num_envs;
+        let od = config.env.obs_dim();
+        let space = config.env.action_space();
+        let mut stats = StepStats::default();
+        for t in 0..k {
+            let obs = self.env.obs().to_vec();
+            let total_steps = ctx.total_before + ((t + 1) * n) as u64;
+            match (&self.explorer, ctx.net) {
+                (Some(ex), Some(net)) => {
+                    let na = ex.n_actions;
+                    self.q.resize(n * na, 0.0);
+                    net.forward(&obs, n, &mut self.q, &mut self.scratch);
+                    for i in 0..n {
+                        let gs = self.global_step[i];
+                        let xi = ctx.rng.uniform4(i as u32, gs, Purpose::ExploreTest, 0)[0];
+                        let u = ctx.rng.uniform4(i as u32, gs, Purpose::ExploreSample, 0)[0];
+                        self.eps_used[i] = ex.epsilon[i];
+                        self.act_u32[i] = ex.select_one(i, &self.q[i * na..(i + 1) * na], xi, u);
+                    }
+                }
+                _ => {
+                    for i in 0..n {
+                        let u = ctx.rng.uniform4(i as u32, self.global_step[i], Purpose::RandomAction, 0);
+                        match space {
+                            ActionSpace::Discrete(na) => self.act_u32[i] = uniform_action(u[0], na),
+                            ActionSpace::Box { dim, low, high } => {
+                                for d in 0..dim.min(4) {
+                                    self.act_f32[i * dim + d] = low + (high - low) * u[d];
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            let actions = match space {
+                ActionSpace::Discrete(_) => Actions::Discrete(&self.act_u32),
+                ActionSpace::Box { .. } => Actions::Continuous(&self.act_f32),
+            };
+            let out = self.env.step(actions)?;
+            let vdbe = matches!(
+                self.explorer.as_ref().map(|e| &e.config),
+                Some(StrategyConfig::VdbeSoftmax(_))
+            );
+            if let (true, Some(net), Some(ex)) = (vdbe, ctx.net, self.explorer.as_ref()) {
+                self.qn.resize(n * ex.n_actions, 0.0);
+                net.forward(&out.final_obs, n, &mut self.qn, &mut self.scratch);
+            }
+            for i in 0..n {
+                self.global_step[i] = self.global_step[i].wrapping_add(1);
+                let done = out.done(i);
+                let ep_ret = if done { out.episode_return[i] } else { 0.0 };
+                if let Some(ex) = self.explorer.as_mut() {
+                    let na = ex.n_actions;
+                    let td = if vdbe {
+                        let qb = &self.qn[i * na..(i + 1) * na];
+                        let mx = qb.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                        let not_term = if out.terminated[i] != 0 { 0.0 } else { 1.0 };
+                        out.reward[i] + ctx.gamma * not_term * mx
+                            - self.q[i * na + self.act_u32[i] as usize]
+                    } else {
+                        0.0
+                    };
+                    ex.update_one(i, out.reward[i], done, ep_ret, td, total_steps);
+                }
+                if done {
+                    stats.episodes += 1;
+                    stats.return_sum += out.episode_return[i] as f64;
+                    stats.length_sum += out.episode_length[i] as u64;
+                }
+                if ctx.record {
+                    let row = t * n + i;
+                    r.obs[row * od..(row + 1) * od].copy_from_slice(&obs[i * od..(i + 1) * od]);
+                    r.next_obs[row * od..(row + 1) * od]
+                        .copy_from_slice(&out.final_obs[i * od..(i + 1) * od]);
+                    r.actions[row] = match space {
+                        ActionSpace::Discrete(_) => self.act_u32[i],
+                        ActionSpace::Box { .. } => 0,
+                    };
+                    r.rewards[row] = out.reward[i];
+                    r.terminated[row] = out.terminated[i];
+                    r.truncated[row] = out.truncated[i];
+                    r.episode_return[row] = ep_ret;
+                    r.episode_length[row] = if done { out.episode_length[i] } else { 0 };
+                    r.epsilon[row] = self.eps_used[i];
+                }
+            }
+            stats.steps += n as u64;
+        }
+        Ok(stats)
+    }
+}
+
+impl Backend for CpuBackend {
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+    fn adapter(&self) -> String {
+        format!("CPU ({} worker threads)", self.threads)
+    }
+    fn env_id(&self) -> EnvId {
+        self.config.env
+    }
+    fn num_envs(&self) -> usize {
+        self.config.num_envs
+    }
+    fn set_weights(&mut self, flat: &[f32]) -> anyhow::Result<()> {
+        let Policy::Mlp { shape, .. } = &self.config.policy else {
+            bail!("set_weights: this backend runs the random policy, which has no network");
+        };
+        self.net = Some(MlpCpu::new(shape, flat)?);
+        Ok(())
+    }
+    fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
+        self.run(k, true)?;
+        Ok(&self.rollout)
+    }
+    fn run_steps(&mut self, k: usize) -> anyhow::Result<StepStats> {
+        self.run(k, false)
+    }
+    fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
+        let (mut eps, mut dr, mut cnt) = (0.0f64, 0.0f64, 0usize);
+        let mut add = |ex: &Explorer| {
+            let m = ex.num_envs();
+            eps += ex.mean_epsilon() as f64 * m as f64;
+            dr += ex.mean_delta_r() as f64 * m as f64;
+            cnt += m;
+        };
+        match &self.engine {
+            Engine::Fused(shards) => shards.iter().filter_map(|s| s.explorer.as_ref()).for_each(&mut add),
+            Engine::Generic(g) => g.explorer.iter().for_each(&mut add),
+        }
+        if cnt == 0 {
+            // The random policy explores fully.
+            return Ok((1.0, 0.0));
+        }
+        Ok(((eps / cnt as f64) as f32, (dr / cnt as f64) as f32))
+    }
+}

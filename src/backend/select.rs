@@ -1,0 +1,70 @@
+//! `--backend auto|wgpu|cpu` (design.md §Backends and fallback): build the backend and print the
+//! one start-up line naming the device, or saying why `auto` fell back to the CPU.
+
+use super::cpu::CpuBackend;
+use super::wgpu::{device::GpuContext, WgpuBackend};
+use super::{Backend, BackendChoice, BackendConfig};
+use crate::envs::{EnvId, Precision};
+
+/// Why the WGSL backend cannot run this configuration, if it cannot.
+pub fn wgpu_unsupported(config: &BackendConfig) -> Option<String> {
+    if config.env != EnvId::Acrobot {
+        return Some(format!(
+            "the WGSL backend implements Acrobot-v1 only, not {}",
+            config.env
+        ));
+    }
+    if config.env_options.precision != Precision::F32 {
+        return Some("the WGSL backend computes in f32 (precision = \"f64\" was asked for)".into());
+    }
+    None
+}
+
+/// Build the backend `choice` names and print its start-up line on stderr.
+pub fn create(config: &BackendConfig, choice: BackendChoice) -> anyhow::Result<Box<dyn Backend>> {
+    let (backend, line) = create_quiet(config, choice)?;
+    eprintln!("{line}");
+    Ok(backend)
+}
+
+/// [`create`] without printing: the backend and its start-up line.
+pub fn create_quiet(
+    config: &BackendConfig,
+    choice: BackendChoice,
+) -> anyhow::Result<(Box<dyn Backend>, String)> {
+    match choice {
+        BackendChoice::Cpu => {
+            let b = CpuBackend::new(config)?;
+            let line = format!("backend: cpu, {}", b.adapter());
+            Ok((Box::new(b), line))
+        }
+        BackendChoice::Wgpu => {
+            if let Some(why) = wgpu_unsupported(config) {
+                anyhow::bail!("--backend wgpu: {why}; use --backend cpu");
+            }
+            let ctx = GpuContext::open().map_err(|e| anyhow::anyhow!("--backend wgpu: {e}"))?;
+            let line = format!("backend: wgpu, adapter {}", ctx.describe());
+            let b = WgpuBackend::new(ctx, config)?;
+            Ok((Box::new(b), line))
+        }
+        BackendChoice::Auto => {
+            let why = match wgpu_unsupported(config) {
+                Some(why) => why,
+                None => match GpuContext::open() {
+                    Ok(ctx) => {
+                        let line = format!("backend: wgpu (auto), adapter {}", ctx.describe());
+                        let b = WgpuBackend::new(ctx, config)?;
+                        return Ok((Box::new(b), line));
+                    }
+                    Err(e) => e.to_string(),
+                },
+            };
+            let b = CpuBackend::new(config)?;
+            let line = format!(
+                "backend: auto falls back to cpu ({}): {why}",
+                b.adapter()
+            );
+            Ok((Box::new(b), line))
+        }
+    }
+}

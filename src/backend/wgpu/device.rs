@@ -1,0 +1,151 @@
+//! Device setup through wgpu 30 (design.md §Backends and fallback): pick an adapter — a discrete
+//! or integrated GPU first, a software one such as lavapipe (`llvmpipe`) if that is all there is —
+//! and open a device with the adapter's own limits (large rollout buffers). Every failure is a
+//! [`DeviceError`] naming its cause; wgpu's default "panic on uncaptured error" handler is replaced
+//! by one that records the error for the next [`GpuContext::check`].
+
+use std::sync::{Arc, Mutex};
+
+/// Why no usable GPU device could be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum DeviceError {
+    #[error("no GPU adapter found ({why})")]
+    NoAdapter { why: String },
+    #[error("adapter {adapter} could not open a device: {source}")]
+    RequestDevice {
+        adapter: String,
+        source: ::wgpu::RequestDeviceError,
+    },
+    #[error("GPU error on {adapter}: {message}")]
+    Gpu { adapter: String, message: String },
+}
+
+/// An open device with its queue and a description of the adapter.
+pub struct GpuContext {
+    pub device: ::wgpu::Device,
+    pub queue: ::wgpu::Queue,
+    pub info: ::wgpu::AdapterInfo,
+    pub limits: ::wgpu::Limits,
+    errors: Arc<Mutex<Vec<String>>>,
+    _instance: ::wgpu::Instance,
+}
+
+/// Preference order of device types: real GPUs, then virtual, then software.
+fn rank(t: ::wgpu::DeviceType) -> u32 {
+    use ::wgpu::DeviceType::*;
+    match t {
+        DiscreteGpu => 0,
+        IntegratedGpu => 1,
+        VirtualGpu => 2,
+        Cpu => 3,
+        Other => 4,
+    }
+}
+
+/// "name (backend, device type)", e.g. "llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu)".
+pub fn describe(info: &::wgpu::AdapterInfo) -> String {
+    format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type)
+}
+
+impl GpuContext {
+    /// Open the best adapter of the primary backends (Vulkan, Metal, DX12).
+    pub fn open() -> Result<GpuContext, DeviceError> {
+        pollster::block_on(Self::open_async())
+    }
+
+    async fn open_async() -> Result<GpuContext, DeviceError> {
+        let mut desc = ::wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        // GL is left out: its compute support is partial and it would only shadow the Vulkan
+        // driver of the same device.
+        desc.backends = ::wgpu::Backends::PRIMARY;
+        let instance = ::wgpu::Instance::new(desc);
+        let mut adapters = instance.enumerate_adapters(::wgpu::Backends::PRIMARY).await;
+        if adapters.is_empty() {
+            let icd = std::env::var("VK_ICD_FILENAMES")
+                .or_else(|_| std::env::var("VK_DRIVER_FILES"))
+                .map(|v| format!("VK_ICD_FILENAMES={v}"))
+                .unwrap_or_else(|_| "VK_ICD_FILENAMES unset".to_string());
+            return Err(DeviceError::NoAdapter {
+                why: format!(
+                    "wgpu found no Vulkan/Metal/DX12 adapter; {icd}; install a GPU driver, or \
+                     lavapipe (apt-get install mesa-vulkan-drivers libvulkan1) for a software one"
+                ),
+            });
+        }
+        adapters.sort_by_key(|a| {
+            let i = a.get_info();
+            (rank(i.device_type), i.backend != ::wgpu::Backend::Vulkan)
+        });
+        let adapter = adapters.swap_remove(0);
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let (device, queue) = adapter
+            .request_device(&::wgpu::DeviceDescriptor {
+                label: Some("vec-train"),
+                required_features: ::wgpu::Features::empty(),
+                required_limits: limits.clone(),
+                experimental_features: ::wgpu::ExperimentalFeatures::disabled(),
+                memory_hints: ::wgpu::MemoryHints::Performance,
+                trace: ::wgpu::Trace::Off,
+            })
+            .await
+            .map_err(|source| DeviceError::RequestDevice {
+                adapter: describe(&info),
+                source,
+            })?;
+        let errors = Arc::new(Mutex::new(Vec::new()));
+        let sink = errors.clone();
+        device.on_uncaptured_error(Arc::new(move |e: ::wgpu::Error| {
+            if let Ok(mut v) = sink.lock() {
+                v.push(e.to_string());
+            }
+        }));
+        let lost = errors.clone();
+        device.set_device_lost_callback(move |reason, msg| {
+            if let Ok(mut v) = lost.lock() {
+                v.push(format!("device lost ({reason:?}): {msg}"));
+            }
+        });
+        Ok(GpuContext {
+            device,
+            queue,
+            info,
+            limits,
+            errors,
+            _instance: instance,
+        })
+    }
+
+    /// The adapter line printed at start-up.
+    pub fn describe(&self) -> String {
+        describe(&self.info)
+    }
+
+    /// The first GPU error recorded since the last check, as a [`DeviceError`].
+    pub fn check(&self) -> Result<(), DeviceError> {
+        let mut v = self.errors.lock().map_err(|_| DeviceError::Gpu {
+            adapter: self.describe(),
+            message: "error log poisoned".into(),
+        })?;
+        if v.is_empty() {
+            return Ok(());
+        }
+        let message = v.join("; ");
+        v.clear();
+        Err(DeviceError::Gpu {
+            adapter: self.describe(),
+            message,
+        })
+    }
+
+    /// Block until the queue is idle.
+    pub fn wait(&self) -> Result<(), DeviceError> {
+        self.device
+            .poll(::wgpu::PollType::wait_indefinitely())
+            .map_err(|e| DeviceError::Gpu {
+                adapter: self.describe(),
+                message: format!("poll: {e}"),
+            })?;
+        self.check()
+    }
+}

@@ -1,0 +1,325 @@
+//! Buffers, dispatch and readback (wgpu's hello_compute idiom: storage buffer → copy → MAP_READ
+//! staging buffer → `map_async` + `poll`). Every wgpu failure comes back as a [`DeviceError`].
+
+use super::device::{DeviceError, GpuContext};
+use super::layout::{Inst, Params, Program, ROLLOUT_WORDS};
+use super::WORKGROUP;
+use crate::backend::Rollout;
+use ::wgpu::util::DeviceExt;
+
+fn gpu_err(ctx: &GpuContext, message: String) -> DeviceError {
+    DeviceError::Gpu {
+        adapter: ctx.describe(),
+        message,
+    }
+}
+
+fn storage(ctx: &GpuContext, label: &str, bytes: &[u8], extra: ::wgpu::BufferUsages) -> ::wgpu::Buffer {
+    // wgpu rejects zero-sized bindings: pad to one 16-byte word group.
+    let mut data = bytes.to_vec();
+    if data.len() < 16 {
+        data.resize(16, 0);
+    }
+    ctx.device
+        .create_buffer_init(&::wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: &data,
+            usage: ::wgpu::BufferUsages::STORAGE | ::wgpu::BufferUsages::COPY_DST | extra,
+        })
+}
+
+fn plain(ctx: &GpuContext, label: &str, size: u64, usage: ::wgpu::BufferUsages) -> ::wgpu::Buffer {
+    ctx.device.create_buffer(&::wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(16),
+        usage,
+        mapped_at_creation: false,
+    })
+}
+
+/// Copy `bytes` of `src` into `staging`, map it, and hand the bytes to `f`.
+fn read_with<R>(
+    ctx: &GpuContext,
+    encoder: ::wgpu::CommandEncoder,
+    staging: &::wgpu::Buffer,
+    bytes: u64,
+    f: impl FnOnce(&[u8]) -> R,
+) -> Result<R, DeviceError> {
+    ctx.queue.submit([encoder.finish()]);
+    let slice = staging.slice(0..bytes);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(::wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    ctx.wait()?;
+    match rx.recv() {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => return Err(gpu_err(ctx, format!("mapping the readback buffer: {e}"))),
+        Err(_) => return Err(gpu_err(ctx, "readback callback never ran".into())),
+    }
+    let out = {
+        let view = slice
+            .get_mapped_range()
+            .map_err(|e| gpu_err(ctx, format!("reading the mapped buffer: {e}")))?;
+        f(&view)
+    };
+    staging.unmap();
+    Ok(out)
+}
+
+/// `&[u8]` → `Vec<T>` (a copy: the mapped range need not be aligned for `T`).
+fn words<T: bytemuck::Pod>(b: &[u8]) -> Vec<T> {
+    bytemuck::pod_collect_to_vec(b)
+}
+
+/// Copy field `f` (`width` words per row, `rows` rows) of a SoA rollout into `dst`.
+fn field<T: bytemuck::Pod>(b: &[u8], rows: usize, f: usize, width: usize, dst: &mut [T]) {
+    let start = rows * f * 4;
+    let len = rows * width * 4;
+    let src = &b[start..start + len];
+    match bytemuck::try_cast_slice::<u8, T>(src) {
+        Ok(s) => dst.copy_from_slice(s),
+        Err(_) => dst.copy_from_slice(&words::<T>(src)),
+    }
+}
+
+/// The persistent buffers of a [`super::WgpuBackend`].
+pub struct Buffers {
+    params: ::wgpu::Buffer,
+    weights: ::wgpu::Buffer,
+    state: ::wgpu::Buffer,
+    aux: ::wgpu::Buffer,
+    rollout: ::wgpu::Buffer,
+    staging: ::wgpu::Buffer,
+    bind_group: ::wgpu::BindGroup,
+    n: usize,
+}
+
+impl Buffers {
+    pub fn new(
+        ctx: &GpuContext,
+        program: &Program,
+        init: &[Inst],
+        weights: &[f32],
+    ) -> Result<Self, DeviceError> {
+        let n = init.len();
+        let params = plain(
+            ctx,
+            "params",
+            std::mem::size_of::<Params>() as u64,
+            ::wgpu::BufferUsages::UNIFORM | ::wgpu::BufferUsages::COPY_DST,
+        );
+        let weights = storage(ctx, "weights", bytemuck::cast_slice(weights), ::wgpu::BufferUsages::empty());
+        let state = storage(ctx, "state", bytemuck::cast_slice(init), ::wgpu::BufferUsages::COPY_SRC);
+        let aux = storage(ctx, "aux", &[], ::wgpu::BufferUsages::empty());
+        let rollout = plain(
+            ctx,
+            "rollout",
+            16,
+            ::wgpu::BufferUsages::STORAGE | ::wgpu::BufferUsages::COPY_SRC,
+        );
+        let staging = plain(
+            ctx,
+            "staging",
+            (n * std::mem::size_of::<Inst>()) as u64,
+            ::wgpu::BufferUsages::MAP_READ | ::wgpu::BufferUsages::COPY_DST,
+        );
+        let bind_group = bind(ctx, program, &params, &weights, &state, &rollout, &aux);
+        ctx.check()?;
+        Ok(Self {
+            params,
+            weights,
+            state,
+            aux,
+            rollout,
+            staging,
+            bind_group,
+            n,
+        })
+    }
+
+    pub fn write_weights(&mut self, ctx: &GpuContext, flat: &[f32]) -> Result<(), DeviceError> {
+        ctx.queue
+            .write_buffer(&self.weights, 0, bytemuck::cast_slice(flat));
+        ctx.check()
+    }
+
+    /// Grow the rollout and staging buffers to `bytes` (and rebind).
+    fn ensure(&mut self, ctx: &GpuContext, program: &Program, bytes: u64) {
+        if self.rollout.size() < bytes {
+            self.rollout = plain(
+                ctx,
+                "rollout",
+                bytes,
+                ::wgpu::BufferUsages::STORAGE | ::wgpu::BufferUsages::COPY_SRC,
+            );
+            self.bind_group = bind(
+                ctx,
+                program,
+                &self.params,
+                &self.weights,
+                &self.state,
+                &self.rollout,
+                &self.aux,
+            );
+        }
+        if self.staging.size() < bytes {
+            self.staging = plain(
+                ctx,
+                "staging",
+                bytes,
+                ::wgpu::BufferUsages::MAP_READ | ::wgpu::BufferUsages::COPY_DST,
+            );
+        }
+    }
+
+    fn encode(&self, ctx: &GpuContext, program: &Program, p: &Params) -> Result<::wgpu::CommandEncoder, DeviceError> {
+        let pipeline = program
+            .pipeline("fused_main")
+            .ok_or_else(|| gpu_err(ctx, "fused_main pipeline missing".into()))?;
+        ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(p));
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&::wgpu::CommandEncoderDescriptor { label: Some("fused") });
+        {
+            let mut pass = enc.begin_compute_pass(&::wgpu::ComputePassDescriptor {
+                label: Some("fused"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &self.bind_group, &[]);
+            pass.dispatch_workgroups((self.n as u32).div_ceil(WORKGROUP), 1, 1);
+        }
+        Ok(enc)
+    }
+
+    /// One dispatch of the fused kernel without readback.
+    pub fn dispatch(&mut self, ctx: &GpuContext, program: &Program, p: &Params) -> Result<(), DeviceError> {
+        let enc = self.encode(ctx, program, p)?;
+        ctx.queue.submit([enc.finish()]);
+        ctx.wait()
+    }
+
+    /// One dispatch recording `p.rows` rows, read back into rows `row0..` of `out`.
+    pub fn dispatch_and_read_rollout(
+        &mut self,
+        ctx: &GpuContext,
+        program: &Program,
+        p: &Params,
+        out: &mut Rollout,
+        row0: usize,
+    ) -> Result<(), DeviceError> {
+        let rows = p.rows as usize;
+        let bytes = (rows * ROLLOUT_WORDS * 4) as u64;
+        self.ensure(ctx, program, bytes);
+        let mut enc = self.encode(ctx, program, p)?;
+        enc.copy_buffer_to_buffer(&self.rollout, 0, &self.staging, 0, bytes);
+        let od = 6;
+        read_with(ctx, enc, &self.staging, bytes, |b| {
+            let (r0, r1) = (row0, row0 + rows);
+            field(b, rows, 0, od, &mut out.obs[r0 * od..r1 * od]);
+            field(b, rows, 6, od, &mut out.next_obs[r0 * od..r1 * od]);
+            field(b, rows, 12, 1, &mut out.actions[r0..r1]);
+            field(b, rows, 13, 1, &mut out.rewards[r0..r1]);
+            field(b, rows, 14, 1, &mut out.terminated[r0..r1]);
+            field(b, rows, 15, 1, &mut out.truncated[r0..r1]);
+            field(b, rows, 16, 1, &mut out.episode_return[r0..r1]);
+            field(b, rows, 17, 1, &mut out.episode_length[r0..r1]);
+            field(b, rows, 18, 1, &mut out.epsilon[r0..r1]);
+        })
+    }
+
+    pub fn read_state(&mut self, ctx: &GpuContext) -> Result<Vec<Inst>, DeviceError> {
+        let bytes = (self.n * std::mem::size_of::<Inst>()) as u64;
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&::wgpu::CommandEncoderDescriptor { label: Some("state") });
+        enc.copy_buffer_to_buffer(&self.state, 0, &self.staging, 0, bytes);
+        read_with(ctx, enc, &self.staging, bytes, words::<Inst>)
+    }
+}
+
+fn bind(
+    ctx: &GpuContext,
+    program: &Program,
+    params: &::wgpu::Buffer,
+    weights: &::wgpu::Buffer,
+    state: &::wgpu::Buffer,
+    rollout: &::wgpu::Buffer,
+    aux: &::wgpu::Buffer,
+) -> ::wgpu::BindGroup {
+    let entries = [params, weights, state, rollout, aux]
+        .iter()
+        .enumerate()
+        .map(|(j, b)| ::wgpu::BindGroupEntry {
+            binding: j as u32,
+            resource: b.as_entire_binding(),
+        })
+        .collect::<Vec<_>>();
+    ctx.device.create_bind_group(&::wgpu::BindGroupDescriptor {
+        label: Some("vec-train bind group"),
+        layout: program.layout(),
+        entries: &entries,
+    })
+}
+
+/// Run a test entry point once on fresh buffers: `aux` in, `out_words` u32 out (probe.wgsl).
+pub fn run_probe(
+    ctx: &GpuContext,
+    program: &Program,
+    entry: &str,
+    p: &Params,
+    invocations: u32,
+    weights: &[f32],
+    aux: &[u32],
+    out_words: usize,
+) -> Result<Vec<u32>, DeviceError> {
+    let pipeline = program
+        .pipeline(entry)
+        .ok_or_else(|| gpu_err(ctx, format!("entry point {entry} not built")))?;
+    let params = storage_uniform(ctx, p);
+    let w = storage(ctx, "weights", bytemuck::cast_slice(weights), ::wgpu::BufferUsages::empty());
+    let state = storage(ctx, "state", &[], ::wgpu::BufferUsages::empty());
+    let a = storage(ctx, "aux", bytemuck::cast_slice(aux), ::wgpu::BufferUsages::empty());
+    let bytes = (out_words * 4) as u64;
+    let out = plain(
+        ctx,
+        "probe out",
+        bytes,
+        ::wgpu::BufferUsages::STORAGE | ::wgpu::BufferUsages::COPY_SRC,
+    );
+    let staging = plain(
+        ctx,
+        "probe staging",
+        bytes,
+        ::wgpu::BufferUsages::MAP_READ | ::wgpu::BufferUsages::COPY_DST,
+    );
+    let bg = bind(ctx, program, &params, &w, &state, &out, &a);
+    let mut enc = ctx
+        .device
+        .create_command_encoder(&::wgpu::CommandEncoderDescriptor { label: Some(entry) });
+    {
+        let mut pass = enc.begin_compute_pass(&::wgpu::ComputePassDescriptor {
+            label: Some(entry),
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &bg, &[]);
+        pass.dispatch_workgroups(invocations.div_ceil(WORKGROUP), 1, 1);
+    }
+    enc.copy_buffer_to_buffer(&out, 0, &staging, 0, bytes.max(16));
+    read_with(ctx, enc, &staging, bytes.max(16), |b| {
+        let mut v = words::<u32>(b);
+        v.truncate(out_words);
+        v
+    })
+}
+
+fn storage_uniform(ctx: &GpuContext, p: &Params) -> ::wgpu::Buffer {
+    ctx.device
+        .create_buffer_init(&::wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::bytes_of(p),
+            usage: ::wgpu::BufferUsages::UNIFORM,
+        })
+}

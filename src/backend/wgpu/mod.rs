@@ -1,0 +1,231 @@
+//! The WGSL backend (design.md §Data flow): Acrobot-v1, the acting MLP and the exploration
+//! strategies in compute shaders (`shaders/`). The per-instance state ([`layout::Inst`]: env, RBE
+//! traces and ε, counters, episode return) lives in a storage buffer between dispatches; one
+//! `collect(K)` is one dispatch of the fused kernel and one readback of the K × N rollout
+//! (split into several only when the rollout exceeds the adapter's largest storage binding).
+
+pub mod device;
+pub mod gpu;
+pub mod layout;
+pub mod probe;
+
+use self::device::{DeviceError, GpuContext};
+use self::gpu::Buffers;
+use self::layout::{array_sizes, Inst, Params, Program, MAX_SIZES, ROLLOUT_WORDS};
+use super::mlp::{check_shape, check_weights, init_weights};
+use super::{Backend, BackendConfig, Policy, Rollout, StepStats};
+use crate::envs::acrobot::{self, RewardKind};
+use crate::envs::EnvId;
+use crate::explore::Explorer;
+use crate::rng::Philox;
+use anyhow::bail;
+
+pub use self::probe::{replay_acrobot_f32_wgpu, AcrobotReplay};
+
+/// Invocations per workgroup of every entry point (`@workgroup_size(64)`).
+pub const WORKGROUP: u32 = 64;
+
+/// The WGSL implementation of [`Backend`].
+pub struct WgpuBackend {
+    ctx: GpuContext,
+    program: Program,
+    config: BackendConfig,
+    base: Params,
+    bufs: Buffers,
+    rollout: Rollout,
+    total_steps: u64,
+}
+
+impl WgpuBackend {
+    /// Build N Acrobot instances on `ctx` (reset exactly as the CPU backend does).
+    pub fn new(ctx: GpuContext, config: &BackendConfig) -> anyhow::Result<Self> {
+        if let Some(why) = super::select::wgpu_unsupported(config) {
+            bail!("{why}");
+        }
+        let n = config.num_envs;
+        if n == 0 {
+            bail!(crate::envs::EnvError::ZeroEnvs(0));
+        }
+        let max_groups = ctx.limits.max_compute_workgroups_per_dimension as usize;
+        if n > max_groups * WORKGROUP as usize {
+            bail!(
+                "--envs {n} exceeds what one dispatch on {} can hold ({} instances)",
+                ctx.describe(),
+                max_groups * WORKGROUP as usize
+            );
+        }
+        let rng = Philox::new(config.seed);
+        let na = acrobot::N_ACTIONS;
+        let mut base = Params {
+            n: n as u32,
+            key0: rng.key[0],
+            key1: rng.key[1],
+            n_actions: na as u32,
+            reward_kind: match config.env_options.acrobot_reward {
+                RewardKind::Gymnasium => 0,
+                RewardKind::PaperHeight => 1,
+            },
+            max_steps: acrobot::MAX_EPISODE_STEPS,
+            gamma: config.gamma,
+            vdbe_sigma: 1.0,
+            ..Params::default()
+        };
+        let mut weights = vec![0.0f32; 4];
+        let mut eps0 = 1.0f32;
+        if let Policy::Mlp { shape, strategy } = &config.policy {
+            check_shape(shape)?;
+            if shape.input() != acrobot::OBS_DIM || shape.output() != na {
+                bail!(
+                    "MLP shape {:?} does not fit {} (obs {}, {na} actions)",
+                    shape.sizes,
+                    EnvId::Acrobot,
+                    acrobot::OBS_DIM
+                );
+            }
+            if shape.sizes.len() > MAX_SIZES {
+                bail!(
+                    "the WGSL MLP takes at most {} layers (shape {:?})",
+                    MAX_SIZES - 1,
+                    shape.sizes
+                );
+            }
+            strategy.validate().map_err(anyhow::Error::msg)?;
+            base.mode = 1;
+            base.set_shape(shape);
+            base.set_strategy(strategy, na);
+            eps0 = Explorer::new(strategy.clone(), 1, na).epsilon[0];
+            weights = init_weights(shape, config.seed);
+        }
+        let (max_w, max_a) = array_sizes(&config.policy, na);
+        let program = Program::build(&ctx, max_w, max_a, &["fused_main"])?;
+        let init: Vec<Inst> = (0..n)
+            .map(|i| Inst {
+                s: acrobot::reset_state(&rng, i as u32, 0),
+                eps: eps0,
+                ..Inst::default()
+            })
+            .collect();
+        let bufs = Buffers::new(&ctx, &program, &init, &weights)?;
+        Ok(Self {
+            ctx,
+            program,
+            config: config.clone(),
+            base,
+            bufs,
+            rollout: Rollout {
+                n,
+                obs_dim: acrobot::OBS_DIM,
+                ..Rollout::default()
+            },
+            total_steps: 0,
+        })
+    }
+
+    /// The adapter this backend runs on.
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    /// Steps per dispatch that fit the largest storage binding when recording rollouts.
+    fn max_steps_per_dispatch(&self) -> usize {
+        let n = self.config.num_envs as u64;
+        let row_bytes = (ROLLOUT_WORDS * 4) as u64;
+        let cap = self
+            .ctx
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.ctx.limits.max_buffer_size);
+        // The u32 row index of the shader also bounds the rows.
+        let rows = (cap / row_bytes).min(u32::MAX as u64 / ROLLOUT_WORDS as u64);
+        (rows / n).max(1) as usize
+    }
+
+    fn params(&self, k: usize, record: bool, total: u64, reset_counters: bool) -> Params {
+        let n = self.config.num_envs;
+        Params {
+            k: k as u32,
+            record: record as u32,
+            total_lo: total as u32,
+            total_hi: (total >> 32) as u32,
+            rows: if record { (k * n) as u32 } else { 0 },
+            reset_counters: reset_counters as u32,
+            ..self.base
+        }
+    }
+
+    /// Read the per-instance state back (exploration statistics, tests).
+    pub fn read_state(&mut self) -> Result<Vec<Inst>, DeviceError> {
+        self.bufs.read_state(&self.ctx)
+    }
+}
+
+impl Backend for WgpuBackend {
+    fn name(&self) -> &'static str {
+        "wgpu"
+    }
+    fn adapter(&self) -> String {
+        self.ctx.describe()
+    }
+    fn env_id(&self) -> EnvId {
+        self.config.env
+    }
+    fn num_envs(&self) -> usize {
+        self.config.num_envs
+    }
+    fn set_weights(&mut self, flat: &[f32]) -> anyhow::Result<()> {
+        let Policy::Mlp { shape, .. } = &self.config.policy else {
+            bail!("set_weights: this backend runs the random policy, which has no network");
+        };
+        check_weights(shape, flat)?;
+        self.bufs.write_weights(&self.ctx, flat)?;
+        Ok(())
+    }
+    fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
+        if k == 0 {
+            bail!("steps per collect must be at least 1");
+        }
+        let n = self.config.num_envs;
+        let per = self.max_steps_per_dispatch().min(k);
+        self.rollout.k = k;
+        self.rollout.resize(k * n);
+        let mut t0 = 0;
+        while t0 < k {
+            let kc = per.min(k - t0);
+            let p = self.params(kc, true, self.total_steps + (t0 * n) as u64, false);
+            self.bufs
+                .dispatch_and_read_rollout(&self.ctx, &self.program, &p, &mut self.rollout, t0 * n)?;
+            t0 += kc;
+        }
+        self.total_steps += (k * n) as u64;
+        Ok(&self.rollout)
+    }
+    fn run_steps(&mut self, k: usize) -> anyhow::Result<StepStats> {
+        if k == 0 {
+            bail!("steps per run must be at least 1");
+        }
+        let p = self.params(k, false, self.total_steps, true);
+        self.bufs.dispatch(&self.ctx, &self.program, &p)?;
+        let st = self.bufs.read_state(&self.ctx)?;
+        self.total_steps += (k * self.config.num_envs) as u64;
+        let mut s = StepStats {
+            steps: (k * self.config.num_envs) as u64,
+            ..StepStats::default()
+        };
+        for x in &st {
+            s.episodes += x.done_count as u64;
+            s.length_sum += x.done_len as u64;
+            s.return_sum += x.done_ret as f64;
+        }
+        Ok(s)
+    }
+    fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
+        if matches!(self.config.policy, Policy::Random) {
+            return Ok((1.0, 0.0));
+        }
+        let st = self.read_state()?;
+        let n = st.len().max(1) as f64;
+        let eps = st.iter().map(|x| x.eps as f64).sum::<f64>() / n;
+        let dr = st.iter().map(|x| (x.r_lt - x.r_mt).abs() as f64).sum::<f64>() / n;
+        Ok((eps as f32, dr as f32))
+    }
+}
