@@ -8,5 +8,6 @@ pub mod envs;
 pub mod explore;
 pub mod math;
 pub mod parallel;
+pub mod replay;
 pub mod rng;
 pub mod trace;

@@ -8,8 +8,8 @@
 /// 2/π, and π/2 split in three parts so `q·C1` and `q·C2` are exact for |q| < 2^12.
 const FRAC_2_PI: f32 = std::f32::consts::FRAC_2_PI;
 const PIO2_1: f32 = 1.570_312_5;
-const PIO2_2: f32 = 4.837_513e-4;
-const PIO2_3: f32 = 7.549_79e-8;
+const PIO2_2: f32 = 4.837_512_969_970_703e-4;
+const PIO2_3: f32 = 7.549_789_954_891_882e-8;
 
 /// Arithmetic the environment kernels need, implemented for f32 (shader twin) and f64 (libm, for
 /// Gymnasium parity).
@@ -27,6 +27,10 @@ pub trait Real:
     fn cos(self) -> Self {
         self.sin_cos().1
     }
+    /// cos(x − π/2). Gymnasium writes the gravity terms this way; f64 keeps the form for
+    /// bit-exactness, f32 uses sin x, because rounding π/2 to f32 biases every gravity term by
+    /// 4e-8 rad, which the chaotic swing-up amplifies (measured on the reference traces).
+    fn cos_minus_half_pi(self) -> Self;
     fn to_f32(self) -> f32;
     fn to_f64(self) -> f64;
 }
@@ -43,6 +47,10 @@ impl Real for f64 {
     #[inline(always)]
     fn cos(self) -> Self {
         f64::cos(self)
+    }
+    #[inline(always)]
+    fn cos_minus_half_pi(self) -> Self {
+        f64::cos(self - std::f64::consts::FRAC_PI_2)
     }
     #[inline(always)]
     fn to_f32(self) -> f32 {
@@ -62,6 +70,10 @@ impl Real for f32 {
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         sin_cos_f32(self)
+    }
+    #[inline(always)]
+    fn cos_minus_half_pi(self) -> Self {
+        sin_cos_f32(self).0
     }
     #[inline(always)]
     fn to_f32(self) -> f32 {
@@ -87,7 +99,11 @@ pub fn sin_cos_f32(x: f32) -> (f32, f32) {
     let swap = (qi & 1) != 0;
     let (sn, cs) = if swap { (c, s) } else { (s, c) };
     let sn = if (qi & 2) != 0 { -sn } else { sn };
-    let cs = if (qi.wrapping_add(1) & 2) != 0 { -cs } else { cs };
+    let cs = if (qi.wrapping_add(1) & 2) != 0 {
+        -cs
+    } else {
+        cs
+    };
     (sn, cs)
 }
 

@@ -1,4 +1,4 @@
-//! How many worker threads a batched CPU loop uses.
+//! How many worker threads a batched CPU loop uses, and which SIMD level it may use.
 
 /// Worker threads for `n` independent items: one per `min_chunk` items, at most the machine's
 /// parallelism (override with `VEC_TRAIN_THREADS`).
@@ -18,4 +18,11 @@ pub fn max_threads() -> usize {
                 .map(|n| n.get())
                 .unwrap_or(1)
         })
+}
+
+/// Whether this x86-64 CPU has AVX2 and FMA (cached by std), for the multiversioned hot loops.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub fn has_avx2_fma() -> bool {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 }

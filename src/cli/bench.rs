@@ -1,8 +1,216 @@
-//! `vec-train bench`. (being written)
+//! `vec-train bench`: environment throughput with random actions and auto-reset, reported as
+//! the median of several timed repetitions after a warm-up (release builds only mean anything).
+
+use crate::envs::{registry::make_cpu_env, ActionSpace, Actions, EnvId, EnvOptions, Precision};
+use crate::rng::{u32_to_unit_f32, Philox, Purpose};
+use serde::Serialize;
+use std::time::Instant;
 
 #[derive(clap::Args, Debug, Clone)]
-pub struct BenchArgs {}
+pub struct BenchArgs {
+    /// Environment id (see `vec-train envs`).
+    #[arg(long, default_value = "Acrobot-v1")]
+    pub env: String,
+    /// cpu, wgpu, or auto (wgpu if an adapter exists, else cpu).
+    #[arg(long, default_value = "cpu")]
+    pub backend: String,
+    /// Number of parallel instances N.
+    #[arg(long, default_value_t = 65536)]
+    pub envs: usize,
+    /// Batched steps per timed repetition (default: about 4 M env steps, at least 16).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Timed repetitions; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    pub repeats: usize,
+    /// Arithmetic of the CPU environment (Acrobot only; LunarLander is always f32).
+    #[arg(long, default_value = "f32")]
+    pub precision: Precision,
+    /// Steps per dispatch K of the fused backends.
+    #[arg(long, default_value_t = 128)]
+    pub steps_per_dispatch: usize,
+    /// random (env only) or mlp (fused act-and-step with a random 2×64 MLP and RBE-Softmax).
+    #[arg(long, default_value = "random")]
+    pub policy: String,
+    /// Seed of the random actions and resets.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
 
-pub fn run(_args: BenchArgs) -> anyhow::Result<i32> {
-    anyhow::bail!("not implemented yet")
+#[derive(Serialize, Debug)]
+pub struct BenchResult {
+    pub env: String,
+    pub backend: String,
+    pub envs: usize,
+    pub steps_per_sec: f64,
+    pub policy: String,
+    pub steps_per_dispatch: Option<usize>,
+    pub precision: String,
+    pub adapter: String,
+    pub repeats: usize,
+    pub steps_per_repeat: usize,
+    /// Every repetition's rate, in order.
+    pub samples: Vec<f64>,
+    pub threads: usize,
+}
+
+pub fn run(args: BenchArgs) -> anyhow::Result<i32> {
+    let env = EnvId::parse(&args.env)?;
+    anyhow::ensure!(args.envs > 0, "--envs must be at least 1 (got 0)");
+    anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1 (got 0)");
+    anyhow::ensure!(
+        matches!(args.policy.as_str(), "random" | "mlp"),
+        "unknown --policy `{}` (expected random or mlp)",
+        args.policy
+    );
+    let steps = args.steps.unwrap_or((4_194_304 / args.envs).max(16));
+    anyhow::ensure!(steps > 0, "--steps must be at least 1 (got 0)");
+    let result = if args.backend == "cpu" && args.policy == "random" {
+        bench_cpu_env(env, &args, steps)?
+    } else {
+        bench_backend(env, &args, steps)?
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&result)?);
+    } else {
+        println!(
+            "{} on {} ({}), N = {}, policy {}{}: {:.3} M env steps/s (median of {}; samples {})",
+            result.env,
+            result.backend,
+            result.adapter,
+            result.envs,
+            result.policy,
+            result
+                .steps_per_dispatch
+                .map(|k| format!(", K = {k}"))
+                .unwrap_or_default(),
+            result.steps_per_sec / 1e6,
+            result.repeats,
+            result
+                .samples
+                .iter()
+                .map(|s| format!("{:.3}", s / 1e6))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+    }
+    Ok(0)
+}
+
+/// Median of a non-empty sample.
+pub fn median(xs: &[f64]) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(|a, b| a.total_cmp(b));
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
+}
+
+/// Random actions from Philox, the same whatever the backend. Discrete: one call of
+/// (instance, t / 8, RandomAction) gives 8 actions as 16-bit fractions ⌊h·n / 2^16⌋ (bias
+/// < 2^-16), refilled every 8 steps, so the generator does not dominate the env's own cost.
+/// Continuous: one call per instance and 2 steps (4 uniforms).
+struct RandomActions {
+    rng: Philox,
+    space: ActionSpace,
+    words: Vec<[u32; 4]>,
+    discrete: Vec<u32>,
+    cont: Vec<f32>,
+}
+
+impl RandomActions {
+    fn new(rng: Philox, space: ActionSpace, n: usize) -> Self {
+        Self {
+            rng,
+            space,
+            words: vec![[0; 4]; n],
+            discrete: vec![0; n],
+            cont: vec![0.0; n * space.width()],
+        }
+    }
+
+    fn fill(&mut self, t: u32) -> Actions<'_> {
+        match self.space {
+            ActionSpace::Discrete(n) => {
+                if t % 8 == 0 {
+                    for (i, w) in self.words.iter_mut().enumerate() {
+                        *w = self.rng.u32x4(i as u32, t / 8, Purpose::RandomAction, 0);
+                    }
+                }
+                let (word, shift) = (((t % 8) / 2) as usize, 16 * (t % 2));
+                for (a, w) in self.discrete.iter_mut().zip(&self.words) {
+                    *a = (((w[word] >> shift) & 0xFFFF) * n as u32) >> 16;
+                }
+                Actions::Discrete(&self.discrete)
+            }
+            ActionSpace::Box { dim, low, high } => {
+                for (i, row) in self.cont.chunks_mut(dim).enumerate() {
+                    let u = self
+                        .rng
+                        .u32x4(i as u32, t / 2, Purpose::RandomAction, 0)
+                        .map(u32_to_unit_f32);
+                    for (j, a) in row.iter_mut().enumerate() {
+                        *a = low + (high - low) * u[(2 * (t % 2) as usize + j) % 4];
+                    }
+                }
+                Actions::Continuous(&self.cont)
+            }
+        }
+    }
+}
+
+/// Env-only throughput of the CPU `VecEnv` (actions drawn inside the timed loop).
+fn bench_cpu_env(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<BenchResult> {
+    let options = EnvOptions {
+        precision: args.precision,
+        ..EnvOptions::default()
+    };
+    let mut venv = make_cpu_env(env, args.envs, args.seed, &options)?;
+    let space = venv.action_space();
+    let mut actions = RandomActions::new(Philox::new(args.seed).derive(0xBE4C), space, args.envs);
+    let mut t = 0u32;
+    let mut run_steps = |venv: &mut dyn crate::envs::VecEnv, count: usize| -> anyhow::Result<()> {
+        for _ in 0..count {
+            venv.step(actions.fill(t))?;
+            t = t.wrapping_add(1);
+        }
+        Ok(())
+    };
+    run_steps(venv.as_mut(), steps.div_ceil(4).max(1))?; // warm-up
+    let mut samples = Vec::with_capacity(args.repeats);
+    for _ in 0..args.repeats {
+        let start = Instant::now();
+        run_steps(venv.as_mut(), steps)?;
+        samples.push((steps * args.envs) as f64 / start.elapsed().as_secs_f64());
+    }
+    Ok(BenchResult {
+        env: env.to_string(),
+        backend: "cpu".into(),
+        envs: args.envs,
+        steps_per_sec: median(&samples),
+        policy: "random".into(),
+        steps_per_dispatch: None,
+        precision: format!("{:?}", args.precision).to_lowercase(),
+        adapter: "cpu".into(),
+        repeats: args.repeats,
+        steps_per_repeat: steps,
+        samples,
+        threads: crate::parallel::max_threads(),
+    })
+}
+
+/// Fused act-and-step or WGSL throughput through a `Backend`.
+fn bench_backend(env: EnvId, args: &BenchArgs, _steps: usize) -> anyhow::Result<BenchResult> {
+    let _ = env;
+    anyhow::bail!(
+        "--backend {} --policy {} is not available in this build yet",
+        args.backend,
+        args.policy
+    )
 }

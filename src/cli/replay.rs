@@ -1,8 +1,121 @@
-//! `vec-train replay`. (being written)
+//! `vec-train replay TRACE.json`: replay a recorded Gymnasium trace open loop and report per
+//! episode the max |error| of obs, state and reward and any flag mismatch.
+//! Exit 0 when every episode is within tolerance, 1 when one is not, 2 on bad input.
+
+use crate::envs::{EnvId, Precision};
+use crate::replay::{self, ReplayReport, Tolerance};
+use crate::trace::Trace;
+use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
-pub struct ReplayArgs {}
+pub struct ReplayArgs {
+    /// A `vec-train-trace/1` JSON file (e.g. ../shared/reference/traces/acrobot-v1.json).
+    pub trace: PathBuf,
+    /// Arithmetic of the CPU environment: f64 reproduces Gymnasium, f32 is the shader's.
+    #[arg(long, default_value = "f64")]
+    pub precision: Precision,
+    /// Where to run: cpu, or wgpu (the WGSL kernels; always f32).
+    #[arg(long, default_value = "cpu")]
+    pub backend: String,
+    /// Override the max |error| tolerance (default: Acrobot 1e-9 in f64, 1e-4 in f32;
+    /// LunarLander 1e-3 until the first contact).
+    #[arg(long)]
+    pub tolerance: Option<f64>,
+    /// Override how many steps of each episode are compared (default: Acrobot f64 all, f32 100).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
 
-pub fn run(_args: ReplayArgs) -> anyhow::Result<i32> {
-    anyhow::bail!("not implemented yet")
+pub fn run(args: ReplayArgs) -> anyhow::Result<i32> {
+    let trace = Trace::load(&args.trace)?;
+    let precision = if args.backend == "wgpu" {
+        Precision::F32
+    } else {
+        args.precision
+    };
+    let mut tol = Tolerance::default_for(trace.env, precision);
+    if let Some(t) = args.tolerance {
+        anyhow::ensure!(
+            t.is_finite() && t >= 0.0,
+            "--tolerance must be a finite number ≥ 0 (got {t})"
+        );
+        tol.max_error = t;
+    }
+    if let Some(s) = args.steps {
+        anyhow::ensure!(s > 0, "--steps must be at least 1");
+        tol.steps = Some(s);
+    }
+    let report = match args.backend.as_str() {
+        "cpu" => replay::replay_cpu(&trace, precision, tol)?,
+        "wgpu" => replay_wgpu(&trace, tol)?,
+        other => anyhow::bail!("unknown backend `{other}` for replay (expected cpu or wgpu)"),
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_table(&report);
+    }
+    Ok(if report.pass { 0 } else { 1 })
+}
+
+fn replay_wgpu(trace: &Trace, tol: Tolerance) -> anyhow::Result<ReplayReport> {
+    anyhow::ensure!(
+        trace.env == EnvId::Acrobot,
+        "replay on the wgpu backend supports Acrobot-v1 only (got {})",
+        trace.env
+    );
+    let _ = tol;
+    anyhow::bail!("replay on the wgpu backend is not available in this build yet")
+}
+
+fn print_table(r: &ReplayReport) {
+    let window = match r.tolerance.steps {
+        Some(s) => format!("first {s} steps"),
+        None => "whole episodes".into(),
+    };
+    println!(
+        "{} replay, {} on {}, tolerance {:e} over {}",
+        r.env, r.precision, r.backend, r.tolerance.max_error, window
+    );
+    println!(
+        "{:>3} {:>5} {:>10} {:>6} {:>8} {:>12} {:>12} {:>12} {:>6}  result",
+        "ep",
+        "seed",
+        "policy",
+        "length",
+        "compared",
+        "max|obs|",
+        "max|state|",
+        "max|reward|",
+        "flags"
+    );
+    for e in &r.episodes {
+        println!(
+            "{:>3} {:>5} {:>10} {:>6} {:>8} {:>12.3e} {:>12.3e} {:>12.3e} {:>6}  {}{}",
+            e.index,
+            e.seed,
+            e.policy,
+            e.length,
+            e.steps_compared,
+            e.max_obs_error,
+            e.max_state_error,
+            e.max_reward_error,
+            e.flag_mismatches,
+            if e.pass { "ok" } else { "FAIL" },
+            e.note
+                .as_ref()
+                .map(|n| format!("  ({n})"))
+                .unwrap_or_default()
+        );
+    }
+    let failed = r.episodes.iter().filter(|e| !e.pass).count();
+    println!(
+        "{}: {} of {} episodes within tolerance",
+        if r.pass { "PASS" } else { "FAIL" },
+        r.episodes.len() - failed,
+        r.episodes.len()
+    );
 }

@@ -44,8 +44,8 @@ impl std::str::FromStr for RewardKind {
 }
 
 /// §A.5 "book" dynamics: derivatives of [θ1, θ2, θ̇1, θ̇2] under torque `a`.
-/// The constants are folded as in the spec (m = l = 1, lc = 0.5, I = 1, g = 9.8); `cos(x − π/2)`
-/// is kept as Gymnasium writes it, for bit-exactness in f64.
+/// The constants are written out as Gymnasium does (m = l = 1, lc = 0.5, I = 1, g = 9.8);
+/// `cos(x − π/2)` is Gymnasium's form in f64 and sin x in f32 (see `Real::cos_minus_half_pi`).
 #[inline(always)]
 fn dsdt<R: Real>(s: [R; 4], a: R) -> [R; 4] {
     let [theta1, theta2, dtheta1, dtheta2] = s;
@@ -59,14 +59,14 @@ fn dsdt<R: Real>(s: [R; 4], a: R) -> [R; 4] {
         R::lit(1.0),
         R::lit(9.8),
     );
-    let half_pi = R::lit(std::f64::consts::FRAC_PI_2);
     let (sin_t2, cos_t2) = theta2.sin_cos();
-    let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + R::lit(2.0) * l1 * lc2 * cos_t2) + i1 + i2;
+    let d1 =
+        m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + R::lit(2.0) * l1 * lc2 * cos_t2) + i1 + i2;
     let d2 = m2 * (lc2 * lc2 + l1 * lc2 * cos_t2) + i2;
-    let phi2 = m2 * lc2 * g * (theta1 + theta2 - half_pi).cos();
+    let phi2 = m2 * lc2 * g * (theta1 + theta2).cos_minus_half_pi();
     let phi1 = -m2 * l1 * lc2 * dtheta2 * dtheta2 * sin_t2
         - R::lit(2.0) * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin_t2
-        + (m1 * lc1 + m2 * l1) * g * (theta1 - half_pi).cos()
+        + (m1 * lc1 + m2 * l1) * g * theta1.cos_minus_half_pi()
         + phi2;
     let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * dtheta1 * dtheta1 * sin_t2 - phi2)
         / (m2 * lc2 * lc2 + i2 - d2 * d2 / d1);
@@ -76,7 +76,12 @@ fn dsdt<R: Real>(s: [R; 4], a: R) -> [R; 4] {
 
 #[inline(always)]
 fn axpy<R: Real>(y: [R; 4], h: R, k: [R; 4]) -> [R; 4] {
-    [y[0] + h * k[0], y[1] + h * k[1], y[2] + h * k[2], y[3] + h * k[3]]
+    [
+        y[0] + h * k[0],
+        y[1] + h * k[1],
+        y[2] + h * k[2],
+        y[3] + h * k[3],
+    ]
 }
 
 /// Wrap into [−π, π] (Gymnasium: `while x > π: x -= 2π; while x < −π: x += 2π`). Two
@@ -208,9 +213,11 @@ impl<R: Real> Soa<R> {
 /// Instances per parallel work item: large enough to amortise the fork, small enough to balance.
 const PAR_CHUNK: usize = 4096;
 
-/// The physics pass over one contiguous slice of instances: branch-free per lane (vectorises).
+/// The physics pass over one contiguous slice of instances: branch-free per lane, so LLVM
+/// vectorises it (every slice is re-cut to the same length to drop bounds checks).
 #[allow(clippy::too_many_arguments)]
-fn physics_pass<R: Real + Send + Sync>(
+#[inline(always)]
+fn physics_pass_body<R: Real>(
     kind: RewardKind,
     th1: &mut [R],
     th2: &mut [R],
@@ -222,6 +229,9 @@ fn physics_pass<R: Real + Send + Sync>(
     term_out: &mut [u32],
 ) {
     let n = th1.len();
+    let (th2, dth1, dth2) = (&mut th2[..n], &mut dth1[..n], &mut dth2[..n]);
+    let (actions, reward_out, term_out) = (&actions[..n], &mut reward_out[..n], &mut term_out[..n]);
+    let obs = &mut obs[..n * OBS_DIM];
     for i in 0..n {
         let s = [th1[i], th2[i], dth1[i], dth2[i]];
         let torque = R::lit(actions[i] as f64 - 1.0);
@@ -233,8 +243,58 @@ fn physics_pass<R: Real + Send + Sync>(
         dth2[i] = ns[3];
         reward_out[i] = reward(kind, ns, terminated).to_f32();
         term_out[i] = terminated as u32;
-        obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&observe(ns));
+        let o = observe(ns);
+        for j in 0..OBS_DIM {
+            obs[i * OBS_DIM + j] = o[j];
+        }
     }
+}
+
+/// The same pass compiled for AVX2 + FMA (8 f32 lanes). No `mul_add` is written and Rust never
+/// contracts `a * b + c`, so the results are bit-identical to the baseline build.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn physics_pass_avx2<R: Real>(
+    kind: RewardKind,
+    th1: &mut [R],
+    th2: &mut [R],
+    dth1: &mut [R],
+    dth2: &mut [R],
+    actions: &[u32],
+    obs: &mut [f32],
+    reward_out: &mut [f32],
+    term_out: &mut [u32],
+) {
+    physics_pass_body(
+        kind, th1, th2, dth1, dth2, actions, obs, reward_out, term_out,
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn physics_pass<R: Real>(
+    kind: RewardKind,
+    th1: &mut [R],
+    th2: &mut [R],
+    dth1: &mut [R],
+    dth2: &mut [R],
+    actions: &[u32],
+    obs: &mut [f32],
+    reward_out: &mut [f32],
+    term_out: &mut [u32],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::parallel::has_avx2_fma() {
+        // SAFETY: the CPU supports AVX2 and FMA (checked at run time just above).
+        unsafe {
+            return physics_pass_avx2(
+                kind, th1, th2, dth1, dth2, actions, obs, reward_out, term_out,
+            );
+        }
+    }
+    physics_pass_body(
+        kind, th1, th2, dth1, dth2, actions, obs, reward_out, term_out,
+    )
 }
 
 /// Run `physics_pass` over all instances, split over the available cores.
@@ -411,7 +471,12 @@ mod tests {
             -0.3585253877533655,
         ];
         for j in 0..4 {
-            assert!((s1[j] - want[j]).abs() < 1e-15, "{j}: {} vs {}", s1[j], want[j]);
+            assert!(
+                (s1[j] - want[j]).abs() < 1e-15,
+                "{j}: {} vs {}",
+                s1[j],
+                want[j]
+            );
         }
     }
 
@@ -423,7 +488,6 @@ mod tests {
                 assert!((-0.1..0.1).contains(&x), "{x}");
             }
         }
-
     }
 
     #[test]

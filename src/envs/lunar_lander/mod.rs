@@ -38,7 +38,9 @@ impl LunarLanderVec {
         _options: LunarOptions,
     ) -> Result<Self, EnvError> {
         let _ = continuous;
-        Err(EnvError::Invalid("LunarLander is not implemented yet".into()))
+        Err(EnvError::Invalid(
+            "LunarLander is not implemented yet".into(),
+        ))
     }
 }
 
@@ -61,5 +63,18 @@ impl VecEnv for LunarLanderVec {
     }
     fn step(&mut self, _actions: Actions<'_>) -> Result<&StepBatch, EnvError> {
         Ok(&self.out)
+    }
+}
+
+/// PLACEHOLDER replay (issue 4 replaces this module).
+pub mod replay {
+    use super::LunarOptions;
+    pub fn replay_episode(
+        _continuous: bool,
+        _index: usize,
+        _episode: &serde_json::Value,
+        _options: &LunarOptions,
+    ) -> Result<crate::trace::EpisodeReport, String> {
+        Err("LunarLander replay is not implemented yet".into())
     }
 }

@@ -1,0 +1,97 @@
+//! Open-loop replay of recorded Gymnasium episodes through the project's environments
+//! (`vec-train replay`): the reset state (and for LunarLander the terrain, force and dispersion
+//! draws) comes from the trace, the actions are fed as recorded, and every step is compared.
+
+pub mod acrobot;
+
+use crate::envs::{EnvId, Precision};
+use crate::trace::{EpisodeReport, Trace, TraceError};
+use serde::Serialize;
+
+/// Which tolerances a replay checks, and over how many steps of each episode.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Tolerance {
+    /// Max |error| allowed on obs, state and reward.
+    pub max_error: f64,
+    /// Compare only the first `steps` steps of an episode (None: the whole episode).
+    pub steps: Option<usize>,
+}
+
+impl Tolerance {
+    /// The defaults of issue 2 / issue 4: Acrobot 1e-9 over whole episodes in f64, 1e-4 over the
+    /// first 100 steps in f32; LunarLander 1e-3 until the first contact event.
+    pub fn default_for(env: EnvId, precision: Precision) -> Tolerance {
+        match (env, precision) {
+            (EnvId::Acrobot, Precision::F64) => Tolerance {
+                max_error: 1e-9,
+                steps: None,
+            },
+            (EnvId::Acrobot, Precision::F32) => Tolerance {
+                max_error: 1e-4,
+                steps: Some(100),
+            },
+            _ => Tolerance {
+                max_error: 1e-3,
+                steps: None,
+            },
+        }
+    }
+}
+
+/// The whole replay result.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReplayReport {
+    pub env: String,
+    pub precision: String,
+    pub backend: String,
+    pub tolerance: Tolerance,
+    pub pass: bool,
+    pub episodes: Vec<EpisodeReport>,
+}
+
+/// Replay every episode of `trace` on the CPU.
+pub fn replay_cpu(
+    trace: &Trace,
+    precision: Precision,
+    tol: Tolerance,
+) -> Result<ReplayReport, TraceError> {
+    let mut episodes = Vec::with_capacity(trace.episodes.len());
+    for (i, ep) in trace.episodes.iter().enumerate() {
+        let rep = match trace.env {
+            EnvId::Acrobot => acrobot::replay_episode(i, ep, precision, tol),
+            EnvId::LunarLander | EnvId::LunarLanderContinuous => {
+                crate::envs::lunar_lander::replay::replay_episode(
+                    trace.env == EnvId::LunarLanderContinuous,
+                    i,
+                    ep,
+                    &crate::envs::lunar_lander::LunarOptions::default(),
+                )
+            }
+        }
+        .map_err(|why| trace.episode_error(i, why))?;
+        episodes.push(rep);
+    }
+    Ok(ReplayReport {
+        env: trace.env.to_string(),
+        precision: format!("{precision:?}").to_lowercase(),
+        backend: "cpu".into(),
+        tolerance: tol,
+        pass: episodes.iter().all(|e| e.pass),
+        episodes,
+    })
+}
+
+/// Largest |a − b| over two equal-length slices (NaN counts as infinitely wrong).
+pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| {
+            let d = (x - y).abs();
+            if d.is_nan() {
+                f64::INFINITY
+            } else {
+                d
+            }
+        })
+        .fold(0.0, f64::max)
+}
