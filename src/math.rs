@@ -8,7 +8,9 @@
 /// 2/π, and π/2 split in three parts so `q·C1` and `q·C2` are exact for |q| < 2^12.
 const FRAC_2_PI: f32 = std::f32::consts::FRAC_2_PI;
 const PIO2_1: f32 = 1.570_312_5;
+#[allow(clippy::excessive_precision)] // Cephes' decimal value, kept as published
 const PIO2_2: f32 = 4.837_512_969_970_703e-4;
+#[allow(clippy::excessive_precision)]
 const PIO2_3: f32 = 7.549_789_954_891_882e-8;
 
 /// Arithmetic the environment kernels need, implemented for f32 (shader twin) and f64 (libm, for

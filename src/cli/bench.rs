@@ -138,7 +138,7 @@ impl RandomActions {
     fn fill(&mut self, t: u32) -> Actions<'_> {
         match self.space {
             ActionSpace::Discrete(n) => {
-                if t % 8 == 0 {
+                if t.is_multiple_of(8) {
                     for (i, w) in self.words.iter_mut().enumerate() {
                         *w = self.rng.u32x4(i as u32, t / 8, Purpose::RandomAction, 0);
                     }

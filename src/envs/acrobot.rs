@@ -461,6 +461,7 @@ mod tests {
 
     /// envs.md §A.5 example: seed 0's f32 reset state, action 0 → the recorded next state.
     #[test]
+    #[allow(clippy::excessive_precision)] // the spec's printed f32 values
     fn spec_example_step_f64() {
         let s0 = [0.027392337f32, -0.046042658, -0.091805294, -0.096694469].map(|x| x as f64);
         let s1 = step_state(s0, -1.0f64);
@@ -518,5 +519,40 @@ mod tests {
             env.step(Actions::Discrete(&[0])),
             Err(EnvError::ActionCount { .. })
         ));
+    }
+}
+
+#[cfg(test)]
+mod batch_tests {
+    use super::*;
+
+    /// The batched, multiversioned (AVX2) physics pass gives bit-identical results to stepping
+    /// each instance with the scalar `step_state`, auto-resets included.
+    #[test]
+    fn batched_equals_scalar_per_instance() {
+        let n = 37; // not a multiple of the SIMD width
+        let mut env = AcrobotVec::new(n, 9, Precision::F32, RewardKind::Gymnasium);
+        let rng = Philox::new(9);
+        let mut scalar: Vec<[f32; 4]> = (0..n).map(|i| reset_state(&rng, i as u32, 0)).collect();
+        let mut steps = vec![0u32; n];
+        let mut global = vec![0u32; n];
+        for t in 0..1200u32 {
+            let acts: Vec<u32> = (0..n as u32).map(|i| (i * 7 + t * 3) % 3).collect();
+            let out = env.step(Actions::Discrete(&acts)).unwrap().clone();
+            for i in 0..n {
+                let s = step_state(scalar[i], acts[i] as f32 - 1.0);
+                global[i] += 1;
+                steps[i] += 1;
+                let term = height(s) > 1.0;
+                assert_eq!(out.final_obs[i * 6..i * 6 + 6], observe(s), "t {t} i {i}");
+                assert_eq!(out.terminated[i], term as u32);
+                scalar[i] = s;
+                if term || steps[i] == 500 {
+                    scalar[i] = reset_state(&rng, i as u32, global[i]);
+                    steps[i] = 0;
+                }
+                assert_eq!(out.obs[i * 6..i * 6 + 6], observe(scalar[i]));
+            }
+        }
     }
 }

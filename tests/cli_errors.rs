@@ -1,0 +1,196 @@
+//! Bad input gets one clear line on stderr naming the problem and exit code 2, never a panic
+//! (issue 2 §Bad input). Good input of the same commands exits 0.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn vec_train(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vec-train"))
+        .args(args)
+        .env("VEC_TRAIN_THREADS", "1")
+        .output()
+        .expect("run vec-train")
+}
+
+fn temp_file(name: &str, contents: &str) -> PathBuf {
+    let p = std::env::temp_dir().join(format!("vec-train-test-{}-{name}", std::process::id()));
+    std::fs::write(&p, contents).unwrap();
+    p
+}
+
+/// Exit code 2 and exactly one stderr line containing every needle; no panic message.
+fn assert_bad_input(out: &Output, needles: &[&str]) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "one line: {stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "`{n}` not in: {stderr}");
+    }
+}
+
+#[test]
+fn replay_missing_file() {
+    let out = vec_train(&["replay", "/nonexistent/trace.json"]);
+    assert_bad_input(&out, &["cannot read trace", "/nonexistent/trace.json"]);
+}
+
+#[test]
+fn replay_not_json() {
+    let p = temp_file("notjson.json", "this is { not json");
+    let out = vec_train(&["replay", p.to_str().unwrap()]);
+    assert_bad_input(&out, &["is not JSON"]);
+}
+
+#[test]
+fn replay_json_of_another_format() {
+    let p = temp_file(
+        "other.json",
+        r#"{"format": "gym-monitor/2", "episodes": []}"#,
+    );
+    let out = vec_train(&["replay", p.to_str().unwrap()]);
+    assert_bad_input(&out, &["not a vec-train-trace/1 file", "gym-monitor/2"]);
+    let p = temp_file("noformat.json", r#"[1, 2, 3]"#);
+    assert_bad_input(
+        &vec_train(&["replay", p.to_str().unwrap()]),
+        &["no \"format\""],
+    );
+}
+
+#[test]
+fn replay_unknown_env_lists_known_ids() {
+    let p = temp_file(
+        "cartpole.json",
+        r#"{"format": "vec-train-trace/1", "env": "CartPole-v1", "episodes": [{}]}"#,
+    );
+    let out = vec_train(&["replay", p.to_str().unwrap()]);
+    assert_bad_input(
+        &out,
+        &[
+            "CartPole-v1",
+            "Acrobot-v1",
+            "LunarLander-v3",
+            "LunarLanderContinuous-v3",
+        ],
+    );
+}
+
+#[test]
+fn replay_malformed_episode_names_it() {
+    let p = temp_file(
+        "badep.json",
+        r#"{"format": "vec-train-trace/1", "env": "Acrobot-v1",
+            "episodes": [{"reset": {"state": [0, 0, 0]}, "steps": {}}]}"#,
+    );
+    let out = vec_train(&["replay", p.to_str().unwrap()]);
+    assert_bad_input(&out, &["episode 0", "reset.state"]);
+}
+
+#[test]
+fn bench_zero_envs() {
+    assert_bad_input(
+        &vec_train(&["bench", "--envs", "0"]),
+        &["--envs must be at least 1"],
+    );
+}
+
+#[test]
+fn bench_unknown_env_lists_known_ids() {
+    let out = vec_train(&["bench", "--env", "Pendulum-v1", "--envs", "4"]);
+    assert_bad_input(
+        &out,
+        &["Pendulum-v1", "Acrobot-v1", "LunarLanderContinuous-v3"],
+    );
+}
+
+#[test]
+fn replay_reference_trace_json_passes() {
+    let out = vec_train(&[
+        "replay",
+        "../shared/reference/traces/acrobot-v1.json",
+        "--precision",
+        "f64",
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["pass"], true);
+    let eps = v["episodes"].as_array().unwrap();
+    assert_eq!(eps.len(), 15);
+    for e in eps {
+        assert!(e["max_obs_error"].as_f64().unwrap() <= 1e-9);
+        assert!(e["max_reward_error"].as_f64().unwrap() <= 1e-9);
+        assert_eq!(e["flag_mismatches"], 0);
+    }
+}
+
+#[test]
+fn replay_out_of_tolerance_exits_1() {
+    // f32 arithmetic cannot meet the f64 tolerance: a failing comparison, not bad input.
+    let out = vec_train(&[
+        "replay",
+        "../shared/reference/traces/acrobot-v1.json",
+        "--precision",
+        "f32",
+        "--tolerance",
+        "1e-9",
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["pass"], false);
+}
+
+#[test]
+fn bench_json_has_the_named_fields() {
+    let out = vec_train(&[
+        "bench",
+        "--env",
+        "Acrobot-v1",
+        "--backend",
+        "cpu",
+        "--envs",
+        "64",
+        "--steps",
+        "20",
+        "--repeats",
+        "2",
+        "--json",
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["env"], "Acrobot-v1");
+    assert_eq!(v["backend"], "cpu");
+    assert_eq!(v["envs"], 64);
+    assert!(v["steps_per_sec"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn envs_lists_ids_spaces_and_backends() {
+    let out = vec_train(&["envs"]);
+    assert_eq!(out.status.code(), Some(0));
+    let s = String::from_utf8_lossy(&out.stdout);
+    for needle in [
+        "Acrobot-v1",
+        "Discrete(3)",
+        "LunarLander-v3",
+        "Discrete(4)",
+        "cpu",
+    ] {
+        assert!(s.contains(needle), "{needle} missing in {s}");
+    }
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for sub in ["train", "eval", "replay", "bench", "envs", "heuristic"] {
+        let out = vec_train(&[sub, "--help"]);
+        assert_eq!(out.status.code(), Some(0), "{sub} --help");
+        assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
+    }
+}
