@@ -9,5 +9,6 @@ pub mod explore;
 pub mod math;
 pub mod parallel;
 pub mod replay;
+pub mod report;
 pub mod rng;
 pub mod trace;

@@ -1,0 +1,3 @@
+//! Reports over runs: the paper's statistics (`stats`).
+
+pub mod stats;
