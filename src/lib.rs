@@ -8,5 +8,7 @@ pub mod envs;
 pub mod explore;
 pub mod math;
 pub mod parallel;
+pub mod replay;
+pub mod report;
 pub mod rng;
 pub mod trace;

@@ -34,7 +34,9 @@ impl std::str::FromStr for BackendChoice {
             "auto" => Ok(Self::Auto),
             "wgpu" => Ok(Self::Wgpu),
             "cpu" => Ok(Self::Cpu),
-            o => Err(format!("unknown backend `{o}` (expected auto, wgpu or cpu)")),
+            o => Err(format!(
+                "unknown backend `{o}` (expected auto, wgpu or cpu)"
+            )),
         }
     }
 }
@@ -83,7 +85,10 @@ pub enum Policy {
     /// Uniform random actions (env-only benchmark, random baseline).
     Random,
     /// The acting MLP's Q-values fed to the exploration strategy.
-    Mlp { shape: MlpShape, strategy: StrategyConfig },
+    Mlp {
+        shape: MlpShape,
+        strategy: StrategyConfig,
+    },
 }
 
 /// Everything a backend needs to build its instances.
@@ -202,4 +207,15 @@ pub trait Backend {
         let r = self.collect(k)?;
         Ok(StepStats::of_rollout(r))
     }
+}
+
+/// The backends this machine offers, each with a one-line status (adapter or why not).
+pub fn available_backends() -> Vec<(&'static str, String)> {
+    vec![
+        (
+            "cpu",
+            format!("available ({} threads)", crate::parallel::max_threads()),
+        ),
+        ("wgpu", "not built yet".to_string()),
+    ]
 }
