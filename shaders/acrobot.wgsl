@@ -4,7 +4,6 @@
 
 const ACRO_PI: f32 = 3.141592653589793f;
 const ACRO_TAU: f32 = 6.283185307179586f;
-const ACRO_HALF_PI: f32 = 1.5707963267948966f;
 const ACRO_DT: f32 = 0.2f;
 const ACRO_HALF_DT: f32 = 0.1f;
 // h / 6 of the RK4 combination, as the Rust code computes it in f32.
@@ -31,10 +30,11 @@ fn acrobot_dsdt(s: vec4<f32>, a: f32) -> vec4<f32> {
     let cos_t2 = sc2.y;
     let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * cos_t2) + i1 + i2;
     let d2 = m2 * (lc2 * lc2 + l1 * lc2 * cos_t2) + i2;
-    let phi2 = m2 * lc2 * g * sin_cos_f32(theta1 + theta2 - ACRO_HALF_PI).y;
+    // cos(x − π/2) of Gymnasium is sin x in f32 (`Real::cos_minus_half_pi` in src/math.rs).
+    let phi2 = m2 * lc2 * g * sin_cos_f32(theta1 + theta2).x;
     let phi1 = -m2 * l1 * lc2 * dtheta2 * dtheta2 * sin_t2
         - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin_t2
-        + (m1 * lc1 + m2 * l1) * g * sin_cos_f32(theta1 - ACRO_HALF_PI).y
+        + (m1 * lc1 + m2 * l1) * g * sin_cos_f32(theta1).x
         + phi2;
     let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * dtheta1 * dtheta1 * sin_t2 - phi2)
         / (m2 * lc2 * lc2 + i2 - d2 * d2 / d1);

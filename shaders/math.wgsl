@@ -3,8 +3,8 @@
 
 const FRAC_2_PI: f32 = 0.63661977236758134f;
 const PIO2_1: f32 = 1.5703125f;
-const PIO2_2: f32 = 4.837513e-4f;
-const PIO2_3: f32 = 7.54979e-8f;
+const PIO2_2: f32 = 4.837512969970703e-4f;
+const PIO2_3: f32 = 7.549789954891882e-8f;
 
 fn sin_cos_f32(x: f32) -> vec2<f32> {
     // Quadrant q = round(x·2/π), ties to even, and r = x − q·π/2 in three parts.

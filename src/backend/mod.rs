@@ -216,6 +216,12 @@ pub fn available_backends() -> Vec<(&'static str, String)> {
             "cpu",
             format!("available ({} threads)", crate::parallel::max_threads()),
         ),
-        ("wgpu", "not built yet".to_string()),
+        (
+            "wgpu",
+            match wgpu::device::GpuContext::open() {
+                Ok(ctx) => format!("available: {}", ctx.describe()),
+                Err(e) => format!("unavailable: {e}"),
+            },
+        ),
     ]
 }
