@@ -2,11 +2,15 @@
 //! (ε-greedy, Softmax, RBE-Softmax, VDBE-Softmax) and learners (DQN, DDPG), with a WGSL compute
 //! backend and a plain-Rust CPU backend that compute the same things.
 
+pub mod agents;
 pub mod backend;
 pub mod cli;
+pub mod config;
 pub mod envs;
+pub mod eval;
 pub mod explore;
 pub mod math;
 pub mod parallel;
 pub mod rng;
 pub mod trace;
+pub mod train;

@@ -1,12 +1,87 @@
-//! `vec-train eval`. PLACEHOLDER: issue 5 replaces this file.
+//! `vec-train eval --checkpoint PATH [--episodes 100] [--json]`: score a saved policy greedily
+//! on fresh instances. The network shape and env come from the run's `config.toml` beside the
+//! checkpoint, or from `--config`.
+
+use crate::config::TrainConfig;
+use crate::eval::{load_checkpoint, Evaluator};
+use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
-    /// Checkpoint to score.
+    /// Checkpoint to score (`runs/<name>/checkpoint.safetensors`).
     #[arg(long)]
-    pub checkpoint: std::path::PathBuf,
+    pub checkpoint: PathBuf,
+    /// Config describing the env and network (default: config.toml beside the checkpoint).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Greedy episodes to play.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Seed of the evaluation instances (default: the config's seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
-pub fn run(_args: EvalArgs) -> anyhow::Result<i32> {
-    anyhow::bail!("eval is not implemented yet")
+pub fn run(args: EvalArgs) -> anyhow::Result<i32> {
+    anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1 (got 0)");
+    let cfg_path = match &args.config {
+        Some(p) => p.clone(),
+        None => {
+            let p = args
+                .checkpoint
+                .parent()
+                .map(|d| d.join("config.toml"))
+                .unwrap_or_else(|| PathBuf::from("config.toml"));
+            anyhow::ensure!(
+                p.exists(),
+                "no config.toml beside `{}`; pass --config with the run's config",
+                args.checkpoint.display()
+            );
+            p
+        }
+    };
+    let cfg = TrainConfig::load(&cfg_path)?;
+    cfg.validate(&cfg_path.display().to_string())?;
+    let env = cfg.env_id();
+    let n_actions = match env.action_space() {
+        crate::envs::ActionSpace::Discrete(n) => n,
+        _ => anyhow::bail!("{env} has continuous actions; this checkpoint is not a DQN policy"),
+    };
+    let shape = cfg.dqn.shape(env.obs_dim(), n_actions);
+    let weights = load_checkpoint(&args.checkpoint, &shape, "q")?;
+    let seed = args.seed.unwrap_or(cfg.seed);
+    let ev = Evaluator::new(env, cfg.env_options(), args.episodes, seed);
+    // Round u32::MAX: a stream no training-time evaluation (rounds 0, 1, …) uses.
+    let r = ev.evaluate(&shape, &weights, u32::MAX)?;
+    if args.json {
+        let v = serde_json::json!({
+            "checkpoint": args.checkpoint.display().to_string(),
+            "env": env.as_str(),
+            "episodes": r.episodes,
+            "seed": seed,
+            "mean": r.mean,
+            "std": r.std,
+            "min": r.min,
+            "max": r.max,
+            "mean_length": r.mean_length,
+            "solved_threshold": env.reward_threshold(),
+            "returns": r.returns,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "{}: {} greedy episodes on {env}: mean {:.2} ± {:.2} (min {}, max {}, mean length {:.1})",
+            args.checkpoint.display(),
+            r.episodes,
+            r.mean,
+            r.std,
+            r.min,
+            r.max,
+            r.mean_length
+        );
+    }
+    Ok(0)
 }

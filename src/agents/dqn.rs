@@ -1,0 +1,460 @@
+//! The DQN learner on candle (method.md §3; Mnih et al. 2015, with van Hasselt et al. 2016's
+//! Double-DQN target as an option): online Q-network, target network (hard copy every
+//! `target_update` updates, or Polyak averaging), Adam, Huber loss, gradient-norm clipping.
+//!
+//! TD target (one step):  y = r + γ · (1 − terminated) · Q_target(s', a*),
+//!   a* = argmax_a Q_target(s', a)            (DQN)
+//!   a* = argmax_a Q_online(s', a)            (Double DQN)
+//! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
+
+use super::nets::{forward_flat, NetError, QNetwork};
+use super::replay::Batch;
+use crate::backend::MlpShape;
+use crate::rng::Philox;
+use candle_core::{Device, Tensor, D};
+use candle_nn::{AdamW, Optimizer, ParamsAdamW};
+use serde::{Deserialize, Serialize};
+
+/// Learner and loop hyper-parameters (the `[dqn]` table of a config).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DqnConfig {
+    /// Hidden layer widths of the Q-network MLP (ReLU).
+    pub hidden: Vec<usize>,
+    pub learning_rate: f64,
+    /// Discount γ ∈ [0, 1].
+    pub gamma: f32,
+    pub batch_size: usize,
+    pub buffer_size: usize,
+    /// Transitions collected (all instances together) before the first gradient update.
+    pub learning_starts: usize,
+    /// K: env steps per instance per `collect` call.
+    pub rollout_steps: usize,
+    /// U: gradient updates after each collect. Exclusive with `replay_ratio`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub updates_per_collect: Option<usize>,
+    /// Sampled transitions per collected transition; U = round(ratio · K · N / batch), ≥ 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replay_ratio: Option<f64>,
+    /// Hard target update every this many gradient updates (ignored with `polyak_tau`).
+    pub target_update: usize,
+    /// Polyak rate: target ← τ·online + (1 − τ)·target after every update, τ ∈ (0, 1].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polyak_tau: Option<f64>,
+    /// Huber loss threshold δ (SB3's smooth-L1: δ = 1).
+    pub huber_delta: f64,
+    /// Clip the global gradient L2 norm to this (SB3 DQN: 10). 0 disables clipping.
+    pub max_grad_norm: f64,
+    pub double_dqn: bool,
+    /// Adam ε (PyTorch default 1e-8).
+    #[serde(default = "default_adam_eps")]
+    pub adam_eps: f64,
+}
+
+fn default_adam_eps() -> f64 {
+    1e-8
+}
+
+impl Default for DqnConfig {
+    /// CleanRL/SB3-zoo style values for Acrobot-v1 (method.md §3); `configs/default.toml`
+    /// holds the tuned ones for 4096 instances.
+    fn default() -> Self {
+        Self {
+            hidden: vec![64, 64],
+            learning_rate: 6.3e-4,
+            gamma: 0.99,
+            batch_size: 128,
+            buffer_size: 50_000,
+            learning_starts: 1_000,
+            rollout_steps: 1,
+            updates_per_collect: Some(1),
+            replay_ratio: None,
+            target_update: 250,
+            polyak_tau: None,
+            huber_delta: 1.0,
+            max_grad_norm: 10.0,
+            double_dqn: false,
+            adam_eps: 1e-8,
+        }
+    }
+}
+
+impl DqnConfig {
+    /// Range checks; the message names the field (as `dqn.<field>`) and the allowed range.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return Err(format!("dqn.gamma = {} is outside [0, 1]", self.gamma));
+        }
+        if !(self.learning_rate > 0.0 && self.learning_rate.is_finite()) {
+            return Err(format!(
+                "dqn.learning_rate = {} must be a finite number > 0",
+                self.learning_rate
+            ));
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return Err(format!(
+                "dqn.hidden = {:?} must list at least one layer width, each ≥ 1",
+                self.hidden
+            ));
+        }
+        for (name, v) in [
+            ("batch_size", self.batch_size),
+            ("buffer_size", self.buffer_size),
+            ("rollout_steps", self.rollout_steps),
+            ("target_update", self.target_update),
+        ] {
+            if v == 0 {
+                return Err(format!("dqn.{name} = 0 must be ≥ 1"));
+            }
+        }
+        if self.buffer_size < self.batch_size {
+            return Err(format!(
+                "dqn.buffer_size = {} is smaller than dqn.batch_size = {}; it must be ≥ batch_size",
+                self.buffer_size, self.batch_size
+            ));
+        }
+        match (self.updates_per_collect, self.replay_ratio) {
+            (Some(_), Some(_)) => {
+                return Err(
+                    "dqn.updates_per_collect and dqn.replay_ratio are exclusive; set one".into(),
+                )
+            }
+            (None, None) => {
+                return Err("dqn: set updates_per_collect (≥ 0) or replay_ratio (> 0)".into())
+            }
+            (None, Some(r)) if !(r > 0.0 && r.is_finite()) => {
+                return Err(format!("dqn.replay_ratio = {r} must be a finite number > 0"))
+            }
+            _ => {}
+        }
+        if let Some(t) = self.polyak_tau {
+            if !(t > 0.0 && t <= 1.0) {
+                return Err(format!("dqn.polyak_tau = {t} is outside (0, 1]"));
+            }
+        }
+        if !(self.huber_delta > 0.0 && self.huber_delta.is_finite()) {
+            return Err(format!(
+                "dqn.huber_delta = {} must be a finite number > 0",
+                self.huber_delta
+            ));
+        }
+        if !(self.max_grad_norm >= 0.0 && self.max_grad_norm.is_finite()) {
+            return Err(format!(
+                "dqn.max_grad_norm = {} must be ≥ 0 (0 disables clipping)",
+                self.max_grad_norm
+            ));
+        }
+        if !(self.adam_eps > 0.0 && self.adam_eps.is_finite()) {
+            return Err(format!("dqn.adam_eps = {} must be > 0", self.adam_eps));
+        }
+        Ok(())
+    }
+
+    /// U for a collect of `rows` transitions.
+    pub fn updates_for(&self, rows: usize) -> usize {
+        match (self.updates_per_collect, self.replay_ratio) {
+            (Some(u), _) => u,
+            (None, Some(r)) => ((r * rows as f64 / self.batch_size as f64).round() as usize).max(1),
+            (None, None) => 0,
+        }
+    }
+
+    /// The Q-network shape for an env with `obs_dim` inputs and `n_actions` outputs.
+    pub fn shape(&self, obs_dim: usize, n_actions: usize) -> MlpShape {
+        let mut sizes = vec![obs_dim];
+        sizes.extend_from_slice(&self.hidden);
+        sizes.push(n_actions);
+        MlpShape::new(sizes)
+    }
+}
+
+/// What one gradient update measured.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct UpdateStats {
+    pub loss: f32,
+    /// Global gradient L2 norm before clipping.
+    pub grad_norm: f32,
+    pub q_mean: f32,
+}
+
+/// Why an update could not be applied.
+#[derive(Debug, thiserror::Error)]
+pub enum UpdateError {
+    /// The loss (or gradient norm) is NaN or infinite: the update was NOT applied.
+    #[error("the loss is {value} at gradient update {step}; stopped before applying it")]
+    NonFinite { step: u64, value: f32 },
+    #[error(transparent)]
+    Candle(#[from] candle_core::Error),
+}
+
+/// The DQN learner: online network + target parameters + Adam.
+pub struct DqnLearner {
+    pub cfg: DqnConfig,
+    pub online: QNetwork,
+    /// Target parameters: a plain tensor (no gradient tracking), same flat layout.
+    target: Tensor,
+    opt: AdamW,
+    updates: u64,
+}
+
+impl DqnLearner {
+    pub fn new(cfg: DqnConfig, shape: MlpShape, rng: &Philox) -> Result<Self, NetError> {
+        let online = QNetwork::new(shape, rng)?;
+        Self::with_network(cfg, online)
+    }
+
+    /// A learner starting from existing online parameters (target = online).
+    pub fn with_network(cfg: DqnConfig, online: QNetwork) -> Result<Self, NetError> {
+        let target = online.params.as_tensor().copy()?;
+        // AdamW with zero weight decay is Adam (Kingma & Ba 2015), as SB3/CleanRL use.
+        let opt = AdamW::new(
+            vec![online.params.clone()],
+            ParamsAdamW {
+                lr: cfg.learning_rate,
+                beta1: 0.9,
+                beta2: 0.999,
+                eps: cfg.adam_eps,
+                weight_decay: 0.0,
+            },
+        )?;
+        Ok(Self {
+            cfg,
+            online,
+            target,
+            opt,
+            updates: 0,
+        })
+    }
+
+    /// Gradient updates applied so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    pub fn shape(&self) -> &MlpShape {
+        &self.online.shape
+    }
+
+    /// The online parameters as the flat acting weights.
+    pub fn acting_weights(&self) -> candle_core::Result<Vec<f32>> {
+        self.online.to_flat()
+    }
+
+    pub fn target_weights(&self) -> candle_core::Result<Vec<f32>> {
+        self.target.to_vec1::<f32>()
+    }
+
+    /// Replace the target parameters (checkpoint restore).
+    pub fn set_target(&mut self, flat: &[f32]) -> candle_core::Result<()> {
+        self.target = Tensor::from_slice(flat, flat.len(), &Device::Cpu)?;
+        Ok(())
+    }
+
+    /// One gradient step on `b`. A non-finite loss or gradient norm is reported and the step
+    /// is not applied, so the parameters stay the last good ones.
+    pub fn update(&mut self, b: &Batch) -> Result<UpdateStats, UpdateError> {
+        let dev = Device::Cpu;
+        let shape = self.online.shape.clone();
+        let d = shape.input();
+        let n = b.size;
+        let obs = Tensor::from_slice(&b.obs, (n, d), &dev)?;
+        let next_obs = Tensor::from_slice(&b.next_obs, (n, d), &dev)?;
+        let actions = Tensor::from_slice(&b.actions, (n, 1), &dev)?;
+        let rewards = Tensor::from_slice(&b.rewards, n, &dev)?;
+        let not_term = Tensor::from_slice(&b.terminated, n, &dev)?.affine(-1.0, 1.0)?;
+
+        // Target side: no gradient (the target tensor is not a Var; the online forward on s'
+        // for Double DQN is detached).
+        let q_next_t = forward_flat(&shape, &self.target, &next_obs)?;
+        let next_v = if self.cfg.double_dqn {
+            let q_next_online = self.online.forward(&next_obs)?.detach();
+            let a_star = q_next_online.argmax_keepdim(D::Minus1)?;
+            q_next_t.gather(&a_star, D::Minus1)?.squeeze(D::Minus1)?
+        } else {
+            q_next_t.max(D::Minus1)?
+        };
+        let y = (rewards + (not_term * next_v)?.affine(self.cfg.gamma as f64, 0.0)?)?.detach();
+
+        let q = self.online.forward(&obs)?;
+        let q_sa = q.gather(&actions, D::Minus1)?.squeeze(D::Minus1)?;
+        let loss = candle_nn::loss::huber(&q_sa, &y, self.cfg.huber_delta)?;
+        let loss_v = loss.to_scalar::<f32>()?;
+        let step = self.updates + 1;
+        if !loss_v.is_finite() {
+            return Err(UpdateError::NonFinite {
+                step,
+                value: loss_v,
+            });
+        }
+        let mut grads = loss.backward()?;
+        let g = grads
+            .remove(self.online.params.as_tensor())
+            .ok_or_else(|| candle_core::Error::Msg("no gradient for the Q-network".into()))?;
+        let norm = g.sqr()?.sum_all()?.sqrt()?.to_scalar::<f32>()?;
+        if !norm.is_finite() {
+            return Err(UpdateError::NonFinite { step, value: norm });
+        }
+        // Global-norm clipping (PyTorch clip_grad_norm_: scale by max/(norm + 1e-6) when above).
+        let max = self.cfg.max_grad_norm as f32;
+        let g = if max > 0.0 && norm > max {
+            (g * (max / (norm + 1e-6)) as f64)?
+        } else {
+            g
+        };
+        grads.insert(self.online.params.as_tensor(), g);
+        self.opt.step(&grads)?;
+        self.updates = step;
+
+        match self.cfg.polyak_tau {
+            Some(tau) => {
+                let online = self.online.params.as_tensor();
+                self.target = ((online * tau)? + (&self.target * (1.0 - tau))?)?;
+            }
+            None => {
+                if self.updates % self.cfg.target_update as u64 == 0 {
+                    self.target = self.online.params.as_tensor().copy()?;
+                }
+            }
+        }
+        let q_mean = q_sa.mean_all()?.to_scalar::<f32>()?;
+        Ok(UpdateStats {
+            loss: loss_v,
+            grad_norm: norm,
+            q_mean,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn batch(obs: Vec<f32>, next: Vec<f32>, a: Vec<u32>, r: Vec<f32>, t: Vec<f32>) -> Batch {
+        Batch {
+            size: a.len(),
+            obs,
+            actions: a,
+            rewards: r,
+            next_obs: next,
+            terminated: t,
+        }
+    }
+
+    fn cfg() -> DqnConfig {
+        DqnConfig {
+            hidden: vec![8],
+            learning_rate: 1e-2,
+            gamma: 0.9,
+            max_grad_norm: 0.0,
+            ..DqnConfig::default()
+        }
+    }
+
+    /// A one-state MDP: s' = s, reward 1, never terminating → Q* = 1/(1 − γ) = 10 for every
+    /// action (γ = 0.9). With termination flagged on every row the target is r alone → Q* = 1.
+    #[test]
+    fn q_converges_to_the_bellman_fixed_point_and_termination_cuts_the_bootstrap() {
+        for (term, want) in [(0.0f32, 10.0f32), (1.0, 1.0)] {
+            let mut c = cfg();
+            c.target_update = 20;
+            let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(1)).unwrap();
+            let s = vec![0.5f32, -0.5];
+            let b = batch(
+                s.repeat(4),
+                s.repeat(4),
+                vec![0, 1, 0, 1],
+                vec![1.0; 4],
+                vec![term; 4],
+            );
+            for _ in 0..3000 {
+                l.update(&b).unwrap();
+            }
+            let q = l
+                .online
+                .forward(&Tensor::from_slice(&s, (1, 2), &Device::Cpu).unwrap())
+                .unwrap()
+                .to_vec2::<f32>()
+                .unwrap();
+            for a in 0..2 {
+                assert!((q[0][a] - want).abs() < 0.3, "term={term}: Q={:?}", q[0]);
+            }
+        }
+    }
+
+    #[test]
+    fn hard_target_update_copies_every_n_steps_and_polyak_blends() {
+        let b = batch(
+            vec![0.1, 0.2, 0.3, 0.4],
+            vec![0.2, 0.1, 0.0, 0.3],
+            vec![0, 1],
+            vec![-1.0, -1.0],
+            vec![0.0, 1.0],
+        );
+        let mut c = cfg();
+        c.target_update = 3;
+        let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(2)).unwrap();
+        let t0 = l.target_weights().unwrap();
+        l.update(&b).unwrap();
+        l.update(&b).unwrap();
+        assert_eq!(l.target_weights().unwrap(), t0, "no copy before step 3");
+        l.update(&b).unwrap();
+        assert_eq!(l.target_weights().unwrap(), l.acting_weights().unwrap());
+
+        let mut c = cfg();
+        c.polyak_tau = Some(0.25);
+        let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(2)).unwrap();
+        let t0 = l.target_weights().unwrap();
+        l.update(&b).unwrap();
+        let on = l.acting_weights().unwrap();
+        for ((t, t0), o) in l.target_weights().unwrap().iter().zip(&t0).zip(&on) {
+            assert!((t - (0.25 * o + 0.75 * t0)).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn gradient_clipping_bounds_the_first_adam_free_step() {
+        // With clipping, the gradient handed to Adam has norm ≤ max; we check the reported
+        // pre-clip norm is large and that training still runs finite.
+        let mut c = cfg();
+        c.max_grad_norm = 0.5;
+        let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(3)).unwrap();
+        let b = batch(
+            vec![10.0, -10.0, 5.0, 5.0],
+            vec![10.0, -10.0, 5.0, 5.0],
+            vec![0, 1],
+            vec![100.0, -100.0],
+            vec![0.0, 0.0],
+        );
+        let s = l.update(&b).unwrap();
+        assert!(s.grad_norm > 0.5, "{s:?}");
+        assert!(s.loss.is_finite());
+    }
+
+    #[test]
+    fn non_finite_loss_is_reported_with_the_step_and_not_applied() {
+        let mut l = DqnLearner::new(cfg(), MlpShape::new(vec![2, 8, 2]), &Philox::new(4)).unwrap();
+        let good = batch(vec![0.1; 4], vec![0.1; 4], vec![0, 1], vec![-1.0; 2], vec![0.0; 2]);
+        l.update(&good).unwrap();
+        let before = l.acting_weights().unwrap();
+        let bad = batch(vec![0.1; 4], vec![0.1; 4], vec![0, 1], vec![f32::NAN; 2], vec![0.0; 2]);
+        match l.update(&bad) {
+            Err(UpdateError::NonFinite { step, .. }) => assert_eq!(step, 2),
+            other => panic!("expected NonFinite, got {other:?}"),
+        }
+        assert_eq!(l.acting_weights().unwrap(), before);
+        assert_eq!(l.updates(), 1);
+    }
+
+    #[test]
+    fn validation_names_field_and_range() {
+        let mut c = DqnConfig::default();
+        c.gamma = 1.5;
+        assert!(c.validate().unwrap_err().contains("dqn.gamma = 1.5 is outside [0, 1]"));
+        let mut c = DqnConfig::default();
+        c.buffer_size = 10;
+        assert!(c.validate().unwrap_err().contains("dqn.buffer_size"));
+        let mut c = DqnConfig::default();
+        c.replay_ratio = Some(1.0);
+        assert!(c.validate().unwrap_err().contains("exclusive"));
+    }
+}

@@ -1,0 +1,192 @@
+//! The host replay buffer (issue 5 §2): a ring of structure-of-arrays buffers, filled in bulk
+//! from a K × N [`Rollout`] with slice copies (no per-transition allocation), sampled uniformly
+//! with the run's Philox generator.
+
+use crate::backend::Rollout;
+use crate::rng::{Philox, Purpose};
+
+/// A sampled minibatch, SoA, reused across updates (no allocation after the first).
+#[derive(Clone, Debug, Default)]
+pub struct Batch {
+    pub size: usize,
+    pub obs: Vec<f32>,
+    pub actions: Vec<u32>,
+    pub rewards: Vec<f32>,
+    pub next_obs: Vec<f32>,
+    /// 1.0 where the episode terminated: no bootstrap. Truncation is 0 here, so it bootstraps
+    /// from `next_obs`, the kept final observation (design.md §Data flow, method.md §3).
+    pub terminated: Vec<f32>,
+}
+
+/// Ring buffer of transitions.
+#[derive(Clone, Debug)]
+pub struct ReplayBuffer {
+    capacity: usize,
+    obs_dim: usize,
+    len: usize,
+    /// Next row to write.
+    head: usize,
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    actions: Vec<u32>,
+    rewards: Vec<f32>,
+    terminated: Vec<f32>,
+    rng: Philox,
+    /// Sampling draws so far: the Philox step counter.
+    draws: u64,
+}
+
+impl ReplayBuffer {
+    pub fn new(capacity: usize, obs_dim: usize, rng: Philox) -> Self {
+        Self {
+            capacity,
+            obs_dim,
+            len: 0,
+            head: 0,
+            obs: vec![0.0; capacity * obs_dim],
+            next_obs: vec![0.0; capacity * obs_dim],
+            actions: vec![0; capacity],
+            rewards: vec![0.0; capacity],
+            terminated: vec![0.0; capacity],
+            rng,
+            draws: 0,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Append every row of `r` (row t·N + i), overwriting the oldest rows once full. When the
+    /// rollout alone exceeds the capacity, only its newest `capacity` rows are kept.
+    pub fn insert(&mut self, r: &Rollout) {
+        let rows = r.rows();
+        let skip = rows.saturating_sub(self.capacity);
+        let mut src = skip;
+        while src < rows {
+            let n = (rows - src).min(self.capacity - self.head);
+            self.copy_rows(r, src, self.head, n);
+            src += n;
+            self.head = (self.head + n) % self.capacity;
+            self.len = (self.len + n).min(self.capacity);
+        }
+    }
+
+    fn copy_rows(&mut self, r: &Rollout, src: usize, dst: usize, n: usize) {
+        let d = self.obs_dim;
+        self.obs[dst * d..(dst + n) * d].copy_from_slice(&r.obs[src * d..(src + n) * d]);
+        self.next_obs[dst * d..(dst + n) * d].copy_from_slice(&r.next_obs[src * d..(src + n) * d]);
+        self.actions[dst..dst + n].copy_from_slice(&r.actions[src..src + n]);
+        self.rewards[dst..dst + n].copy_from_slice(&r.rewards[src..src + n]);
+        for (t, &v) in self.terminated[dst..dst + n]
+            .iter_mut()
+            .zip(&r.terminated[src..src + n])
+        {
+            *t = (v != 0) as u32 as f32;
+        }
+    }
+
+    /// Fill `b` with `size` rows drawn uniformly with replacement. Each Philox call gives four
+    /// indices: counter = (draw low word, draw high word, Replay, 0) on the buffer's own key.
+    pub fn sample(&mut self, size: usize, b: &mut Batch) {
+        assert!(self.len > 0, "sample from an empty replay buffer");
+        let d = self.obs_dim;
+        b.size = size;
+        b.obs.resize(size * d, 0.0);
+        b.next_obs.resize(size * d, 0.0);
+        b.actions.resize(size, 0);
+        b.rewards.resize(size, 0.0);
+        b.terminated.resize(size, 0.0);
+        let len = self.len as u64;
+        for block in 0..size.div_ceil(4) {
+            let c = self.draws;
+            self.draws += 1;
+            let u = self.rng.u32x4(c as u32, (c >> 32) as u32, Purpose::Replay, 0);
+            for (j, &x) in u.iter().enumerate() {
+                let k = block * 4 + j;
+                if k >= size {
+                    break;
+                }
+                // Lemire's multiply-shift: uniform in 0..len (bias < len / 2^32).
+                let idx = ((x as u64 * len) >> 32) as usize;
+                b.obs[k * d..(k + 1) * d].copy_from_slice(&self.obs[idx * d..(idx + 1) * d]);
+                b.next_obs[k * d..(k + 1) * d]
+                    .copy_from_slice(&self.next_obs[idx * d..(idx + 1) * d]);
+                b.actions[k] = self.actions[idx];
+                b.rewards[k] = self.rewards[idx];
+                b.terminated[k] = self.terminated[idx];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A rollout whose row r carries the value `base + r` everywhere.
+    fn rollout(k: usize, n: usize, base: f32) -> Rollout {
+        let rows = k * n;
+        let d = 2;
+        Rollout {
+            k,
+            n,
+            obs_dim: d,
+            obs: (0..rows * d).map(|x| base + (x / d) as f32).collect(),
+            next_obs: (0..rows * d).map(|x| base + (x / d) as f32 + 0.5).collect(),
+            actions: (0..rows).map(|r| r as u32 % 3).collect(),
+            rewards: (0..rows).map(|r| base + r as f32).collect(),
+            terminated: (0..rows).map(|r| (r % 2) as u32).collect(),
+            truncated: vec![0; rows],
+            episode_return: vec![0.0; rows],
+            episode_length: vec![0; rows],
+            epsilon: vec![0.0; rows],
+        }
+    }
+
+    #[test]
+    fn ring_wraps_and_keeps_the_newest_rows() {
+        let mut rb = ReplayBuffer::new(10, 2, Philox::new(0));
+        rb.insert(&rollout(2, 3, 0.0)); // rows 0..6
+        assert_eq!(rb.len(), 6);
+        rb.insert(&rollout(2, 3, 100.0)); // 4 fit, 2 wrap to the front
+        assert_eq!(rb.len(), 10);
+        assert_eq!(rb.head, 2);
+        assert_eq!(rb.rewards[0], 104.0);
+        assert_eq!(rb.rewards[1], 105.0);
+        assert_eq!(rb.rewards[2], 2.0);
+        assert_eq!(rb.rewards[9], 103.0);
+        // A rollout bigger than the ring keeps its last `capacity` rows.
+        rb.insert(&rollout(4, 6, 1000.0));
+        let mut kept = rb.rewards.clone();
+        kept.sort_by(f32::total_cmp);
+        assert_eq!(kept, (14..24).map(|r| 1000.0 + r as f32).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn samples_are_consistent_rows_and_cover_the_buffer() {
+        let mut rb = ReplayBuffer::new(64, 2, Philox::new(3));
+        rb.insert(&rollout(4, 8, 0.0)); // 32 rows
+        let mut b = Batch::default();
+        let mut seen = [0usize; 32];
+        for _ in 0..200 {
+            rb.sample(30, &mut b);
+            for k in 0..30 {
+                let r = b.rewards[k];
+                assert_eq!(b.obs[2 * k], r);
+                assert_eq!(b.next_obs[2 * k + 1], r + 0.5);
+                assert_eq!(b.actions[k], r as u32 % 3);
+                assert_eq!(b.terminated[k], (r as usize % 2) as f32);
+                seen[r as usize] += 1;
+            }
+        }
+        // 6000 draws over 32 rows: every row ~187 times; a broken sampler misses rows.
+        assert!(seen.iter().all(|&c| c > 100 && c < 300), "{seen:?}");
+    }
+}

@@ -1,0 +1,273 @@
+//! Training configs: TOML files (`configs/*.toml`), strict. An unknown key, a wrong type or an
+//! out-of-range value is one message naming the field, the allowed range and the file (CLI exit
+//! code 2), before anything is written.
+
+use crate::agents::dqn::DqnConfig;
+use crate::backend::BackendChoice;
+use crate::envs::{acrobot::RewardKind, EnvId, EnvOptions, Precision};
+use crate::explore::StrategyConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Why a config could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config `{path}`: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    /// Unknown key, wrong type, malformed TOML (the message names the key and its line).
+    #[error("config `{path}`: {message}")]
+    Parse { path: String, message: String },
+    /// A value outside its allowed range.
+    #[error("config `{path}`: {message}")]
+    Invalid { path: String, message: String },
+}
+
+/// One training run, as a TOML file describes it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Gymnasium id (`Acrobot-v1`, `LunarLander-v3`).
+    pub env: String,
+    /// Acrobot reward (method.md §4): `gymnasium` (default) or `paper-height`.
+    #[serde(default)]
+    pub reward: RewardKind,
+    /// Env arithmetic on the CPU backend: `f32` (the shader's) or `f64` (Gymnasium's).
+    #[serde(default = "default_precision")]
+    pub precision: String,
+    pub num_envs: usize,
+    pub seed: u64,
+    /// Env steps of all instances together.
+    pub total_steps: u64,
+    #[serde(default)]
+    pub backend: BackendChoice,
+    /// Threads candle's matmuls use (RAYON_NUM_THREADS); the env collection runs beside them.
+    #[serde(default = "default_learner_threads")]
+    pub learner_threads: usize,
+    /// Overlap the next collect with the current updates (acting weights one iteration old).
+    #[serde(default = "default_true")]
+    pub pipeline: bool,
+    /// Greedy evaluation: episodes per evaluation (paper: 50).
+    #[serde(default = "default_eval_episodes")]
+    pub eval_episodes: usize,
+    /// Evaluate after this many completed training episodes (all instances; paper: 100).
+    #[serde(default = "default_eval_every_episodes")]
+    pub eval_every_episodes: u64,
+    /// Also (or instead, with `eval_every_episodes = 0`) evaluate every this many env steps.
+    #[serde(default)]
+    pub eval_every_steps: u64,
+    /// "Converged score" = mean of the last this many evaluations (method.md §4).
+    #[serde(default = "default_converged_evals")]
+    pub converged_evals: usize,
+    /// Exploration strategy and its parameters (`strategy = "rbe-softmax"`, …).
+    pub strategy: StrategyConfig,
+    pub dqn: DqnConfig,
+}
+
+fn default_precision() -> String {
+    "f32".into()
+}
+fn default_learner_threads() -> usize {
+    1
+}
+fn default_true() -> bool {
+    true
+}
+fn default_eval_episodes() -> usize {
+    50
+}
+fn default_eval_every_episodes() -> u64 {
+    100
+}
+fn default_converged_evals() -> usize {
+    5
+}
+
+/// The CLI's overrides (`None` = keep the config's value).
+#[derive(Clone, Debug, Default)]
+pub struct Overrides {
+    pub envs: Option<usize>,
+    pub seed: Option<u64>,
+    pub total_steps: Option<u64>,
+    pub strategy: Option<String>,
+    pub backend: Option<BackendChoice>,
+}
+
+impl TrainConfig {
+    /// Read and parse a TOML file (not yet validated).
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        Self::parse(&p, &text)
+    }
+
+    pub fn parse(path: &str, text: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: path.to_string(),
+            message: e.to_string().trim_end().replace('\n', " | "),
+        })
+    }
+
+    /// The resolved config as TOML (written to `runs/<name>/config.toml`).
+    pub fn to_toml(&self) -> anyhow::Result<String> {
+        Ok(toml::to_string(self)?)
+    }
+
+    /// Apply CLI flags. `--strategy NAME` keeps the config's parameters when the names agree,
+    /// and takes the paper's parameters for NAME otherwise.
+    pub fn apply(&mut self, o: &Overrides, path: &str) -> Result<(), ConfigError> {
+        if let Some(n) = o.envs {
+            self.num_envs = n;
+        }
+        if let Some(s) = o.seed {
+            self.seed = s;
+        }
+        if let Some(t) = o.total_steps {
+            self.total_steps = t;
+        }
+        if let Some(b) = o.backend {
+            self.backend = b;
+        }
+        if let Some(name) = &o.strategy {
+            if name != self.strategy.name() {
+                self.strategy =
+                    StrategyConfig::paper_default(name).map_err(|message| ConfigError::Invalid {
+                        path: path.to_string(),
+                        message: format!("--strategy: {message}"),
+                    })?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Range checks over every field; the first problem is the message.
+    pub fn validate(&self, path: &str) -> Result<(), ConfigError> {
+        let invalid = |message: String| ConfigError::Invalid {
+            path: path.to_string(),
+            message,
+        };
+        let env = EnvId::parse(&self.env).map_err(|e| invalid(format!("env: {e}")))?;
+        if !matches!(env.action_space(), crate::envs::ActionSpace::Discrete(_)) {
+            return Err(invalid(format!(
+                "env = {env} has continuous actions; DQN needs a discrete env (Acrobot-v1, LunarLander-v3)"
+            )));
+        }
+        self.precision
+            .parse::<Precision>()
+            .map_err(|e| invalid(format!("precision: {e}")))?;
+        if self.num_envs == 0 {
+            return Err(invalid("num_envs = 0 must be ≥ 1 (--envs)".into()));
+        }
+        if self.total_steps == 0 {
+            return Err(invalid("total_steps = 0 must be ≥ 1".into()));
+        }
+        if self.learner_threads == 0 {
+            return Err(invalid("learner_threads = 0 must be ≥ 1".into()));
+        }
+        if self.eval_episodes == 0 {
+            return Err(invalid("eval_episodes = 0 must be ≥ 1".into()));
+        }
+        if self.converged_evals == 0 {
+            return Err(invalid("converged_evals = 0 must be ≥ 1".into()));
+        }
+        if matches!(self.strategy, StrategyConfig::Greedy) {
+            return Err(invalid(
+                "strategy = \"greedy\" does not explore; training needs epsilon-greedy, softmax, rbe-softmax or vdbe-softmax".into(),
+            ));
+        }
+        self.strategy
+            .validate()
+            .map_err(|m| invalid(format!("strategy.{m}")))?;
+        self.dqn.validate().map_err(invalid)?;
+        Ok(())
+    }
+
+    pub fn env_id(&self) -> EnvId {
+        EnvId::parse(&self.env).unwrap_or(EnvId::Acrobot)
+    }
+
+    pub fn env_options(&self) -> EnvOptions {
+        EnvOptions {
+            precision: self.precision.parse().unwrap_or_default(),
+            acrobot_reward: self.reward,
+            ..EnvOptions::default()
+        }
+    }
+}
+
+/// `configs/default.toml`, found beside the executable's crate or in the working directory.
+pub fn default_config_path() -> PathBuf {
+    let cwd = PathBuf::from("configs/default.toml");
+    if cwd.exists() {
+        return cwd;
+    }
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/default.toml")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MIN: &str = r#"
+env = "Acrobot-v1"
+num_envs = 8
+seed = 1
+total_steps = 1000
+[strategy]
+strategy = "rbe-softmax"
+tau = 5.0
+[dqn]
+hidden = [64, 64]
+learning_rate = 1e-3
+gamma = 0.99
+batch_size = 64
+buffer_size = 1000
+learning_starts = 100
+rollout_steps = 4
+updates_per_collect = 2
+target_update = 100
+huber_delta = 1.0
+max_grad_norm = 10.0
+double_dqn = false
+"#;
+
+    #[test]
+    fn minimal_config_parses_with_defaults_and_round_trips() {
+        let c = TrainConfig::parse("min.toml", MIN).unwrap();
+        c.validate("min.toml").unwrap();
+        assert_eq!(c.eval_episodes, 50);
+        assert_eq!(c.eval_every_episodes, 100);
+        match &c.strategy {
+            StrategyConfig::RbeSoftmax(p) => {
+                assert_eq!((p.tau, p.tau_mt, p.tau_lt, p.theta), (5.0, 2.0, 2.0, 0.1))
+            }
+            o => panic!("{o:?}"),
+        }
+        let back = TrainConfig::parse("back", &c.to_toml().unwrap()).unwrap();
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn strategy_override_takes_paper_defaults_for_another_name() {
+        let mut c = TrainConfig::parse("min.toml", MIN).unwrap();
+        let o = Overrides {
+            strategy: Some("softmax".into()),
+            envs: Some(3),
+            ..Overrides::default()
+        };
+        c.apply(&o, "min.toml").unwrap();
+        assert_eq!(c.strategy, StrategyConfig::Softmax { tau: 5.0 });
+        assert_eq!(c.num_envs, 3);
+        let bad = Overrides {
+            strategy: Some("boltzmann".into()),
+            ..Overrides::default()
+        };
+        let e = c.apply(&bad, "min.toml").unwrap_err().to_string();
+        assert!(e.contains("unknown strategy `boltzmann`"), "{e}");
+    }
+}

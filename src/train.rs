@@ -1,0 +1,611 @@
+//! The training loop of design.md §Data flow, for DQN:
+//!
+//! ```text
+//! loop: collect K steps from N instances (acting weights w) → insert the K·N transitions
+//!       → U gradient updates (once the buffer holds `learning_starts`) → push w' to the backend
+//! ```
+//! With `pipeline = true` (default) the U updates of iteration i run on a second thread while
+//! the backend collects rollout i+1 with the weights of iteration i−1: the two halves use the
+//! machine's two cores at once, and the acting weights are one iteration old (as in any
+//! actor–learner split). Evaluation (greedy, own instances, `eval.rs`) runs every
+//! `eval_every_episodes` completed training episodes and/or `eval_every_steps` env steps.
+//!
+//! Outputs (`runs/<name>/`, design.md §Outputs): `config.toml` (resolved), `metrics.csv`,
+//! `eval.csv`, `checkpoint.safetensors`, `summary.json`, each written atomically.
+
+use crate::agents::actor::HostActor;
+use crate::agents::dqn::{DqnLearner, UpdateError, UpdateStats};
+use crate::agents::replay::{Batch, ReplayBuffer};
+use crate::backend::{Backend, BackendChoice, BackendConfig, Policy};
+use crate::config::TrainConfig;
+use crate::eval::{save_checkpoint, EvalResult, Evaluator};
+use crate::rng::Philox;
+use std::fmt::Write as _;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Sub-stream tags of the run seed (`Philox::derive`).
+const INIT_TAG: u32 = 0x1A17_0000;
+const REPLAY_TAG: u32 = 0x4E91_0000;
+
+/// How progress is shown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Progress {
+    /// A bar on a terminal, log lines otherwise.
+    Auto,
+    /// Periodic log lines on stdout.
+    Log,
+    /// Nothing but the final line.
+    Quiet,
+}
+
+/// Where and how a run writes.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// `runs/` by default; the run goes to `<out>/<name>/`.
+    pub out: PathBuf,
+    pub name: Option<String>,
+    pub force: bool,
+    pub progress: Progress,
+    /// Where the config came from (named in messages).
+    pub config_path: String,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Summary {
+    pub status: String,
+    pub env: String,
+    pub strategy: String,
+    pub seed: u64,
+    pub num_envs: usize,
+    pub env_steps: u64,
+    pub gradient_updates: u64,
+    pub episodes: u64,
+    pub wall_seconds: f64,
+    pub evaluations: usize,
+    pub eval_cadence: String,
+    pub final_eval_mean: Option<f64>,
+    pub final_eval_std: Option<f64>,
+    pub best_eval_mean: Option<f64>,
+    /// Mean of the last `converged_evals` evaluations (method.md §4).
+    pub converged_eval_mean: Option<f64>,
+    pub solved_threshold: f64,
+    pub first_solved_env_steps: Option<u64>,
+    pub first_solved_wall_seconds: Option<f64>,
+    pub backend: String,
+    pub adapter: String,
+    pub run_dir: String,
+}
+
+/// Errors before anything is written (bad input: exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum RunDirError {
+    #[error("run folder `{0}` already exists; pass --force to overwrite it or --name to pick another")]
+    Exists(String),
+    #[error("cannot create run folder `{path}`: {source}")]
+    Create {
+        path: String,
+        source: std::io::Error,
+    },
+}
+
+/// Build the backend the config asks for.
+///
+/// The fused CPU/WGSL backends (`backend::create`, issue 3) are not in this branch yet; until
+/// they are, every choice but `wgpu` runs on [`HostActor`], the plain-Rust actor, and `wgpu`
+/// is an error rather than a silent fallback.
+pub fn make_backend(cfg: &BackendConfig, choice: BackendChoice) -> anyhow::Result<Box<dyn Backend>> {
+    match choice {
+        BackendChoice::Wgpu => anyhow::bail!(
+            "--backend wgpu: this build has no WGSL backend yet; use --backend cpu or auto"
+        ),
+        BackendChoice::Auto | BackendChoice::Cpu => Ok(Box::new(HostActor::new(cfg)?)),
+    }
+}
+
+/// Set the thread count of candle's CPU matmuls (they read `RAYON_NUM_THREADS` per call). On a
+/// 2-core machine one learner thread leaves the other core to the env collection, and for a
+/// 6→64→64→3 MLP two threads were no faster (brief, "This machine"). Call before any thread
+/// starts; a user's own RAYON_NUM_THREADS wins.
+pub fn set_learner_threads(n: usize) {
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        // SAFETY-free in edition 2021; called from the CLI before any other thread exists.
+        std::env::set_var("RAYON_NUM_THREADS", n.to_string());
+    }
+}
+
+/// Default run name: `<strategy>-<env>-s<seed>-<UTC yyyymmddThhmmss>`.
+pub fn default_run_name(cfg: &TrainConfig) -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    let (y, m, d) = civil_from_days(days as i64);
+    format!(
+        "{}-{}-s{}-{y:04}{m:02}{d:02}T{:02}{:02}{:02}",
+        cfg.strategy.name(),
+        cfg.env.to_lowercase(),
+        cfg.seed,
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+/// Days since 1970-01-01 → (year, month, day) (H. Hinnant's `civil_from_days`).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (yoe + era * 400 + (m <= 2) as i64, m, d)
+}
+
+/// Write `contents` to `path` via a temp file and a rename (never a half-written file).
+pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, contents)?;
+    std::fs::rename(&tmp, path)
+}
+
+/// Create (or with `force`, empty) the run folder.
+pub fn prepare_run_dir(dir: &Path, force: bool) -> Result<(), RunDirError> {
+    let p = dir.display().to_string();
+    if dir.exists() {
+        if !force {
+            return Err(RunDirError::Exists(p));
+        }
+        for f in [
+            "config.toml",
+            "metrics.csv",
+            "eval.csv",
+            "checkpoint.safetensors",
+            "summary.json",
+        ] {
+            let _ = std::fs::remove_file(dir.join(f));
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|source| RunDirError::Create { path: p, source })
+}
+
+/// One row of `metrics.csv`.
+struct MetricRow {
+    env_steps: u64,
+    episodes: u64,
+    wall: f64,
+    steps_per_s: f64,
+    updates: u64,
+    train_return: f64,
+    eval_return: f64,
+    mean_eps: f32,
+    mean_dr: f32,
+    loss: f64,
+}
+
+/// Rolling mean of the last 100 finished training episodes' returns.
+struct RecentReturns {
+    buf: Vec<f32>,
+    next: usize,
+}
+
+impl RecentReturns {
+    fn push(&mut self, r: f32) {
+        if self.buf.len() < 100 {
+            self.buf.push(r);
+        } else {
+            self.buf[self.next] = r;
+            self.next = (self.next + 1) % 100;
+        }
+    }
+    fn mean(&self) -> f64 {
+        if self.buf.is_empty() {
+            f64::NAN
+        } else {
+            self.buf.iter().map(|&r| r as f64).sum::<f64>() / self.buf.len() as f64
+        }
+    }
+}
+
+/// The run's in-memory record, flushed to disk at every evaluation and at the end.
+struct Record {
+    dir: PathBuf,
+    metrics: String,
+    evals: String,
+    results: Vec<(u64, f64, EvalResult)>,
+}
+
+impl Record {
+    fn new(dir: PathBuf) -> Self {
+        Self {
+            dir,
+            metrics: "env_steps,episodes,wall_seconds,steps_per_second,gradient_updates,\
+                      train_return,eval_return,mean_epsilon,mean_delta_r,loss\n"
+                .into(),
+            evals: "eval,env_steps,wall_seconds,gradient_updates,mean,std,min,max,mean_length,episodes\n"
+                .into(),
+            results: Vec::new(),
+        }
+    }
+    fn metric(&mut self, m: &MetricRow) {
+        let _ = writeln!(
+            self.metrics,
+            "{},{},{:.3},{:.0},{},{},{},{:.5},{:.5},{}",
+            m.env_steps,
+            m.episodes,
+            m.wall,
+            m.steps_per_s,
+            m.updates,
+            fmt_opt(m.train_return),
+            fmt_opt(m.eval_return),
+            m.mean_eps,
+            m.mean_dr,
+            fmt_opt(m.loss)
+        );
+    }
+    fn eval(&mut self, steps: u64, wall: f64, updates: u64, e: EvalResult) {
+        let _ = writeln!(
+            self.evals,
+            "{},{steps},{wall:.3},{updates},{:.3},{:.3},{},{},{:.2},{}",
+            self.results.len(),
+            e.mean,
+            e.std,
+            e.min,
+            e.max,
+            e.mean_length,
+            e.episodes
+        );
+        self.results.push((steps, wall, e));
+    }
+    fn flush(&self) -> std::io::Result<()> {
+        write_atomic(&self.dir.join("metrics.csv"), self.metrics.as_bytes())?;
+        write_atomic(&self.dir.join("eval.csv"), self.evals.as_bytes())
+    }
+}
+
+fn fmt_opt(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.4}")
+    } else {
+        String::new()
+    }
+}
+
+/// Progress display: an indicatif bar on a terminal, else a log line every few seconds.
+struct Reporter {
+    bar: Option<indicatif::ProgressBar>,
+    log: bool,
+    last_log: Instant,
+}
+
+impl Reporter {
+    fn new(mode: Progress, total: u64) -> Self {
+        let term = std::io::stdout().is_terminal();
+        let bar = (mode == Progress::Auto && term).then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps {per_sec} {msg}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+            );
+            b
+        });
+        Self {
+            log: bar.is_none() && mode != Progress::Quiet,
+            bar,
+            last_log: Instant::now(),
+        }
+    }
+    fn update(&mut self, steps: u64, sps: f64, wall: f64, status: &str, force: bool) {
+        if let Some(b) = &self.bar {
+            b.set_position(steps);
+            b.set_message(status.to_string());
+        } else if self.log && (force || self.last_log.elapsed().as_secs_f64() >= 2.0) {
+            self.last_log = Instant::now();
+            println!("[{wall:7.1}s] steps {steps} ({sps:.0}/s) {status}");
+        }
+    }
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish();
+        }
+    }
+}
+
+/// Run U updates, each on a fresh minibatch; returns the mean loss, or the first failure.
+fn run_updates(
+    learner: &mut DqnLearner,
+    replay: &mut ReplayBuffer,
+    batch: &mut Batch,
+    u: usize,
+) -> Result<Option<UpdateStats>, UpdateError> {
+    let mut sum = UpdateStats::default();
+    for _ in 0..u {
+        replay.sample(learner.cfg.batch_size, batch);
+        let s = learner.update(batch)?;
+        sum.loss += s.loss;
+        sum.grad_norm += s.grad_norm;
+        sum.q_mean += s.q_mean;
+    }
+    Ok((u > 0).then(|| UpdateStats {
+        loss: sum.loss / u as f32,
+        grad_norm: sum.grad_norm / u as f32,
+        q_mean: sum.q_mean / u as f32,
+    }))
+}
+
+/// Train with a validated config; writes `runs/<name>/`. A non-finite loss ends the run with
+/// [`crate::cli::RunFailure`] after saving the metrics (the checkpoint stays the last good one).
+pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
+    let start = Instant::now();
+    let name = opts.name.clone().unwrap_or_else(|| default_run_name(cfg));
+    let dir = opts.out.join(&name);
+    prepare_run_dir(&dir, opts.force)?;
+    write_atomic(&dir.join("config.toml"), cfg.to_toml()?.as_bytes())?;
+
+    let env = cfg.env_id();
+    let n_actions = match env.action_space() {
+        crate::envs::ActionSpace::Discrete(n) => n,
+        _ => anyhow::bail!("{env} has continuous actions; DQN needs a discrete env"),
+    };
+    let shape = cfg.dqn.shape(env.obs_dim(), n_actions);
+    let bcfg = BackendConfig {
+        env,
+        env_options: cfg.env_options(),
+        num_envs: cfg.num_envs,
+        seed: cfg.seed,
+        policy: Policy::Mlp {
+            shape: shape.clone(),
+            strategy: cfg.strategy.clone(),
+        },
+        gamma: cfg.dqn.gamma,
+    };
+    let mut backend = make_backend(&bcfg, cfg.backend)?;
+    if opts.progress != Progress::Quiet {
+        println!(
+            "vec-train: {} {} on {} ({}), {} instances, seed {}, run folder {}",
+            cfg.strategy.name(),
+            env,
+            backend.name(),
+            backend.adapter(),
+            cfg.num_envs,
+            cfg.seed,
+            dir.display()
+        );
+    }
+    let root = Philox::new(cfg.seed);
+    let mut learner = DqnLearner::new(cfg.dqn.clone(), shape.clone(), &root.derive(INIT_TAG))?;
+    backend.set_weights(&learner.acting_weights()?)?;
+    let mut replay = ReplayBuffer::new(cfg.dqn.buffer_size, env.obs_dim(), root.derive(REPLAY_TAG));
+    let mut batch = Batch::default();
+    let evaluator = Evaluator::new(env, cfg.env_options(), cfg.eval_episodes, cfg.seed);
+
+    let k = cfg.dqn.rollout_steps;
+    let rows = k * cfg.num_envs;
+    let u_per = cfg.dqn.updates_for(rows);
+    let threshold = env.reward_threshold();
+    let mut rec = Record::new(dir.clone());
+    let mut reporter = Reporter::new(opts.progress, cfg.total_steps);
+    let (mut env_steps, mut episodes) = (0u64, 0u64);
+    let (mut eps_since_eval, mut steps_since_eval) = (0u64, 0u64);
+    let mut recent = RecentReturns {
+        buf: Vec::new(),
+        next: 0,
+    };
+    let mut first_solved: Option<(u64, f64)> = None;
+    let mut best: Option<f64> = None;
+    let mut last_eval = f64::NAN;
+    let mut last_loss = f64::NAN;
+    let mut pending_updates = 0usize;
+    let mut failure: Option<String> = None;
+    let mut last_metric_wall = 0.0f64;
+
+    let do_eval = |learner: &DqnLearner,
+                       rec: &mut Record,
+                       env_steps: u64,
+                       best: &mut Option<f64>,
+                       first_solved: &mut Option<(u64, f64)>|
+     -> anyhow::Result<f64> {
+        let w = learner.acting_weights()?;
+        let e = evaluator.evaluate(&shape, &w, rec.results.len() as u32)?;
+        let wall = start.elapsed().as_secs_f64();
+        let mean = e.mean;
+        if first_solved.is_none() && mean >= threshold {
+            *first_solved = Some((env_steps, wall));
+        }
+        *best = Some(best.map_or(mean, |b: f64| b.max(mean)));
+        rec.eval(env_steps, wall, learner.updates(), e);
+        // The checkpoint always holds parameters that passed a finite loss: the last good ones.
+        save_checkpoint(
+            &rec.dir.join("checkpoint.safetensors"),
+            &shape,
+            &w,
+            &learner.target_weights()?,
+        )?;
+        rec.flush()?;
+        Ok(mean)
+    };
+
+    while env_steps < cfg.total_steps {
+        // Updates decided last iteration run now, beside this collect (or after it, unpipelined).
+        let u = pending_updates;
+        let (collected, upd) = if cfg.pipeline && u > 0 {
+            let learner_ref = &mut learner;
+            let (replay_ref, batch_ref) = (&mut replay, &mut batch);
+            std::thread::scope(|s| {
+                let h = s.spawn(move || run_updates(learner_ref, replay_ref, batch_ref, u));
+                let c = backend.collect(k);
+                let upd = h.join().unwrap_or_else(|_| {
+                    Err(UpdateError::Candle(candle_core::Error::Msg(
+                        "the learner thread panicked".into(),
+                    )))
+                });
+                (c, upd)
+            })
+        } else {
+            let upd = run_updates(&mut learner, &mut replay, &mut batch, u);
+            (backend.collect(k), upd)
+        };
+        match upd {
+            Ok(Some(s)) => last_loss = s.loss as f64,
+            Ok(None) => {}
+            Err(UpdateError::NonFinite { step, value }) => {
+                failure = Some(format!(
+                    "the loss became {value} at gradient update {step} (env step {env_steps}); \
+                     training stopped, the metrics and the last good checkpoint are kept"
+                ));
+                break;
+            }
+            Err(e) => return Err(e.into()),
+        }
+        let r = collected?;
+        replay.insert(r);
+        env_steps += rows as u64;
+        steps_since_eval += rows as u64;
+        for row in 0..r.rows() {
+            if r.done(row) {
+                episodes += 1;
+                eps_since_eval += 1;
+                recent.push(r.episode_return[row]);
+            }
+        }
+        pending_updates = if replay.len() >= cfg.dqn.learning_starts {
+            u_per
+        } else {
+            0
+        };
+        if u > 0 {
+            backend.set_weights(&learner.acting_weights()?)?;
+        }
+
+        let due = (cfg.eval_every_episodes > 0 && eps_since_eval >= cfg.eval_every_episodes)
+            || (cfg.eval_every_steps > 0 && steps_since_eval >= cfg.eval_every_steps);
+        let evaluated = due && learner.updates() > 0;
+        if evaluated {
+            last_eval = do_eval(&learner, &mut rec, env_steps, &mut best, &mut first_solved)?;
+            eps_since_eval = 0;
+            steps_since_eval = 0;
+        }
+        let wall = start.elapsed().as_secs_f64();
+        let sps = env_steps as f64 / wall.max(1e-9);
+        let (mean_eps, mean_dr) = backend.exploration_stats()?;
+        if evaluated || wall - last_metric_wall >= 1.0 {
+            last_metric_wall = wall;
+            rec.metric(&MetricRow {
+                env_steps,
+                episodes,
+                wall,
+                steps_per_s: sps,
+                updates: learner.updates(),
+                train_return: recent.mean(),
+                eval_return: last_eval,
+                mean_eps,
+                mean_dr,
+                loss: last_loss,
+            });
+        }
+        let status = format!(
+            "ep {episodes} eval {} ε {mean_eps:.3} upd {}",
+            if last_eval.is_finite() {
+                format!("{last_eval:.1}")
+            } else {
+                "–".into()
+            },
+            learner.updates()
+        );
+        reporter.update(env_steps.min(cfg.total_steps), sps, wall, &status, evaluated);
+    }
+    reporter.finish();
+
+    // The final evaluation scores the parameters training ended with (unless the last
+    // iteration just evaluated them, or training failed).
+    let last_eval_steps = rec.results.last().map(|(s, _, _)| *s);
+    if failure.is_none() && last_eval_steps != Some(env_steps) && learner.updates() > 0 {
+        do_eval(&learner, &mut rec, env_steps, &mut best, &mut first_solved)?;
+    }
+    let wall = start.elapsed().as_secs_f64();
+    rec.flush()?;
+    let last = rec.results.last().map(|(_, _, e)| e);
+    let ce = cfg.converged_evals.min(rec.results.len());
+    let converged = (ce > 0).then(|| {
+        rec.results[rec.results.len() - ce..]
+            .iter()
+            .map(|(_, _, e)| e.mean)
+            .sum::<f64>()
+            / ce as f64
+    });
+    let summary = Summary {
+        status: failure.clone().map_or("completed".into(), |f| format!("failed: {f}")),
+        env: env.to_string(),
+        strategy: cfg.strategy.name().into(),
+        seed: cfg.seed,
+        num_envs: cfg.num_envs,
+        env_steps,
+        gradient_updates: learner.updates(),
+        episodes,
+        wall_seconds: wall,
+        evaluations: rec.results.len(),
+        eval_cadence: eval_cadence(cfg),
+        final_eval_mean: last.map(|e| e.mean),
+        final_eval_std: last.map(|e| e.std),
+        best_eval_mean: best,
+        converged_eval_mean: converged,
+        solved_threshold: threshold,
+        first_solved_env_steps: first_solved.map(|(s, _)| s),
+        first_solved_wall_seconds: first_solved.map(|(_, w)| w),
+        backend: backend.name().into(),
+        adapter: backend.adapter(),
+        run_dir: dir.display().to_string(),
+    };
+    write_atomic(
+        &dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    if let Some(f) = failure {
+        return Err(crate::cli::RunFailure(format!("{f} (run folder {})", dir.display())).into());
+    }
+    Ok(summary)
+}
+
+fn eval_cadence(cfg: &TrainConfig) -> String {
+    let mut parts = Vec::new();
+    if cfg.eval_every_episodes > 0 {
+        parts.push(format!(
+            "every {} completed training episodes",
+            cfg.eval_every_episodes
+        ));
+    }
+    if cfg.eval_every_steps > 0 {
+        parts.push(format!("every {} env steps", cfg.eval_every_steps));
+    }
+    if parts.is_empty() {
+        parts.push("at the end only".into());
+    }
+    format!(
+        "{} greedy episodes {}",
+        cfg.eval_episodes,
+        parts.join(" or ")
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn civil_dates() {
+        assert_eq!(civil_from_days(0), (1970, 1, 1));
+        assert_eq!(civil_from_days(20_800), (2026, 12, 13));
+        assert_eq!(civil_from_days(11_016), (2000, 2, 29));
+    }
+}
