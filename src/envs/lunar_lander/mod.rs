@@ -1,9 +1,23 @@
-//! LunarLander-v3 and LunarLanderContinuous-v3 without Box2D (envs.md §B, §C).
-//! PLACEHOLDER: being written (issue 4). Replace this whole file.
+//! LunarLander-v3 and LunarLanderContinuous-v3 without Box2D (envs.md §B, §C; issue 4).
+//!
+//! - [`physics`]: a Box2D-2.3-faithful solver for this one scene, fixed-size state per world, the
+//!   iterative solve in f32 lanes over several worlds in lock step;
+//! - [`lander`]: one episode's env logic (engines, dispersion, observation, reward, termination);
+//! - [`env`]: the batched [`LunarLanderVec`] (Philox draws, auto-reset, TimeLimit 1000);
+//! - [`heuristic`]: Gymnasium's heuristic controller (§B.12);
+//! - [`replay`]: replays of recorded Gymnasium traces.
 
-use super::{Actions, EnvError, EnvId, StepBatch, VecEnv};
+pub mod consts;
+pub mod env;
+pub mod heuristic;
+pub mod lander;
+pub mod physics;
+pub mod replay;
 
-/// Env options (solver iterations, wind). Gymnasium-faithful defaults.
+pub use env::LunarLanderVec;
+
+/// Env options (solver iterations, wind). `Default` is Gymnasium-faithful: 6·30 velocity and
+/// 2·30 position iterations (§B.5 step 6), wind off with powers 15 / 1.5 (§B.1).
 #[derive(Clone, Debug, PartialEq)]
 pub struct LunarOptions {
     pub velocity_iterations: u32,
@@ -25,41 +39,15 @@ impl Default for LunarOptions {
     }
 }
 
-pub struct LunarLanderVec {
-    continuous: bool,
-    out: StepBatch,
-}
-
-impl LunarLanderVec {
-    pub fn new(
-        continuous: bool,
-        _n: usize,
-        _seed: u64,
-        _options: LunarOptions,
-    ) -> Result<Self, EnvError> {
-        let _ = continuous;
-        Err(EnvError::Invalid("LunarLander is not implemented yet".into()))
-    }
-}
-
-impl VecEnv for LunarLanderVec {
-    fn id(&self) -> EnvId {
-        if self.continuous {
-            EnvId::LunarLanderContinuous
-        } else {
-            EnvId::LunarLander
+impl LunarOptions {
+    /// Reject settings the solver cannot run with.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.velocity_iterations == 0 {
+            return Err("lunar velocity_iterations must be at least 1".into());
         }
-    }
-    fn num_envs(&self) -> usize {
-        0
-    }
-    fn reset(&mut self) -> &[f32] {
-        &self.out.obs
-    }
-    fn obs(&self) -> &[f32] {
-        &self.out.obs
-    }
-    fn step(&mut self, _actions: Actions<'_>) -> Result<&StepBatch, EnvError> {
-        Ok(&self.out)
+        if !self.wind_power.is_finite() || !self.turbulence_power.is_finite() {
+            return Err("lunar wind_power and turbulence_power must be finite".into());
+        }
+        Ok(())
     }
 }

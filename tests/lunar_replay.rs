@@ -1,0 +1,73 @@
+//! Replay of the recorded Gymnasium LunarLander traces (issue 4 "Numbers it must reach"):
+//! obs within 1e-3 until first contact, crash/out-of-bounds endings within ±3 steps, heuristic
+//! episodes land with a return within ±15.
+
+use std::path::Path;
+use vec_train::envs::lunar_lander::replay::replay_episode;
+use vec_train::envs::lunar_lander::LunarOptions;
+use vec_train::envs::EnvId;
+use vec_train::trace::Trace;
+
+fn replay_file(name: &str, continuous: bool) {
+    let path = Path::new("../shared/reference/traces").join(name);
+    let trace = Trace::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let want = if continuous {
+        EnvId::LunarLanderContinuous
+    } else {
+        EnvId::LunarLander
+    };
+    assert_eq!(trace.env, want);
+    let opts = LunarOptions::default();
+    let mut failures = Vec::new();
+    for (i, ep) in trace.episodes.iter().enumerate() {
+        let r = replay_episode(continuous, i, ep, &opts).unwrap_or_else(|e| panic!("{e}"));
+        println!(
+            "{name} #{i} seed {} {:9}: obs err {:.2e} over {} steps, state err {:.2e}, \
+             reward err {:.2e}, {}",
+            r.seed,
+            r.policy,
+            r.max_obs_error,
+            r.steps_compared,
+            r.max_state_error,
+            r.max_reward_error,
+            r.note.as_deref().unwrap_or("")
+        );
+        assert!(r.steps_compared > 0);
+        if !r.pass {
+            failures.push(format!("#{i} ({} seed {})", r.policy, r.seed));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{name}: episodes failing: {failures:?}"
+    );
+}
+
+#[test]
+fn discrete_trace_replays() {
+    replay_file("lunar-lander-v3.json", false);
+}
+
+#[test]
+fn continuous_trace_replays() {
+    replay_file("lunar-lander-continuous-v3.json", true);
+}
+
+/// A trace whose terrain is malformed is a clear error, not a panic.
+#[test]
+fn malformed_terrain_is_an_error() {
+    let path = Path::new("../shared/reference/traces/lunar-lander-v3.json");
+    let trace = Trace::load(path).unwrap_or_else(|e| panic!("{e}"));
+    let opts = LunarOptions::default();
+    let mut ep = trace.episodes[0].clone();
+    ep["reset"]["terrain_heights"][4] = serde_json::json!(-1.0);
+    let err = replay_episode(false, 0, &ep, &opts).unwrap_err();
+    assert!(err.contains("terrain"), "{err}");
+    let mut ep = trace.episodes[0].clone();
+    ep["reset"]["terrain_heights"] = serde_json::json!([1.0, 2.0]);
+    let err = replay_episode(false, 0, &ep, &opts).unwrap_err();
+    assert!(err.contains("terrain_heights"), "{err}");
+    let mut ep = trace.episodes[0].clone();
+    ep["steps"]["action"][0] = serde_json::json!(7);
+    assert!(replay_episode(false, 0, &ep, &opts).is_err());
+}
