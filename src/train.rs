@@ -82,7 +82,9 @@ pub struct Summary {
 /// Errors before anything is written (bad input: exit code 2).
 #[derive(Debug, thiserror::Error)]
 pub enum RunDirError {
-    #[error("run folder `{0}` already exists; pass --force to overwrite it or --name to pick another")]
+    #[error(
+        "run folder `{0}` already exists; pass --force to overwrite it or --name to pick another"
+    )]
     Exists(String),
     #[error("cannot create run folder `{path}`: {source}")]
     Create {
@@ -96,7 +98,10 @@ pub enum RunDirError {
 /// The fused CPU/WGSL backends (`backend::create`, issue 3) are not in this branch yet; until
 /// they are, every choice but `wgpu` runs on [`HostActor`], the plain-Rust actor, and `wgpu`
 /// is an error rather than a silent fallback.
-pub fn make_backend(cfg: &BackendConfig, choice: BackendChoice) -> anyhow::Result<Box<dyn Backend>> {
+pub fn make_backend(
+    cfg: &BackendConfig,
+    choice: BackendChoice,
+) -> anyhow::Result<Box<dyn Backend>> {
     match choice {
         BackendChoice::Wgpu => anyhow::bail!(
             "--backend wgpu: this build has no WGSL backend yet; use --backend cpu or auto"
@@ -411,10 +416,10 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     let mut last_metric_wall = 0.0f64;
 
     let do_eval = |learner: &DqnLearner,
-                       rec: &mut Record,
-                       env_steps: u64,
-                       best: &mut Option<f64>,
-                       first_solved: &mut Option<(u64, f64)>|
+                   rec: &mut Record,
+                   env_steps: u64,
+                   best: &mut Option<f64>,
+                   first_solved: &mut Option<(u64, f64)>|
      -> anyhow::Result<f64> {
         let w = learner.acting_weights()?;
         let e = evaluator.evaluate(&shape, &w, rec.results.len() as u32)?;
@@ -523,7 +528,13 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
             },
             learner.updates()
         );
-        reporter.update(env_steps.min(cfg.total_steps), sps, wall, &status, evaluated);
+        reporter.update(
+            env_steps.min(cfg.total_steps),
+            sps,
+            wall,
+            &status,
+            evaluated,
+        );
     }
     reporter.finish();
 
@@ -545,7 +556,9 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
             / ce as f64
     });
     let summary = Summary {
-        status: failure.clone().map_or("completed".into(), |f| format!("failed: {f}")),
+        status: failure
+            .clone()
+            .map_or("completed".into(), |f| format!("failed: {f}")),
         env: env.to_string(),
         strategy: cfg.strategy.name().into(),
         seed: cfg.seed,

@@ -6,6 +6,7 @@ pub mod envs;
 pub mod eval;
 pub mod heuristic;
 pub mod replay;
+pub mod report;
 pub mod train;
 
 use clap::{Parser, Subcommand};
@@ -48,6 +49,8 @@ pub enum Command {
     Envs(envs::EnvsArgs),
     /// Run Gymnasium's LunarLander heuristic controller and print return statistics.
     Heuristic(heuristic::HeuristicArgs),
+    /// Build the paper's tables (mean, std, % improvement, Welch / Mann–Whitney) from runs.
+    Report(report::ReportArgs),
 }
 
 /// Parse the command line, run, and return the exit code.
@@ -68,6 +71,7 @@ pub fn main() -> i32 {
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Envs(a)) => envs::run(a),
         Some(Command::Heuristic(a)) => heuristic::run(a),
+        Some(Command::Report(a)) => report::run(a),
     };
     match result {
         Ok(code) => code,

@@ -192,8 +192,13 @@ impl Backend for WgpuBackend {
         while t0 < k {
             let kc = per.min(k - t0);
             let p = self.params(kc, true, self.total_steps + (t0 * n) as u64, false);
-            self.bufs
-                .dispatch_and_read_rollout(&self.ctx, &self.program, &p, &mut self.rollout, t0 * n)?;
+            self.bufs.dispatch_and_read_rollout(
+                &self.ctx,
+                &self.program,
+                &p,
+                &mut self.rollout,
+                t0 * n,
+            )?;
             t0 += kc;
         }
         self.total_steps += (k * n) as u64;
@@ -225,7 +230,11 @@ impl Backend for WgpuBackend {
         let st = self.read_state()?;
         let n = st.len().max(1) as f64;
         let eps = st.iter().map(|x| x.eps as f64).sum::<f64>() / n;
-        let dr = st.iter().map(|x| (x.r_lt - x.r_mt).abs() as f64).sum::<f64>() / n;
+        let dr = st
+            .iter()
+            .map(|x| (x.r_lt - x.r_mt).abs() as f64)
+            .sum::<f64>()
+            / n;
         Ok((eps as f32, dr as f32))
     }
 }

@@ -1,0 +1,48 @@
+//! `vec-train report RUN...`: the paper's tables from finished runs (mean and std over runs of
+//! the converged score; RBE-Softmax vs each baseline: % improvement, % std reduction, one-sided
+//! Welch t-test and Mann–Whitney U at α).
+
+use crate::report::runs;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct ReportArgs {
+    /// Run folders (with summary.json), or folders of runs (e.g. `runs/`).
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// The strategy compared against every other one.
+    #[arg(long, default_value = "rbe-softmax")]
+    pub ours: String,
+    /// Significance level of the one-sided tests.
+    #[arg(long, default_value_t = 0.05)]
+    pub alpha: f64,
+    /// Also write the Markdown tables to this file.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print one JSON object instead of Markdown.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: ReportArgs) -> anyhow::Result<i32> {
+    anyhow::ensure!(
+        args.alpha > 0.0 && args.alpha < 1.0,
+        "--alpha must be in (0, 1) (got {})",
+        args.alpha
+    );
+    let records = runs::collect(&args.runs)?;
+    let report = runs::build(&records, &args.ours, args.alpha);
+    let md = runs::to_markdown(&report);
+    if let Some(out) = &args.out {
+        crate::report::write_atomic(out, md.as_bytes())?;
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({"report": report, "runs": records}))?
+        );
+    } else {
+        print!("{md}");
+    }
+    Ok(0)
+}

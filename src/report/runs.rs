@@ -1,0 +1,281 @@
+//! Collect finished runs (`runs/<name>/summary.json`) and build the paper's tables from them:
+//! per (env, strategy) the mean and std over runs of the converged score, and RBE-Softmax
+//! against each baseline (% improvement, % std reduction, one-sided Welch and Mann–Whitney).
+
+use super::stats::{self, OneSided};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// What a report needs from one run's `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunRecord {
+    pub dir: String,
+    pub env: String,
+    pub strategy: String,
+    pub seed: u64,
+    /// The converged score (mean of the last evaluations; method.md §4).
+    pub score: f64,
+    pub final_eval_mean: Option<f64>,
+    pub first_solved_wall_seconds: Option<f64>,
+    pub first_solved_env_steps: Option<f64>,
+}
+
+/// Read `summary.json` from each given folder, or from each sub-folder of a folder that has none.
+pub fn collect(paths: &[PathBuf]) -> anyhow::Result<Vec<RunRecord>> {
+    let mut runs = Vec::new();
+    for p in paths {
+        if p.join("summary.json").is_file() {
+            runs.push(read_run(p)?);
+        } else if p.is_dir() {
+            let mut subs: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| anyhow::anyhow!("cannot list `{}`: {e}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|d| d.join("summary.json").is_file())
+                .collect();
+            subs.sort();
+            anyhow::ensure!(
+                !subs.is_empty(),
+                "`{}` holds no run (no summary.json in it or its sub-folders)",
+                p.display()
+            );
+            for s in subs {
+                runs.push(read_run(&s)?);
+            }
+        } else {
+            anyhow::bail!("`{}` is not a run folder", p.display());
+        }
+    }
+    Ok(runs)
+}
+
+fn read_run(dir: &Path) -> anyhow::Result<RunRecord> {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| anyhow::anyhow!("cannot read `{}`: {e}", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("`{}` is not JSON: {e}", path.display()))?;
+    let s = |k: &str| -> anyhow::Result<String> {
+        v.get(k)
+            .and_then(|x| x.as_str())
+            .map(str::to_string)
+            .ok_or_else(|| anyhow::anyhow!("`{}` has no string field \"{k}\"", path.display()))
+    };
+    let f = |k: &str| v.get(k).and_then(|x| x.as_f64());
+    let score = f("converged_eval_mean")
+        .or_else(|| f("final_eval_mean"))
+        .ok_or_else(|| anyhow::anyhow!("`{}` has no evaluation score yet", path.display()))?;
+    Ok(RunRecord {
+        dir: dir.display().to_string(),
+        env: s("env")?,
+        strategy: s("strategy")?,
+        seed: v.get("seed").and_then(|x| x.as_u64()).unwrap_or(0),
+        score,
+        final_eval_mean: f("final_eval_mean"),
+        first_solved_wall_seconds: f("first_solved_wall_seconds"),
+        first_solved_env_steps: f("first_solved_env_steps"),
+    })
+}
+
+/// One (env, strategy) row of the table.
+#[derive(Clone, Debug, Serialize)]
+pub struct StrategyRow {
+    pub env: String,
+    pub strategy: String,
+    pub runs: usize,
+    pub score_mean: f64,
+    pub score_std: f64,
+    pub solved_runs: usize,
+    pub median_seconds_to_solve: Option<f64>,
+    pub median_steps_to_solve: Option<f64>,
+}
+
+/// RBE-Softmax against one baseline.
+#[derive(Clone, Debug, Serialize)]
+pub struct Comparison {
+    pub env: String,
+    pub ours: String,
+    pub baseline: String,
+    pub percent_improvement: f64,
+    pub percent_std_reduction: f64,
+    pub welch: Option<OneSided>,
+    pub mann_whitney: Option<OneSided>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    pub alpha: f64,
+    pub rows: Vec<StrategyRow>,
+    pub comparisons: Vec<Comparison>,
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let m = v.len() / 2;
+    Some(if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    })
+}
+
+/// Build the tables; `ours` is the strategy compared against every other one of the same env.
+pub fn build(runs: &[RunRecord], ours: &str, alpha: f64) -> Report {
+    let mut groups: BTreeMap<(String, String), Vec<&RunRecord>> = BTreeMap::new();
+    for r in runs {
+        groups
+            .entry((r.env.clone(), r.strategy.clone()))
+            .or_default()
+            .push(r);
+    }
+    let scores = |g: &[&RunRecord]| g.iter().map(|r| r.score).collect::<Vec<_>>();
+    let rows: Vec<StrategyRow> = groups
+        .iter()
+        .map(|((env, strategy), g)| {
+            let (m, s) = stats::mean_std(&scores(g));
+            StrategyRow {
+                env: env.clone(),
+                strategy: strategy.clone(),
+                runs: g.len(),
+                score_mean: m,
+                score_std: s,
+                solved_runs: g
+                    .iter()
+                    .filter(|r| r.first_solved_wall_seconds.is_some())
+                    .count(),
+                median_seconds_to_solve: median(
+                    g.iter()
+                        .filter_map(|r| r.first_solved_wall_seconds)
+                        .collect(),
+                ),
+                median_steps_to_solve: median(
+                    g.iter().filter_map(|r| r.first_solved_env_steps).collect(),
+                ),
+            }
+        })
+        .collect();
+    let mut comparisons = Vec::new();
+    for ((env, strategy), ours_runs) in &groups {
+        if strategy != ours {
+            continue;
+        }
+        let a = scores(ours_runs);
+        let (ma, sa) = stats::mean_std(&a);
+        for ((env_b, base), base_runs) in &groups {
+            if env_b != env || base == ours {
+                continue;
+            }
+            let b = scores(base_runs);
+            let (mb, sb) = stats::mean_std(&b);
+            comparisons.push(Comparison {
+                env: env.clone(),
+                ours: ours.to_string(),
+                baseline: base.clone(),
+                percent_improvement: stats::percent_improvement(ma, mb),
+                percent_std_reduction: stats::percent_std_reduction(sa, sb),
+                welch: stats::welch_t_test_greater(&a, &b, alpha),
+                mann_whitney: stats::mann_whitney_greater(&a, &b, alpha),
+            });
+        }
+    }
+    Report {
+        alpha,
+        rows,
+        comparisons,
+    }
+}
+
+/// The report as Markdown tables.
+pub fn to_markdown(r: &Report) -> String {
+    let opt = |x: Option<f64>, p: usize| x.map(|v| format!("{v:.p$}")).unwrap_or("–".into());
+    let mut s = String::new();
+    s.push_str("| env | strategy | runs | converged score (mean, std) | solved runs | median s to solve | median steps to solve |\n|---|---|---|---|---|---|---|\n");
+    for row in &r.rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | ({:.1}, {:.1}) | {}/{} | {} | {} |\n",
+            row.env,
+            row.strategy,
+            row.runs,
+            row.score_mean,
+            row.score_std,
+            row.solved_runs,
+            row.runs,
+            opt(row.median_seconds_to_solve, 1),
+            opt(row.median_steps_to_solve, 0)
+        ));
+    }
+    if !r.comparisons.is_empty() {
+        s.push_str(&format!(
+            "\n| env | {} vs | % improvement | % std reduction | Welch t (H, p) | Mann–Whitney U (H, p) |\n|---|---|---|---|---|---|\n",
+            r.comparisons[0].ours
+        ));
+        let test = |t: &Option<OneSided>| {
+            t.map(|t| format!("({}, {:.3e})", u8::from(t.reject), t.p_value))
+                .unwrap_or("–".into())
+        };
+        for c in &r.comparisons {
+            s.push_str(&format!(
+                "| {} | {} | {:.1} % | {:.1} % | {} | {} |\n",
+                c.env,
+                c.baseline,
+                c.percent_improvement,
+                c.percent_std_reduction,
+                test(&c.welch),
+                test(&c.mann_whitney)
+            ));
+        }
+        s.push_str(&format!(
+            "\nOne-sided tests of H1: {} scores higher, α = {}.\n",
+            r.comparisons[0].ours, r.alpha
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rec(strategy: &str, seed: u64, score: f64) -> RunRecord {
+        RunRecord {
+            dir: format!("runs/{strategy}-{seed}"),
+            env: "Acrobot-v1".into(),
+            strategy: strategy.into(),
+            seed,
+            score,
+            final_eval_mean: Some(score),
+            first_solved_wall_seconds: (score >= -100.0).then_some(10.0 + seed as f64),
+            first_solved_env_steps: None,
+        }
+    }
+
+    #[test]
+    fn groups_and_compares() {
+        let mut runs = Vec::new();
+        for s in 0..5 {
+            runs.push(rec("rbe-softmax", s, -80.0 - s as f64));
+            runs.push(rec("epsilon-greedy", s, -120.0 - 3.0 * s as f64));
+        }
+        let r = build(&runs, "rbe-softmax", 0.05);
+        assert_eq!(r.rows.len(), 2);
+        let rb = r.rows.iter().find(|x| x.strategy == "rbe-softmax").unwrap();
+        assert_eq!((rb.runs, rb.solved_runs), (5, 5));
+        assert!((rb.score_mean + 82.0).abs() < 1e-12);
+        assert_eq!(rb.median_seconds_to_solve, Some(12.0));
+        assert_eq!(r.comparisons.len(), 1);
+        let c = &r.comparisons[0];
+        assert_eq!(c.baseline, "epsilon-greedy");
+        // (−82 − (−126)) / 126 = 34.9 %; std 1.58 vs 4.74 → 66.7 % reduction.
+        assert!((c.percent_improvement - 34.92).abs() < 0.01);
+        assert!((c.percent_std_reduction - 66.67).abs() < 0.01);
+        assert!(c.welch.unwrap().reject && c.mann_whitney.unwrap().reject);
+        let md = to_markdown(&r);
+        assert!(
+            md.contains("| Acrobot-v1 | epsilon-greedy | 34.9 % |"),
+            "{md}"
+        );
+    }
+}
