@@ -40,10 +40,15 @@ struct Params {
     // Env steps taken by all instances before this dispatch (ε-greedy schedule).
     total_lo: u32,
     total_hi: u32,
-    // Rollout rows of this dispatch (k · n): the field stride of the SoA rollout buffer.
+    // Rollout rows of the whole collect (K · n): the field stride of the SoA rollout buffer.
     rows: u32,
     // 1: zero the per-instance episode counters first (first dispatch of a `run_steps`).
     reset_counters: u32,
+    // Step index of this dispatch's first step within the rollout (K split over dispatches).
+    t_base: u32,
+    pad_a: u32,
+    pad_b: u32,
+    pad_c: u32,
     sizes: array<vec4<u32>, 4>,
 }
 

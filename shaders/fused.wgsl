@@ -95,7 +95,7 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
         }
         if (params.record == 1u) {
-            let row = t * params.n + i;
+            let row = (params.t_base + t) * params.n + i;
             write_obs_row(RO_OBS, row, st.s);
             write_obs_row(RO_NEXT_OBS, row, ns);
             rollout[params.rows * RO_ACTION + row] = a;

@@ -211,7 +211,12 @@ impl Shard {
             Some(StrategyConfig::VdbeSoftmax(_))
         );
         if let (true, Some(net)) = (vdbe, ctx.net) {
-            net.forward(&next_obs[..nb * OBS], nb, &mut qn[..nb * NA], &mut self.scratch);
+            net.forward(
+                &next_obs[..nb * OBS],
+                nb,
+                &mut qn[..nb * NA],
+                &mut self.scratch,
+            );
         }
         // Scalar pass: reward, counters, time limit, exploration update, rollout row, auto-reset.
         for b in 0..nb {
@@ -423,7 +428,9 @@ impl CpuBackend {
                 if record {
                     scatter(shards, &mut self.rollout, k, n);
                 }
-                shards.iter().fold(StepStats::default(), |a, s| a.add(&s.stats))
+                shards
+                    .iter()
+                    .fold(StepStats::default(), |a, s| a.add(&s.stats))
             }
             Engine::Generic(g) => g.run(k, &ctx, &self.config, &mut self.rollout)?,
         };
@@ -483,7 +490,12 @@ impl Generic {
                 }
                 _ => {
                     for i in 0..n {
-                        let u = ctx.rng.uniform4(i as u32, self.global_step[i], Purpose::RandomAction, 0);
+                        let u = ctx.rng.uniform4(
+                            i as u32,
+                            self.global_step[i],
+                            Purpose::RandomAction,
+                            0,
+                        );
                         match space {
                             ActionSpace::Discrete(na) => self.act_u32[i] = uniform_action(u[0], na),
                             ActionSpace::Box { dim, low, high } => {
@@ -589,7 +601,10 @@ impl Backend for CpuBackend {
             cnt += m;
         };
         match &self.engine {
-            Engine::Fused(shards) => shards.iter().filter_map(|s| s.explorer.as_ref()).for_each(&mut add),
+            Engine::Fused(shards) => shards
+                .iter()
+                .filter_map(|s| s.explorer.as_ref())
+                .for_each(&mut add),
             Engine::Generic(g) => g.explorer.iter().for_each(&mut add),
         }
         if cnt == 0 {

@@ -156,7 +156,13 @@ impl MlpCpu {
     }
 
     #[inline(always)]
-    fn forward_impl<const FMA: bool>(&self, x: &[f32], rows: usize, q: &mut [f32], s: &mut Scratch) {
+    fn forward_impl<const FMA: bool>(
+        &self,
+        x: &[f32],
+        rows: usize,
+        q: &mut [f32],
+        s: &mut Scratch,
+    ) {
         let need = rows.div_ceil(ROWS) * ROWS * self.max_pad;
         if s.a.len() < need {
             s.a.resize(need, 0.0);
@@ -246,7 +252,11 @@ pub fn forward_reference(shape: &MlpShape, flat: &[f32], x: &[f32]) -> Vec<f32> 
             for i in 0..inp {
                 s += flat[w_off + o * inp + i] as f64 * cur[i];
             }
-            next[o] = if l + 1 < shape.num_layers() { s.max(0.0) } else { s };
+            next[o] = if l + 1 < shape.num_layers() {
+                s.max(0.0)
+            } else {
+                s
+            };
         }
         cur = next;
     }
@@ -273,7 +283,10 @@ mod tests {
             let want = forward_reference(&shape, &flat, &x[r * 6..(r + 1) * 6]);
             for a in 0..3 {
                 let (g, w) = (q[r * 3 + a], want[a]);
-                assert!((g - w).abs() <= 1e-5 * w.abs().max(1e-3), "row {r} a {a}: {g} vs {w}");
+                assert!(
+                    (g - w).abs() <= 1e-5 * w.abs().max(1e-3),
+                    "row {r} a {a}: {g} vs {w}"
+                );
             }
         }
     }
@@ -283,7 +296,11 @@ mod tests {
         let shape = MlpShape::new(vec![6, 4, 3]);
         assert!(matches!(
             MlpCpu::new(&shape, &[0.0; 5]),
-            Err(MlpError::WrongLength { want: 43, got: 5, .. })
+            Err(MlpError::WrongLength {
+                want: 43,
+                got: 5,
+                ..
+            })
         ));
         let mut w = vec![0.0; 43];
         w[7] = f32::NAN;

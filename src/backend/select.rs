@@ -60,10 +60,7 @@ pub fn create_quiet(
                 },
             };
             let b = CpuBackend::new(config)?;
-            let line = format!(
-                "backend: auto falls back to cpu ({}): {why}",
-                b.adapter()
-            );
+            let line = format!("backend: auto falls back to cpu ({}): {why}", b.adapter());
             Ok((Box::new(b), line))
         }
     }

@@ -14,7 +14,12 @@ fn gpu_err(ctx: &GpuContext, message: String) -> DeviceError {
     }
 }
 
-fn storage(ctx: &GpuContext, label: &str, bytes: &[u8], extra: ::wgpu::BufferUsages) -> ::wgpu::Buffer {
+fn storage(
+    ctx: &GpuContext,
+    label: &str,
+    bytes: &[u8],
+    extra: ::wgpu::BufferUsages,
+) -> ::wgpu::Buffer {
     // wgpu rejects zero-sized bindings: pad to one 16-byte word group.
     let mut data = bytes.to_vec();
     if data.len() < 16 {
@@ -109,8 +114,18 @@ impl Buffers {
             std::mem::size_of::<Params>() as u64,
             ::wgpu::BufferUsages::UNIFORM | ::wgpu::BufferUsages::COPY_DST,
         );
-        let weights = storage(ctx, "weights", bytemuck::cast_slice(weights), ::wgpu::BufferUsages::empty());
-        let state = storage(ctx, "state", bytemuck::cast_slice(init), ::wgpu::BufferUsages::COPY_SRC);
+        let weights = storage(
+            ctx,
+            "weights",
+            bytemuck::cast_slice(weights),
+            ::wgpu::BufferUsages::empty(),
+        );
+        let state = storage(
+            ctx,
+            "state",
+            bytemuck::cast_slice(init),
+            ::wgpu::BufferUsages::COPY_SRC,
+        );
         let aux = storage(ctx, "aux", &[], ::wgpu::BufferUsages::empty());
         let rollout = plain(
             ctx,
@@ -173,14 +188,22 @@ impl Buffers {
         }
     }
 
-    fn encode(&self, ctx: &GpuContext, program: &Program, p: &Params) -> Result<::wgpu::CommandEncoder, DeviceError> {
+    fn encode(
+        &self,
+        ctx: &GpuContext,
+        program: &Program,
+        p: &Params,
+    ) -> Result<::wgpu::CommandEncoder, DeviceError> {
         let pipeline = program
             .pipeline("fused_main")
             .ok_or_else(|| gpu_err(ctx, "fused_main pipeline missing".into()))?;
-        ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(p));
+        ctx.queue
+            .write_buffer(&self.params, 0, bytemuck::bytes_of(p));
         let mut enc = ctx
             .device
-            .create_command_encoder(&::wgpu::CommandEncoderDescriptor { label: Some("fused") });
+            .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
+                label: Some("fused"),
+            });
         {
             let mut pass = enc.begin_compute_pass(&::wgpu::ComputePassDescriptor {
                 label: Some("fused"),
@@ -193,26 +216,38 @@ impl Buffers {
         Ok(enc)
     }
 
-    /// One dispatch of the fused kernel without readback.
-    pub fn dispatch(&mut self, ctx: &GpuContext, program: &Program, p: &Params) -> Result<(), DeviceError> {
-        let enc = self.encode(ctx, program, p)?;
-        ctx.queue.submit([enc.finish()]);
-        ctx.wait()
-    }
-
-    /// One dispatch recording `p.rows` rows, read back into rows `row0..` of `out`.
-    pub fn dispatch_and_read_rollout(
+    /// Submit one dispatch of the fused kernel with parameters `p` (no wait: submissions run in
+    /// order, each with its own `params`, since `write_buffer` lands before the next submit).
+    pub fn submit(
         &mut self,
         ctx: &GpuContext,
         program: &Program,
         p: &Params,
+    ) -> Result<(), DeviceError> {
+        let enc = self.encode(ctx, program, p)?;
+        ctx.queue.submit([enc.finish()]);
+        ctx.check()
+    }
+
+    /// Make room for a rollout of `rows` rows (before the dispatches that write it).
+    pub fn ensure_rollout(&mut self, ctx: &GpuContext, program: &Program, rows: usize) {
+        self.ensure(ctx, program, (rows * ROLLOUT_WORDS * 4) as u64);
+    }
+
+    /// Read the `rows` rows written by the submitted dispatches into rows `row0..` of `out`.
+    pub fn read_rollout(
+        &mut self,
+        ctx: &GpuContext,
+        rows: usize,
         out: &mut Rollout,
         row0: usize,
     ) -> Result<(), DeviceError> {
-        let rows = p.rows as usize;
         let bytes = (rows * ROLLOUT_WORDS * 4) as u64;
-        self.ensure(ctx, program, bytes);
-        let mut enc = self.encode(ctx, program, p)?;
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
+                label: Some("readback"),
+            });
         enc.copy_buffer_to_buffer(&self.rollout, 0, &self.staging, 0, bytes);
         let od = 6;
         read_with(ctx, enc, &self.staging, bytes, |b| {
@@ -233,7 +268,9 @@ impl Buffers {
         let bytes = (self.n * std::mem::size_of::<Inst>()) as u64;
         let mut enc = ctx
             .device
-            .create_command_encoder(&::wgpu::CommandEncoderDescriptor { label: Some("state") });
+            .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
+                label: Some("state"),
+            });
         enc.copy_buffer_to_buffer(&self.state, 0, &self.staging, 0, bytes);
         read_with(ctx, enc, &self.staging, bytes, words::<Inst>)
     }
@@ -278,9 +315,19 @@ pub fn run_probe(
         .pipeline(entry)
         .ok_or_else(|| gpu_err(ctx, format!("entry point {entry} not built")))?;
     let params = storage_uniform(ctx, p);
-    let w = storage(ctx, "weights", bytemuck::cast_slice(weights), ::wgpu::BufferUsages::empty());
+    let w = storage(
+        ctx,
+        "weights",
+        bytemuck::cast_slice(weights),
+        ::wgpu::BufferUsages::empty(),
+    );
     let state = storage(ctx, "state", &[], ::wgpu::BufferUsages::empty());
-    let a = storage(ctx, "aux", bytemuck::cast_slice(aux), ::wgpu::BufferUsages::empty());
+    let a = storage(
+        ctx,
+        "aux",
+        bytemuck::cast_slice(aux),
+        ::wgpu::BufferUsages::empty(),
+    );
     let bytes = (out_words * 4) as u64;
     let out = plain(
         ctx,

@@ -42,6 +42,8 @@ pub struct Params {
     pub total_hi: u32,
     pub rows: u32,
     pub reset_counters: u32,
+    pub t_base: u32,
+    pub pad: [u32; 3],
     pub sizes: [[u32; 4]; 4],
 }
 

@@ -34,6 +34,38 @@ pub struct WgpuBackend {
     bufs: Buffers,
     rollout: Rollout,
     total_steps: u64,
+    /// Most steps per dispatch (see [`loop_cap`]).
+    loop_cap: usize,
+}
+
+/// Loop iterations one invocation may run on llvmpipe/lavapipe: gallivm stops a shader's loops
+/// after 65 535 iterations (`LP_MAX_TGSI_LOOP_ITERATIONS`, counted over the whole invocation), so
+/// on a software adapter K is split over several dispatches, each well inside the limit. The
+/// state stays on the device and the rollout is still read back once per K steps.
+pub const SOFTWARE_LOOP_BUDGET: usize = 60_000;
+
+/// Steps per dispatch on `info`'s adapter for `policy` (unbounded on real GPUs).
+pub fn loop_cap(info: &::wgpu::AdapterInfo, policy: &Policy) -> usize {
+    if info.device_type != ::wgpu::DeviceType::Cpu {
+        return usize::MAX;
+    }
+    // Philox (9 rounds looped) × 3 draws, wrap/clip and the strategy's loops over actions.
+    let mut per_step = 48;
+    if let Policy::Mlp { shape, strategy } = policy {
+        let mlp: usize = shape
+            .sizes
+            .windows(2)
+            .map(|w| w[1] * (w[0] + 1))
+            .sum::<usize>()
+            + 16;
+        let passes = if matches!(strategy, crate::explore::StrategyConfig::VdbeSoftmax(_)) {
+            2
+        } else {
+            1
+        };
+        per_step += passes * mlp;
+    }
+    (SOFTWARE_LOOP_BUDGET / per_step).max(1)
 }
 
 impl WgpuBackend {
@@ -106,6 +138,7 @@ impl WgpuBackend {
             })
             .collect();
         let bufs = Buffers::new(&ctx, &program, &init, &weights)?;
+        let info = ctx.info.clone();
         Ok(Self {
             ctx,
             program,
@@ -118,6 +151,7 @@ impl WgpuBackend {
                 ..Rollout::default()
             },
             total_steps: 0,
+            loop_cap: loop_cap(&info, &config.policy),
         })
     }
 
@@ -185,15 +219,26 @@ impl Backend for WgpuBackend {
             bail!("steps per collect must be at least 1");
         }
         let n = self.config.num_envs;
-        let per = self.max_steps_per_dispatch().min(k);
+        let per_read = self.max_steps_per_dispatch().min(k);
+        let per_dispatch = self.loop_cap;
         self.rollout.k = k;
         self.rollout.resize(k * n);
         let mut t0 = 0;
         while t0 < k {
-            let kc = per.min(k - t0);
-            let p = self.params(kc, true, self.total_steps + (t0 * n) as u64, false);
+            let kc = per_read.min(k - t0);
+            self.bufs.ensure_rollout(&self.ctx, &self.program, kc * n);
+            let mut s = 0;
+            while s < kc {
+                let ks = per_dispatch.min(kc - s);
+                let total = self.total_steps + ((t0 + s) * n) as u64;
+                let mut p = self.params(ks, true, total, false);
+                p.rows = (kc * n) as u32;
+                p.t_base = s as u32;
+                self.bufs.submit(&self.ctx, &self.program, &p)?;
+                s += ks;
+            }
             self.bufs
-                .dispatch_and_read_rollout(&self.ctx, &self.program, &p, &mut self.rollout, t0 * n)?;
+                .read_rollout(&self.ctx, kc * n, &mut self.rollout, t0 * n)?;
             t0 += kc;
         }
         self.total_steps += (k * n) as u64;
@@ -203,20 +248,26 @@ impl Backend for WgpuBackend {
         if k == 0 {
             bail!("steps per run must be at least 1");
         }
-        let p = self.params(k, false, self.total_steps, true);
-        self.bufs.dispatch(&self.ctx, &self.program, &p)?;
+        let n = self.config.num_envs;
+        let mut s = 0;
+        while s < k {
+            let ks = self.loop_cap.min(k - s);
+            let p = self.params(ks, false, self.total_steps + (s * n) as u64, s == 0);
+            self.bufs.submit(&self.ctx, &self.program, &p)?;
+            s += ks;
+        }
         let st = self.bufs.read_state(&self.ctx)?;
-        self.total_steps += (k * self.config.num_envs) as u64;
-        let mut s = StepStats {
-            steps: (k * self.config.num_envs) as u64,
+        self.total_steps += (k * n) as u64;
+        let mut out = StepStats {
+            steps: (k * n) as u64,
             ..StepStats::default()
         };
         for x in &st {
-            s.episodes += x.done_count as u64;
-            s.length_sum += x.done_len as u64;
-            s.return_sum += x.done_ret as f64;
+            out.episodes += x.done_count as u64;
+            out.length_sum += x.done_len as u64;
+            out.return_sum += x.done_ret as f64;
         }
-        Ok(s)
+        Ok(out)
     }
     fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
         if matches!(self.config.policy, Policy::Random) {
@@ -225,7 +276,11 @@ impl Backend for WgpuBackend {
         let st = self.read_state()?;
         let n = st.len().max(1) as f64;
         let eps = st.iter().map(|x| x.eps as f64).sum::<f64>() / n;
-        let dr = st.iter().map(|x| (x.r_lt - x.r_mt).abs() as f64).sum::<f64>() / n;
+        let dr = st
+            .iter()
+            .map(|x| (x.r_lt - x.r_mt).abs() as f64)
+            .sum::<f64>()
+            / n;
         Ok((eps as f32, dr as f32))
     }
 }

@@ -11,7 +11,13 @@ use crate::envs::acrobot::{RewardKind, N_ACTIONS};
 use crate::explore::StrategyConfig;
 use crate::rng::Philox;
 
-const ENTRIES: [&str; 5] = ["probe_rng", "probe_reset", "probe_acrobot", "probe_mlp", "probe_explore"];
+const ENTRIES: [&str; 5] = [
+    "probe_rng",
+    "probe_reset",
+    "probe_acrobot",
+    "probe_mlp",
+    "probe_explore",
+];
 
 /// A device with the probe entry points built.
 pub struct Probe {
@@ -83,12 +89,28 @@ impl Probe {
             n: items.len() as u32,
             ..Params::default()
         };
-        let out = run_probe(&self.ctx, &self.program, "probe_rng", &p, p.n, &[0.0], &aux, 4 * items.len())?;
-        Ok(out.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect())
+        let out = run_probe(
+            &self.ctx,
+            &self.program,
+            "probe_rng",
+            &p,
+            p.n,
+            &[0.0],
+            &aux,
+            4 * items.len(),
+        )?;
+        Ok(out
+            .chunks_exact(4)
+            .map(|c| [c[0], c[1], c[2], c[3]])
+            .collect())
     }
 
     /// `acrobot_reset_state` of each (instance, step) under the run key of `seed`.
-    pub fn acrobot_reset(&self, seed: u64, at: &[(u32, u32)]) -> Result<Vec<[f32; 4]>, DeviceError> {
+    pub fn acrobot_reset(
+        &self,
+        seed: u64,
+        at: &[(u32, u32)],
+    ) -> Result<Vec<[f32; 4]>, DeviceError> {
         let rng = Philox::new(seed);
         let aux: Vec<u32> = at.iter().flat_map(|&(i, s)| [i, s]).collect();
         let p = Params {
@@ -97,7 +119,16 @@ impl Probe {
             key1: rng.key[1],
             ..Params::default()
         };
-        let out = run_probe(&self.ctx, &self.program, "probe_reset", &p, p.n, &[0.0], &aux, 4 * at.len())?;
+        let out = run_probe(
+            &self.ctx,
+            &self.program,
+            "probe_reset",
+            &p,
+            p.n,
+            &[0.0],
+            &aux,
+            4 * at.len(),
+        )?;
         Ok(out
             .chunks_exact(4)
             .map(|c| [c[0], c[1], c[2], c[3]].map(f32::from_bits))
@@ -123,10 +154,21 @@ impl Probe {
             reward_kind: (reward == RewardKind::PaperHeight) as u32,
             ..Params::default()
         };
-        let out = run_probe(&self.ctx, &self.program, "probe_acrobot", &p, p.n, &[0.0], &aux, 12 * rows)?;
+        let out = run_probe(
+            &self.ctx,
+            &self.program,
+            "probe_acrobot",
+            &p,
+            p.n,
+            &[0.0],
+            &aux,
+            12 * rows,
+        )?;
         let f = |j: usize| f32::from_bits(out[j]);
         Ok(AcrobotRun {
-            states: (0..rows).map(|r| [f(4 * r), f(4 * r + 1), f(4 * r + 2), f(4 * r + 3)]).collect(),
+            states: (0..rows)
+                .map(|r| [f(4 * r), f(4 * r + 1), f(4 * r + 2), f(4 * r + 3)])
+                .collect(),
             obs: (0..rows)
                 .map(|r| std::array::from_fn(|c| f(4 * rows + 6 * r + c)))
                 .collect(),
@@ -136,11 +178,21 @@ impl Probe {
     }
 
     /// The WGSL MLP forward of `rows` inputs (`[rows × in]`) → `[rows × out]`.
-    pub fn mlp_forward(&self, shape: &MlpShape, flat: &[f32], x: &[f32], rows: usize) -> anyhow::Result<Vec<f32>> {
+    pub fn mlp_forward(
+        &self,
+        shape: &MlpShape,
+        flat: &[f32],
+        x: &[f32],
+        rows: usize,
+    ) -> anyhow::Result<Vec<f32>> {
         check_weights(shape, flat)?;
         let widest = shape.sizes.iter().copied().max().unwrap_or(0);
         if widest > self.max_w as usize || shape.sizes.len() > MAX_SIZES || shape.output() > 16 {
-            anyhow::bail!("probe built for layers ≤ {} wide, got {:?}", self.max_w, shape.sizes);
+            anyhow::bail!(
+                "probe built for layers ≤ {} wide, got {:?}",
+                self.max_w,
+                shape.sizes
+            );
         }
         if x.len() != rows * shape.input() {
             anyhow::bail!("{} inputs for {rows} rows of {}", x.len(), shape.input());
@@ -151,7 +203,16 @@ impl Probe {
         };
         p.set_shape(shape);
         let aux: Vec<u32> = f2u(x).collect();
-        let out = run_probe(&self.ctx, &self.program, "probe_mlp", &p, p.n, flat, &aux, rows * shape.output())?;
+        let out = run_probe(
+            &self.ctx,
+            &self.program,
+            "probe_mlp",
+            &p,
+            p.n,
+            flat,
+            &aux,
+            rows * shape.output(),
+        )?;
         Ok(out.into_iter().map(f32::from_bits).collect())
     }
 
@@ -166,13 +227,22 @@ impl Probe {
     ) -> anyhow::Result<ExploreRun> {
         let rows = n * k;
         if inp.q.len() != rows * n_actions
-            || [inp.xi.len(), inp.u.len(), inp.reward.len(), inp.done.len(), inp.episode_return.len(), inp.td_error.len()]
-                .iter()
-                .any(|&l| l != rows)
+            || [
+                inp.xi.len(),
+                inp.u.len(),
+                inp.reward.len(),
+                inp.done.len(),
+                inp.episode_return.len(),
+                inp.td_error.len(),
+            ]
+            .iter()
+            .any(|&l| l != rows)
             || n_actions == 0
             || n_actions > 16
         {
-            anyhow::bail!("explore_run: inputs do not match {n} instances × {k} steps × {n_actions} actions");
+            anyhow::bail!(
+                "explore_run: inputs do not match {n} instances × {k} steps × {n_actions} actions"
+            );
         }
         let mut p = Params {
             n: n as u32,
@@ -188,7 +258,16 @@ impl Probe {
         aux.extend(inp.done.iter().map(|&d| d as u32));
         aux.extend(f2u(&inp.episode_return));
         aux.extend(f2u(&inp.td_error));
-        let out = run_probe(&self.ctx, &self.program, "probe_explore", &p, p.n, &[0.0], &aux, 4 * rows)?;
+        let out = run_probe(
+            &self.ctx,
+            &self.program,
+            "probe_explore",
+            &p,
+            p.n,
+            &[0.0],
+            &aux,
+            4 * rows,
+        )?;
         let f = |j: usize| f32::from_bits(out[j]);
         Ok(ExploreRun {
             actions: out[..rows].to_vec(),
@@ -218,10 +297,18 @@ pub fn replay_acrobot_f32_wgpu(
     reward: RewardKind,
 ) -> anyhow::Result<Vec<AcrobotReplay>> {
     if resets.len() != actions.len() {
-        anyhow::bail!("{} reset states for {} action lists", resets.len(), actions.len());
+        anyhow::bail!(
+            "{} reset states for {} action lists",
+            resets.len(),
+            actions.len()
+        );
     }
     for (e, acts) in actions.iter().enumerate() {
-        if let Some((t, a)) = acts.iter().enumerate().find(|(_, &a)| a as usize >= N_ACTIONS) {
+        if let Some((t, a)) = acts
+            .iter()
+            .enumerate()
+            .find(|(_, &a)| a as usize >= N_ACTIONS)
+        {
             anyhow::bail!("episode {e}, step {t}: action {a} is outside 0..{N_ACTIONS}");
         }
     }
