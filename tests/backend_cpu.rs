@@ -42,9 +42,18 @@ fn check_against_vec_env(policy: Policy, precision: Precision, n: usize, calls: 
         assert_eq!((r.k, r.n, r.rows()), (k, n, k * n));
         for t in 0..k {
             let rows = t * n..(t + 1) * n;
-            assert_eq!(&r.obs[rows.start * 6..rows.end * 6], env.obs(), "obs at step {t}");
-            let out = env.step(Actions::Discrete(&r.actions[rows.clone()])).unwrap();
-            assert_eq!(&r.next_obs[rows.start * 6..rows.end * 6], &out.final_obs[..]);
+            assert_eq!(
+                &r.obs[rows.start * 6..rows.end * 6],
+                env.obs(),
+                "obs at step {t}"
+            );
+            let out = env
+                .step(Actions::Discrete(&r.actions[rows.clone()]))
+                .unwrap();
+            assert_eq!(
+                &r.next_obs[rows.start * 6..rows.end * 6],
+                &out.final_obs[..]
+            );
             assert_eq!(&r.rewards[rows.clone()], &out.reward[..]);
             assert_eq!(&r.terminated[rows.clone()], &out.terminated[..]);
             assert_eq!(&r.truncated[rows.clone()], &out.truncated[..]);
@@ -102,8 +111,18 @@ fn check_decisions(strategy: StrategyConfig, k: usize, calls: usize) {
         let mut qn = vec![0.0f32; n * 3];
         for t in 0..k {
             let rows = t * n..(t + 1) * n;
-            net.forward(&r.obs[rows.start * 6..rows.end * 6], n, &mut q, &mut scratch);
-            net.forward(&r.next_obs[rows.start * 6..rows.end * 6], n, &mut qn, &mut scratch);
+            net.forward(
+                &r.obs[rows.start * 6..rows.end * 6],
+                n,
+                &mut q,
+                &mut scratch,
+            );
+            net.forward(
+                &r.next_obs[rows.start * 6..rows.end * 6],
+                n,
+                &mut qn,
+                &mut scratch,
+            );
             total += n as u64;
             for i in 0..n {
                 let row = t * n + i;
@@ -111,8 +130,14 @@ fn check_decisions(strategy: StrategyConfig, k: usize, calls: usize) {
                 let u = rng.uniform4(i as u32, step_of[i], Purpose::ExploreSample, 0)[0];
                 assert_eq!(r.epsilon[row], ex.epsilon[i], "ε in force, row {row}");
                 let a = ex.select_one(i, &q[i * 3..i * 3 + 3], xi, u);
-                assert_eq!(r.actions[row], a, "action, call {call} step {t} instance {i}");
-                let mx = qn[i * 3..i * 3 + 3].iter().copied().fold(f32::MIN, f32::max);
+                assert_eq!(
+                    r.actions[row], a,
+                    "action, call {call} step {t} instance {i}"
+                );
+                let mx = qn[i * 3..i * 3 + 3]
+                    .iter()
+                    .copied()
+                    .fold(f32::MIN, f32::max);
                 let nt = if r.terminated[row] != 0 { 0.0 } else { 1.0 };
                 let td = r.rewards[row] + cfg.gamma * nt * mx - q[i * 3 + a as usize];
                 let done = r.done(row);
@@ -122,7 +147,11 @@ fn check_decisions(strategy: StrategyConfig, k: usize, calls: usize) {
         }
     }
     let (eps, dr) = b.exploration_stats().unwrap();
-    assert!((eps - ex.mean_epsilon()).abs() < 1e-6, "{eps} vs {}", ex.mean_epsilon());
+    assert!(
+        (eps - ex.mean_epsilon()).abs() < 1e-6,
+        "{eps} vs {}",
+        ex.mean_epsilon()
+    );
     assert!((dr - ex.mean_delta_r()).abs() < 1e-5);
 }
 
@@ -156,14 +185,21 @@ fn bad_input_is_an_error_not_a_panic() {
     assert!(e.contains("needs 4803"), "{e}");
     let mut w = init_weights(&shape, 1);
     w[3] = f32::INFINITY;
-    assert!(b.set_weights(&w).unwrap_err().to_string().contains("not finite"));
+    assert!(b
+        .set_weights(&w)
+        .unwrap_err()
+        .to_string()
+        .contains("not finite"));
     assert!(b.collect(0).is_err());
     assert!(CpuBackend::new(&config(0, Policy::Random, Precision::F32)).is_err());
     let wrong = Policy::Mlp {
         shape: MlpShape::new(vec![8, 16, 3]),
         strategy: s,
     };
-    let e = CpuBackend::new(&config(8, wrong, Precision::F32)).err().unwrap().to_string();
+    let e = CpuBackend::new(&config(8, wrong, Precision::F32))
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("does not fit Acrobot-v1"), "{e}");
     let mut r = CpuBackend::new(&config(8, Policy::Random, Precision::F32)).unwrap();
     assert!(r.set_weights(&w).is_err());
