@@ -216,8 +216,9 @@ impl Buffers {
         Ok(enc)
     }
 
-    /// One dispatch of the fused kernel without readback.
-    pub fn dispatch(
+    /// Submit one dispatch of the fused kernel with parameters `p` (no wait: submissions run in
+    /// order, each with its own `params`, since `write_buffer` lands before the next submit).
+    pub fn submit(
         &mut self,
         ctx: &GpuContext,
         program: &Program,
@@ -225,22 +226,28 @@ impl Buffers {
     ) -> Result<(), DeviceError> {
         let enc = self.encode(ctx, program, p)?;
         ctx.queue.submit([enc.finish()]);
-        ctx.wait()
+        ctx.check()
     }
 
-    /// One dispatch recording `p.rows` rows, read back into rows `row0..` of `out`.
-    pub fn dispatch_and_read_rollout(
+    /// Make room for a rollout of `rows` rows (before the dispatches that write it).
+    pub fn ensure_rollout(&mut self, ctx: &GpuContext, program: &Program, rows: usize) {
+        self.ensure(ctx, program, (rows * ROLLOUT_WORDS * 4) as u64);
+    }
+
+    /// Read the `rows` rows written by the submitted dispatches into rows `row0..` of `out`.
+    pub fn read_rollout(
         &mut self,
         ctx: &GpuContext,
-        program: &Program,
-        p: &Params,
+        rows: usize,
         out: &mut Rollout,
         row0: usize,
     ) -> Result<(), DeviceError> {
-        let rows = p.rows as usize;
         let bytes = (rows * ROLLOUT_WORDS * 4) as u64;
-        self.ensure(ctx, program, bytes);
-        let mut enc = self.encode(ctx, program, p)?;
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
+                label: Some("readback"),
+            });
         enc.copy_buffer_to_buffer(&self.rollout, 0, &self.staging, 0, bytes);
         let od = 6;
         read_with(ctx, enc, &self.staging, bytes, |b| {
