@@ -6,7 +6,7 @@
 
 use super::joint::{Pos, Vel};
 use super::lanes::{M, V};
-use super::shapes::{BAUMGARTE, LINEAR_SLOP, MAX_LINEAR_CORRECTION, POLYGON_RADIUS};
+use super::shapes::{LINEAR_SLOP, MAX_LINEAR_CORRECTION, POLYGON_RADIUS};
 
 /// Inputs of one contact slot for one lane, gathered from the instance's manifold.
 #[derive(Clone, Copy, Debug, Default)]
@@ -348,6 +348,7 @@ impl<const L: usize> ContactLanes<L> {
         local_center: [f32; 2],
         m_b: f32,
         i_b: f32,
+        baumgarte: f32,
         pb: &mut Pos<L>,
     ) -> V<L> {
         let mut min_sep = V::ZERO;
@@ -364,7 +365,7 @@ impl<const L: usize> ContactLanes<L> {
             let rby = cly - pb.cy;
             min_sep = V::select(on, min_sep.min(sep), min_sep);
             let cc =
-                (BAUMGARTE * (sep + LINEAR_SLOP)).clamp(V::splat(-MAX_LINEAR_CORRECTION), V::ZERO);
+                (baumgarte * (sep + LINEAR_SLOP)).clamp(V::splat(-MAX_LINEAR_CORRECTION), V::ZERO);
             let rn_b = rbx * ny - rby * nx;
             let k = V::splat(m_b) + i_b * rn_b * rn_b;
             let safe_k = V::select(k.gt(V::ZERO), k, V::splat(1.0));

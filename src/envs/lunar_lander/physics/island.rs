@@ -9,7 +9,7 @@
 use super::contact_solver::{ContactInput, ContactLanes};
 use super::joint::{JointLanes, Pos, Vel};
 use super::lanes::{M, V};
-use super::shapes::{LINEAR_SLOP, MAX_ROTATION, MAX_TRANSLATION};
+use super::shapes::{BAUMGARTE, LINEAR_SLOP, MAX_ROTATION, MAX_TRANSLATION};
 use super::world::{Model, World, DT, HULL, NUM_BODIES, NUM_EDGES};
 
 /// Touching contacts solved per body; a body can straddle at most two terrain edges and the
@@ -243,6 +243,7 @@ impl<const L: usize> IslandLanes<L> {
                     m.local_center,
                     m.inv_mass,
                     m.inv_inertia,
+                    BAUMGARTE,
                     &mut self.pos[b],
                 );
                 min_sep = min_sep.min(sep);

@@ -10,6 +10,7 @@ pub mod island;
 pub mod joint;
 pub mod lanes;
 pub mod shapes;
+pub mod toi;
 pub mod world;
 
 pub use island::Iterations;
@@ -28,7 +29,7 @@ pub fn step_worlds(model: &Model, worlds: &mut [World], it: Iterations) {
         }
         let solved: [bool; LANES] = island::solve_group::<LANES>(model, group, it);
         for (w, &s) in group.iter_mut().zip(solved.iter()) {
-            w.finish_step(model, s);
+            w.finish_step(model, s, it.velocity);
         }
     }
 }
@@ -38,5 +39,5 @@ pub fn step_world(model: &Model, world: &mut World, it: Iterations) {
     world.collide(model);
     world.integrate_velocities(model);
     let solved = island::solve_group::<1>(model, std::slice::from_mut(world), it);
-    world.finish_step(model, solved[0]);
+    world.finish_step(model, solved[0], it.velocity);
 }

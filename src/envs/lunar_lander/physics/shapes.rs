@@ -15,6 +15,9 @@ pub const MAX_ANGULAR_CORRECTION: f32 = 8.0 / 180.0 * std::f32::consts::PI;
 pub const MAX_TRANSLATION: f32 = 2.0;
 pub const MAX_ROTATION: f32 = 0.5 * std::f32::consts::PI;
 pub const BAUMGARTE: f32 = 0.2;
+pub const TOI_BAUMGARTE: f32 = 0.75;
+/// `b2_maxSubSteps`: TOI events per contact per step.
+pub const MAX_SUB_STEPS: u32 = 8;
 pub const TIME_TO_SLEEP: f32 = 0.5;
 pub const LINEAR_SLEEP_TOLERANCE: f32 = 0.01;
 pub const ANGULAR_SLEEP_TOLERANCE: f32 = 2.0 / 180.0 * std::f32::consts::PI;

@@ -363,38 +363,46 @@ impl World {
             });
             let xf = model.transform(b, &self.bodies[b]);
             for &e in order.iter() {
-                let slot = self.contacts[b][e];
                 if !self.bodies[b].fat.overlaps(&self.terrain.fat[e]) {
+                    let touching = self.contacts[b][e].touching;
                     self.contacts[b][e] = ContactSlot::default();
-                    if slot.touching {
+                    if touching {
                         self.event(b, false);
                     }
                     continue;
                 }
-                let [v1, v2] = self.terrain.edges[e];
-                let mut m = model.collide(b, v1, v2, xf);
-                for p in m.points.iter_mut().take(m.count as usize) {
-                    if let Some(old) = slot
-                        .manifold
-                        .points
-                        .iter()
-                        .take(slot.manifold.count as usize)
-                        .find(|o| o.id == p.id)
-                    {
-                        p.normal_impulse = old.normal_impulse;
-                        p.tangent_impulse = old.tangent_impulse;
-                    }
-                }
-                let touching = m.count > 0;
-                let s = &mut self.contacts[b][e];
-                s.manifold = m;
-                s.touching = touching;
-                if touching != slot.touching {
-                    // Waking the bodies only matters while asleep, which ends the episode.
-                    self.event(b, touching);
-                }
+                self.update_contact(model, b, e, xf);
             }
         }
+    }
+
+    /// `b2Contact::Update`: a new manifold at body transform `xf`, warm-start impulses carried
+    /// over by feature id, begin/end events on touching changes. Returns whether it touches.
+    pub fn update_contact(&mut self, model: &Model, b: usize, e: usize, xf: Transform) -> bool {
+        let slot = self.contacts[b][e];
+        let [v1, v2] = self.terrain.edges[e];
+        let mut m = model.collide(b, v1, v2, xf);
+        for p in m.points.iter_mut().take(m.count as usize) {
+            if let Some(old) = slot
+                .manifold
+                .points
+                .iter()
+                .take(slot.manifold.count as usize)
+                .find(|o| o.id == p.id)
+            {
+                p.normal_impulse = old.normal_impulse;
+                p.tangent_impulse = old.tangent_impulse;
+            }
+        }
+        let touching = m.count > 0;
+        let s = &mut self.contacts[b][e];
+        s.manifold = m;
+        s.touching = touching;
+        if touching != slot.touching {
+            // Waking the bodies only matters while asleep, which ends the episode.
+            self.event(b, touching);
+        }
+        touching
     }
 
     /// §C.3 a: v += h·(g + F/m), ω += h·T/I, and the sweep's start-of-step pose.
@@ -422,7 +430,7 @@ impl World {
     }
 
     /// After the solve (§C.8, §C.3 steps 4 and 6): sleep, fixture sync + new pairs, clear forces.
-    pub fn finish_step(&mut self, model: &Model, position_solved: bool) {
+    pub fn finish_step(&mut self, model: &Model, position_solved: bool, it_velocity: u32) {
         let lin_tol = LINEAR_SLEEP_TOLERANCE * LINEAR_SLEEP_TOLERANCE;
         let ang_tol = ANGULAR_SLEEP_TOLERANCE * ANGULAR_SLEEP_TOLERANCE;
         let mut min_sleep = f32::MAX;
@@ -445,9 +453,24 @@ impl World {
                 body.sleep_time = 0.0;
             }
         }
-        // SynchronizeFixtures: the swept AABB; re-fatten (with the displacement ×2) when it
-        // leaves the fat box.
         for b in 0..NUM_BODIES {
+            self.synchronize_fixtures(model, b);
+        }
+        self.steps = self.steps.wrapping_add(1);
+        self.find_new_contacts();
+        // Continuous collision of fast bodies against the moon (§C.10).
+        if self.awake {
+            super::toi::solve_toi(self, model, it_velocity);
+        }
+        self.force = [0.0, 0.0];
+        self.torque = 0.0;
+        self.inv_dt0 = 1.0 / DT;
+    }
+
+    /// `b2Body::SynchronizeFixtures`: the AABB swept from (c0, a0) to (c, a); re-fatten (with
+    /// the displacement ×2) when it leaves the fat box.
+    pub fn synchronize_fixtures(&mut self, model: &Model, b: usize) {
+        {
             let body = self.bodies[b];
             let xf1 = Transform::from_center(body.c0, body.a0, model.shapes.mass[b].local_center);
             let xf2 = model.transform(b, &body);
@@ -471,17 +494,12 @@ impl World {
                 self.bodies[b].fat = fat;
             }
         }
-        self.steps = self.steps.wrapping_add(1);
-        self.find_new_contacts();
-        self.force = [0.0, 0.0];
-        self.torque = 0.0;
-        self.inv_dt0 = 1.0 / DT;
     }
 
     /// `FindNewContacts`: a contact object for every newly overlapping (body, edge) pair. Pairs
     /// found together are created in (edge, body) proxy order, each prepended, so the stamp
     /// orders them newest first.
-    fn find_new_contacts(&mut self) {
+    pub fn find_new_contacts(&mut self) {
         for b in 0..NUM_BODIES {
             for e in 0..NUM_EDGES {
                 let slot = &mut self.contacts[b][e];
