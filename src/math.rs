@@ -87,7 +87,11 @@ pub fn sin_cos_f32(x: f32) -> (f32, f32) {
     let swap = (qi & 1) != 0;
     let (sn, cs) = if swap { (c, s) } else { (s, c) };
     let sn = if (qi & 2) != 0 { -sn } else { sn };
-    let cs = if (qi.wrapping_add(1) & 2) != 0 { -cs } else { cs };
+    let cs = if (qi.wrapping_add(1) & 2) != 0 {
+        -cs
+    } else {
+        cs
+    };
     (sn, cs)
 }
 

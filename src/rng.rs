@@ -93,7 +93,8 @@ impl Philox {
     /// Four uniforms in [0, 1) for (instance, step, purpose, block).
     #[inline(always)]
     pub fn uniform4(&self, instance: u32, step: u32, purpose: Purpose, block: u32) -> [f32; 4] {
-        self.u32x4(instance, step, purpose, block).map(u32_to_unit_f32)
+        self.u32x4(instance, step, purpose, block)
+            .map(u32_to_unit_f32)
     }
 
     /// A derived generator for a sub-stream (evaluation instances, replay sampling, …), so that
@@ -122,7 +123,11 @@ mod tests {
     #[test]
     fn known_answer_vectors() {
         let kat: [([u32; 4], [u32; 2], [u32; 4]); 3] = [
-            ([0; 4], [0; 2], [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]),
+            (
+                [0; 4],
+                [0; 2],
+                [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8],
+            ),
             (
                 [u32::MAX; 4],
                 [u32::MAX; 2],

@@ -85,9 +85,9 @@ fn random(id: EnvId) {
         } else {
             env.step(Actions::Discrete(&dact)).expect("step")
         };
-        for i in 0..EPISODES {
-            if out.done(i) && !done[i] {
-                done[i] = true;
+        for (i, fin) in done.iter_mut().enumerate() {
+            if out.done(i) && !*fin {
+                *fin = true;
                 returns.push(out.episode_return[i] as f64);
                 lengths.push(out.episode_length[i] as f64);
             }

@@ -26,7 +26,9 @@ impl std::str::FromStr for BackendChoice {
             "auto" => Ok(Self::Auto),
             "wgpu" => Ok(Self::Wgpu),
             "cpu" => Ok(Self::Cpu),
-            o => Err(format!("unknown backend `{o}` (expected auto, wgpu or cpu)")),
+            o => Err(format!(
+                "unknown backend `{o}` (expected auto, wgpu or cpu)"
+            )),
         }
     }
 }
@@ -75,7 +77,10 @@ pub enum Policy {
     /// Uniform random actions (env-only benchmark, random baseline).
     Random,
     /// The acting MLP's Q-values fed to the exploration strategy.
-    Mlp { shape: MlpShape, strategy: StrategyConfig },
+    Mlp {
+        shape: MlpShape,
+        strategy: StrategyConfig,
+    },
 }
 
 /// Everything a backend needs to build its instances.

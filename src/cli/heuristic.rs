@@ -76,9 +76,9 @@ pub fn run_heuristic(
             }
             env.step(Actions::Discrete(&dact))?
         };
-        for i in 0..episodes {
-            if out.done(i) && !finished[i] {
-                finished[i] = true;
+        for (i, fin) in finished.iter_mut().enumerate() {
+            if out.done(i) && !*fin {
+                *fin = true;
                 returns.push(out.episode_return[i] as f64);
                 lengths.push(out.episode_length[i] as f64);
                 if out.truncated[i] != 0 {

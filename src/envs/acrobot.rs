@@ -61,7 +61,8 @@ fn dsdt<R: Real>(s: [R; 4], a: R) -> [R; 4] {
     );
     let half_pi = R::lit(std::f64::consts::FRAC_PI_2);
     let (sin_t2, cos_t2) = theta2.sin_cos();
-    let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + R::lit(2.0) * l1 * lc2 * cos_t2) + i1 + i2;
+    let d1 =
+        m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + R::lit(2.0) * l1 * lc2 * cos_t2) + i1 + i2;
     let d2 = m2 * (lc2 * lc2 + l1 * lc2 * cos_t2) + i2;
     let phi2 = m2 * lc2 * g * (theta1 + theta2 - half_pi).cos();
     let phi1 = -m2 * l1 * lc2 * dtheta2 * dtheta2 * sin_t2
@@ -76,7 +77,12 @@ fn dsdt<R: Real>(s: [R; 4], a: R) -> [R; 4] {
 
 #[inline(always)]
 fn axpy<R: Real>(y: [R; 4], h: R, k: [R; 4]) -> [R; 4] {
-    [y[0] + h * k[0], y[1] + h * k[1], y[2] + h * k[2], y[3] + h * k[3]]
+    [
+        y[0] + h * k[0],
+        y[1] + h * k[1],
+        y[2] + h * k[2],
+        y[3] + h * k[3],
+    ]
 }
 
 /// Wrap into [−π, π] (Gymnasium: `while x > π: x -= 2π; while x < −π: x += 2π`). Two
@@ -411,7 +417,12 @@ mod tests {
             -0.3585253877533655,
         ];
         for j in 0..4 {
-            assert!((s1[j] - want[j]).abs() < 1e-15, "{j}: {} vs {}", s1[j], want[j]);
+            assert!(
+                (s1[j] - want[j]).abs() < 1e-15,
+                "{j}: {} vs {}",
+                s1[j],
+                want[j]
+            );
         }
     }
 
@@ -423,7 +434,6 @@ mod tests {
                 assert!((-0.1..0.1).contains(&x), "{x}");
             }
         }
-
     }
 
     #[test]

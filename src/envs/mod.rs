@@ -73,13 +73,26 @@ pub enum EnvError {
     #[error("--envs must be at least 1 (got {0})")]
     ZeroEnvs(usize),
     #[error("{env} expects {expected} actions, got {got}")]
-    ActionCount { env: &'static str, expected: usize, got: usize },
+    ActionCount {
+        env: &'static str,
+        expected: usize,
+        got: usize,
+    },
     #[error("{env}: action {action} of instance {instance} is outside 0..{n}")]
-    ActionOutOfRange { env: &'static str, instance: usize, action: u32, n: usize },
+    ActionOutOfRange {
+        env: &'static str,
+        instance: usize,
+        action: u32,
+        n: usize,
+    },
     #[error("{env}: action of instance {instance} is NaN")]
     NanAction { env: &'static str, instance: usize },
     #[error("{env} takes {expected} actions, not {got}")]
-    ActionKind { env: &'static str, expected: &'static str, got: &'static str },
+    ActionKind {
+        env: &'static str,
+        expected: &'static str,
+        got: &'static str,
+    },
     #[error("{0}")]
     Invalid(String),
 }

@@ -136,13 +136,13 @@ pub fn make_cpu_env(
             options.precision,
             options.acrobot_reward,
         )),
-        EnvId::LunarLander | EnvId::LunarLanderContinuous => Box::new(
-            lunar_lander::LunarLanderVec::new(
+        EnvId::LunarLander | EnvId::LunarLanderContinuous => {
+            Box::new(lunar_lander::LunarLanderVec::new(
                 id == EnvId::LunarLanderContinuous,
                 num_envs,
                 seed,
                 options.lunar.clone(),
-            )?,
-        ),
+            )?)
+        }
     })
 }

@@ -248,7 +248,15 @@ impl Explorer {
             }
             StrategyConfig::RbeSoftmax(p) => {
                 let p = *p;
-                rbe::update(&p, &mut self.rbe, &mut self.epsilon, i, reward, done, episode_return)
+                rbe::update(
+                    &p,
+                    &mut self.rbe,
+                    &mut self.epsilon,
+                    i,
+                    reward,
+                    done,
+                    episode_return,
+                )
             }
             StrategyConfig::VdbeSoftmax(p) => {
                 let p = *p;

@@ -50,7 +50,11 @@ impl Default for RbeParams {
 
 impl RbeParams {
     pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [("tau", self.tau), ("tau_mt", self.tau_mt), ("tau_lt", self.tau_lt)] {
+        for (name, v) in [
+            ("tau", self.tau),
+            ("tau_mt", self.tau_mt),
+            ("tau_lt", self.tau_lt),
+        ] {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(format!("{name} = {v} must be > 0"));
             }
@@ -116,7 +120,13 @@ pub fn update(
         Granularity::Step => step(p, &mut s.r_mt[i], &mut s.r_lt[i], &mut eps[i], reward),
         Granularity::Episode => {
             if done {
-                step(p, &mut s.r_mt[i], &mut s.r_lt[i], &mut eps[i], episode_return)
+                step(
+                    p,
+                    &mut s.r_mt[i],
+                    &mut s.r_lt[i],
+                    &mut eps[i],
+                    episode_return,
+                )
             }
         }
     }

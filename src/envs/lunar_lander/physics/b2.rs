@@ -55,13 +55,13 @@ impl Rot {
 
     /// `b2Mul(q, v)`.
     #[inline(always)]
-    pub fn mul(self, v: Vec2) -> Vec2 {
+    pub fn apply(self, v: Vec2) -> Vec2 {
         [self.c * v[0] - self.s * v[1], self.s * v[0] + self.c * v[1]]
     }
 
     /// `b2MulT(q, v)`.
     #[inline(always)]
-    pub fn mul_t(self, v: Vec2) -> Vec2 {
+    pub fn apply_t(self, v: Vec2) -> Vec2 {
         [
             self.c * v[0] + self.s * v[1],
             -self.s * v[0] + self.c * v[1],
@@ -83,7 +83,7 @@ impl Transform {
     pub fn from_center(c: Vec2, a: f32, local_center: Vec2) -> Transform {
         let q = Rot::new(a);
         Transform {
-            p: sub(c, q.mul(local_center)),
+            p: sub(c, q.apply(local_center)),
             q,
         }
     }
@@ -91,12 +91,12 @@ impl Transform {
     /// `b2Mul(xf, v)`.
     #[inline(always)]
     pub fn apply(self, v: Vec2) -> Vec2 {
-        add(self.q.mul(v), self.p)
+        add(self.q.apply(v), self.p)
     }
 
     /// `b2MulT(xf, v)`.
     #[inline(always)]
     pub fn apply_t(self, v: Vec2) -> Vec2 {
-        self.q.mul_t(sub(v, self.p))
+        self.q.apply_t(sub(v, self.p))
     }
 }

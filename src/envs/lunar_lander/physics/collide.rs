@@ -108,7 +108,7 @@ pub fn collide_edge_polygon<const N: usize>(
     let mut norms = [[0.0f32; 2]; N];
     for i in 0..N {
         verts[i] = xf.apply(poly.vertices[i]);
-        norms[i] = xf.q.mul(poly.normals[i]);
+        norms[i] = xf.q.apply(poly.normals[i]);
     }
     let e = normalize(sub(v2, v1));
     let normal1 = [e[1], -e[0]];

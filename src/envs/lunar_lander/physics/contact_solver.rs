@@ -212,7 +212,7 @@ impl<const L: usize> ContactLanes<L> {
         self.nm21 = -det * k12;
         self.nm22 = det * k11;
         // A reduced contact neither warm starts nor solves its second point.
-        let single = self.two.not();
+        let single = !self.two;
         self.normal_mass[1] = V::select(single, V::ZERO, self.normal_mass[1]);
         self.tangent_mass[1] = V::select(single, V::ZERO, self.tangent_mass[1]);
         for j in 0..2 {
@@ -332,7 +332,7 @@ impl<const L: usize> ContactLanes<L> {
                     + (self.rbx[1] * p2y - self.rby[1] * p2x));
         let block = self.two.and(any);
 
-        let single = self.two.not().and(self.active);
+        let single = (!self.two).and(self.active);
         vb.vx = V::select(block, b_vx, V::select(single, s_vx, vb.vx));
         vb.vy = V::select(block, b_vy, V::select(single, s_vy, vb.vy));
         vb.w = V::select(block, b_w, V::select(single, s_w, vb.w));

@@ -84,7 +84,7 @@ impl<const L: usize> IslandLanes<L> {
                     }
                 }
                 let touching = &mut touching[..n];
-                touching.sort_unstable_by(|x, y| y.0.cmp(&x.0));
+                touching.sort_unstable_by_key(|x| std::cmp::Reverse(x.0));
                 for (i, &(_, e)) in touching.iter().take(SLOTS_PER_BODY).enumerate() {
                     let slot = k * SLOTS_PER_BODY + i;
                     let m = &w.contacts[b][e].manifold;

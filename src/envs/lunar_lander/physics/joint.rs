@@ -127,7 +127,7 @@ impl<const L: usize> JointLanes<L> {
 
         let angle = a_b - a_a - d.reference_angle;
         let lower = angle.le(V::splat(d.lower));
-        let upper = lower.not().and(angle.ge(V::splat(d.upper)));
+        let upper = (!lower).and(angle.ge(V::splat(d.upper)));
         // The z impulse survives only while the limit stays in the same state.
         let keep_z = lower.and(self.at_lower).or(upper.and(self.at_upper));
         self.iz = V::select(keep_z, self.iz, V::ZERO);
@@ -207,8 +207,8 @@ impl<const L: usize> JointLanes<L> {
         let px = V::select(active, lim_x, px2);
         let py = V::select(active, lim_y, py2);
         let pz = V::select(active, lim_z, V::ZERO);
-        self.ix = self.ix + px;
-        self.iy = self.iy + py;
+        self.ix += px;
+        self.iy += py;
         self.iz = V::select(active, lim_iz, self.iz);
 
         va.vx -= ma * px;

@@ -191,6 +191,18 @@ impl<const L: usize> V<L> {
     }
 }
 
+impl<const L: usize> std::ops::Not for M<L> {
+    type Output = M<L>;
+    #[inline(always)]
+    fn not(self) -> M<L> {
+        let mut r = self.0;
+        for x in r.iter_mut() {
+            *x = !*x;
+        }
+        M(r)
+    }
+}
+
 impl<const L: usize> M<L> {
     pub const FALSE: M<L> = M([false; L]);
     pub const TRUE: M<L> = M([true; L]);
@@ -209,15 +221,6 @@ impl<const L: usize> M<L> {
         let mut r = self.0;
         for i in 0..L {
             r[i] = self.0[i] | o.0[i];
-        }
-        M(r)
-    }
-
-    #[inline(always)]
-    pub fn not(self) -> M<L> {
-        let mut r = self.0;
-        for x in r.iter_mut() {
-            *x = !*x;
         }
         M(r)
     }

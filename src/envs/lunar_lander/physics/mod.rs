@@ -3,6 +3,10 @@
 //! joints. Per-world state is fixed-size plain data ([`World`]); the iterative island solve runs
 //! `L` worlds in lock step ([`island::solve_group`]).
 
+// Lane and SoA loops index several parallel fixed-size arrays with one counter on purpose: they
+// read like their WGSL twins and LLVM vectorises them.
+#![allow(clippy::needless_range_loop)]
+
 pub mod b2;
 pub mod collide;
 pub mod contact_solver;

@@ -91,7 +91,7 @@ fn core_distance(model: &Model, b: usize, xf: Transform, v1: Vec2, v2: Vec2) -> 
         // Separating axis test: polygon normals, then the edge normal (both sides).
         let mut separated = false;
         for i in 0..N {
-            let n = xf.q.mul(poly.normals[i]);
+            let n = xf.q.apply(poly.normals[i]);
             let s = dot(n, sub(v1, verts[i])).min(dot(n, sub(v2, verts[i])));
             if s > 0.0 {
                 separated = true;
@@ -242,7 +242,7 @@ pub fn solve_toi(world: &mut World, model: &Model, velocity_iterations: u32) {
             }
         }
         let others = &mut others[..k];
-        others.sort_unstable_by(|x, y| y.0.cmp(&x.0));
+        others.sort_unstable_by_key(|x| std::cmp::Reverse(x.0));
         for &(_, e2) in others.iter() {
             if world.update_contact(model, b, e2, xf) && n < MAX_TOI_CONTACTS {
                 island[n] = e2;
