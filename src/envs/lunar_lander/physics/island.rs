@@ -9,7 +9,7 @@
 use super::contact_solver::{ContactInput, ContactLanes};
 use super::joint::{JointLanes, Pos, Vel};
 use super::lanes::{M, V};
-use super::shapes::{LINEAR_SLOP, MAX_ROTATION, MAX_TRANSLATION};
+use super::shapes::{BAUMGARTE, LINEAR_SLOP, MAX_ROTATION, MAX_TRANSLATION};
 use super::world::{Model, World, DT, HULL, NUM_BODIES, NUM_EDGES};
 
 /// Touching contacts solved per body; a body can straddle at most two terrain edges and the
@@ -84,7 +84,7 @@ impl<const L: usize> IslandLanes<L> {
                     }
                 }
                 let touching = &mut touching[..n];
-                touching.sort_unstable_by(|x, y| y.0.cmp(&x.0));
+                touching.sort_unstable_by_key(|x| std::cmp::Reverse(x.0));
                 for (i, &(_, e)) in touching.iter().take(SLOTS_PER_BODY).enumerate() {
                     let slot = k * SLOTS_PER_BODY + i;
                     let m = &w.contacts[b][e].manifold;
@@ -243,6 +243,7 @@ impl<const L: usize> IslandLanes<L> {
                     m.local_center,
                     m.inv_mass,
                     m.inv_inertia,
+                    BAUMGARTE,
                     &mut self.pos[b],
                 );
                 min_sep = min_sep.min(sep);
