@@ -11,6 +11,8 @@ pub mod eval;
 pub mod explore;
 pub mod math;
 pub mod parallel;
+pub mod replay;
+pub mod report;
 pub mod rng;
 pub mod trace;
 pub mod train;
