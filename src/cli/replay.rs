@@ -2,7 +2,7 @@
 //! episode the max |error| of obs, state and reward and any flag mismatch.
 //! Exit 0 when every episode is within tolerance, 1 when one is not, 2 on bad input.
 
-use crate::envs::{EnvId, Precision};
+use crate::envs::Precision;
 use crate::replay::{self, ReplayReport, Tolerance};
 use crate::trace::Trace;
 use std::path::PathBuf;
@@ -50,7 +50,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<i32> {
     }
     let report = match args.backend.as_str() {
         "cpu" => replay::replay_cpu(&trace, precision, tol)?,
-        "wgpu" => replay_wgpu(&trace, tol)?,
+        "wgpu" => replay::replay_wgpu(&trace, tol)?,
         other => anyhow::bail!("unknown backend `{other}` for replay (expected cpu or wgpu)"),
     };
     if args.json {
@@ -59,16 +59,6 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<i32> {
         print_table(&report);
     }
     Ok(if report.pass { 0 } else { 1 })
-}
-
-fn replay_wgpu(trace: &Trace, tol: Tolerance) -> anyhow::Result<ReplayReport> {
-    anyhow::ensure!(
-        trace.env == EnvId::Acrobot,
-        "replay on the wgpu backend supports Acrobot-v1 only (got {})",
-        trace.env
-    );
-    let _ = tol;
-    anyhow::bail!("replay on the wgpu backend is not available in this build yet")
 }
 
 fn print_table(r: &ReplayReport) {

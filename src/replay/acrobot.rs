@@ -124,41 +124,120 @@ pub fn compare_step(
     (obs_err, state_err, reward_err, flags_ok)
 }
 
+/// Replay every episode through the WGSL Acrobot (`shaders/acrobot.wgsl`, f32), all episodes in
+/// one dispatch, and compare exactly as the CPU replay does.
+pub fn replay_wgpu(eps: &[AcrobotEpisode], tol: Tolerance) -> anyhow::Result<Vec<EpisodeReport>> {
+    let window = |e: &AcrobotEpisode| tol.steps.unwrap_or(usize::MAX).min(e.actions.len());
+    let resets: Vec<[f32; 4]> = eps
+        .iter()
+        .map(|e| e.reset_state.map(|x| x as f32))
+        .collect();
+    let actions: Vec<Vec<u32>> = eps
+        .iter()
+        .map(|e| e.actions[..window(e)].to_vec())
+        .collect();
+    let probe = crate::backend::wgpu::probe::Probe::open(8)?;
+    let out = crate::backend::wgpu::replay_acrobot_f32_wgpu(
+        &probe,
+        &resets,
+        &actions,
+        RewardKind::Gymnasium,
+    )?;
+    Ok(eps
+        .iter()
+        .zip(out)
+        .enumerate()
+        .map(|(index, (e, rep))| {
+            let s0 = e.reset_state.map(|x| x as f32);
+            let reset_obs: Vec<f64> = acrobot::observe(s0).iter().map(|&x| x as f64).collect();
+            let mut acc = Accumulator::new(max_abs_diff(&reset_obs, &e.reset_obs));
+            for t in 0..rep.states.len() {
+                let state = rep.states[t].map(|x| x as f64);
+                acc.add(compare_step(
+                    e,
+                    t,
+                    state,
+                    &rep.obs[t],
+                    rep.rewards[t] as f64,
+                    rep.terminated[t],
+                ));
+            }
+            acc.report(index, e, window(e), tol)
+        })
+        .collect())
+}
+
+/// Running maxima of one episode's errors.
+struct Accumulator {
+    obs: f64,
+    state: f64,
+    reward: f64,
+    mismatches: usize,
+}
+
+impl Accumulator {
+    fn new(reset_obs_error: f64) -> Self {
+        Self {
+            obs: reset_obs_error,
+            state: 0.0,
+            reward: 0.0,
+            mismatches: 0,
+        }
+    }
+
+    fn add(&mut self, (o, s, r, flags_ok): (f64, f64, f64, bool)) {
+        self.obs = self.obs.max(o);
+        self.state = self.state.max(s);
+        self.reward = self.reward.max(r);
+        self.mismatches += usize::from(!flags_ok);
+    }
+
+    fn report(
+        &self,
+        index: usize,
+        e: &AcrobotEpisode,
+        window: usize,
+        tol: Tolerance,
+    ) -> EpisodeReport {
+        EpisodeReport {
+            index,
+            seed: e.seed,
+            policy: e.policy.clone(),
+            length: e.actions.len(),
+            steps_compared: window,
+            max_obs_error: self.obs,
+            max_state_error: self.state,
+            max_reward_error: self.reward,
+            flag_mismatches: self.mismatches,
+            pass: self.obs <= tol.max_error
+                && self.state <= tol.max_error
+                && self.reward <= tol.max_error
+                && self.mismatches == 0,
+            note: None,
+        }
+    }
+}
+
 fn run<R: Real>(index: usize, e: &AcrobotEpisode, tol: Tolerance) -> EpisodeReport {
     let window = tol.steps.unwrap_or(usize::MAX).min(e.actions.len());
     // The recorded reset state is already f32-rounded; both precisions start from it exactly.
     let mut s: [R; 4] = e.reset_state.map(R::lit);
     let reset_obs: Vec<f64> = acrobot::observe(s).iter().map(|&x| x as f64).collect();
-    let mut max_obs = max_abs_diff(&reset_obs, &e.reset_obs);
-    let (mut max_state, mut max_reward, mut mismatches) = (0.0f64, 0.0f64, 0usize);
+    let mut acc = Accumulator::new(max_abs_diff(&reset_obs, &e.reset_obs));
     for t in 0..window {
         let torque = R::lit(acrobot::AVAIL_TORQUE[e.actions[t] as usize]);
         s = acrobot::step_state(s, torque);
         let terminated = acrobot::height(s) > R::lit(1.0);
         let reward = acrobot::reward(RewardKind::Gymnasium, s, terminated).to_f64();
         let obs = acrobot::observe(s);
-        let (o, st, r, flags_ok) =
-            compare_step(e, t, s.map(|x| x.to_f64()), &obs, reward, terminated);
-        max_obs = max_obs.max(o);
-        max_state = max_state.max(st);
-        max_reward = max_reward.max(r);
-        mismatches += usize::from(!flags_ok);
+        acc.add(compare_step(
+            e,
+            t,
+            s.map(|x| x.to_f64()),
+            &obs,
+            reward,
+            terminated,
+        ));
     }
-    let pass = max_obs <= tol.max_error
-        && max_state <= tol.max_error
-        && max_reward <= tol.max_error
-        && mismatches == 0;
-    EpisodeReport {
-        index,
-        seed: e.seed,
-        policy: e.policy.clone(),
-        length: e.actions.len(),
-        steps_compared: window,
-        max_obs_error: max_obs,
-        max_state_error: max_state,
-        max_reward_error: max_reward,
-        flag_mismatches: mismatches,
-        pass,
-        note: None,
-    }
+    acc.report(index, e, window, tol)
 }

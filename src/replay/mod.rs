@@ -81,6 +81,32 @@ pub fn replay_cpu(
     })
 }
 
+/// Replay an Acrobot trace through the WGSL kernels (f32).
+pub fn replay_wgpu(trace: &Trace, tol: Tolerance) -> anyhow::Result<ReplayReport> {
+    anyhow::ensure!(
+        trace.env == EnvId::Acrobot,
+        "replay on the wgpu backend supports Acrobot-v1 only (got {})",
+        trace.env
+    );
+    let parsed = trace
+        .episodes
+        .iter()
+        .enumerate()
+        .map(|(i, ep)| {
+            acrobot::AcrobotEpisode::parse(ep).map_err(|why| trace.episode_error(i, why))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let episodes = acrobot::replay_wgpu(&parsed, tol)?;
+    Ok(ReplayReport {
+        env: trace.env.to_string(),
+        precision: "f32".into(),
+        backend: "wgpu".into(),
+        tolerance: tol,
+        pass: episodes.iter().all(|e| e.pass),
+        episodes,
+    })
+}
+
 /// Largest |a − b| over two equal-length slices (NaN counts as infinitely wrong).
 pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
