@@ -34,7 +34,8 @@ pub fn run(args: ReportArgs) -> anyhow::Result<i32> {
     let report = runs::build(&records, &args.ours, args.alpha);
     let md = runs::to_markdown(&report);
     if let Some(out) = &args.out {
-        crate::report::write_atomic(out, md.as_bytes())?;
+        crate::train::write_atomic(out, md.as_bytes())
+            .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", out.display()))?;
     }
     if args.json {
         println!(
