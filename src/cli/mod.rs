@@ -7,6 +7,7 @@ pub mod eval;
 pub mod heuristic;
 pub mod replay;
 pub mod report;
+pub mod sweep;
 pub mod train;
 
 use clap::{Parser, Subcommand};
@@ -51,6 +52,8 @@ pub enum Command {
     Heuristic(heuristic::HeuristicArgs),
     /// Build the paper's tables (mean, std, % improvement, Welch / Mann–Whitney) from runs.
     Report(report::ReportArgs),
+    /// Train every (strategy, seed) of an experiment, then report (the paper's tables).
+    Sweep(sweep::SweepArgs),
 }
 
 /// Parse the command line, run, and return the exit code.
@@ -72,6 +75,7 @@ pub fn main() -> i32 {
         Some(Command::Envs(a)) => envs::run(a),
         Some(Command::Heuristic(a)) => heuristic::run(a),
         Some(Command::Report(a)) => report::run(a),
+        Some(Command::Sweep(a)) => sweep::run(a),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,144 @@
+//! `vec-train sweep`: the paper's experiment in one command — every (strategy, seed) pair
+//! trained one after another into `<out>/<strategy>-s<seed>/`, then `vec-train report`'s
+//! tables over them. A sweep that is interrupted resumes: runs whose `summary.json` says
+//! `completed` are kept, not trained again.
+
+use crate::cli::train::{resolve, TrainArgs};
+use crate::report::runs;
+use crate::train::{train, Progress, RunOptions};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct SweepArgs {
+    /// One config per variant (e.g. the three of the paper's Table 1), comma-separated.
+    #[arg(long, value_delimiter = ',', conflicts_with = "strategies")]
+    pub configs: Vec<PathBuf>,
+    /// Or one config (default configs/default.toml) run with each of these strategies.
+    #[arg(long, value_delimiter = ',')]
+    pub strategies: Vec<String>,
+    /// The config used with --strategies.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Number of seeds (runs per variant); the paper used 20.
+    #[arg(long, default_value_t = 20)]
+    pub seeds: u64,
+    /// First seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed_start: u64,
+    /// Override every run's number of instances.
+    #[arg(long)]
+    pub envs: Option<usize>,
+    /// Override every run's env-step budget.
+    #[arg(long)]
+    pub total_steps: Option<u64>,
+    /// auto | wgpu | cpu.
+    #[arg(long)]
+    pub backend: Option<crate::backend::BackendChoice>,
+    /// Folder of the sweep (one sub-folder per run, plus report.md / report.json).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Train again runs that already completed.
+    #[arg(long)]
+    pub force: bool,
+    /// The strategy compared against the others in the report.
+    #[arg(long, default_value = "rbe-softmax")]
+    pub ours: String,
+}
+
+/// Whether `dir` holds a completed run.
+fn completed(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| v["status"] == "completed")
+}
+
+pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
+    anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1 (got 0)");
+    // Every variant's config is loaded and validated before anything is trained or written.
+    let base = |config: Option<PathBuf>, strategy: Option<String>| TrainArgs {
+        config,
+        envs: args.envs,
+        total_steps: args.total_steps,
+        strategy,
+        backend: args.backend,
+        ..TrainArgs::default()
+    };
+    let variants: Vec<TrainArgs> = if !args.configs.is_empty() {
+        args.configs
+            .iter()
+            .map(|c| base(Some(c.clone()), None))
+            .collect()
+    } else {
+        anyhow::ensure!(
+            !args.strategies.is_empty(),
+            "give --configs A.toml,B.toml,… or --strategies a,b,…"
+        );
+        args.strategies
+            .iter()
+            .map(|s| base(args.config.clone(), Some(s.clone())))
+            .collect()
+    };
+    let mut plan = Vec::new();
+    for v in &variants {
+        let (cfg, path) = resolve(v)?;
+        for seed in args.seed_start..args.seed_start + args.seeds {
+            let mut cfg = cfg.clone();
+            cfg.seed = seed;
+            let name = format!("{}-s{seed}", cfg.strategy.name());
+            plan.push((cfg, path.clone(), name));
+        }
+    }
+    let mut names: Vec<&String> = plan.iter().map(|p| &p.2).collect();
+    names.sort();
+    names.dedup();
+    anyhow::ensure!(
+        names.len() == plan.len(),
+        "two variants share a strategy; give each config a different strategy"
+    );
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", args.out.display()))?;
+    let total = plan.len();
+    for (i, (cfg, path, name)) in plan.into_iter().enumerate() {
+        let dir = args.out.join(&name);
+        if !args.force && completed(&dir) {
+            println!("[{}/{total}] {name}: completed earlier, kept", i + 1);
+            continue;
+        }
+        crate::train::set_learner_threads(cfg.learner_threads);
+        let opts = RunOptions {
+            out: args.out.clone(),
+            name: Some(name.clone()),
+            force: true,
+            progress: Progress::Quiet,
+            config_path: path,
+        };
+        let s = train(&cfg, &opts)?;
+        let f = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.1}"));
+        println!(
+            "[{}/{total}] {name}: final eval {}, converged {}, first ≥ {} at {} s, {:.1} s",
+            i + 1,
+            f(s.final_eval_mean),
+            f(s.converged_eval_mean),
+            s.solved_threshold,
+            f(s.first_solved_wall_seconds),
+            s.wall_seconds
+        );
+    }
+    let records = runs::collect(std::slice::from_ref(&args.out))?;
+    let report = runs::build(&records, &args.ours, 0.05);
+    let md = runs::to_markdown(&report);
+    let write = |file: &str, bytes: &[u8]| {
+        let p = args.out.join(file);
+        crate::train::write_atomic(&p, bytes)
+            .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", p.display()))
+    };
+    write("report.md", md.as_bytes())?;
+    write(
+        "report.json",
+        serde_json::to_string_pretty(&serde_json::json!({"report": report, "runs": records}))?
+            .as_bytes(),
+    )?;
+    print!("{md}");
+    Ok(0)
+}

@@ -1,0 +1,94 @@
+//! `vec-train sweep`: every (strategy, seed) trained into its own folder, a report over them, and
+//! an interrupted sweep resumes without retraining completed runs.
+
+use std::process::Command;
+
+fn vec_train(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_vec-train"))
+        .args(args)
+        .output()
+        .expect("run vec-train")
+}
+
+#[test]
+fn sweep_trains_reports_and_resumes() {
+    let out = std::env::temp_dir().join(format!("vec-train-sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = out.to_str().unwrap();
+    let args = [
+        "sweep",
+        "--strategies",
+        "rbe-softmax,softmax",
+        "--seeds",
+        "2",
+        "--envs",
+        "64",
+        "--total-steps",
+        "6400",
+        "--backend",
+        "cpu",
+        "--out",
+        o,
+    ];
+    let r = vec_train(&args);
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    for run in [
+        "rbe-softmax-s0",
+        "rbe-softmax-s1",
+        "softmax-s0",
+        "softmax-s1",
+    ] {
+        assert!(out.join(run).join("summary.json").is_file(), "{run}");
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("| Acrobot-v1 | rbe-softmax | 2 |"),
+        "{report}"
+    );
+    assert!(report.contains("| Acrobot-v1 | softmax |"), "{report}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(json["runs"].as_array().unwrap().len(), 4);
+    // Second invocation: nothing is retrained.
+    let r = vec_train(&args);
+    assert_eq!(r.status.code(), Some(0));
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert_eq!(
+        stdout.matches("completed earlier, kept").count(),
+        4,
+        "{stdout}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn sweep_bad_input_is_exit_2() {
+    let r = vec_train(&[
+        "sweep",
+        "--strategies",
+        "rbe-softmax",
+        "--seeds",
+        "0",
+        "--out",
+        "/tmp/x",
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    let r = vec_train(&[
+        "sweep",
+        "--strategies",
+        "no-such-strategy",
+        "--seeds",
+        "1",
+        "--out",
+        "/tmp/x",
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("no-such-strategy"));
+    let r = vec_train(&["report", "/nonexistent-runs"]);
+    assert_eq!(r.status.code(), Some(2));
+}
