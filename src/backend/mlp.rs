@@ -72,7 +72,6 @@ pub fn init_weights(shape: &MlpShape, seed: u64) -> Vec<f32> {
 
 struct Layer {
     inp: usize,
-    out: usize,
     out_pad: usize,
     /// `[inp][out_pad]`, zero in the padding.
     wt: Vec<f32>,
@@ -115,7 +114,6 @@ impl MlpCpu {
             bias[..out].copy_from_slice(&flat[b_off..b_off + out]);
             layers.push(Layer {
                 inp,
-                out,
                 out_pad,
                 wt,
                 bias,
@@ -136,108 +134,118 @@ impl MlpCpu {
 
     /// Forward `rows` inputs `x` (`[rows × in]`) into `q` (`[rows × out]`).
     pub fn forward(&self, x: &[f32], rows: usize, q: &mut [f32], s: &mut Scratch) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-                unsafe { self.forward_avx2(x, rows, q, s) };
-                return;
-            }
-        }
-        self.forward_impl::<false>(x, rows, q, s);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn forward_avx2(&self, x: &[f32], rows: usize, q: &mut [f32], s: &mut Scratch) {
-        self.forward_impl::<true>(x, rows, q, s);
-    }
-
-    #[inline(always)]
-    fn forward_impl<const FMA: bool>(
-        &self,
-        x: &[f32],
-        rows: usize,
-        q: &mut [f32],
-        s: &mut Scratch,
-    ) {
-        let need = rows.div_ceil(ROWS) * ROWS * self.max_pad;
+        let inp = self.shape.input();
+        let out = self.shape.output();
+        assert!(
+            x.len() >= rows * inp && q.len() >= rows * out,
+            "forward: buffers too short"
+        );
+        // Rows padded to a multiple of ROWS (zeros), so every register block is full.
+        let rows_pad = rows.div_ceil(ROWS) * ROWS;
+        let need = rows_pad * self.max_pad.max(inp);
         if s.a.len() < need {
             s.a.resize(need, 0.0);
             s.b.resize(need, 0.0);
         }
-        let nl = self.layers.len();
-        // Input rows are read with stride `in`; hidden activations with stride `out_pad`.
-        let mut src_is_x = true;
-        let mut src_stride = self.shape.input();
-        for (l, layer) in self.layers.iter().enumerate() {
-            let (src, dst): (&[f32], &mut Vec<f32>) = if src_is_x {
-                (x, &mut s.a)
-            } else if l % 2 == 1 {
-                (&s.a, &mut s.b)
+        s.a[..rows * inp].copy_from_slice(&x[..rows * inp]);
+        s.a[rows * inp..rows_pad * inp].fill(0.0);
+        let mut stride = inp;
+        let mut in_a = true;
+        for layer in &self.layers {
+            let (src, dst) = if in_a {
+                (&s.a[..], &mut s.b[..])
             } else {
-                (&s.b, &mut s.a)
+                (&s.b[..], &mut s.a[..])
             };
-            layer_forward::<FMA>(layer, src, src_stride, rows, dst);
-            src_is_x = false;
-            src_stride = layer.out_pad;
+            layer_forward(layer, src, stride, rows_pad, dst);
+            stride = layer.out_pad;
+            in_a = !in_a;
         }
-        let last = &self.layers[nl - 1];
-        let out = if nl % 2 == 1 { &s.a } else { &s.b };
+        let last = &self.layers[self.layers.len() - 1];
+        let res = if in_a { &s.a } else { &s.b };
         for r in 0..rows {
-            q[r * last.out..(r + 1) * last.out]
-                .copy_from_slice(&out[r * last.out_pad..r * last.out_pad + last.out]);
+            q[r * out..(r + 1) * out]
+                .copy_from_slice(&res[r * last.out_pad..r * last.out_pad + out]);
         }
     }
 }
 
-/// One layer over `rows` rows: dst[r][o] = act(b[o] + Σ_i src[r][i]·W[o][i]).
-#[inline(always)]
-fn layer_forward<const FMA: bool>(
-    layer: &Layer,
-    src: &[f32],
-    stride: usize,
-    rows: usize,
-    dst: &mut [f32],
-) {
+/// One layer over `rows` rows (a multiple of [`ROWS`]): dst[r][o] = act(b[o] + Σ_i src[r][i]·W[o][i]),
+/// accumulated in input order i = 0, 1, … (as `shaders/mlp.wgsl` does).
+fn layer_forward(layer: &Layer, src: &[f32], stride: usize, rows: usize, dst: &mut [f32]) {
+    debug_assert!(rows % ROWS == 0);
+    assert!(src.len() >= rows * stride && dst.len() >= rows * layer.out_pad && stride >= layer.inp);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if crate::parallel::has_avx2_fma() {
+            // SAFETY: AVX2 and FMA are present (checked just above); the bounds were asserted.
+            unsafe { layer_avx2(layer, src, stride, rows, dst) };
+            return;
+        }
+    }
+    layer_scalar(layer, src, stride, rows, dst);
+}
+
+fn layer_scalar(layer: &Layer, src: &[f32], stride: usize, rows: usize, dst: &mut [f32]) {
     let (inp, out_pad) = (layer.inp, layer.out_pad);
-    let full = rows / ROWS * ROWS;
-    let mut r0 = 0;
-    while r0 < rows {
-        let nr = if r0 < full { ROWS } else { rows - r0 };
-        for ob in (0..out_pad).step_by(LANES) {
-            let mut acc = [[0.0f32; LANES]; ROWS];
-            for row in acc.iter_mut() {
-                row.copy_from_slice(&layer.bias[ob..ob + LANES]);
-            }
-            for i in 0..inp {
-                let w: &[f32; LANES] = layer.wt[i * out_pad + ob..i * out_pad + ob + LANES]
-                    .try_into()
-                    .expect("LANES-wide weight block");
-                for (r, row) in acc.iter_mut().enumerate() {
-                    // Rows past `nr` read row r0 again (in bounds) and are discarded below.
-                    let xr = src[(r0 + if r < nr { r } else { 0 }) * stride + i];
-                    for l in 0..LANES {
-                        row[l] = if FMA {
-                            xr.mul_add(w[l], row[l])
-                        } else {
-                            row[l] + xr * w[l]
-                        };
-                    }
-                }
-            }
-            for (r, row) in acc.iter().enumerate().take(nr) {
-                let d = &mut dst[(r0 + r) * out_pad + ob..(r0 + r) * out_pad + ob + LANES];
-                for l in 0..LANES {
-                    d[l] = if layer.relu { row[l].max(0.0) } else { row[l] };
-                }
+    for r in 0..rows {
+        let d = &mut dst[r * out_pad..(r + 1) * out_pad];
+        d.copy_from_slice(&layer.bias);
+        for i in 0..inp {
+            let xv = src[r * stride + i];
+            let w = &layer.wt[i * out_pad..(i + 1) * out_pad];
+            for (dv, &wv) in d.iter_mut().zip(w) {
+                *dv += xv * wv;
             }
         }
-        r0 += nr;
+        if layer.relu {
+            for dv in d.iter_mut() {
+                *dv = dv.max(0.0);
+            }
+        }
     }
-    let _ = layer.out;
+}
+
+/// The AVX2 + FMA kernel: a [`ROWS`] × [`LANES`] block of accumulators (8 ymm registers) per
+/// step of i, one broadcast of x per row and two weight loads reused by all rows.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn layer_avx2(layer: &Layer, src: &[f32], stride: usize, rows: usize, dst: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let (inp, out_pad) = (layer.inp, layer.out_pad);
+    let wt = layer.wt.as_ptr();
+    let bias = layer.bias.as_ptr();
+    let sp = src.as_ptr();
+    let dp = dst.as_mut_ptr();
+    let zero = _mm256_setzero_ps();
+    for r0 in (0..rows).step_by(ROWS) {
+        for ob in (0..out_pad).step_by(LANES) {
+            // SAFETY (all pointer arithmetic below): r0 + 3 < rows, ob + 16 ≤ out_pad,
+            // i < inp ≤ stride, and the slices hold rows·stride, rows·out_pad, inp·out_pad.
+            let b0 = _mm256_loadu_ps(bias.add(ob));
+            let b1 = _mm256_loadu_ps(bias.add(ob + 8));
+            let mut acc = [[b0, b1]; ROWS];
+            for i in 0..inp {
+                let w0 = _mm256_loadu_ps(wt.add(i * out_pad + ob));
+                let w1 = _mm256_loadu_ps(wt.add(i * out_pad + ob + 8));
+                for (r, a) in acc.iter_mut().enumerate() {
+                    let xv = _mm256_broadcast_ss(&*sp.add((r0 + r) * stride + i));
+                    a[0] = _mm256_fmadd_ps(xv, w0, a[0]);
+                    a[1] = _mm256_fmadd_ps(xv, w1, a[1]);
+                }
+            }
+            for (r, a) in acc.iter().enumerate() {
+                let (mut v0, mut v1) = (a[0], a[1]);
+                if layer.relu {
+                    v0 = _mm256_max_ps(v0, zero);
+                    v1 = _mm256_max_ps(v1, zero);
+                }
+                let d = dp.add((r0 + r) * out_pad + ob);
+                _mm256_storeu_ps(d, v0);
+                _mm256_storeu_ps(d.add(8), v1);
+            }
+        }
+    }
 }
 
 /// Plain reference forward (f64 accumulation), for tests.

@@ -205,12 +205,71 @@ fn bench_cpu_env(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<B
     })
 }
 
-/// Fused act-and-step or WGSL throughput through a `Backend`.
-fn bench_backend(env: EnvId, args: &BenchArgs, _steps: usize) -> anyhow::Result<BenchResult> {
-    let _ = env;
-    anyhow::bail!(
-        "--backend {} --policy {} is not available in this build yet",
-        args.backend,
-        args.policy
-    )
+/// Throughput through a [`Backend`] (the CPU fused loop or the WGSL kernels), K steps per call:
+/// `--policy random` is env-only (`run_steps`: only counters cross back), `--policy mlp` is the
+/// fused act-and-step with a randomly initialised obs→64→64→|A| network and RBE-Softmax
+/// (`collect`: the whole K × N rollout is read back, as the trainer does).
+fn bench_backend(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<BenchResult> {
+    use crate::backend::{create, BackendChoice, BackendConfig, MlpShape, Policy};
+    use crate::explore::{RbeParams, StrategyConfig};
+    let choice: BackendChoice = args.backend.parse().map_err(anyhow::Error::msg)?;
+    let k = args.steps_per_dispatch;
+    anyhow::ensure!(k > 0, "--steps-per-dispatch must be at least 1 (got 0)");
+    let policy = match args.policy.as_str() {
+        "mlp" => {
+            let ActionSpace::Discrete(na) = env.action_space() else {
+                anyhow::bail!("--policy mlp needs discrete actions; {env} has continuous ones");
+            };
+            Policy::Mlp {
+                shape: MlpShape::new(vec![env.obs_dim(), 64, 64, na]),
+                strategy: StrategyConfig::RbeSoftmax(RbeParams::default()),
+            }
+        }
+        _ => Policy::Random,
+    };
+    let config = BackendConfig {
+        env,
+        env_options: EnvOptions {
+            precision: args.precision,
+            ..EnvOptions::default()
+        },
+        num_envs: args.envs,
+        seed: args.seed,
+        policy,
+        gamma: 0.99,
+    };
+    let mut backend = create(&config, choice)?;
+    let fused = args.policy == "mlp";
+    let calls = steps.div_ceil(k).max(1);
+    let run = |b: &mut dyn crate::backend::Backend, count: usize| -> anyhow::Result<()> {
+        for _ in 0..count {
+            if fused {
+                b.collect(k)?;
+            } else {
+                b.run_steps(k)?;
+            }
+        }
+        Ok(())
+    };
+    run(backend.as_mut(), 1)?; // warm-up (pipeline compile, buffer allocation)
+    let mut samples = Vec::with_capacity(args.repeats);
+    for _ in 0..args.repeats {
+        let start = Instant::now();
+        run(backend.as_mut(), calls)?;
+        samples.push((calls * k * args.envs) as f64 / start.elapsed().as_secs_f64());
+    }
+    Ok(BenchResult {
+        env: env.to_string(),
+        backend: backend.name().into(),
+        envs: args.envs,
+        steps_per_sec: median(&samples),
+        policy: args.policy.clone(),
+        steps_per_dispatch: Some(k),
+        precision: format!("{:?}", args.precision).to_lowercase(),
+        adapter: backend.adapter(),
+        repeats: args.repeats,
+        steps_per_repeat: calls * k,
+        samples,
+        threads: crate::parallel::max_threads(),
+    })
 }

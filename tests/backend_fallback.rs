@@ -1,0 +1,93 @@
+//! `--backend auto|wgpu` when no Vulkan driver can be found (design.md §Backends and fallback):
+//! the driver is hidden from a child `vec-train` with VK_ICD_FILENAMES=/nonexistent. `auto` must
+//! fall back to the CPU with one line saying why; `wgpu` must fail (exit ≠ 0) naming the cause.
+//! Neither may panic.
+
+use std::process::Command;
+
+fn vec_train_without_vulkan(backend: &str) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_vec-train"))
+        .args([
+            "bench",
+            "--backend",
+            backend,
+            "--envs",
+            "64",
+            "--steps",
+            "4",
+            "--steps-per-dispatch",
+            "2",
+            "--repeats",
+            "1",
+        ])
+        .env("VK_ICD_FILENAMES", "/nonexistent")
+        .env("VK_DRIVER_FILES", "/nonexistent")
+        .env_remove("VK_ADD_DRIVER_FILES")
+        .output()
+        .expect("run vec-train")
+}
+
+#[test]
+fn auto_falls_back_to_cpu_with_one_line_saying_why() {
+    let out = vec_train_without_vulkan("auto");
+    let err = String::from_utf8_lossy(&out.stderr);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "exit {:?}\n{err}", out.status.code());
+    let lines: Vec<&str> = err.lines().filter(|l| l.contains("backend:")).collect();
+    assert_eq!(lines.len(), 1, "one start-up line, got {lines:?}");
+    assert!(lines[0].contains("falls back to cpu"), "{}", lines[0]);
+    assert!(lines[0].contains("no GPU adapter found"), "{}", lines[0]);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        stdout.contains("on cpu"),
+        "the bench ran on the CPU: {stdout}"
+    );
+}
+
+#[test]
+fn explicit_wgpu_without_adapter_is_an_error_naming_the_cause() {
+    let out = vec_train_without_vulkan("wgpu");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "must fail: {err}");
+    assert_eq!(out.status.code(), Some(2), "bad input exits 2: {err}");
+    assert!(
+        err.contains("--backend wgpu: no GPU adapter found"),
+        "{err}"
+    );
+    assert!(
+        err.contains("VK_ICD_FILENAMES=/nonexistent"),
+        "names the driver path: {err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn explicit_wgpu_names_the_adapter_when_there_is_one() {
+    let out = Command::new(env!("CARGO_BIN_EXE_vec-train"))
+        .args(["bench", "--backend", "wgpu", "--envs", "64", "--steps", "4"])
+        .args([
+            "--steps-per-dispatch",
+            "2",
+            "--repeats",
+            "1",
+            "--policy",
+            "mlp",
+        ])
+        .output()
+        .expect("run vec-train");
+    let err = String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() && err.contains("no GPU adapter found") {
+        if std::env::var("VEC_TRAIN_REQUIRE_GPU").as_deref() == Ok("1") {
+            panic!("VEC_TRAIN_REQUIRE_GPU=1 but no adapter: {err}");
+        }
+        eprintln!("skipping: {err}");
+        return;
+    }
+    assert!(out.status.success(), "{err}");
+    let line = err.lines().find(|l| l.contains("backend:")).unwrap_or("");
+    assert!(line.starts_with("backend: wgpu, adapter "), "{err}");
+    assert!(
+        line.contains("Vulkan") || line.contains("Metal") || line.contains("Dx12"),
+        "{line}"
+    );
+}
