@@ -6,7 +6,7 @@
 //!   block 0); the hidden reset step uses block 1 of the reset's counter.
 
 use super::consts::{CHUNKS, H, INITIAL_RANDOM, MAX_EPISODE_STEPS, OBS_DIM};
-use super::lander::{iterations, Action, Lander, Powers};
+use super::lander::{iterations, post_step, pre_step, Action, Lander, Powers};
 use super::physics::{step_worlds, Model, Terrain, World};
 use super::LunarOptions;
 use crate::envs::{check_continuous, check_discrete, Actions, EnvError, EnvId, StepBatch, VecEnv};
@@ -135,25 +135,13 @@ fn step_chunk(
     for i in 0..n {
         let action = actions.get(i);
         let d = step_dispersion(rng, (first + i) as u32, meta[i].global_step);
-        let mut lander = Lander {
-            world: worlds[i],
-            prev_shaping: meta[i].prev_shaping,
-            wind: meta[i].wind,
-        };
-        meta[i].powers = lander.pre_step(model, opts, action, d);
-        worlds[i] = lander.world;
-        meta[i].wind = lander.wind;
+        let m = &mut meta[i];
+        m.powers = pre_step(model, opts, &mut worlds[i], &mut m.wind, action, d);
     }
     step_worlds(model, worlds, iterations(opts));
     for i in 0..n {
-        let mut lander = Lander {
-            world: worlds[i],
-            prev_shaping: meta[i].prev_shaping,
-            wind: meta[i].wind,
-        };
-        let r = lander.post_step(model, meta[i].powers);
         let m = &mut meta[i];
-        m.prev_shaping = lander.prev_shaping;
+        let r = post_step(model, &worlds[i], &mut m.prev_shaping, m.powers);
         m.global_step = m.global_step.wrapping_add(1);
         m.ep_step += 1;
         m.ep_return += r.reward;

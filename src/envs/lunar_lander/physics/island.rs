@@ -39,6 +39,7 @@ struct IslandLanes<const L: usize> {
 }
 
 impl<const L: usize> IslandLanes<L> {
+    #[inline(always)]
     fn gather(model: &Model, worlds: &[World]) -> Self {
         let z = V::<L>::ZERO;
         let mut g = IslandLanes {
@@ -118,6 +119,7 @@ impl<const L: usize> IslandLanes<L> {
         g
     }
 
+    #[inline(always)]
     fn scatter(&self, worlds: &mut [World], solved: M<L>) -> [bool; L] {
         let mut out = [false; L];
         for (l, w) in worlds.iter_mut().enumerate().take(L) {
@@ -156,6 +158,7 @@ impl<const L: usize> IslandLanes<L> {
         out
     }
 
+    #[inline(always)]
     fn solve(&mut self, model: &Model, it: Iterations) -> M<L> {
         let mass = |b: usize| model.shapes.mass[b];
         // Contacts: initialise + warm start (§C.3 b), then joints (§C.3 c).
@@ -274,6 +277,7 @@ impl<const L: usize> IslandLanes<L> {
 
 /// Solve the islands of up to `L` worlds (after `collide` and `integrate_velocities`) in lock
 /// step; returns each world's `positionSolved`.
+#[inline(always)]
 pub fn solve_group<const L: usize>(
     model: &Model,
     worlds: &mut [World],

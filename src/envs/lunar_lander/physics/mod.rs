@@ -26,6 +26,25 @@ pub const LANES: usize = 8;
 /// One `b2World::Step(dt, velocityIterations, positionIterations)` for each world of `worlds`
 /// (any number), `LANES` at a time. Forces and impulses must already be applied.
 pub fn step_worlds(model: &Model, worlds: &mut [World], it: Iterations) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::parallel::has_avx2_fma() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        unsafe { step_worlds_avx2(model, worlds, it) };
+        return;
+    }
+    step_worlds_body(model, worlds, it)
+}
+
+/// The same step compiled for AVX2 (one 8-lane instruction per lane operation). No `mul_add` is
+/// written and Rust never contracts `a * b + c`, so results are bit-identical to the baseline.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn step_worlds_avx2(model: &Model, worlds: &mut [World], it: Iterations) {
+    step_worlds_body(model, worlds, it)
+}
+
+#[inline(always)]
+fn step_worlds_body(model: &Model, worlds: &mut [World], it: Iterations) {
     for group in worlds.chunks_mut(LANES) {
         for w in group.iter_mut() {
             w.collide(model);

@@ -135,6 +135,9 @@ pub struct LanderShapes {
     pub mass: [MassData; 3],
     /// `localAnchorB` of joint j (leg j): (i·LEG_AWAY, LEG_DOWN)/SCALE with i = −1, +1.
     pub anchor_b: [Vec2; 2],
+    /// The largest distance of a vertex from the body's centre of mass (bounds how far a
+    /// rotating body's points move, §C.10).
+    pub max_radius: [f32; 3],
 }
 
 impl LanderShapes {
@@ -161,11 +164,23 @@ impl LanderShapes {
         let leg_mass = reset_mass_data(m, [c[0], c[1]], i);
         let ax = (LEG_AWAY / SCALE) as f32;
         let dy = (LEG_DOWN / SCALE) as f32;
+        let reach = |vs: &[Vec2], c: Vec2| {
+            vs.iter()
+                .map(|v| {
+                    let d = sub(*v, c);
+                    (d[0] * d[0] + d[1] * d[1]).sqrt()
+                })
+                .fold(0.0f32, f32::max)
+                * 1.001
+        };
+        let hull_r = reach(&hull.vertices, hull_mass.local_center);
+        let leg_r = reach(&leg.vertices, leg_mass.local_center);
         Self {
             hull,
             leg,
             mass: [hull_mass, leg_mass, leg_mass],
             anchor_b: [[-ax, dy], [ax, dy]],
+            max_radius: [hull_r, leg_r, leg_r],
         }
     }
 }

@@ -138,6 +138,13 @@ fn time_of_impact(model: &Model, b: usize, sweep: &Sweep, v1: Vec2, v2: Vec2) ->
     if d0 < TARGET + TOLERANCE {
         return Some(0.0);
     }
+    // No point of the body moves further than |Δc| + |Δa|·r_max during the sweep, so a body that
+    // starts further away than that cannot reach the target (cheap exit for most contacts).
+    let dc = sub(sweep.c, sweep.c0);
+    let motion = dot(dc, dc).sqrt() + (sweep.a - sweep.a0).abs() * model.shapes.max_radius[b];
+    if d0 - motion > TARGET + TOLERANCE {
+        return None;
+    }
     // Box2D stops advancing once the separation at the end of the sweep is within the tolerance
     // band (touching at t = 1, which is no event), so an impact needs a pose strictly inside
     // `TARGET − TOLERANCE` (or overlapping, which also catches tunnelling through the edge).
