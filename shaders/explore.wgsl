@@ -42,9 +42,10 @@ fn explore_softmax_sample(n: u32, inv_tau: f32, u: f32) -> u32 {
     return n - 1u;
 }
 
-// Eq. 1, Eq. 2 and Eq. 8: the action of one instance with ε `eps`, uniforms ξ (test) and u.
-fn explore_select(eps: f32, xi: f32, u: f32, n: u32) -> u32 {
-    switch params.strategy {
+// Eq. 1, Eq. 2 and Eq. 8: the action of one instance with ε `eps`, uniforms ξ (test) and u
+// (`strategy` as `params.strategy`).
+fn explore_select(strategy: u32, eps: f32, xi: f32, u: f32, n: u32) -> u32 {
+    switch strategy {
         case 0u: {
             return explore_argmax(n);
         }

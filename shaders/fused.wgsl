@@ -3,6 +3,14 @@
 // instance's state read once and written once. Same sequence as `Shard::chunk_step` in
 // src/backend/cpu.rs.
 
+// Pipeline constants (one pipeline per combination): LLVM drops the code of the other modes,
+// which a SIMD-per-lane driver such as llvmpipe would otherwise execute under a mask.
+// MODE 0 random / 1 MLP; RECORD 1 writes rollout rows; STRATEGY and REWARD_KIND as in `Params`.
+override MODE: u32 = 0u;
+override RECORD: u32 = 0u;
+override STRATEGY: u32 = 0u;
+override REWARD_KIND: u32 = 0u;
+
 // Field offsets (in rows) of the structure-of-arrays rollout buffer.
 const RO_OBS: u32 = 0u;
 const RO_NEXT_OBS: u32 = 6u;
@@ -45,7 +53,7 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
         var a = 0u;
         var eps_used = 1.0f;
         var q_taken = 0.0f;
-        if (params.mode == 0u) {
+        if (MODE == 0u) {
             let x = rng_u32x4(i, st.gstep, PURPOSE_RANDOM_ACTION, 0u).x;
             a = explore_uniform_action(u32_to_unit_f32(x), n_act);
         } else {
@@ -54,21 +62,21 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let xi = u32_to_unit_f32(rng_u32x4(i, st.gstep, PURPOSE_EXPLORE_TEST, 0u).x);
             let u = u32_to_unit_f32(rng_u32x4(i, st.gstep, PURPOSE_EXPLORE_SAMPLE, 0u).x);
             eps_used = st.eps;
-            a = explore_select(st.eps, xi, u, n_act);
+            a = explore_select(STRATEGY, st.eps, xi, u, n_act);
             q_taken = q_cur[a];
         }
         // Env step (envs.md §A.4), reward, counters, time limit.
         let ns = acrobot_step_state(st.s, f32(a) - 1.0);
         let terminated = acrobot_height(ns) > 1.0;
-        let r = acrobot_reward(params.reward_kind, ns, terminated);
+        let r = acrobot_reward(REWARD_KIND, ns, terminated);
         st.gstep += 1u;
         st.ep_step += 1u;
         st.ep_ret += r;
         let truncated = !terminated && st.ep_step >= params.max_steps;
         let done = terminated || truncated;
         // Exploration update of this instance's ε (method.md §1).
-        if (params.mode == 1u) {
-            switch params.strategy {
+        if (MODE == 1u) {
+            switch STRATEGY {
                 case 1u: {
                     if (params.eg_has_decay == 1u) {
                         st.eps = epsilon_schedule(total0 + f32(t + 1u) * f32(params.n));
@@ -94,7 +102,7 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 default: {}
             }
         }
-        if (params.record == 1u) {
+        if (RECORD == 1u) {
             let row = (params.t_base + t) * params.n + i;
             write_obs_row(RO_OBS, row, st.s);
             write_obs_row(RO_NEXT_OBS, row, ns);

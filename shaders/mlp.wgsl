@@ -18,7 +18,20 @@ fn mlp_layer(src: ptr<private, array<f32, MAX_W>>, dst: ptr<private, array<f32, 
     for (var o = 0u; o < out; o += 1u) {
         var acc = weights[b_off + o];
         let row = w_off + o * inp;
-        for (var i = 0u; i < inp; i += 1u) {
+        // Unrolled by 8 (same order of additions): a SIMD-per-lane driver such as llvmpipe pays
+        // a large fixed cost per loop iteration.
+        var i = 0u;
+        for (; i + 8u <= inp; i += 8u) {
+            acc = acc + (*src)[i] * weights[row + i];
+            acc = acc + (*src)[i + 1u] * weights[row + i + 1u];
+            acc = acc + (*src)[i + 2u] * weights[row + i + 2u];
+            acc = acc + (*src)[i + 3u] * weights[row + i + 3u];
+            acc = acc + (*src)[i + 4u] * weights[row + i + 4u];
+            acc = acc + (*src)[i + 5u] * weights[row + i + 5u];
+            acc = acc + (*src)[i + 6u] * weights[row + i + 6u];
+            acc = acc + (*src)[i + 7u] * weights[row + i + 7u];
+        }
+        for (; i < inp; i += 1u) {
             acc = acc + (*src)[i] * weights[row + i];
         }
         (*dst)[o] = select(acc, max(acc, 0.0), relu);

@@ -104,7 +104,7 @@ fn probe_explore(@builtin(global_invocation_id) gid: vec3<u32>) {
         let done = aux[base + 3u * rows + row] != 0u;
         let ep_ret = bitcast<f32>(aux[base + 4u * rows + row]);
         let td = bitcast<f32>(aux[base + 5u * rows + row]);
-        rollout[row] = explore_select(st.z, xi, u, na);
+        rollout[row] = explore_select(params.strategy, st.z, xi, u, na);
         if (params.strategy == 3u) {
             st = rbe_update(st, r, done, ep_ret);
         } else if (params.strategy == 4u) {

@@ -194,9 +194,14 @@ impl Buffers {
         program: &Program,
         p: &Params,
     ) -> Result<::wgpu::CommandEncoder, DeviceError> {
+        let name = if p.record == 1 {
+            super::FUSED_RECORD
+        } else {
+            super::FUSED_STATS
+        };
         let pipeline = program
-            .pipeline("fused_main")
-            .ok_or_else(|| gpu_err(ctx, "fused_main pipeline missing".into()))?;
+            .pipeline(name)
+            .ok_or_else(|| gpu_err(ctx, format!("{name} pipeline missing")))?;
         ctx.queue
             .write_buffer(&self.params, 0, bytemuck::bytes_of(p));
         let mut enc = ctx

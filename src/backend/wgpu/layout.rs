@@ -165,6 +165,9 @@ pub fn shader_source(max_w: u32, max_a: u32) -> String {
     s
 }
 
+/// A pipeline to build: its name, its entry point, and its `override` constants.
+pub type Pipeline = (&'static str, &'static str, Vec<(&'static str, f64)>);
+
 /// The compiled program and its pipelines, one per entry point.
 pub struct Program {
     layout: ::wgpu::BindGroupLayout,
@@ -192,6 +195,17 @@ impl Program {
         max_w: u32,
         max_a: u32,
         entries: &[&'static str],
+    ) -> Result<Program, DeviceError> {
+        let plain: Vec<Pipeline> = entries.iter().map(|&e| (e, e, vec![])).collect();
+        Self::build_with(ctx, max_w, max_a, &plain)
+    }
+
+    /// Build pipelines `(name, entry point, pipeline constants)`.
+    pub fn build_with(
+        ctx: &GpuContext,
+        max_w: u32,
+        max_a: u32,
+        entries: &[Pipeline],
     ) -> Result<Program, DeviceError> {
         let dev = &ctx.device;
         let scope = dev.push_error_scope(::wgpu::ErrorFilter::Validation);
@@ -224,16 +238,19 @@ impl Program {
             immediate_size: 0,
         });
         let mut pipelines = HashMap::new();
-        for &e in entries {
+        for (name, entry, constants) in entries {
             let p = dev.create_compute_pipeline(&::wgpu::ComputePipelineDescriptor {
-                label: Some(e),
+                label: Some(name),
                 layout: Some(&pl),
                 module: &module,
-                entry_point: Some(e),
-                compilation_options: Default::default(),
+                entry_point: Some(entry),
+                compilation_options: ::wgpu::PipelineCompilationOptions {
+                    constants,
+                    zero_initialize_workgroup_memory: false,
+                },
                 cache: None,
             });
-            pipelines.insert(e, p);
+            pipelines.insert(*name, p);
         }
         if let Some(err) = pollster::block_on(scope.pop()) {
             return Err(DeviceError::Gpu {

@@ -22,6 +22,10 @@ use anyhow::bail;
 
 pub use self::probe::{replay_acrobot_f32_wgpu, AcrobotReplay};
 
+/// Pipeline names of the fused kernel: writing rollout rows, or only counters.
+pub const FUSED_RECORD: &str = "fused_record";
+pub const FUSED_STATS: &str = "fused_stats";
+
 /// Invocations per workgroup of every entry point (`@workgroup_size(64)`).
 pub const WORKGROUP: u32 = 64;
 
@@ -129,7 +133,24 @@ impl WgpuBackend {
             weights = init_weights(shape, config.seed);
         }
         let (max_w, max_a) = array_sizes(&config.policy, na);
-        let program = Program::build(&ctx, max_w, max_a, &["fused_main"])?;
+        // Two pipelines of the fused kernel, with and without rollout rows (shaders/fused.wgsl).
+        let consts = |record: f64| {
+            vec![
+                ("MODE", base.mode as f64),
+                ("RECORD", record),
+                ("STRATEGY", base.strategy as f64),
+                ("REWARD_KIND", base.reward_kind as f64),
+            ]
+        };
+        let program = Program::build_with(
+            &ctx,
+            max_w,
+            max_a,
+            &[
+                (FUSED_RECORD, "fused_main", consts(1.0)),
+                (FUSED_STATS, "fused_main", consts(0.0)),
+            ],
+        )?;
         let init: Vec<Inst> = (0..n)
             .map(|i| Inst {
                 s: acrobot::reset_state(&rng, i as u32, 0),
