@@ -73,6 +73,22 @@ fn benches(c: &mut Criterion) {
     c.bench_function("host_actor_step_4096", |b| {
         b.iter(|| actor.collect(1).unwrap().rows())
     });
+    let mut cpu = vec_train::backend::cpu::CpuBackend::new(&BackendConfig {
+        env: EnvId::Acrobot,
+        env_options: EnvOptions::default(),
+        num_envs: 4096,
+        seed: 1,
+        policy: Policy::Mlp {
+            shape: shape.clone(),
+            strategy: StrategyConfig::paper_default("rbe-softmax").unwrap(),
+        },
+        gamma: 0.99,
+    })
+    .unwrap();
+    cpu.set_weights(&w).unwrap();
+    c.bench_function("cpu_backend_step_4096", |b| {
+        b.iter(|| cpu.collect(1).unwrap().rows())
+    });
 }
 
 criterion_group! {

@@ -135,11 +135,12 @@ impl TrainConfig {
         }
         if let Some(name) = &o.strategy {
             if name != self.strategy.name() {
-                self.strategy =
-                    StrategyConfig::paper_default(name).map_err(|message| ConfigError::Invalid {
+                self.strategy = StrategyConfig::paper_default(name).map_err(|message| {
+                    ConfigError::Invalid {
                         path: path.to_string(),
                         message: format!("--strategy: {message}"),
-                    })?;
+                    }
+                })?;
             }
         }
         Ok(())

@@ -135,9 +135,7 @@ impl Evaluator {
 pub enum CheckpointError {
     #[error("cannot read checkpoint `{path}`: {message}")]
     Read { path: String, message: String },
-    #[error(
-        "checkpoint `{path}` does not match the network {sizes:?} of the config: {why}"
-    )]
+    #[error("checkpoint `{path}` does not match the network {sizes:?} of the config: {why}")]
     Mismatch {
         path: String,
         sizes: Vec<usize>,
@@ -161,7 +159,11 @@ fn split_layers(
         let (w_off, b_off) = shape.offsets(l);
         let (n_in, n_out) = (shape.sizes[l], shape.sizes[l + 1]);
         let (wn, bn) = tensor_names(prefix, l);
-        let w = Tensor::from_slice(&flat[w_off..w_off + n_in * n_out], (n_out, n_in), &Device::Cpu)?;
+        let w = Tensor::from_slice(
+            &flat[w_off..w_off + n_in * n_out],
+            (n_out, n_in),
+            &Device::Cpu,
+        )?;
         let b = Tensor::from_slice(&flat[b_off..b_off + n_out], n_out, &Device::Cpu)?;
         out.insert(wn, w);
         out.insert(bn, b);
@@ -193,12 +195,11 @@ pub fn load_checkpoint(
     prefix: &str,
 ) -> Result<Vec<f32>, CheckpointError> {
     let p = path.display().to_string();
-    let tensors = candle_core::safetensors::load(path, &Device::Cpu).map_err(|e| {
-        CheckpointError::Read {
+    let tensors =
+        candle_core::safetensors::load(path, &Device::Cpu).map_err(|e| CheckpointError::Read {
             path: p.clone(),
             message: e.to_string(),
-        }
-    })?;
+        })?;
     let mismatch = |why: String| CheckpointError::Mismatch {
         path: p.clone(),
         sizes: shape.sizes.clone(),
@@ -258,10 +259,18 @@ mod tests {
         assert_eq!(load_checkpoint(&path, &shape, "target").unwrap(), tg);
         let wider = MlpShape::new(vec![6, 32, 3]);
         let e = load_checkpoint(&path, &wider, "q").unwrap_err().to_string();
-        assert!(e.contains("`q.0.weight` has shape [16, 6], the network needs [32, 6]"), "{e}");
+        assert!(
+            e.contains("`q.0.weight` has shape [16, 6], the network needs [32, 6]"),
+            "{e}"
+        );
         let deeper = MlpShape::new(vec![6, 16, 16, 3]);
-        let e = load_checkpoint(&path, &deeper, "q").unwrap_err().to_string();
-        assert!(e.contains("does not match the network [6, 16, 16, 3]"), "{e}");
+        let e = load_checkpoint(&path, &deeper, "q")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("does not match the network [6, 16, 16, 3]"),
+            "{e}"
+        );
         std::fs::write(&path, b"not a safetensors file").unwrap();
         let e = load_checkpoint(&path, &shape, "q").unwrap_err().to_string();
         assert!(e.starts_with("cannot read checkpoint"), "{e}");

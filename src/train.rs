@@ -13,7 +13,6 @@
 //! Outputs (`runs/<name>/`, design.md §Outputs): `config.toml` (resolved), `metrics.csv`,
 //! `eval.csv`, `checkpoint.safetensors`, `summary.json`, each written atomically.
 
-use crate::agents::actor::HostActor;
 use crate::agents::dqn::{DqnLearner, UpdateError, UpdateStats};
 use crate::agents::replay::{Batch, ReplayBuffer};
 use crate::backend::{Backend, BackendChoice, BackendConfig, Policy};
@@ -82,7 +81,9 @@ pub struct Summary {
 /// Errors before anything is written (bad input: exit code 2).
 #[derive(Debug, thiserror::Error)]
 pub enum RunDirError {
-    #[error("run folder `{0}` already exists; pass --force to overwrite it or --name to pick another")]
+    #[error(
+        "run folder `{0}` already exists; pass --force to overwrite it or --name to pick another"
+    )]
     Exists(String),
     #[error("cannot create run folder `{path}`: {source}")]
     Create {
@@ -91,18 +92,14 @@ pub enum RunDirError {
     },
 }
 
-/// Build the backend the config asks for.
-///
-/// The fused CPU/WGSL backends (`backend::create`, issue 3) are not in this branch yet; until
-/// they are, every choice but `wgpu` runs on [`HostActor`], the plain-Rust actor, and `wgpu`
-/// is an error rather than a silent fallback.
-pub fn make_backend(cfg: &BackendConfig, choice: BackendChoice) -> anyhow::Result<Box<dyn Backend>> {
-    match choice {
-        BackendChoice::Wgpu => anyhow::bail!(
-            "--backend wgpu: this build has no WGSL backend yet; use --backend cpu or auto"
-        ),
-        BackendChoice::Auto | BackendChoice::Cpu => Ok(Box::new(HostActor::new(cfg)?)),
-    }
+/// Build the backend the config asks for (`backend::select`): `auto` takes wgpu when an adapter
+/// exists and falls back to the fused CPU backend with one line saying why. Returns the backend
+/// and that start-up line.
+pub fn make_backend(
+    cfg: &BackendConfig,
+    choice: BackendChoice,
+) -> anyhow::Result<(Box<dyn Backend>, String)> {
+    crate::backend::select::create_quiet(cfg, choice)
 }
 
 /// Set the thread count of candle's CPU matmuls (they read `RAYON_NUM_THREADS` per call). On a
@@ -370,14 +367,12 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
         },
         gamma: cfg.dqn.gamma,
     };
-    let mut backend = make_backend(&bcfg, cfg.backend)?;
+    let (mut backend, line) = make_backend(&bcfg, cfg.backend)?;
     if opts.progress != Progress::Quiet {
         println!(
-            "vec-train: {} {} on {} ({}), {} instances, seed {}, run folder {}",
+            "vec-train: {} {}, {line}, {} instances, seed {}, run folder {}",
             cfg.strategy.name(),
             env,
-            backend.name(),
-            backend.adapter(),
             cfg.num_envs,
             cfg.seed,
             dir.display()
@@ -411,10 +406,10 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     let mut last_metric_wall = 0.0f64;
 
     let do_eval = |learner: &DqnLearner,
-                       rec: &mut Record,
-                       env_steps: u64,
-                       best: &mut Option<f64>,
-                       first_solved: &mut Option<(u64, f64)>|
+                   rec: &mut Record,
+                   env_steps: u64,
+                   best: &mut Option<f64>,
+                   first_solved: &mut Option<(u64, f64)>|
      -> anyhow::Result<f64> {
         let w = learner.acting_weights()?;
         let e = evaluator.evaluate(&shape, &w, rec.results.len() as u32)?;
@@ -523,7 +518,13 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
             },
             learner.updates()
         );
-        reporter.update(env_steps.min(cfg.total_steps), sps, wall, &status, evaluated);
+        reporter.update(
+            env_steps.min(cfg.total_steps),
+            sps,
+            wall,
+            &status,
+            evaluated,
+        );
     }
     reporter.finish();
 
@@ -545,7 +546,9 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
             / ce as f64
     });
     let summary = Summary {
-        status: failure.clone().map_or("completed".into(), |f| format!("failed: {f}")),
+        status: failure
+            .clone()
+            .map_or("completed".into(), |f| format!("failed: {f}")),
         env: env.to_string(),
         strategy: cfg.strategy.name().into(),
         seed: cfg.seed,

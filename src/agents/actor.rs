@@ -136,7 +136,9 @@ impl HostActor {
         match &mut self.policy {
             PolicyState::Random => {
                 for (i, a) in self.actions.iter_mut().enumerate() {
-                    let u = self.rng.uniform4(i as u32, self.step, Purpose::RandomAction, 0)[0];
+                    let u = self
+                        .rng
+                        .uniform4(i as u32, self.step, Purpose::RandomAction, 0)[0];
                     *a = uniform_action(u, na);
                 }
                 self.rollout.epsilon[rows.clone()].fill(1.0);
@@ -146,7 +148,8 @@ impl HostActor {
                 for (i, a) in self.actions.iter_mut().enumerate() {
                     // One Philox call per instance and step: ξ for the ε test, u for the draw.
                     let [xi, u, _, _] =
-                        self.rng.uniform4(i as u32, self.step, Purpose::ExploreTest, 0);
+                        self.rng
+                            .uniform4(i as u32, self.step, Purpose::ExploreTest, 0);
                     *a = explorer.select_one(i, &self.q[i * na..(i + 1) * na], xi, u);
                 }
                 self.rollout.epsilon[rows.clone()].copy_from_slice(&explorer.epsilon);
@@ -225,9 +228,7 @@ impl Backend for HostActor {
     fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
         Ok(match &self.policy {
             PolicyState::Random => (1.0, 0.0),
-            PolicyState::Mlp { explorer, .. } => {
-                (explorer.mean_epsilon(), explorer.mean_delta_r())
-            }
+            PolicyState::Mlp { explorer, .. } => (explorer.mean_epsilon(), explorer.mean_delta_r()),
         })
     }
 }
@@ -263,7 +264,10 @@ mod tests {
                 let (prev, row) = ((t - 1) * 4 + i, t * 4 + i);
                 if !r.done(prev) {
                     // Without a reset, this step starts where the previous one ended.
-                    assert_eq!(r.obs[row * d..(row + 1) * d], r.next_obs[prev * d..(prev + 1) * d]);
+                    assert_eq!(
+                        r.obs[row * d..(row + 1) * d],
+                        r.next_obs[prev * d..(prev + 1) * d]
+                    );
                 } else {
                     dones += 1;
                     assert!(r.episode_length[prev] <= 500);

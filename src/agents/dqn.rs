@@ -123,7 +123,9 @@ impl DqnConfig {
                 return Err("dqn: set updates_per_collect (≥ 0) or replay_ratio (> 0)".into())
             }
             (None, Some(r)) if !(r > 0.0 && r.is_finite()) => {
-                return Err(format!("dqn.replay_ratio = {r} must be a finite number > 0"))
+                return Err(format!(
+                    "dqn.replay_ratio = {r} must be a finite number > 0"
+                ))
             }
             _ => {}
         }
@@ -433,10 +435,22 @@ mod tests {
     #[test]
     fn non_finite_loss_is_reported_with_the_step_and_not_applied() {
         let mut l = DqnLearner::new(cfg(), MlpShape::new(vec![2, 8, 2]), &Philox::new(4)).unwrap();
-        let good = batch(vec![0.1; 4], vec![0.1; 4], vec![0, 1], vec![-1.0; 2], vec![0.0; 2]);
+        let good = batch(
+            vec![0.1; 4],
+            vec![0.1; 4],
+            vec![0, 1],
+            vec![-1.0; 2],
+            vec![0.0; 2],
+        );
         l.update(&good).unwrap();
         let before = l.acting_weights().unwrap();
-        let bad = batch(vec![0.1; 4], vec![0.1; 4], vec![0, 1], vec![f32::NAN; 2], vec![0.0; 2]);
+        let bad = batch(
+            vec![0.1; 4],
+            vec![0.1; 4],
+            vec![0, 1],
+            vec![f32::NAN; 2],
+            vec![0.0; 2],
+        );
         match l.update(&bad) {
             Err(UpdateError::NonFinite { step, .. }) => assert_eq!(step, 2),
             other => panic!("expected NonFinite, got {other:?}"),
@@ -449,7 +463,10 @@ mod tests {
     fn validation_names_field_and_range() {
         let mut c = DqnConfig::default();
         c.gamma = 1.5;
-        assert!(c.validate().unwrap_err().contains("dqn.gamma = 1.5 is outside [0, 1]"));
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .contains("dqn.gamma = 1.5 is outside [0, 1]"));
         let mut c = DqnConfig::default();
         c.buffer_size = 10;
         assert!(c.validate().unwrap_err().contains("dqn.buffer_size"));

@@ -70,7 +70,9 @@ pub fn forward_flat(shape: &MlpShape, params: &Tensor, x: &Tensor) -> candle_cor
     for l in 0..=last {
         let (w_off, b_off) = shape.offsets(l);
         let (n_in, n_out) = (shape.sizes[l], shape.sizes[l + 1]);
-        let w = params.narrow(0, w_off, n_in * n_out)?.reshape((n_out, n_in))?;
+        let w = params
+            .narrow(0, w_off, n_in * n_out)?
+            .reshape((n_out, n_in))?;
         let b = params.narrow(0, b_off, n_out)?;
         h = h.matmul(&w.t()?)?.broadcast_add(&b)?;
         if l < last {
@@ -114,7 +116,10 @@ impl QNetwork {
 
     /// The parameters as the flat vector backends take (`Backend::set_weights`).
     pub fn to_flat(&self) -> candle_core::Result<Vec<f32>> {
-        self.params.as_tensor().to_dtype(DType::F32)?.to_vec1::<f32>()
+        self.params
+            .as_tensor()
+            .to_dtype(DType::F32)?
+            .to_vec1::<f32>()
     }
 
     /// Overwrite the parameters from a flat vector.
@@ -207,7 +212,15 @@ impl HostMlp {
 }
 
 /// One dense layer over `rows = src.len() / n_in` rows: dst = src·Wᵀ + b (ReLU if `relu`).
-fn layer(src: &[f32], wt: &[f32], bias: &[f32], n_in: usize, n_out: usize, relu: bool, dst: &mut [f32]) {
+fn layer(
+    src: &[f32],
+    wt: &[f32],
+    bias: &[f32],
+    n_in: usize,
+    n_out: usize,
+    relu: bool,
+    dst: &mut [f32],
+) {
     for (x, h) in src.chunks_exact(n_in).zip(dst.chunks_exact_mut(n_out)) {
         h.copy_from_slice(bias);
         for (&xi, w) in x.iter().zip(wt.chunks_exact(n_out)) {

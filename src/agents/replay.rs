@@ -107,7 +107,9 @@ impl ReplayBuffer {
         for block in 0..size.div_ceil(4) {
             let c = self.draws;
             self.draws += 1;
-            let u = self.rng.u32x4(c as u32, (c >> 32) as u32, Purpose::Replay, 0);
+            let u = self
+                .rng
+                .u32x4(c as u32, (c >> 32) as u32, Purpose::Replay, 0);
             for (j, &x) in u.iter().enumerate() {
                 let k = block * 4 + j;
                 if k >= size {
@@ -166,7 +168,10 @@ mod tests {
         rb.insert(&rollout(4, 6, 1000.0));
         let mut kept = rb.rewards.clone();
         kept.sort_by(f32::total_cmp);
-        assert_eq!(kept, (14..24).map(|r| 1000.0 + r as f32).collect::<Vec<_>>());
+        assert_eq!(
+            kept,
+            (14..24).map(|r| 1000.0 + r as f32).collect::<Vec<_>>()
+        );
     }
 
     #[test]

@@ -1,0 +1,249 @@
+//! The `vec-train` binary: bad input exits 2 with one line and writes nothing; a short run
+//! writes every output; `eval` scores its checkpoint; a non-finite loss exits 1 and keeps
+//! the metrics.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vec-train"))
+}
+
+fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("vt-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small, fast config derived from the default: few instances, small network.
+fn small_config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
+    let mut text = std::fs::read_to_string("configs/default.toml").unwrap();
+    let base: &[(&str, &str)] = &[
+        ("num_envs", "64"),
+        ("total_steps", "12800"),
+        ("eval_episodes", "4"),
+        ("eval_every_steps", "6400"),
+        ("eval_every_episodes", "0"),
+        ("hidden", "[16]"),
+        ("batch_size", "32"),
+        ("buffer_size", "10_000"),
+        ("learning_starts", "640"),
+        ("rollout_steps", "10"),
+        ("updates_per_collect", "2"),
+    ];
+    for (k, v) in base.iter().chain(edits) {
+        let mut done = false;
+        text = text
+            .lines()
+            .map(|l| {
+                if !done && l.trim_start().starts_with(&format!("{k} =")) {
+                    done = true;
+                    format!("{k} = {v}")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        assert!(done, "key {k} not in default.toml");
+    }
+    let p = dir.join("small.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn bad_values_exit_2_with_one_line_and_write_nothing() {
+    let d = tmp("bad");
+    for (k, v, want) in [
+        ("gamma", "2.0", "dqn.gamma = 2 is outside [0, 1]"),
+        ("theta", "1.0", "theta = 1 is outside [0, 1)"),
+        ("tau", "0.0", "tau = 0 must be > 0"),
+        (
+            "buffer_size",
+            "8",
+            "buffer_size = 8 is smaller than dqn.batch_size",
+        ),
+    ] {
+        let cfg = small_config(&d, &[(k, v)]);
+        let out = bin()
+            .args(["--config", cfg.to_str().unwrap(), "--out"])
+            .arg(d.join("runs"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{k}: {err}");
+        assert!(err.contains(want), "{k}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+        assert!(!d.join("runs").exists(), "{k}: nothing may be written");
+    }
+    let cfg = small_config(&d, &[]);
+    let out = bin()
+        .args(["--config", cfg.to_str().unwrap(), "--envs", "0", "--out"])
+        .arg(d.join("runs"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("num_envs = 0 must be ≥ 1"));
+    let out = bin()
+        .args([
+            "--config",
+            cfg.to_str().unwrap(),
+            "--strategy",
+            "greedy-ish",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown strategy `greedy-ish`"));
+    let out = bin()
+        .args(["--config", "/nonexistent/x.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read config"));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_short_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
+    let d = tmp("run");
+    let cfg = small_config(&d, &[]);
+    let runs = d.join("runs");
+    let args = |name: &str| {
+        let mut c = bin();
+        c.args([
+            "--config",
+            cfg.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--seed",
+            "3",
+        ])
+        .args(["--name", name, "--out"])
+        .arg(&runs);
+        c
+    };
+    let out = args("r1").output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dir = runs.join("r1");
+    for f in [
+        "config.toml",
+        "metrics.csv",
+        "eval.csv",
+        "checkpoint.safetensors",
+        "summary.json",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for k in [
+        "env_steps",
+        "gradient_updates",
+        "wall_seconds",
+        "final_eval_mean",
+        "final_eval_std",
+        "best_eval_mean",
+        "first_solved_env_steps",
+        "first_solved_wall_seconds",
+        "backend",
+        "adapter",
+    ] {
+        assert!(s.get(k).is_some(), "summary.json lacks {k}: {s}");
+    }
+    assert_eq!(s["env_steps"], 12800);
+    assert_eq!(s["backend"], "cpu");
+    assert!(s["gradient_updates"].as_u64().unwrap() > 0);
+    // The resolved config is a valid config that reproduces the run's settings.
+    let resolved = vec_train::config::TrainConfig::load(&dir.join("config.toml")).unwrap();
+    assert_eq!(resolved.seed, 3);
+    assert_eq!(resolved.num_envs, 64);
+    let evals = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    assert_eq!(
+        evals.lines().count(),
+        3,
+        "header + evals at 6400 and 12800 steps: {evals}"
+    );
+
+    // Never overwrite without --force.
+    let out = args("r1").output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("already exists"));
+    let out = args("r1").arg("--force").output().unwrap();
+    assert!(out.status.success());
+
+    // eval: JSON with the mean over the asked-for episodes.
+    let ck = dir.join("checkpoint.safetensors");
+    let out = bin()
+        .args([
+            "eval",
+            "--checkpoint",
+            ck.to_str().unwrap(),
+            "--episodes",
+            "6",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["episodes"], 6);
+    assert_eq!(v["returns"].as_array().unwrap().len(), 6);
+    let mean = v["mean"].as_f64().unwrap();
+    assert!((-500.0..=0.0).contains(&mean));
+
+    // A config whose network differs from the checkpoint's: a clear error, exit 2.
+    let other = small_config(&d, &[("hidden", "[32, 32]")]);
+    let out = bin()
+        .args(["eval", "--checkpoint", ck.to_str().unwrap(), "--config"])
+        .arg(&other)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("does not match the network [6, 32, 32, 3]"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_non_finite_loss_exits_1_naming_the_update_and_keeps_the_metrics() {
+    let d = tmp("nan");
+    // Adam moves every weight by ≈ lr per step: lr = 1e30 overflows f32 in the next forward.
+    let cfg = small_config(&d, &[("learning_rate", "1e30"), ("max_grad_norm", "0.0")]);
+    let runs = d.join("runs");
+    let out = bin()
+        .args([
+            "--config",
+            cfg.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--name",
+            "nan",
+            "--out",
+        ])
+        .arg(&runs)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("at gradient update"), "{err}");
+    let dir = runs.join("nan");
+    assert!(dir.join("metrics.csv").is_file());
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert!(s["status"].as_str().unwrap().starts_with("failed"), "{s}");
+    std::fs::remove_dir_all(&d).unwrap();
+}

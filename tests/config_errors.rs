@@ -1,0 +1,121 @@
+//! Config files: every shipped config parses and validates; unknown keys, wrong types and
+//! out-of-range values are one message naming the field (and the file).
+
+use vec_train::config::{ConfigError, TrainConfig};
+use vec_train::explore::StrategyConfig;
+
+fn load_default() -> String {
+    std::fs::read_to_string("configs/default.toml").expect("configs/default.toml")
+}
+
+fn check(text: &str) -> Result<TrainConfig, ConfigError> {
+    let c = TrainConfig::parse("test.toml", text)?;
+    c.validate("test.toml")?;
+    Ok(c)
+}
+
+/// Replace the first line starting with `key =` by `key = value`.
+fn set(text: &str, key: &str, value: &str) -> String {
+    let mut done = false;
+    text.lines()
+        .map(|l| {
+            if !done && l.trim_start().starts_with(&format!("{key} =")) {
+                done = true;
+                format!("{key} = {value}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn shipped_configs_parse_validate_and_carry_the_papers_parameters() {
+    for (file, want) in [
+        ("configs/default.toml", "rbe-softmax"),
+        ("configs/acrobot-rb-dqn.toml", "rbe-softmax"),
+        ("configs/acrobot-dqn-epsilon-greedy.toml", "epsilon-greedy"),
+        ("configs/acrobot-dqn-softmax.toml", "softmax"),
+    ] {
+        let c = TrainConfig::load(std::path::Path::new(file)).unwrap_or_else(|e| panic!("{e}"));
+        c.validate(file).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(c.strategy.name(), want, "{file}");
+        assert_eq!(c.env, "Acrobot-v1");
+        assert_eq!(
+            c.eval_episodes, 50,
+            "{file}: the paper's 50 evaluation episodes"
+        );
+        match &c.strategy {
+            StrategyConfig::RbeSoftmax(p) => {
+                assert_eq!((p.tau_mt, p.tau_lt, p.tau), (2.0, 2.0, 5.0), "{file}")
+            }
+            StrategyConfig::EpsilonGreedy {
+                epsilon,
+                decay_steps,
+                ..
+            } => assert_eq!((*epsilon, *decay_steps), (0.1, 0), "{file}"),
+            StrategyConfig::Softmax { tau } => assert_eq!(*tau, 5.0, "{file}"),
+            o => panic!("{file}: {o:?}"),
+        }
+    }
+}
+
+#[test]
+fn unknown_keys_are_named_with_the_file() {
+    let base = load_default();
+    let top = format!("gama = 0.9\n{base}");
+    let e = check(&top).unwrap_err().to_string();
+    assert!(
+        e.contains("test.toml") && e.contains("unknown field `gama`"),
+        "{e}"
+    );
+    let dqn = base.replace("[dqn]\n", "[dqn]\nlearning_rat = 0.1\n");
+    let e = check(&dqn).unwrap_err().to_string();
+    assert!(e.contains("unknown field `learning_rat`"), "{e}");
+    let strat = base.replace("[strategy]\n", "[strategy]\ntau_mid = 2.0\n");
+    let e = check(&strat).unwrap_err().to_string();
+    assert!(e.contains("tau_mid"), "{e}");
+}
+
+#[test]
+fn wrong_types_are_errors() {
+    let e = check(&set(&load_default(), "num_envs", "\"many\""))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("num_envs") || e.contains("invalid type"), "{e}");
+}
+
+#[test]
+fn out_of_range_values_name_the_field_and_range() {
+    let base = load_default();
+    let cases = [
+        ("gamma", "1.5", "dqn.gamma = 1.5 is outside [0, 1]"),
+        ("gamma", "-0.1", "dqn.gamma = -0.1 is outside [0, 1]"),
+        ("tau", "0.0", "strategy.tau = 0 must be > 0"),
+        ("tau", "-2.0", "strategy.tau = -2 must be > 0"),
+        ("theta", "1.0", "strategy.theta = 1 is outside [0, 1)"),
+        ("theta", "-0.5", "strategy.theta = -0.5 is outside [0, 1)"),
+        ("num_envs", "0", "num_envs = 0 must be ≥ 1"),
+        (
+            "buffer_size",
+            "100",
+            "dqn.buffer_size = 100 is smaller than dqn.batch_size",
+        ),
+        ("learning_rate", "0.0", "dqn.learning_rate = 0 must be"),
+        (
+            "env",
+            "\"CartPole-v1\"",
+            "unknown environment id `CartPole-v1`",
+        ),
+    ];
+    for (key, value, want) in cases {
+        let e = check(&set(&base, key, value)).unwrap_err();
+        assert!(matches!(e, ConfigError::Invalid { .. }), "{key}: {e}");
+        let m = e.to_string();
+        assert!(
+            m.contains(want) && m.contains("test.toml"),
+            "{key} = {value}: {m}"
+        );
+    }
+}
