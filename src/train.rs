@@ -13,7 +13,6 @@
 //! Outputs (`runs/<name>/`, design.md §Outputs): `config.toml` (resolved), `metrics.csv`,
 //! `eval.csv`, `checkpoint.safetensors`, `summary.json`, each written atomically.
 
-use crate::agents::actor::HostActor;
 use crate::agents::dqn::{DqnLearner, UpdateError, UpdateStats};
 use crate::agents::replay::{Batch, ReplayBuffer};
 use crate::backend::{Backend, BackendChoice, BackendConfig, Policy};
@@ -93,21 +92,14 @@ pub enum RunDirError {
     },
 }
 
-/// Build the backend the config asks for.
-///
-/// The fused CPU/WGSL backends (`backend::create`, issue 3) are not in this branch yet; until
-/// they are, every choice but `wgpu` runs on [`HostActor`], the plain-Rust actor, and `wgpu`
-/// is an error rather than a silent fallback.
+/// Build the backend the config asks for (`backend::select`): `auto` takes wgpu when an adapter
+/// exists and falls back to the fused CPU backend with one line saying why. Returns the backend
+/// and that start-up line.
 pub fn make_backend(
     cfg: &BackendConfig,
     choice: BackendChoice,
-) -> anyhow::Result<Box<dyn Backend>> {
-    match choice {
-        BackendChoice::Wgpu => anyhow::bail!(
-            "--backend wgpu: this build has no WGSL backend yet; use --backend cpu or auto"
-        ),
-        BackendChoice::Auto | BackendChoice::Cpu => Ok(Box::new(HostActor::new(cfg)?)),
-    }
+) -> anyhow::Result<(Box<dyn Backend>, String)> {
+    crate::backend::select::create_quiet(cfg, choice)
 }
 
 /// Set the thread count of candle's CPU matmuls (they read `RAYON_NUM_THREADS` per call). On a
@@ -375,14 +367,12 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
         },
         gamma: cfg.dqn.gamma,
     };
-    let mut backend = make_backend(&bcfg, cfg.backend)?;
+    let (mut backend, line) = make_backend(&bcfg, cfg.backend)?;
     if opts.progress != Progress::Quiet {
         println!(
-            "vec-train: {} {} on {} ({}), {} instances, seed {}, run folder {}",
+            "vec-train: {} {}, {line}, {} instances, seed {}, run folder {}",
             cfg.strategy.name(),
             env,
-            backend.name(),
-            backend.adapter(),
             cfg.num_envs,
             cfg.seed,
             dir.display()
