@@ -1,5 +1,6 @@
 //! LunarLander CPU throughput (issue 4): N = 4096 instances, random actions, both cores, for the
-//! Gymnasium-faithful solver settings (180/60) and the faster settings of envs.md §C.11.
+//! Gymnasium-faithful solver settings (180/60) and 60/60, the faster setting whose statistics
+//! still pass (envs.md §C.11; BENCHMARKS.md).
 //! Run: `cargo bench --bench lunar`; one iteration is one batched step (4096 env steps).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -73,7 +74,7 @@ fn bench_env(c: &mut Criterion, continuous: bool, velocity: u32, position: u32) 
 
 fn lunar(c: &mut Criterion) {
     for continuous in [false, true] {
-        for (v, p) in [(180, 60), (60, 60), (60, 10)] {
+        for (v, p) in [(180, 60), (60, 60)] {
             bench_env(c, continuous, v, p);
         }
     }
