@@ -113,21 +113,25 @@ fn random(id: EnvId) {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "minutes in debug: run with --release")]
 fn discrete_heuristic_matches_gymnasium() {
     heuristic(EnvId::LunarLander);
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "minutes in debug: run with --release")]
 fn continuous_heuristic_matches_gymnasium() {
     heuristic(EnvId::LunarLanderContinuous);
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "minutes in debug: run with --release")]
 fn discrete_random_policy_matches_gymnasium() {
     random(EnvId::LunarLander);
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "minutes in debug: run with --release")]
 fn continuous_random_policy_matches_gymnasium() {
     random(EnvId::LunarLanderContinuous);
 }
