@@ -194,3 +194,32 @@ fn every_subcommand_has_help() {
         assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
     }
 }
+
+#[test]
+fn replay_lunar_lander_traces_pass() {
+    for f in ["lunar-lander-v3", "lunar-lander-continuous-v3"] {
+        let path = format!("../shared/reference/traces/{f}.json");
+        let out = vec_train(&["replay", &path, "--json"]);
+        assert_eq!(out.status.code(), Some(0), "{f}");
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["pass"], true);
+        for e in v["episodes"].as_array().unwrap() {
+            assert!(e["max_obs_error"].as_f64().unwrap() <= 1e-3, "{f}: {e}");
+        }
+    }
+}
+
+#[test]
+fn replay_lunar_lander_malformed_terrain_is_exit_2() {
+    let text = std::fs::read_to_string("../shared/reference/traces/lunar-lander-v3.json").unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["episodes"][2]["reset"]["terrain_heights"] = serde_json::json!(vec![1.0; 11]);
+    let p = temp_file("badterrain.json", &v.to_string());
+    let out = vec_train(&["replay", p.to_str().unwrap()]);
+    assert_bad_input(&out, &["episode 2", "terrain_heights"]);
+    v["episodes"][2]["reset"]["terrain_heights"] =
+        serde_json::json!([1.0, 2.0, -5.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]);
+    let p = temp_file("badterrain2.json", &v.to_string());
+    let out = vec_train(&["replay", p.to_str().unwrap()]);
+    assert_bad_input(&out, &["episode 2", "terrain"]);
+}

@@ -64,6 +64,11 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<i32> {
 fn print_table(r: &ReplayReport) {
     let window = match r.tolerance.steps {
         Some(s) => format!("first {s} steps"),
+        None if r.env.starts_with("LunarLander") => {
+            "obs until the first contact event; then the same ending within ±3 steps, and \
+             heuristic episodes land with return within ±15"
+                .into()
+        }
         None => "whole episodes".into(),
     };
     println!(
