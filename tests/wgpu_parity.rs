@@ -2,6 +2,9 @@
 //! Without an adapter each test prints why and returns, unless VEC_TRAIN_REQUIRE_GPU=1 (CI),
 //! where a missing adapter fails the test.
 
+// Index loops read side by side with the per-component tolerances they check.
+#![allow(clippy::needless_range_loop)]
+
 use vec_train::backend::mlp::init_weights;
 use vec_train::backend::wgpu::probe::{ExploreInputs, Probe};
 use vec_train::backend::wgpu::replay_acrobot_f32_wgpu;
@@ -58,8 +61,7 @@ fn philox_is_bit_identical_and_passes_the_known_answers() {
         let c = if j % 2 == 0 {
             [j / 8, j % 997, 1 + j % 8, j % 3]
         } else {
-            let h = philox4x32_10([j, 7, 7, 7], [1, 2]);
-            h
+            philox4x32_10([j, 7, 7, 7], [1, 2])
         };
         let key = if j % 3 == 0 {
             g.key

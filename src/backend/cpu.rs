@@ -186,11 +186,11 @@ impl Shard {
                 }
             }
             _ => {
-                for b in 0..nb {
+                for (b, a) in act.iter_mut().enumerate().take(nb) {
                     let j = c0 + b;
                     let (gi, gs) = ((self.start + j) as u32, self.global_step[j]);
                     let x = ctx.rng.u32x4(gi, gs, Purpose::RandomAction, 0)[0];
-                    act[b] = uniform_action(u32_to_unit_f32(x), NA);
+                    *a = uniform_action(u32_to_unit_f32(x), NA);
                 }
             }
         }
@@ -499,8 +499,9 @@ impl Generic {
                         match space {
                             ActionSpace::Discrete(na) => self.act_u32[i] = uniform_action(u[0], na),
                             ActionSpace::Box { dim, low, high } => {
-                                for d in 0..dim.min(4) {
-                                    self.act_f32[i * dim + d] = low + (high - low) * u[d];
+                                let row = &mut self.act_f32[i * dim..(i + 1) * dim];
+                                for (a, &ud) in row.iter_mut().zip(u.iter()) {
+                                    *a = low + (high - low) * ud;
                                 }
                             }
                         }

@@ -173,7 +173,7 @@ impl MlpCpu {
 /// One layer over `rows` rows (a multiple of [`ROWS`]): dst[r][o] = act(b[o] + Σ_i src[r][i]·W[o][i]),
 /// accumulated in input order i = 0, 1, … (as `shaders/mlp.wgsl` does).
 fn layer_forward(layer: &Layer, src: &[f32], stride: usize, rows: usize, dst: &mut [f32]) {
-    debug_assert!(rows % ROWS == 0);
+    debug_assert!(rows.is_multiple_of(ROWS));
     assert!(src.len() >= rows * stride && dst.len() >= rows * layer.out_pad && stride >= layer.inp);
     #[cfg(target_arch = "x86_64")]
     {

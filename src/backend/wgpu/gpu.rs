@@ -136,7 +136,7 @@ impl Buffers {
         let staging = plain(
             ctx,
             "staging",
-            (n * std::mem::size_of::<Inst>()) as u64,
+            std::mem::size_of_val(init) as u64,
             ::wgpu::BufferUsages::MAP_READ | ::wgpu::BufferUsages::COPY_DST,
         );
         let bind_group = bind(ctx, program, &params, &weights, &state, &rollout, &aux);
@@ -305,6 +305,7 @@ fn bind(
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 /// Run a test entry point once on fresh buffers: `aux` in, `out_words` u32 out (probe.wgsl).
 pub fn run_probe(
     ctx: &GpuContext,
