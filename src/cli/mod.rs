@@ -6,6 +6,8 @@ pub mod envs;
 pub mod eval;
 pub mod heuristic;
 pub mod replay;
+pub mod report;
+pub mod sweep;
 pub mod train;
 
 use clap::{Parser, Subcommand};
@@ -48,6 +50,10 @@ pub enum Command {
     Envs(envs::EnvsArgs),
     /// Run Gymnasium's LunarLander heuristic controller and print return statistics.
     Heuristic(heuristic::HeuristicArgs),
+    /// Build the paper's tables (mean, std, % improvement, Welch / Mann–Whitney) from runs.
+    Report(report::ReportArgs),
+    /// Train every (strategy, seed) of an experiment, then report (the paper's tables).
+    Sweep(sweep::SweepArgs),
 }
 
 /// Parse the command line, run, and return the exit code.
@@ -68,6 +74,8 @@ pub fn main() -> i32 {
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Envs(a)) => envs::run(a),
         Some(Command::Heuristic(a)) => heuristic::run(a),
+        Some(Command::Report(a)) => report::run(a),
+        Some(Command::Sweep(a)) => sweep::run(a),
     };
     match result {
         Ok(code) => code,
