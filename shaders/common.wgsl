@@ -72,8 +72,9 @@ struct Inst {
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
-// The acting MLP in the flat layout of `MlpShape` (per layer W [out][in], then b).
-@group(0) @binding(1) var<storage, read> weights: array<f32>;
+// The acting MLP in the flat layout of `MlpShape` (per layer W [out][in], then b), read as
+// vec4 so aligned rows load four weights at once (the host pads the buffer to a multiple of 4).
+@group(0) @binding(1) var<storage, read> weights: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read_write> state: array<Inst>;
 // Rollout, structure of arrays over `params.rows` rows, all words u32 (f32 by bitcast).
 @group(0) @binding(3) var<storage, read_write> rollout: array<u32>;

@@ -7,6 +7,11 @@ var<private> act_a: array<f32, MAX_W>;
 var<private> act_b: array<f32, MAX_W>;
 var<private> q_cur: array<f32, MAX_A>;
 
+// Weight j of the flat vector.
+fn weight(j: u32) -> f32 {
+    return weights[j >> 2u][j & 3u];
+}
+
 fn mlp_size(l: u32) -> u32 {
     return params.sizes[l / 4u][l % 4u];
 }
@@ -16,23 +21,27 @@ fn mlp_layer(src: ptr<private, array<f32, MAX_W>>, dst: ptr<private, array<f32, 
              inp: u32, out: u32, w_off: u32, relu: bool) {
     let b_off = w_off + inp * out;
     for (var o = 0u; o < out; o += 1u) {
-        var acc = weights[b_off + o];
+        var acc = weight(b_off + o);
         let row = w_off + o * inp;
-        // Unrolled by 8 (same order of additions): a SIMD-per-lane driver such as llvmpipe pays
-        // a large fixed cost per loop iteration.
         var i = 0u;
-        for (; i + 8u <= inp; i += 8u) {
-            acc = acc + (*src)[i] * weights[row + i];
-            acc = acc + (*src)[i + 1u] * weights[row + i + 1u];
-            acc = acc + (*src)[i + 2u] * weights[row + i + 2u];
-            acc = acc + (*src)[i + 3u] * weights[row + i + 3u];
-            acc = acc + (*src)[i + 4u] * weights[row + i + 4u];
-            acc = acc + (*src)[i + 5u] * weights[row + i + 5u];
-            acc = acc + (*src)[i + 6u] * weights[row + i + 6u];
-            acc = acc + (*src)[i + 7u] * weights[row + i + 7u];
+        if ((row & 3u) == 0u) {
+            // Aligned row: eight weights in two vec4 loads (a SIMD-per-lane driver such as
+            // llvmpipe pays per load and per loop iteration); same order of additions.
+            for (; i + 8u <= inp; i += 8u) {
+                let w0 = weights[(row + i) >> 2u];
+                let w1 = weights[((row + i) >> 2u) + 1u];
+                acc = acc + (*src)[i] * w0.x;
+                acc = acc + (*src)[i + 1u] * w0.y;
+                acc = acc + (*src)[i + 2u] * w0.z;
+                acc = acc + (*src)[i + 3u] * w0.w;
+                acc = acc + (*src)[i + 4u] * w1.x;
+                acc = acc + (*src)[i + 5u] * w1.y;
+                acc = acc + (*src)[i + 6u] * w1.z;
+                acc = acc + (*src)[i + 7u] * w1.w;
+            }
         }
         for (; i < inp; i += 1u) {
-            acc = acc + (*src)[i] * weights[row + i];
+            acc = acc + (*src)[i] * weight(row + i);
         }
         (*dst)[o] = select(acc, max(acc, 0.0), relu);
     }

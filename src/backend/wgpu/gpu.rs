@@ -20,11 +20,9 @@ fn storage(
     bytes: &[u8],
     extra: ::wgpu::BufferUsages,
 ) -> ::wgpu::Buffer {
-    // wgpu rejects zero-sized bindings: pad to one 16-byte word group.
+    // wgpu rejects zero-sized bindings, and `weights` is read as vec4: pad to a multiple of 16.
     let mut data = bytes.to_vec();
-    if data.len() < 16 {
-        data.resize(16, 0);
-    }
+    data.resize(bytes.len().div_ceil(16).max(1) * 16, 0);
     ctx.device
         .create_buffer_init(&::wgpu::util::BufferInitDescriptor {
             label: Some(label),
