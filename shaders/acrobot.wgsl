@@ -88,12 +88,8 @@ fn acrobot_reward(kind: u32, s: vec4<f32>, terminated: bool) -> f32 {
 fn acrobot_observe_into_input(s: vec4<f32>) {
     let a = sin_cos_f32(s.x);
     let b = sin_cos_f32(s.y);
-    act_a[0] = a.y;
-    act_a[1] = a.x;
-    act_a[2] = b.y;
-    act_a[3] = b.x;
-    act_a[4] = s.z;
-    act_a[5] = s.w;
+    act_a[0] = vec4<f32>(a.y, a.x, b.y, b.x);
+    act_a[1] = vec4<f32>(s.z, s.w, 0.0, 0.0);
 }
 
 // §A.3 reset: (u − 2^23)·(0.2 / 2^24) from the top 24 bits u of each of four Philox words.

@@ -3,8 +3,11 @@
 // layer sizes from the uniform, ReLU on hidden layers, linear output.
 // The input is act_a[0..in]; the output ends in q_cur[0..out].
 
-var<private> act_a: array<f32, MAX_W>;
-var<private> act_b: array<f32, MAX_W>;
+// Activations four to a vec4: whole-vector reads and writes instead of per-lane dynamic
+// indexing, which a SIMD-per-lane driver such as llvmpipe turns into gathers and scatters.
+const MAX_W4: u32 = (MAX_W + 3u) / 4u;
+var<private> act_a: array<vec4<f32>, MAX_W4>;
+var<private> act_b: array<vec4<f32>, MAX_W4>;
 var<private> q_cur: array<f32, MAX_A>;
 
 // Weight j of the flat vector.
@@ -16,37 +19,66 @@ fn mlp_size(l: u32) -> u32 {
     return params.sizes[l / 4u][l % 4u];
 }
 
-// dst[o] = act(b[o] + Σ_i W[o][i]·src[i]), accumulated in input order as the Rust forward does.
-fn mlp_layer(src: ptr<private, array<f32, MAX_W>>, dst: ptr<private, array<f32, MAX_W>>,
+// dst[o] = act(b[o] + Σ_i W[o][i]·src[i]) for four outputs at a time, each accumulated in input
+// order i = 0, 1, … as the Rust forward does. Rows that start on a vec4 boundary (every layer
+// whose `in` and offset are multiples of 4) read four weights per load.
+fn mlp_layer(src: ptr<private, array<vec4<f32>, MAX_W4>>, dst: ptr<private, array<vec4<f32>, MAX_W4>>,
              inp: u32, out: u32, w_off: u32, relu: bool) {
     let b_off = w_off + inp * out;
-    for (var o = 0u; o < out; o += 1u) {
-        var acc = weight(b_off + o);
-        let row = w_off + o * inp;
-        var i = 0u;
-        if ((row & 3u) == 0u) {
-            // Aligned row: eight weights in two vec4 loads (a SIMD-per-lane driver such as
-            // llvmpipe pays per load and per loop iteration); same order of additions.
-            for (; i + 8u <= inp; i += 8u) {
-                let w0 = weights[(row + i) >> 2u];
-                let w1 = weights[((row + i) >> 2u) + 1u];
-                acc = acc + (*src)[i] * w0.x;
-                acc = acc + (*src)[i + 1u] * w0.y;
-                acc = acc + (*src)[i + 2u] * w0.z;
-                acc = acc + (*src)[i + 3u] * w0.w;
-                acc = acc + (*src)[i + 4u] * w1.x;
-                acc = acc + (*src)[i + 5u] * w1.y;
-                acc = acc + (*src)[i + 6u] * w1.z;
-                acc = acc + (*src)[i + 7u] * w1.w;
+    let aligned = ((w_off | inp) & 3u) == 0u;
+    for (var o0 = 0u; o0 < out; o0 += 4u) {
+        // Rows past `out` repeat the last one; their results are zeroed below.
+        let r0 = w_off + min(o0, out - 1u) * inp;
+        let r1 = w_off + min(o0 + 1u, out - 1u) * inp;
+        let r2 = w_off + min(o0 + 2u, out - 1u) * inp;
+        let r3 = w_off + min(o0 + 3u, out - 1u) * inp;
+        var a0 = weight(b_off + min(o0, out - 1u));
+        var a1 = weight(b_off + min(o0 + 1u, out - 1u));
+        var a2 = weight(b_off + min(o0 + 2u, out - 1u));
+        var a3 = weight(b_off + min(o0 + 3u, out - 1u));
+        if (aligned) {
+            for (var i = 0u; i < inp; i += 4u) {
+                let x = (*src)[i >> 2u];
+                let w0 = weights[(r0 + i) >> 2u];
+                let w1 = weights[(r1 + i) >> 2u];
+                let w2 = weights[(r2 + i) >> 2u];
+                let w3 = weights[(r3 + i) >> 2u];
+                a0 = a0 + x.x * w0.x;
+                a0 = a0 + x.y * w0.y;
+                a0 = a0 + x.z * w0.z;
+                a0 = a0 + x.w * w0.w;
+                a1 = a1 + x.x * w1.x;
+                a1 = a1 + x.y * w1.y;
+                a1 = a1 + x.z * w1.z;
+                a1 = a1 + x.w * w1.w;
+                a2 = a2 + x.x * w2.x;
+                a2 = a2 + x.y * w2.y;
+                a2 = a2 + x.z * w2.z;
+                a2 = a2 + x.w * w2.w;
+                a3 = a3 + x.x * w3.x;
+                a3 = a3 + x.y * w3.y;
+                a3 = a3 + x.z * w3.z;
+                a3 = a3 + x.w * w3.w;
+            }
+        } else {
+            for (var i = 0u; i < inp; i += 1u) {
+                let x = (*src)[i >> 2u][i & 3u];
+                a0 = a0 + x * weight(r0 + i);
+                a1 = a1 + x * weight(r1 + i);
+                a2 = a2 + x * weight(r2 + i);
+                a3 = a3 + x * weight(r3 + i);
             }
         }
-        for (; i < inp; i += 1u) {
-            acc = acc + (*src)[i] * weight(row + i);
+        var v = vec4<f32>(a0, a1, a2, a3);
+        if (relu) {
+            v = max(v, vec4<f32>(0.0));
         }
-        (*dst)[o] = select(acc, max(acc, 0.0), relu);
+        let live = vec4<bool>(o0 < out, o0 + 1u < out, o0 + 2u < out, o0 + 3u < out);
+        (*dst)[o0 >> 2u] = select(vec4<f32>(0.0), v, live);
     }
 }
 
+// The forward pass: act_a holds the input; the output ends in q_cur[0..out].
 fn mlp_forward() {
     let nl = params.num_layers;
     var w_off = 0u;
@@ -64,9 +96,9 @@ fn mlp_forward() {
     let n_out = mlp_size(nl);
     for (var a = 0u; a < n_out; a += 1u) {
         if ((nl & 1u) == 1u) {
-            q_cur[a] = act_b[a];
+            q_cur[a] = act_b[a >> 2u][a & 3u];
         } else {
-            q_cur[a] = act_a[a];
+            q_cur[a] = act_a[a >> 2u][a & 3u];
         }
     }
 }

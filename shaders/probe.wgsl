@@ -53,7 +53,7 @@ fn probe_acrobot(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         acrobot_observe_into_input(s);
         for (var c = 0u; c < 6u; c += 1u) {
-            rollout[4u * rows + 6u * row + c] = bitcast<u32>(act_a[c]);
+            rollout[4u * rows + 6u * row + c] = bitcast<u32>(act_a[c >> 2u][c & 3u]);
         }
         rollout[10u * rows + row] = bitcast<u32>(acrobot_reward(params.reward_kind, s, terminated));
         rollout[11u * rows + row] = select(0u, 1u, terminated);
@@ -70,7 +70,7 @@ fn probe_mlp(@builtin(global_invocation_id) gid: vec3<u32>) {
     let inp = mlp_size(0u);
     let out = mlp_size(params.num_layers);
     for (var c = 0u; c < inp; c += 1u) {
-        act_a[c] = bitcast<f32>(aux[inp * j + c]);
+        act_a[c >> 2u][c & 3u] = bitcast<f32>(aux[inp * j + c]);
     }
     mlp_forward();
     for (var c = 0u; c < out; c += 1u) {

@@ -147,39 +147,47 @@ fn mlp_wgsl_matches_candle_forward() {
     use candle_core::{DType, Device, Tensor};
     use candle_nn::Module;
     let Some(p) = probe(64) else { return };
-    let shape = MlpShape::new(vec![6, 64, 64, 3]);
-    let flat = init_weights(&shape, 77);
-    let rows = 2000;
-    let rng = Philox::new(8);
-    let x: Vec<f32> = (0..rows * 6)
-        .map(|j| 6.0 * rng.uniform4(j as u32, 0, Purpose::Init, 3)[0] - 3.0)
-        .collect();
-    let got = p.mlp_forward(&shape, &flat, &x, rows).unwrap();
-    // candle: the same weights as candle_nn::Linear layers, ReLU between.
-    let dev = Device::Cpu;
-    let mut h = Tensor::from_vec(x.clone(), (rows, 6), &dev).unwrap();
-    for l in 0..shape.num_layers() {
-        let (i, o) = (shape.sizes[l], shape.sizes[l + 1]);
-        let (wo, bo) = shape.offsets(l);
-        let w = Tensor::from_slice(&flat[wo..wo + i * o], (o, i), &dev).unwrap();
-        let b = Tensor::from_slice(&flat[bo..bo + o], o, &dev).unwrap();
-        h = candle_nn::Linear::new(w, Some(b)).forward(&h).unwrap();
-        if l + 1 < shape.num_layers() {
-            h = h.relu().unwrap();
+    // The paper's net, and odd sizes (unaligned rows, a partial last vec4, three hidden layers).
+    for (sizes, seed) in [(vec![6, 64, 64, 3], 77u64), (vec![6, 10, 7, 13, 3], 5)] {
+        let shape = MlpShape::new(sizes);
+        let flat = init_weights(&shape, seed);
+        let rows = 2000;
+        let rng = Philox::new(8);
+        let x: Vec<f32> = (0..rows * 6)
+            .map(|j| 6.0 * rng.uniform4(j as u32, 0, Purpose::Init, 3)[0] - 3.0)
+            .collect();
+        let got = p.mlp_forward(&shape, &flat, &x, rows).unwrap();
+        // candle: the same weights as candle_nn::Linear layers, ReLU between.
+        let dev = Device::Cpu;
+        let mut h = Tensor::from_vec(x.clone(), (rows, 6), &dev).unwrap();
+        for l in 0..shape.num_layers() {
+            let (i, o) = (shape.sizes[l], shape.sizes[l + 1]);
+            let (wo, bo) = shape.offsets(l);
+            let w = Tensor::from_slice(&flat[wo..wo + i * o], (o, i), &dev).unwrap();
+            let b = Tensor::from_slice(&flat[bo..bo + o], o, &dev).unwrap();
+            h = candle_nn::Linear::new(w, Some(b)).forward(&h).unwrap();
+            if l + 1 < shape.num_layers() {
+                h = h.relu().unwrap();
+            }
         }
+        let want: Vec<f32> = h
+            .to_dtype(DType::F32)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        assert_eq!(got.len(), want.len());
+        let mut worst = 0.0f32;
+        for (g, w) in got.iter().zip(&want) {
+            worst = worst.max((g - w).abs() / w.abs().max(1e-2));
+        }
+        assert!(
+            worst <= 1e-5,
+            "{:?}: max relative error {worst:e}",
+            shape.sizes
+        );
     }
-    let want: Vec<f32> = h
-        .to_dtype(DType::F32)
-        .unwrap()
-        .flatten_all()
-        .unwrap()
-        .to_vec1()
-        .unwrap();
-    let mut worst = 0.0f32;
-    for (g, w) in got.iter().zip(&want) {
-        worst = worst.max((g - w).abs() / w.abs().max(1e-2));
-    }
-    assert!(worst <= 1e-5, "max relative error {worst:e}");
 }
 
 /// Host twin of `probe_explore`: the Explorer from ε_0 on the same inputs.

@@ -277,24 +277,27 @@ mod tests {
 
     #[test]
     fn blocked_forward_matches_reference() {
-        let shape = MlpShape::new(vec![6, 64, 64, 3]);
-        let flat = init_weights(&shape, 11);
-        let net = MlpCpu::new(&shape, &flat).unwrap();
-        let rows = 13; // not a multiple of ROWS: exercises the tail block
-        let rng = crate::rng::Philox::new(5);
-        let x: Vec<f32> = (0..rows * 6)
-            .map(|j| 4.0 * rng.uniform4(j as u32, 0, crate::rng::Purpose::Init, 1)[0] - 2.0)
-            .collect();
-        let mut q = vec![0.0; rows * 3];
-        net.forward(&x, rows, &mut q, &mut Scratch::default());
-        for r in 0..rows {
-            let want = forward_reference(&shape, &flat, &x[r * 6..(r + 1) * 6]);
-            for a in 0..3 {
-                let (g, w) = (q[r * 3 + a], want[a]);
-                assert!(
-                    (g - w).abs() <= 1e-5 * w.abs().max(1e-3),
-                    "row {r} a {a}: {g} vs {w}"
-                );
+        for sizes in [vec![6, 64, 64, 3], vec![6, 10, 7, 33, 3]] {
+            let shape = MlpShape::new(sizes);
+            let flat = init_weights(&shape, 11);
+            let net = MlpCpu::new(&shape, &flat).unwrap();
+            let rows = 13; // not a multiple of ROWS: exercises the padded tail block
+            let rng = crate::rng::Philox::new(5);
+            let x: Vec<f32> = (0..rows * 6)
+                .map(|j| 4.0 * rng.uniform4(j as u32, 0, crate::rng::Purpose::Init, 1)[0] - 2.0)
+                .collect();
+            let mut q = vec![0.0; rows * 3];
+            net.forward(&x, rows, &mut q, &mut Scratch::default());
+            for r in 0..rows {
+                let want = forward_reference(&shape, &flat, &x[r * 6..(r + 1) * 6]);
+                for a in 0..3 {
+                    let (g, w) = (q[r * 3 + a], want[a]);
+                    assert!(
+                        (g - w).abs() <= 1e-5 * w.abs().max(1e-3),
+                        "{:?} row {r} a {a}: {g} vs {w}",
+                        shape.sizes
+                    );
+                }
             }
         }
     }
