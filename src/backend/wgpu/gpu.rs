@@ -20,11 +20,9 @@ fn storage(
     bytes: &[u8],
     extra: ::wgpu::BufferUsages,
 ) -> ::wgpu::Buffer {
-    // wgpu rejects zero-sized bindings: pad to one 16-byte word group.
+    // wgpu rejects zero-sized bindings, and `weights` is read as vec4: pad to a multiple of 16.
     let mut data = bytes.to_vec();
-    if data.len() < 16 {
-        data.resize(16, 0);
-    }
+    data.resize(bytes.len().div_ceil(16).max(1) * 16, 0);
     ctx.device
         .create_buffer_init(&::wgpu::util::BufferInitDescriptor {
             label: Some(label),
@@ -136,7 +134,7 @@ impl Buffers {
         let staging = plain(
             ctx,
             "staging",
-            (n * std::mem::size_of::<Inst>()) as u64,
+            std::mem::size_of_val(init) as u64,
             ::wgpu::BufferUsages::MAP_READ | ::wgpu::BufferUsages::COPY_DST,
         );
         let bind_group = bind(ctx, program, &params, &weights, &state, &rollout, &aux);
@@ -305,6 +303,7 @@ fn bind(
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 /// Run a test entry point once on fresh buffers: `aux` in, `out_words` u32 out (probe.wgsl).
 pub fn run_probe(
     ctx: &GpuContext,
