@@ -91,3 +91,47 @@ fn explicit_wgpu_names_the_adapter_when_there_is_one() {
         "{line}"
     );
 }
+
+/// With only a software adapter (lavapipe, as in CI), `auto` runs on the CPU backend and says why
+/// in its one start-up line; a hardware GPU would be taken instead.
+#[test]
+fn auto_prefers_the_cpu_backend_over_a_software_adapter() {
+    let ctx = match vec_train::backend::wgpu::device::GpuContext::open() {
+        Ok(ctx) => ctx,
+        Err(e) => {
+            if std::env::var("VEC_TRAIN_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("VEC_TRAIN_REQUIRE_GPU=1 but no adapter: {e}");
+            }
+            eprintln!("skipping: {e}");
+            return;
+        }
+    };
+    let software = ctx.info.device_type == wgpu::DeviceType::Cpu;
+    drop(ctx);
+    let out = Command::new(env!("CARGO_BIN_EXE_vec-train"))
+        .args(["bench", "--backend", "auto", "--envs", "64", "--steps", "4"])
+        .args([
+            "--steps-per-dispatch",
+            "2",
+            "--repeats",
+            "1",
+            "--policy",
+            "mlp",
+        ])
+        .output()
+        .expect("run vec-train");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let lines: Vec<&str> = err.lines().filter(|l| l.contains("backend:")).collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    if software {
+        assert!(lines[0].contains("falls back to cpu"), "{}", lines[0]);
+        assert!(lines[0].contains("software rasterizer"), "{}", lines[0]);
+    } else {
+        assert!(
+            lines[0].starts_with("backend: wgpu (auto), adapter "),
+            "{}",
+            lines[0]
+        );
+    }
+}
