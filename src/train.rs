@@ -345,10 +345,12 @@ fn run_updates(
 /// [`crate::cli::RunFailure`] after saving the metrics (the checkpoint stays the last good one).
 pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     let start = Instant::now();
+    cfg.validate(&opts.config_path)?;
     let name = opts.name.clone().unwrap_or_else(|| default_run_name(cfg));
     let dir = opts.out.join(&name);
-    prepare_run_dir(&dir, opts.force)?;
-    write_atomic(&dir.join("config.toml"), cfg.to_toml()?.as_bytes())?;
+    if dir.exists() && !opts.force {
+        return Err(RunDirError::Exists(dir.display().to_string()).into());
+    }
 
     let env = cfg.env_id();
     let n_actions = match env.action_space() {
@@ -367,7 +369,10 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
         },
         gamma: cfg.dqn.gamma,
     };
+    // The backend first: a missing adapter is bad input and must leave nothing behind.
     let (mut backend, line) = make_backend(&bcfg, cfg.backend)?;
+    prepare_run_dir(&dir, opts.force)?;
+    write_atomic(&dir.join("config.toml"), cfg.to_toml()?.as_bytes())?;
     if opts.progress != Progress::Quiet {
         println!(
             "vec-train: {} {}, {line}, {} instances, seed {}, run folder {}",

@@ -170,6 +170,18 @@ impl DqnConfig {
     }
 }
 
+/// Global-norm clipping as PyTorch's `clip_grad_norm_` (SB3 DQN uses it): when the L2 norm
+/// exceeds `max`, scale by max / (norm + 1e-6). `max = 0` disables it. Returns the gradient and
+/// its norm before clipping.
+pub fn clip_grad_norm(g: Tensor, max: f64) -> candle_core::Result<(Tensor, f32)> {
+    let norm = g.sqr()?.sum_all()?.sqrt()?.to_scalar::<f32>()?;
+    if max > 0.0 && norm.is_finite() && norm as f64 > max {
+        Ok(((g * (max / (norm as f64 + 1e-6)))?, norm))
+    } else {
+        Ok((g, norm))
+    }
+}
+
 /// What one gradient update measured.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct UpdateStats {
@@ -292,17 +304,10 @@ impl DqnLearner {
         let g = grads
             .remove(self.online.params.as_tensor())
             .ok_or_else(|| candle_core::Error::Msg("no gradient for the Q-network".into()))?;
-        let norm = g.sqr()?.sum_all()?.sqrt()?.to_scalar::<f32>()?;
+        let (g, norm) = clip_grad_norm(g, self.cfg.max_grad_norm)?;
         if !norm.is_finite() {
             return Err(UpdateError::NonFinite { step, value: norm });
         }
-        // Global-norm clipping (PyTorch clip_grad_norm_: scale by max/(norm + 1e-6) when above).
-        let max = self.cfg.max_grad_norm as f32;
-        let g = if max > 0.0 && norm > max {
-            (g * (max / (norm + 1e-6)) as f64)?
-        } else {
-            g
-        };
         grads.insert(self.online.params.as_tensor(), g);
         self.opt.step(&grads)?;
         self.updates = step;
@@ -414,22 +419,19 @@ mod tests {
     }
 
     #[test]
-    fn gradient_clipping_bounds_the_first_adam_free_step() {
-        // With clipping, the gradient handed to Adam has norm ≤ max; we check the reported
-        // pre-clip norm is large and that training still runs finite.
-        let mut c = cfg();
-        c.max_grad_norm = 0.5;
-        let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(3)).unwrap();
-        let b = batch(
-            vec![10.0, -10.0, 5.0, 5.0],
-            vec![10.0, -10.0, 5.0, 5.0],
-            vec![0, 1],
-            vec![100.0, -100.0],
-            vec![0.0, 0.0],
+    fn gradient_clipping_scales_to_the_max_norm_only_when_above() {
+        let g = Tensor::from_slice(&[3.0f32, 4.0], 2, &Device::Cpu).unwrap();
+        let (c, n) = clip_grad_norm(g.clone(), 1.0).unwrap();
+        assert_eq!(n, 5.0);
+        let c = c.to_vec1::<f32>().unwrap();
+        assert!(
+            (c[0] - 0.6).abs() < 1e-5 && (c[1] - 0.8).abs() < 1e-5,
+            "{c:?}"
         );
-        let s = l.update(&b).unwrap();
-        assert!(s.grad_norm > 0.5, "{s:?}");
-        assert!(s.loss.is_finite());
+        for max in [10.0, 0.0] {
+            let (c, _) = clip_grad_norm(g.clone(), max).unwrap();
+            assert_eq!(c.to_vec1::<f32>().unwrap(), vec![3.0, 4.0]);
+        }
     }
 
     #[test]
@@ -461,17 +463,23 @@ mod tests {
 
     #[test]
     fn validation_names_field_and_range() {
-        let mut c = DqnConfig::default();
-        c.gamma = 1.5;
+        let c = DqnConfig {
+            gamma: 1.5,
+            ..DqnConfig::default()
+        };
         assert!(c
             .validate()
             .unwrap_err()
             .contains("dqn.gamma = 1.5 is outside [0, 1]"));
-        let mut c = DqnConfig::default();
-        c.buffer_size = 10;
+        let c = DqnConfig {
+            buffer_size: 10,
+            ..DqnConfig::default()
+        };
         assert!(c.validate().unwrap_err().contains("dqn.buffer_size"));
-        let mut c = DqnConfig::default();
-        c.replay_ratio = Some(1.0);
+        let c = DqnConfig {
+            replay_ratio: Some(1.0),
+            ..DqnConfig::default()
+        };
         assert!(c.validate().unwrap_err().contains("exclusive"));
     }
 }
