@@ -32,6 +32,8 @@ pub struct HostActor {
     actions: Vec<u32>,
 }
 
+// One value per actor, never in a collection: boxing the big variant would buy nothing.
+#[allow(clippy::large_enum_variant)]
 enum PolicyState {
     Random,
     Mlp { mlp: HostMlp, explorer: Explorer },

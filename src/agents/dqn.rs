@@ -318,7 +318,7 @@ impl DqnLearner {
                 self.target = ((online * tau)? + (&self.target * (1.0 - tau))?)?;
             }
             None => {
-                if self.updates % self.cfg.target_update as u64 == 0 {
+                if self.updates.is_multiple_of(self.cfg.target_update as u64) {
                     self.target = self.online.params.as_tensor().copy()?;
                 }
             }
