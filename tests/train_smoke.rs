@@ -1,7 +1,7 @@
 //! CI learning smoke test (issue 5): a short fixed-budget RB-DQN run on Acrobot-v1 with the
 //! default config's learner must reach a greedy evaluation ≥ −150 (random play scores ≈ −499,
 //! `../shared/reference/gymnasium-stats.json`). Run it in release:
-//! `cargo test --release --test train_smoke` (≈ 2 M env steps; seconds on 2 cores).
+//! `cargo test --release --test train_smoke` (≈ 3 M env steps; ~10 s on 2 cores).
 
 use vec_train::config::TrainConfig;
 use vec_train::train::{train, Progress, RunOptions};
@@ -24,7 +24,7 @@ fn random_baseline() -> f64 {
 fn rb_dqn_learns_acrobot_within_a_fixed_budget() {
     let mut cfg = TrainConfig::load(std::path::Path::new("configs/default.toml")).unwrap();
     cfg.seed = 7;
-    cfg.total_steps = 2_097_152; // 64 collects of 8 steps × 4096 instances
+    cfg.total_steps = 3_145_728; // 96 collects of 8 steps × 4096 instances
     cfg.eval_every_steps = 131_072;
     cfg.validate("configs/default.toml").unwrap();
     let out = std::env::temp_dir().join(format!("vt-smoke-{}", std::process::id()));

@@ -4,6 +4,7 @@
 
 use crate::config::TrainConfig;
 use crate::eval::{load_checkpoint, Evaluator};
+use std::io::Write as _;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -70,9 +71,11 @@ pub fn run(args: EvalArgs) -> anyhow::Result<i32> {
             "solved_threshold": env.reward_threshold(),
             "returns": r.returns,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        // A closed pipe (`| head`) is not an error worth a panic.
+        let _ = writeln!(std::io::stdout(), "{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!(
+        let _ = writeln!(
+            std::io::stdout(),
             "{}: {} greedy episodes on {env}: mean {:.2} ± {:.2} (min {}, max {}, mean length {:.1})",
             args.checkpoint.display(),
             r.episodes,
