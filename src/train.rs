@@ -439,6 +439,8 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     while env_steps < cfg.total_steps {
         // Updates decided last iteration run now, beside this collect (or after it, unpipelined).
         let u = pending_updates;
+        let lr = learner.learning_rate_at(env_steps as f64 / cfg.total_steps as f64);
+        learner.set_learning_rate(lr);
         let (collected, upd) = if cfg.pipeline && u > 0 {
             let learner_ref = &mut learner;
             let (replay_ref, batch_ref) = (&mut replay, &mut batch);

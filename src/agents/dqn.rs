@@ -22,6 +22,10 @@ pub struct DqnConfig {
     /// Hidden layer widths of the Q-network MLP (ReLU).
     pub hidden: Vec<usize>,
     pub learning_rate: f64,
+    /// If set, the learning rate falls linearly from `learning_rate` to this over the run's
+    /// `total_steps` (steadier final greedy policy).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub learning_rate_end: Option<f64>,
     /// Discount γ ∈ [0, 1].
     pub gamma: f32,
     pub batch_size: usize,
@@ -62,6 +66,7 @@ impl Default for DqnConfig {
         Self {
             hidden: vec![64, 64],
             learning_rate: 6.3e-4,
+            learning_rate_end: None,
             gamma: 0.99,
             batch_size: 128,
             buffer_size: 50_000,
@@ -90,6 +95,13 @@ impl DqnConfig {
                 "dqn.learning_rate = {} must be a finite number > 0",
                 self.learning_rate
             ));
+        }
+        if let Some(end) = self.learning_rate_end {
+            if !(end > 0.0 && end.is_finite()) {
+                return Err(format!(
+                    "dqn.learning_rate_end = {end} must be a finite number > 0"
+                ));
+            }
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
             return Err(format!(
@@ -238,6 +250,20 @@ impl DqnLearner {
             opt,
             updates: 0,
         })
+    }
+
+    /// The learning rate at run progress `frac` ∈ [0, 1] (linear schedule, if configured).
+    pub fn learning_rate_at(&self, frac: f64) -> f64 {
+        let lr0 = self.cfg.learning_rate;
+        match self.cfg.learning_rate_end {
+            Some(end) => lr0 + (end - lr0) * frac.clamp(0.0, 1.0),
+            None => lr0,
+        }
+    }
+
+    /// Set Adam's step size (the schedule calls this once per collect).
+    pub fn set_learning_rate(&mut self, lr: f64) {
+        self.opt.set_learning_rate(lr);
     }
 
     /// Gradient updates applied so far.
