@@ -488,6 +488,26 @@ mod tests {
     }
 
     #[test]
+    fn learning_rate_schedule_is_linear_from_start_to_end() {
+        let c = DqnConfig {
+            learning_rate: 1e-3,
+            learning_rate_end: Some(1e-4),
+            ..DqnConfig::default()
+        };
+        let l = DqnLearner::new(c, MlpShape::new(vec![2, 4, 2]), &Philox::new(0)).unwrap();
+        assert_eq!(l.learning_rate_at(0.0), 1e-3);
+        assert!((l.learning_rate_at(0.5) - 5.5e-4).abs() < 1e-12);
+        assert_eq!(l.learning_rate_at(2.0), 1e-4);
+        let flat = DqnLearner::new(
+            DqnConfig::default(),
+            MlpShape::new(vec![2, 4, 2]),
+            &Philox::new(0),
+        )
+        .unwrap();
+        assert_eq!(flat.learning_rate_at(0.7), DqnConfig::default().learning_rate);
+    }
+
+    #[test]
     fn validation_names_field_and_range() {
         let c = DqnConfig {
             gamma: 1.5,
