@@ -256,7 +256,10 @@ impl DqnLearner {
     pub fn learning_rate_at(&self, frac: f64) -> f64 {
         let lr0 = self.cfg.learning_rate;
         match self.cfg.learning_rate_end {
-            Some(end) => lr0 + (end - lr0) * frac.clamp(0.0, 1.0),
+            Some(end) => {
+                let f = frac.clamp(0.0, 1.0);
+                (1.0 - f) * lr0 + f * end
+            }
             None => lr0,
         }
     }
