@@ -507,7 +507,10 @@ mod tests {
             &Philox::new(0),
         )
         .unwrap();
-        assert_eq!(flat.learning_rate_at(0.7), DqnConfig::default().learning_rate);
+        assert_eq!(
+            flat.learning_rate_at(0.7),
+            DqnConfig::default().learning_rate
+        );
     }
 
     #[test]
