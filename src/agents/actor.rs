@@ -117,16 +117,7 @@ impl HostActor {
         r.k = k;
         r.n = n;
         r.obs_dim = d;
-        let rows = k * n;
-        r.obs.resize(rows * d, 0.0);
-        r.next_obs.resize(rows * d, 0.0);
-        r.actions.resize(rows, 0);
-        r.rewards.resize(rows, 0.0);
-        r.terminated.resize(rows, 0);
-        r.truncated.resize(rows, 0);
-        r.episode_return.resize(rows, 0.0);
-        r.episode_length.resize(rows, 0);
-        r.epsilon.resize(rows, 0.0);
+        r.resize(k * n);
     }
 
     /// One step of every instance, written into rollout row block `t`.
