@@ -32,6 +32,12 @@ pub struct BenchArgs {
     /// random (env only) or mlp (fused act-and-step with a random 2×64 MLP and RBE-Softmax).
     #[arg(long, default_value = "random")]
     pub policy: String,
+    /// LunarLander solver velocity iterations (Gymnasium: 180).
+    #[arg(long, default_value_t = 180)]
+    pub velocity_iterations: u32,
+    /// LunarLander solver position iterations (Gymnasium: 60).
+    #[arg(long, default_value_t = 60)]
+    pub position_iterations: u32,
     /// Seed of the random actions and resets.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -167,10 +173,12 @@ impl RandomActions {
 
 /// Env-only throughput of the CPU `VecEnv` (actions drawn inside the timed loop).
 fn bench_cpu_env(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<BenchResult> {
-    let options = EnvOptions {
+    let mut options = EnvOptions {
         precision: args.precision,
         ..EnvOptions::default()
     };
+    options.lunar.velocity_iterations = args.velocity_iterations;
+    options.lunar.position_iterations = args.position_iterations;
     let mut venv = make_cpu_env(env, args.envs, args.seed, &options)?;
     let space = venv.action_space();
     let mut actions = RandomActions::new(Philox::new(args.seed).derive(0xBE4C), space, args.envs);
