@@ -305,8 +305,9 @@ impl VecEnv for LunarLanderVec {
             .zip(out.episode_length.chunks_mut(per))
             .zip(self.landed.chunks_mut(per))
             .zip(acts.split(per));
-        if threads <= 1 {
-            for (k, ((((((((((w, m), o), f), r), te), tr), er), el), la), a)) in parts.enumerate() {
+        // One job per chunk: the same work whether it runs inline or on a worker thread.
+        let jobs = parts.enumerate().map(
+            |(k, ((((((((((w, m), o), f), r), te), tr), er), el), la), a))| {
                 let co = ChunkOut {
                     obs: o,
                     final_obs: f,
@@ -316,25 +317,15 @@ impl VecEnv for LunarLanderVec {
                     episode_return: er,
                     episode_length: el,
                 };
-                step_chunk(model, opts, cont, rng, k * per, a, w, m, co, la);
-            }
+                move || step_chunk(model, opts, cont, rng, k * per, a, w, m, co, la)
+            },
+        );
+        if threads <= 1 {
+            jobs.for_each(|job| job());
         } else {
             std::thread::scope(|scope| {
-                for (k, ((((((((((w, m), o), f), r), te), tr), er), el), la), a)) in
-                    parts.enumerate()
-                {
-                    let co = ChunkOut {
-                        obs: o,
-                        final_obs: f,
-                        reward: r,
-                        terminated: te,
-                        truncated: tr,
-                        episode_return: er,
-                        episode_length: el,
-                    };
-                    scope.spawn(move || {
-                        step_chunk(model, opts, cont, rng, k * per, a, w, m, co, la)
-                    });
+                for job in jobs {
+                    scope.spawn(job);
                 }
             });
         }
