@@ -118,7 +118,9 @@ pub fn median(xs: &[f64]) -> f64 {
     }
 }
 
-/// Random actions from Philox, the same whatever the backend. Discrete: one call of
+/// Random actions for the env-only CPU `VecEnv` bench, from Philox with the bench's own derived
+/// key (the fused backends' `Policy::Random` draws one (instance, step, RandomAction) call per
+/// step instead, identically on CPU and WGSL; this stream is cheaper). Discrete: one call of
 /// (instance, t / 8, RandomAction) gives 8 actions as 16-bit fractions ⌊h·n / 2^16⌋ (bias
 /// < 2^-16), refilled every 8 steps, so the generator does not dominate the env's own cost.
 /// Continuous: one call per instance and 2 steps (4 uniforms).
