@@ -41,6 +41,8 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     var st = state[i];
+    // The unrolled forward's weights, once per dispatch (software adapters: mlp_fixed.rs).
+    // @mlp-weights
     if (params.reset_counters == 1u) {
         st.done_count = 0u;
         st.done_len = 0u;
@@ -58,7 +60,7 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
             a = explore_uniform_action(u32_to_unit_f32(x), n_act);
         } else {
             acrobot_observe_into_input(st.s);
-            mlp_forward();
+            // @mlp-forward
             let xi = u32_to_unit_f32(rng_u32x4(i, st.gstep, PURPOSE_EXPLORE_TEST, 0u).x);
             let u = u32_to_unit_f32(rng_u32x4(i, st.gstep, PURPOSE_EXPLORE_SAMPLE, 0u).x);
             eps_used = st.eps;
@@ -91,7 +93,7 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 case 4u: {
                     // TD error δ = r + γ(1 − term)·max_a Q(s', a) − Q(s, a) from the acting net.
                     acrobot_observe_into_input(ns);
-                    mlp_forward();
+                    // @mlp-forward
                     var mx = q_cur[0];
                     for (var b = 1u; b < n_act; b += 1u) {
                         mx = max(mx, q_cur[b]);

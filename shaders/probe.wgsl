@@ -78,6 +78,26 @@ fn probe_mlp(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
+// The same through the forward the fused kernel uses (the unrolled one of mlp_fixed.rs when the
+// program was built for a fixed shape, else mlp_forward()).
+@compute @workgroup_size(64)
+fn probe_mlp_fixed(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let j = gid.x;
+    if (j >= params.n) {
+        return;
+    }
+    // @mlp-weights
+    let inp = mlp_size(0u);
+    let out = mlp_size(params.num_layers);
+    for (var c = 0u; c < inp; c += 1u) {
+        act_a[c >> 2u][c & 3u] = bitcast<f32>(aux[inp * j + c]);
+    }
+    // @mlp-forward
+    for (var c = 0u; c < out; c += 1u) {
+        rollout[out * j + c] = bitcast<u32>(q_cur[c]);
+    }
+}
+
 // Exploration over k steps of n instances from given Q-values and uniforms. Inputs per row
 // t·n + i (R = rows): q at aux[na·row ..], then at na·R: ξ, u, reward, done, episode return, TD
 // error (one word each per row, f32 except done). Outputs: action at row, ε after the update at

@@ -144,6 +144,8 @@ fn acrobot_wgsl_matches_rust_f32_for_20_steps_from_resets() {
 
 #[test]
 fn mlp_wgsl_matches_candle_forward() {
+    // Both WGSL forwards: the looped one of shaders/mlp.wgsl and the unrolled one the fused
+    // kernel takes on software adapters (src/backend/wgpu/mlp_fixed.rs).
     use candle_core::{DType, Device, Tensor};
     use candle_nn::Module;
     let Some(p) = probe(64) else { return };
@@ -156,7 +158,8 @@ fn mlp_wgsl_matches_candle_forward() {
         let x: Vec<f32> = (0..rows * 6)
             .map(|j| 6.0 * rng.uniform4(j as u32, 0, Purpose::Init, 3)[0] - 3.0)
             .collect();
-        let got = p.mlp_forward(&shape, &flat, &x, rows).unwrap();
+        let looped = p.mlp_forward(&shape, &flat, &x, rows).unwrap();
+        let unrolled = p.mlp_forward_fixed(&shape, &flat, &x, rows).unwrap();
         // candle: the same weights as candle_nn::Linear layers, ReLU between.
         let dev = Device::Cpu;
         let mut h = Tensor::from_vec(x.clone(), (rows, 6), &dev).unwrap();
@@ -177,16 +180,18 @@ fn mlp_wgsl_matches_candle_forward() {
             .unwrap()
             .to_vec1()
             .unwrap();
-        assert_eq!(got.len(), want.len());
-        let mut worst = 0.0f32;
-        for (g, w) in got.iter().zip(&want) {
-            worst = worst.max((g - w).abs() / w.abs().max(1e-2));
+        for (name, got) in [("looped", &looped), ("unrolled", &unrolled)] {
+            assert_eq!(got.len(), want.len());
+            let mut worst = 0.0f32;
+            for (g, w) in got.iter().zip(&want) {
+                worst = worst.max((g - w).abs() / w.abs().max(1e-2));
+            }
+            assert!(
+                worst <= 1e-5,
+                "{name} {:?}: max relative error {worst:e}",
+                shape.sizes
+            );
         }
-        assert!(
-            worst <= 1e-5,
-            "{:?}: max relative error {worst:e}",
-            shape.sizes
-        );
     }
 }
 

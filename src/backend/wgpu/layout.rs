@@ -146,8 +146,9 @@ pub fn array_sizes(policy: &Policy, n_actions: usize) -> (u32, u32) {
     }
 }
 
-/// The WGSL program: array sizes, then shaders/ concatenated (one file per concern).
-pub fn shader_source(max_w: u32, max_a: u32) -> String {
+/// The WGSL program: array sizes, then shaders/ concatenated (one file per concern), with the
+/// MLP markers spliced (unrolled for `fixed`, see [`super::mlp_fixed`]).
+pub fn shader_source(max_w: u32, max_a: u32, fixed: Option<&MlpShape>) -> String {
     let mut s = format!("const MAX_W: u32 = {max_w}u;\nconst MAX_A: u32 = {max_a}u;\n");
     for part in [
         include_str!("../../../shaders/common.wgsl"),
@@ -162,7 +163,7 @@ pub fn shader_source(max_w: u32, max_a: u32) -> String {
         s.push_str(part);
         s.push('\n');
     }
-    s
+    super::mlp_fixed::splice(&s, fixed)
 }
 
 /// A pipeline to build: its name, its entry point, and its `override` constants.
@@ -195,9 +196,10 @@ impl Program {
         max_w: u32,
         max_a: u32,
         entries: &[&'static str],
+        fixed: Option<&MlpShape>,
     ) -> Result<Program, DeviceError> {
         let plain: Vec<Pipeline> = entries.iter().map(|&e| (e, e, vec![])).collect();
-        Self::build_with(ctx, max_w, max_a, &plain)
+        Self::build_with(ctx, max_w, max_a, &plain, fixed)
     }
 
     /// Build pipelines `(name, entry point, pipeline constants)`.
@@ -206,12 +208,13 @@ impl Program {
         max_w: u32,
         max_a: u32,
         entries: &[Pipeline],
+        fixed: Option<&MlpShape>,
     ) -> Result<Program, DeviceError> {
         let dev = &ctx.device;
         let scope = dev.push_error_scope(::wgpu::ErrorFilter::Validation);
         let module = dev.create_shader_module(::wgpu::ShaderModuleDescriptor {
             label: Some("vec-train shaders"),
-            source: ::wgpu::ShaderSource::Wgsl(shader_source(max_w, max_a).into()),
+            source: ::wgpu::ShaderSource::Wgsl(shader_source(max_w, max_a, fixed).into()),
         });
         let layout = dev.create_bind_group_layout(&::wgpu::BindGroupLayoutDescriptor {
             label: Some("vec-train bindings"),

@@ -7,6 +7,7 @@
 pub mod device;
 pub mod gpu;
 pub mod layout;
+pub mod mlp_fixed;
 pub mod probe;
 
 use self::device::{DeviceError, GpuContext};
@@ -56,12 +57,14 @@ pub fn loop_cap(info: &::wgpu::AdapterInfo, policy: &Policy) -> usize {
     // Philox (9 rounds looped) × 3 draws, wrap/clip and the strategy's loops over actions.
     let mut per_step = 48;
     if let Policy::Mlp { shape, strategy } = policy {
-        let mlp: usize = shape
-            .sizes
-            .windows(2)
-            .map(|w| w[1] * (w[0] + 1))
-            .sum::<usize>()
-            + 16;
+        // The unrolled forward (mlp_fixed.rs) has no loops; the looped one has one per layer row.
+        let unrolled = mlp_fixed::wanted(info.device_type, shape);
+        let looped: usize = if unrolled {
+            0
+        } else {
+            shape.sizes.windows(2).map(|w| w[1] * (w[0] + 1)).sum()
+        };
+        let mlp = looped + 16;
         let passes = if matches!(strategy, crate::explore::StrategyConfig::VdbeSoftmax(_)) {
             2
         } else {
@@ -142,6 +145,12 @@ impl WgpuBackend {
                 ("REWARD_KIND", base.reward_kind as f64),
             ]
         };
+        let fixed = match &config.policy {
+            Policy::Mlp { shape, .. } if mlp_fixed::wanted(ctx.info.device_type, shape) => {
+                Some(shape)
+            }
+            _ => None,
+        };
         let program = Program::build_with(
             &ctx,
             max_w,
@@ -150,6 +159,7 @@ impl WgpuBackend {
                 (FUSED_RECORD, "fused_main", consts(1.0)),
                 (FUSED_STATS, "fused_main", consts(0.0)),
             ],
+            fixed,
         )?;
         let init: Vec<Inst> = (0..n)
             .map(|i| Inst {

@@ -71,7 +71,7 @@ impl Probe {
 
     pub fn with_context(ctx: GpuContext, max_w: u32) -> Result<Probe, DeviceError> {
         let max_w = max_w.max(8);
-        let program = Program::build(&ctx, max_w, 16, &ENTRIES)?;
+        let program = Program::build(&ctx, max_w, 16, &ENTRIES, None)?;
         Ok(Probe {
             ctx,
             program,
@@ -207,6 +207,46 @@ impl Probe {
             &self.ctx,
             &self.program,
             "probe_mlp",
+            &p,
+            p.n,
+            flat,
+            &aux,
+            rows * shape.output(),
+        )?;
+        Ok(out.into_iter().map(f32::from_bits).collect())
+    }
+
+    /// The same through the unrolled forward the fused kernel takes on software adapters
+    /// ([`super::mlp_fixed`]): a program built for `shape` alone.
+    pub fn mlp_forward_fixed(
+        &self,
+        shape: &MlpShape,
+        flat: &[f32],
+        x: &[f32],
+        rows: usize,
+    ) -> anyhow::Result<Vec<f32>> {
+        check_weights(shape, flat)?;
+        if shape.sizes.len() > MAX_SIZES || x.len() != rows * shape.input() {
+            anyhow::bail!("shape {:?} / {} inputs for {rows} rows", shape.sizes, x.len());
+        }
+        let widest = shape.sizes.iter().copied().max().unwrap_or(8).max(8) as u32;
+        let program = Program::build(
+            &self.ctx,
+            widest,
+            shape.output().max(1) as u32,
+            &["probe_mlp_fixed"],
+            Some(shape),
+        )?;
+        let mut p = Params {
+            n: rows as u32,
+            ..Params::default()
+        };
+        p.set_shape(shape);
+        let aux: Vec<u32> = f2u(x).collect();
+        let out = run_probe(
+            &self.ctx,
+            &program,
+            "probe_mlp_fixed",
             &p,
             p.n,
             flat,
