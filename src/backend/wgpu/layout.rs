@@ -171,8 +171,13 @@ pub type Pipeline = (&'static str, &'static str, Vec<(&'static str, f64)>);
 
 /// The compiled program and its pipelines, one per entry point.
 pub struct Program {
+    module: ::wgpu::ShaderModule,
     layout: ::wgpu::BindGroupLayout,
+    pipeline_layout: ::wgpu::PipelineLayout,
     pipelines: HashMap<&'static str, ::wgpu::ComputePipeline>,
+    /// Pipelines compiled on first use ([`Program::ensure`]): on llvmpipe the unrolled MLP
+    /// takes seconds per pipeline, so only the ones a run needs are built.
+    deferred: HashMap<&'static str, Pipeline>,
 }
 
 fn storage_entry(binding: u32, read_only: bool) -> ::wgpu::BindGroupLayoutEntry {
@@ -240,12 +245,48 @@ impl Program {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let mut pipelines = HashMap::new();
-        for (name, entry, constants) in entries {
-            let p = dev.create_compute_pipeline(&::wgpu::ComputePipelineDescriptor {
+        if let Some(err) = pollster::block_on(scope.pop()) {
+            return Err(DeviceError::Gpu {
+                adapter: ctx.describe(),
+                message: format!("compiling the shaders: {err}"),
+            });
+        }
+        let mut program = Program {
+            module,
+            layout,
+            pipeline_layout: pl,
+            pipelines: HashMap::new(),
+            deferred: HashMap::new(),
+        };
+        for spec in entries {
+            program.compile(ctx, spec)?;
+        }
+        ctx.check()?;
+        Ok(program)
+    }
+
+    /// Register a pipeline to be compiled by the first [`Program::ensure`] of its name.
+    pub fn defer(&mut self, spec: Pipeline) {
+        self.deferred.insert(spec.0, spec);
+    }
+
+    /// Compile `name` now if it was deferred (a no-op once built).
+    pub fn ensure(&mut self, ctx: &GpuContext, name: &str) -> Result<(), DeviceError> {
+        if let Some(spec) = self.deferred.remove(name) {
+            self.compile(ctx, &spec)?;
+        }
+        Ok(())
+    }
+
+    fn compile(&mut self, ctx: &GpuContext, spec: &Pipeline) -> Result<(), DeviceError> {
+        let (name, entry, constants) = spec;
+        let scope = ctx.device.push_error_scope(::wgpu::ErrorFilter::Validation);
+        let p = ctx
+            .device
+            .create_compute_pipeline(&::wgpu::ComputePipelineDescriptor {
                 label: Some(name),
-                layout: Some(&pl),
-                module: &module,
+                layout: Some(&self.pipeline_layout),
+                module: &self.module,
                 entry_point: Some(entry),
                 compilation_options: ::wgpu::PipelineCompilationOptions {
                     constants,
@@ -253,16 +294,14 @@ impl Program {
                 },
                 cache: None,
             });
-            pipelines.insert(*name, p);
-        }
         if let Some(err) = pollster::block_on(scope.pop()) {
             return Err(DeviceError::Gpu {
                 adapter: ctx.describe(),
-                message: format!("building the compute pipelines: {err}"),
+                message: format!("building the compute pipeline {name}: {err}"),
             });
         }
-        ctx.check()?;
-        Ok(Program { layout, pipelines })
+        self.pipelines.insert(*name, p);
+        Ok(())
     }
 
     pub fn layout(&self) -> &::wgpu::BindGroupLayout {

@@ -7,9 +7,12 @@
 //! branch per lane, and each dynamically indexed private array a gather. Loaded once per dispatch
 //! into `let` values (`wp0 … wpM`, vec4s of the flat vector) and read with constant indices by
 //! unrolled code, the weights cost one vector reload each instead: the fused act-and-step kernel
-//! went from 0.36 M to ≈ 1.8 M env steps/s at N = 4096, K = 32 (BENCHMARKS.md). A module-scope
-//! private array with the same constant-index accesses runs as fast but takes LLVM's coroutine
-//! pass minutes to compile, hence the `let`s and the text splice.
+//! went from 0.36 M to ≈ 2.6–3.1 M env steps/s at N = 4096, K = 32 (BENCHMARKS.md). The price is
+//! compile time: about a minute per pipeline on llvmpipe, most of it in LLVM's coroutine pass
+//! (the 1,217 loads are each a per-lane loop); Mesa's shader cache keeps the result for later
+//! runs. A module-scope private array with the same constant-index accesses runs as fast but did
+//! not finish compiling in ten minutes; reading the `let`s from a uniform view of the buffer
+//! compiles in ≈ 30 s but runs 20 % slower. Hence the `let`s and the text splice.
 //!
 //! The arithmetic is that of `shaders/mlp.wgsl` and `src/backend/mlp.rs`: per output o,
 //! acc = b[o], then acc = fma(x[i], W[o][i], acc) for i = 0, 1, … in input order, ReLU on hidden
@@ -51,7 +54,10 @@ pub fn weights_block(shape: &MlpShape) -> String {
 pub fn forward_block(shape: &MlpShape) -> String {
     let mut s = String::from("{\n");
     let n_in = shape.input();
-    s.push_str(&format!("    let x_in = array<vec4<f32>, {}>(", n_in.div_ceil(4)));
+    s.push_str(&format!(
+        "    let x_in = array<vec4<f32>, {}>(",
+        n_in.div_ceil(4)
+    ));
     for c in 0..n_in.div_ceil(4) {
         s.push_str(&format!("{}act_a[{c}]", if c > 0 { ", " } else { "" }));
     }
@@ -113,8 +119,12 @@ mod tests {
         assert_eq!(f.matches("fma(").count(), 9);
         // Layer 0, output 1: bias b[1] (flat 7), then W[1][0] (flat 2) before W[1][1] (flat 3).
         let b = f.find("var a0_1 = wp1.w;").expect("bias of output 1");
-        let w0 = f.find("a0_1 = fma(x_in[0].x, wp0.z, a0_1);").expect("W[1][0]");
-        let w1 = f.find("a0_1 = fma(x_in[0].y, wp0.w, a0_1);").expect("W[1][1]");
+        let w0 = f
+            .find("a0_1 = fma(x_in[0].x, wp0.z, a0_1);")
+            .expect("W[1][0]");
+        let w1 = f
+            .find("a0_1 = fma(x_in[0].y, wp0.w, a0_1);")
+            .expect("W[1][1]");
         assert!(b < w0 && w0 < w1);
         // Hidden ReLU, linear output.
         assert!(f.contains("let h0_2 = max(a0_2, 0.0);"));

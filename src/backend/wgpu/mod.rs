@@ -151,16 +151,22 @@ impl WgpuBackend {
             }
             _ => None,
         };
-        let program = Program::build_with(
+        if let Some(shape) = fixed {
+            eprintln!(
+                "wgpu: the {:?} forward is unrolled for the software adapter; its first compile \
+                 takes one to two minutes (Mesa's shader cache keeps it for later runs)",
+                shape.sizes
+            );
+        }
+        // The rollout pipeline now; the counters-only one (`run_steps`) when first used.
+        let mut program = Program::build_with(
             &ctx,
             max_w,
             max_a,
-            &[
-                (FUSED_RECORD, "fused_main", consts(1.0)),
-                (FUSED_STATS, "fused_main", consts(0.0)),
-            ],
+            &[(FUSED_RECORD, "fused_main", consts(1.0))],
             fixed,
         )?;
+        program.defer((FUSED_STATS, "fused_main", consts(0.0)));
         let init: Vec<Inst> = (0..n)
             .map(|i| Inst {
                 s: acrobot::reset_state(&rng, i as u32, 0),
@@ -280,6 +286,7 @@ impl Backend for WgpuBackend {
             bail!("steps per run must be at least 1");
         }
         let n = self.config.num_envs;
+        self.program.ensure(&self.ctx, FUSED_STATS)?;
         let mut s = 0;
         while s < k {
             let ks = self.loop_cap.min(k - s);

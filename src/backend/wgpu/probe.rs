@@ -227,7 +227,11 @@ impl Probe {
     ) -> anyhow::Result<Vec<f32>> {
         check_weights(shape, flat)?;
         if shape.sizes.len() > MAX_SIZES || x.len() != rows * shape.input() {
-            anyhow::bail!("shape {:?} / {} inputs for {rows} rows", shape.sizes, x.len());
+            anyhow::bail!(
+                "shape {:?} / {} inputs for {rows} rows",
+                shape.sizes,
+                x.len()
+            );
         }
         let widest = shape.sizes.iter().copied().max().unwrap_or(8).max(8) as u32;
         let program = Program::build(
