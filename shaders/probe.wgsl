@@ -60,28 +60,11 @@ fn probe_acrobot(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
-// MLP forward: n rows of input aux[in·j ..] (f32) → rollout[out·j ..].
+// MLP forward: n rows of input aux[in·j ..] (f32) → rollout[out·j ..], through the forward the
+// fused kernel uses: the looped mlp_forward(), or the unrolled one of mlp_fixed.rs when the
+// program was built for a fixed shape (the markers below).
 @compute @workgroup_size(64)
 fn probe_mlp(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let j = gid.x;
-    if (j >= params.n) {
-        return;
-    }
-    let inp = mlp_size(0u);
-    let out = mlp_size(params.num_layers);
-    for (var c = 0u; c < inp; c += 1u) {
-        act_a[c >> 2u][c & 3u] = bitcast<f32>(aux[inp * j + c]);
-    }
-    mlp_forward();
-    for (var c = 0u; c < out; c += 1u) {
-        rollout[out * j + c] = bitcast<u32>(q_cur[c]);
-    }
-}
-
-// The same through the forward the fused kernel uses (the unrolled one of mlp_fixed.rs when the
-// program was built for a fixed shape, else mlp_forward()).
-@compute @workgroup_size(64)
-fn probe_mlp_fixed(@builtin(global_invocation_id) gid: vec3<u32>) {
     let j = gid.x;
     if (j >= params.n) {
         return;

@@ -177,7 +177,8 @@ impl Probe {
         })
     }
 
-    /// The WGSL MLP forward of `rows` inputs (`[rows × in]`) → `[rows × out]`.
+    /// The WGSL MLP forward (the looped one of `shaders/mlp.wgsl`) of `rows` inputs
+    /// (`[rows × in]`) → `[rows × out]`.
     pub fn mlp_forward(
         &self,
         shape: &MlpShape,
@@ -185,12 +186,50 @@ impl Probe {
         x: &[f32],
         rows: usize,
     ) -> anyhow::Result<Vec<f32>> {
-        check_weights(shape, flat)?;
         let widest = shape.sizes.iter().copied().max().unwrap_or(0);
-        if widest > self.max_w as usize || shape.sizes.len() > MAX_SIZES || shape.output() > 16 {
+        if widest > self.max_w as usize || shape.output() > 16 {
             anyhow::bail!(
                 "probe built for layers ≤ {} wide, got {:?}",
                 self.max_w,
+                shape.sizes
+            );
+        }
+        self.run_mlp(&self.program, shape, flat, x, rows)
+    }
+
+    /// The same through the unrolled forward the fused kernel takes on software adapters
+    /// ([`super::mlp_fixed`]): `probe_mlp` of a program built for `shape` alone.
+    pub fn mlp_forward_fixed(
+        &self,
+        shape: &MlpShape,
+        flat: &[f32],
+        x: &[f32],
+        rows: usize,
+    ) -> anyhow::Result<Vec<f32>> {
+        let widest = shape.sizes.iter().copied().max().unwrap_or(8).max(8) as u32;
+        let program = Program::build(
+            &self.ctx,
+            widest,
+            shape.output().max(1) as u32,
+            &["probe_mlp"],
+            Some(shape),
+        )?;
+        self.run_mlp(&program, shape, flat, x, rows)
+    }
+
+    fn run_mlp(
+        &self,
+        program: &Program,
+        shape: &MlpShape,
+        flat: &[f32],
+        x: &[f32],
+        rows: usize,
+    ) -> anyhow::Result<Vec<f32>> {
+        check_weights(shape, flat)?;
+        if shape.sizes.len() > MAX_SIZES {
+            anyhow::bail!(
+                "the WGSL MLP takes at most {} sizes, got {:?}",
+                MAX_SIZES,
                 shape.sizes
             );
         }
@@ -205,52 +244,8 @@ impl Probe {
         let aux: Vec<u32> = f2u(x).collect();
         let out = run_probe(
             &self.ctx,
-            &self.program,
+            program,
             "probe_mlp",
-            &p,
-            p.n,
-            flat,
-            &aux,
-            rows * shape.output(),
-        )?;
-        Ok(out.into_iter().map(f32::from_bits).collect())
-    }
-
-    /// The same through the unrolled forward the fused kernel takes on software adapters
-    /// ([`super::mlp_fixed`]): a program built for `shape` alone.
-    pub fn mlp_forward_fixed(
-        &self,
-        shape: &MlpShape,
-        flat: &[f32],
-        x: &[f32],
-        rows: usize,
-    ) -> anyhow::Result<Vec<f32>> {
-        check_weights(shape, flat)?;
-        if shape.sizes.len() > MAX_SIZES || x.len() != rows * shape.input() {
-            anyhow::bail!(
-                "shape {:?} / {} inputs for {rows} rows",
-                shape.sizes,
-                x.len()
-            );
-        }
-        let widest = shape.sizes.iter().copied().max().unwrap_or(8).max(8) as u32;
-        let program = Program::build(
-            &self.ctx,
-            widest,
-            shape.output().max(1) as u32,
-            &["probe_mlp_fixed"],
-            Some(shape),
-        )?;
-        let mut p = Params {
-            n: rows as u32,
-            ..Params::default()
-        };
-        p.set_shape(shape);
-        let aux: Vec<u32> = f2u(x).collect();
-        let out = run_probe(
-            &self.ctx,
-            &program,
-            "probe_mlp_fixed",
             &p,
             p.n,
             flat,
