@@ -7,10 +7,10 @@
 //! branch per lane, and each dynamically indexed private array a gather. Loaded once per dispatch
 //! into `let` values (`wp0 … wpM`, vec4s of the flat vector) and read with constant indices by
 //! unrolled code, the weights cost one vector reload each instead: the fused act-and-step kernel
-//! went from 0.36 M to 2.35–2.55 M env steps/s at K = 32, N = 4096 and 65536 (BENCHMARKS.md). The price is
-//! compile time: about a minute per pipeline on llvmpipe, most of it in LLVM's coroutine pass
-//! (the 1,217 loads are each a per-lane loop); Mesa's shader cache keeps the result for later
-//! runs. A module-scope private array with the same constant-index accesses runs as fast but did
+//! went from 0.36 M to 2.35–2.55 M env steps/s at K = 32, N = 4096 and 65536 (BENCHMARKS.md).
+//! The price is compile time: about a minute per pipeline on llvmpipe, most of it in LLVM's
+//! coroutine pass (the 1,217 loads are each a per-lane loop); Mesa's shader cache keeps the
+//! result for later runs. A module-scope private array with the same constant-index accesses runs as fast but did
 //! not finish compiling in ten minutes; reading the `let`s from a uniform view of the buffer
 //! compiles in ≈ 30 s but runs 20 % slower. Hence the `let`s and the text splice.
 //!
