@@ -10,9 +10,9 @@
 //! went from 0.36 M to 2.35–2.55 M env steps/s at K = 32, N = 4096 and 65536 (BENCHMARKS.md).
 //! The price is compile time: about a minute per pipeline on llvmpipe, most of it in LLVM's
 //! coroutine pass (the 1,217 loads are each a per-lane loop); Mesa's shader cache keeps the
-//! result for later runs. A module-scope private array with the same constant-index accesses runs as fast but did
-//! not finish compiling in ten minutes; reading the `let`s from a uniform view of the buffer
-//! compiles in ≈ 30 s but runs 20 % slower. Hence the `let`s and the text splice.
+//! result for later runs. A module-scope private array with the same constant-index accesses
+//! runs as fast but did not finish compiling in ten minutes; reading the `let`s from a uniform
+//! view of the buffer compiles in ≈ 30 s but runs 20 % slower. Hence the `let`s and the text splice.
 //!
 //! The arithmetic is that of `shaders/mlp.wgsl` and `src/backend/mlp.rs`: per output o,
 //! acc = b[o], then acc = fma(x[i], W[o][i], acc) for i = 0, 1, … in input order, ReLU on hidden
