@@ -1,8 +1,6 @@
 // Philox4x32-10, the twin of src/rng.rs (Salmon et al., SC'11; Random123 `philox.h`).
 // counter = (instance, step, purpose, block), key = run seed (design.md §Randomness).
-// Core WGSL has no 64-bit integers: the 32×32→64 multiply is built from 16-bit halves. Where the
-// adapter has SHADER_INT64, `shader_source` swaps in `MUL_HI_LO_INT64` (src/backend/wgpu/layout.rs),
-// the same product in one u64 multiply (bit-identical; llvmpipe: vpmuludq instead of four vpmulld).
+// WGSL has no 64-bit integers: the 32×32→64 multiply is built from 16-bit halves.
 
 const PHILOX_M0: u32 = 0xD2511F53u;
 const PHILOX_M1: u32 = 0xCD9E8D57u;
@@ -15,7 +13,6 @@ const PURPOSE_EXPLORE_TEST: u32 = 3u;
 const PURPOSE_EXPLORE_SAMPLE: u32 = 4u;
 
 // (hi, lo) of the 64-bit product a·b.
-// @mul-hi-lo begin
 fn mul_hi_lo(a: u32, b: u32) -> vec2<u32> {
     let a_lo = a & 0xFFFFu;
     let a_hi = a >> 16u;
@@ -30,7 +27,6 @@ fn mul_hi_lo(a: u32, b: u32) -> vec2<u32> {
     let hi = hh + (lh >> 16u) + (hl >> 16u) + (mid >> 16u);
     return vec2<u32>(hi, lo);
 }
-// @mul-hi-lo end
 
 // One round: two 32×32→64 multiplies, then the word permutation of Random123.
 fn philox_round(c: vec4<u32>, k: vec2<u32>) -> vec4<u32> {

@@ -6,7 +6,6 @@
 #![allow(clippy::needless_range_loop)]
 
 use vec_train::backend::mlp::init_weights;
-use vec_train::backend::wgpu::device::GpuContext;
 use vec_train::backend::wgpu::probe::{ExploreInputs, Probe};
 use vec_train::backend::wgpu::replay_acrobot_f32_wgpu;
 use vec_train::backend::MlpShape;
@@ -49,17 +48,11 @@ const KAT: [([u32; 4], [u32; 2], [u32; 4]); 3] = [
 #[test]
 fn philox_is_bit_identical_and_passes_the_known_answers() {
     let Some(p) = probe(8) else { return };
-    // Both multiplies of shaders/rng.wgsl: the one this adapter gets (u64 where it has
-    // SHADER_INT64) and the portable 16-bit-halves one every adapter can run.
-    let mut variants = vec![(p.int64(), p)];
-    if variants[0].0 {
-        let mut ctx = GpuContext::open().unwrap();
-        ctx.int64 = false;
-        variants.push((false, Probe::with_context(ctx, 8).unwrap()));
-    } else {
-        eprintln!("adapter without SHADER_INT64: only the portable multiply is checked");
-    }
     let kat_in: Vec<_> = KAT.iter().map(|(c, k, _)| (*c, *k)).collect();
+    let got = p.philox(&kat_in).unwrap();
+    for (g, (_, _, want)) in got.iter().zip(KAT.iter()) {
+        assert_eq!(g, want);
+    }
     // 40 000 calls × 4 words = 160 000 draws: the run streams (instance, step, purpose) under a
     // seed key, plus counters and keys with high bits set (carries in the 16-bit-half multiply).
     let g = Philox::new(0xDEAD_BEEF_0123_4567);
@@ -77,23 +70,13 @@ fn philox_is_bit_identical_and_passes_the_known_answers() {
         };
         items.push((c, key));
     }
-    for (int64, p) in &variants {
-        let got = p.philox(&kat_in).unwrap();
-        for (g, (_, _, want)) in got.iter().zip(KAT.iter()) {
-            assert_eq!(g, want, "known answer, int64 multiply: {int64}");
-        }
-        let got = p.philox(&items).unwrap();
-        let mut draws = 0;
-        for ((c, k), g) in items.iter().zip(&got) {
-            assert_eq!(
-                *g,
-                philox4x32_10(*c, *k),
-                "counter {c:?} key {k:?} int64 {int64}"
-            );
-            draws += 4;
-        }
-        assert!(draws >= 100_000);
+    let got = p.philox(&items).unwrap();
+    let mut draws = 0;
+    for ((c, k), g) in items.iter().zip(&got) {
+        assert_eq!(*g, philox4x32_10(*c, *k), "counter {c:?} key {k:?}");
+        draws += 4;
     }
+    assert!(draws >= 100_000);
 }
 
 #[test]

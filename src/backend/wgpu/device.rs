@@ -26,9 +26,6 @@ pub struct GpuContext {
     pub queue: ::wgpu::Queue,
     pub info: ::wgpu::AdapterInfo,
     pub limits: ::wgpu::Limits,
-    /// The device was opened with `SHADER_INT64`: Philox's 32×32→64 multiply is one u64
-    /// multiply in the shaders. Tests clear it to build the portable 16-bit-halves variant.
-    pub int64: bool,
     errors: Arc<Mutex<Vec<String>>>,
     _instance: ::wgpu::Instance,
 }
@@ -82,11 +79,10 @@ impl GpuContext {
         let adapter = adapters.swap_remove(0);
         let info = adapter.get_info();
         let limits = adapter.limits();
-        let features = adapter.features() & ::wgpu::Features::SHADER_INT64;
         let (device, queue) = adapter
             .request_device(&::wgpu::DeviceDescriptor {
                 label: Some("vec-train"),
-                required_features: features,
+                required_features: ::wgpu::Features::empty(),
                 required_limits: limits.clone(),
                 experimental_features: ::wgpu::ExperimentalFeatures::disabled(),
                 memory_hints: ::wgpu::MemoryHints::Performance,
@@ -115,7 +111,6 @@ impl GpuContext {
             queue,
             info,
             limits,
-            int64: features.contains(::wgpu::Features::SHADER_INT64),
             errors,
             _instance: instance,
         })

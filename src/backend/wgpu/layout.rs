@@ -148,7 +148,7 @@ pub fn array_sizes(policy: &Policy, n_actions: usize) -> (u32, u32) {
 
 /// The WGSL program: array sizes, then shaders/ concatenated (one file per concern), with the
 /// MLP markers spliced (unrolled for `fixed`, see [`super::mlp_fixed`]).
-pub fn shader_source(max_w: u32, max_a: u32, fixed: Option<&MlpShape>, int64: bool) -> String {
+pub fn shader_source(max_w: u32, max_a: u32, fixed: Option<&MlpShape>) -> String {
     let mut s = format!("const MAX_W: u32 = {max_w}u;\nconst MAX_A: u32 = {max_a}u;\n");
     for part in [
         include_str!("../../../shaders/common.wgsl"),
@@ -163,30 +163,7 @@ pub fn shader_source(max_w: u32, max_a: u32, fixed: Option<&MlpShape>, int64: bo
         s.push_str(part);
         s.push('\n');
     }
-    if int64 {
-        s = swap_mul_hi_lo(&s);
-    }
     super::mlp_fixed::splice(&s, fixed)
-}
-
-/// Philox's multiply with the SHADER_INT64 extension: the same (hi, lo) as the 16-bit-halves
-/// version between the `@mul-hi-lo` markers of shaders/rng.wgsl.
-const MUL_HI_LO_INT64: &str = "fn mul_hi_lo(a: u32, b: u32) -> vec2<u32> {
-    let p = u64(a) * u64(b);
-    return vec2<u32>(u32(p >> 32u), u32(p));
-}
-";
-
-fn swap_mul_hi_lo(src: &str) -> String {
-    const BEGIN: &str = "// @mul-hi-lo begin\n";
-    const END: &str = "// @mul-hi-lo end\n";
-    match (src.find(BEGIN), src.find(END)) {
-        (Some(b), Some(e)) if b < e => {
-            format!("{}{}{}", &src[..b], MUL_HI_LO_INT64, &src[e + END.len()..])
-        }
-        // The markers are part of rng.wgsl; a unit test keeps them there.
-        _ => src.to_string(),
-    }
 }
 
 /// A pipeline to build: its name, its entry point, and its `override` constants.
@@ -242,9 +219,7 @@ impl Program {
         let scope = dev.push_error_scope(::wgpu::ErrorFilter::Validation);
         let module = dev.create_shader_module(::wgpu::ShaderModuleDescriptor {
             label: Some("vec-train shaders"),
-            source: ::wgpu::ShaderSource::Wgsl(
-                shader_source(max_w, max_a, fixed, ctx.int64).into(),
-            ),
+            source: ::wgpu::ShaderSource::Wgsl(shader_source(max_w, max_a, fixed).into()),
         });
         let layout = dev.create_bind_group_layout(&::wgpu::BindGroupLayoutDescriptor {
             label: Some("vec-train bindings"),
@@ -335,20 +310,5 @@ impl Program {
 
     pub fn pipeline(&self, entry: &str) -> Option<&::wgpu::ComputePipeline> {
         self.pipelines.get(entry)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn int64_source_swaps_exactly_the_multiply() {
-        let portable = shader_source(64, 3, None, false);
-        let wide = shader_source(64, 3, None, true);
-        assert!(portable.contains("a_lo * b_hi") && !portable.contains("u64("));
-        assert!(wide.contains("u64(a) * u64(b)") && !wide.contains("a_lo * b_hi"));
-        assert!(!wide.contains("@mul-hi-lo"));
-        assert_eq!(wide.matches("fn mul_hi_lo").count(), 1);
     }
 }

@@ -79,11 +79,6 @@ impl Probe {
         })
     }
 
-    /// Whether the program was built with the SHADER_INT64 multiply.
-    pub fn int64(&self) -> bool {
-        self.ctx.int64
-    }
-
     /// Philox4x32-10 of each (counter, key).
     pub fn philox(&self, items: &[([u32; 4], [u32; 2])]) -> Result<Vec<[u32; 4]>, DeviceError> {
         let aux: Vec<u32> = items
