@@ -1,6 +1,6 @@
 // Philox4x32-10, the twin of src/rng.rs (Salmon et al., SC'11; Random123 `philox.h`).
 // counter = (instance, step, purpose, block), key = run seed (design.md §Randomness).
-// WGSL has no 64-bit integers: the 32×32→64 multiply is built from 16-bit halves.
+// WGSL has no 64-bit integers: the 32×32→64 multiply is built from 16-bit halves (`mul_hi_lo`).
 
 const PHILOX_M0: u32 = 0xD2511F53u;
 const PHILOX_M1: u32 = 0xCD9E8D57u;
@@ -14,18 +14,16 @@ const PURPOSE_EXPLORE_SAMPLE: u32 = 4u;
 
 // (hi, lo) of the 64-bit product a·b.
 fn mul_hi_lo(a: u32, b: u32) -> vec2<u32> {
-    let a_lo = a & 0xFFFFu;
-    let a_hi = a >> 16u;
-    let b_lo = b & 0xFFFFu;
-    let b_hi = b >> 16u;
-    let ll = a_lo * b_lo;
-    let lh = a_lo * b_hi;
-    let hl = a_hi * b_lo;
-    let hh = a_hi * b_hi;
-    let mid = (ll >> 16u) + (lh & 0xFFFFu) + (hl & 0xFFFFu);
-    let lo = (mid << 16u) | (ll & 0xFFFFu);
-    let hi = hh + (lh >> 16u) + (hl >> 16u) + (mid >> 16u);
-    return vec2<u32>(hi, lo);
+    // Hacker's Delight §8-2 (mulhu): the partial products of the 16-bit halves, carries folded
+    // in two steps so no sum overflows; the low word is the wrapping u32 product.
+    let a0 = a & 0xFFFFu;
+    let a1 = a >> 16u;
+    let b0 = b & 0xFFFFu;
+    let b1 = b >> 16u;
+    let t = a1 * b0 + ((a0 * b0) >> 16u);
+    let w1 = a0 * b1 + (t & 0xFFFFu);
+    let hi = a1 * b1 + (t >> 16u) + (w1 >> 16u);
+    return vec2<u32>(hi, a * b);
 }
 
 // One round: two 32×32→64 multiplies, then the word permutation of Random123.
