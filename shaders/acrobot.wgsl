@@ -11,10 +11,18 @@ const ACRO_SIXTH_DT: f32 = 0.2f / 6.0f;
 const ACRO_MAX_VEL_1: f32 = 12.566370614359172f;
 const ACRO_MAX_VEL_2: f32 = 28.274333882308138f;
 
-// §A.5 "book" dynamics: derivatives of [θ1, θ2, θ̇1, θ̇2] under torque `a`.
-fn acrobot_dsdt(s: vec4<f32>, a: f32) -> vec4<f32> {
-    let theta1 = s.x;
-    let theta2 = s.y;
+// (sin θ1, cos θ1, sin θ2, cos θ2) of a state: the only trigonometry the dynamics, the height
+// and the observation need (angle-sum identities for θ1 + θ2, `Real::gravity_terms` and
+// `Real::cos_terms` of src/math.rs). The kernels carry a state's `trig` from the step that made
+// it (the same values the Rust code recomputes).
+fn acrobot_trig(s: vec4<f32>) -> vec4<f32> {
+    let a = sin_cos_f32(s.x);
+    let b = sin_cos_f32(s.y);
+    return vec4<f32>(a.x, a.y, b.x, b.y);
+}
+
+// §A.5 "book" dynamics: derivatives of [θ1, θ2, θ̇1, θ̇2] under torque `a`; `trig` of `s`.
+fn acrobot_dsdt(s: vec4<f32>, trig: vec4<f32>, a: f32) -> vec4<f32> {
     let dtheta1 = s.z;
     let dtheta2 = s.w;
     let m1 = 1.0f;
@@ -25,16 +33,18 @@ fn acrobot_dsdt(s: vec4<f32>, a: f32) -> vec4<f32> {
     let i1 = 1.0f;
     let i2 = 1.0f;
     let g = 9.8f;
-    let sc2 = sin_cos_f32(theta2);
-    let sin_t2 = sc2.x;
-    let cos_t2 = sc2.y;
+    let sin_t2 = trig.z;
+    let cos_t2 = trig.w;
     let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * cos_t2) + i1 + i2;
     let d2 = m2 * (lc2 * lc2 + l1 * lc2 * cos_t2) + i2;
-    // cos(x − π/2) of Gymnasium is sin x in f32 (`Real::cos_minus_half_pi` in src/math.rs).
-    let phi2 = m2 * lc2 * g * sin_cos_f32(theta1 + theta2).x;
+    // Gravity terms cos(θ1 − π/2) = sin θ1 and cos(θ1 + θ2 − π/2) = sin(θ1 + θ2) by the
+    // angle-sum identity (`Real::gravity_terms` for f32).
+    let grav1 = trig.x;
+    let grav12 = trig.x * cos_t2 + trig.y * sin_t2;
+    let phi2 = m2 * lc2 * g * grav12;
     let phi1 = -m2 * l1 * lc2 * dtheta2 * dtheta2 * sin_t2
         - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin_t2
-        + (m1 * lc1 + m2 * l1) * g * sin_cos_f32(theta1).x
+        + (m1 * lc1 + m2 * l1) * g * grav1
         + phi2;
     let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * dtheta1 * dtheta1 * sin_t2 - phi2)
         / (m2 * lc2 * lc2 + i2 - d2 * d2 / d1);
@@ -56,12 +66,15 @@ fn acrobot_clip(x: f32, lim: f32) -> f32 {
     return select(select(x, lim, x > lim), -lim, x < -lim);
 }
 
-// §A.4: RK4 over [0, 0.2] with constant torque, then wrap θ1, θ2 and clip θ̇1, θ̇2.
-fn acrobot_step_state(s: vec4<f32>, torque: f32) -> vec4<f32> {
-    let k1 = acrobot_dsdt(s, torque);
-    let k2 = acrobot_dsdt(s + ACRO_HALF_DT * k1, torque);
-    let k3 = acrobot_dsdt(s + ACRO_HALF_DT * k2, torque);
-    let k4 = acrobot_dsdt(s + ACRO_DT * k3, torque);
+// §A.4: RK4 over [0, 0.2] with constant torque, then wrap θ1, θ2 and clip θ̇1, θ̇2; `trig` of `s`.
+fn acrobot_step_state(s: vec4<f32>, trig: vec4<f32>, torque: f32) -> vec4<f32> {
+    let k1 = acrobot_dsdt(s, trig, torque);
+    let s2 = s + ACRO_HALF_DT * k1;
+    let k2 = acrobot_dsdt(s2, acrobot_trig(s2), torque);
+    let s3 = s + ACRO_HALF_DT * k2;
+    let k3 = acrobot_dsdt(s3, acrobot_trig(s3), torque);
+    let s4 = s + ACRO_DT * k3;
+    let k4 = acrobot_dsdt(s4, acrobot_trig(s4), torque);
     let ns = s + ACRO_SIXTH_DT * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
     return vec4<f32>(
         acrobot_wrap(ns.x),
@@ -71,30 +84,30 @@ fn acrobot_step_state(s: vec4<f32>, torque: f32) -> vec4<f32> {
     );
 }
 
-// §A.4 steps 5–6: terminated iff −cos θ1 − cos(θ1 + θ2) > 1.
-fn acrobot_height(s: vec4<f32>) -> f32 {
-    return -sin_cos_f32(s.x).y - sin_cos_f32(s.x + s.y).y;
+// §A.4 steps 5–6: terminated iff −cos θ1 − cos(θ1 + θ2) > 1; `trig` of the state, and
+// cos(θ1 + θ2) = cos θ1 cos θ2 − sin θ1 sin θ2 (`Real::cos_terms` for f32).
+fn acrobot_height(trig: vec4<f32>) -> f32 {
+    let c12 = trig.y * trig.w - trig.x * trig.z;
+    return -trig.y - c12;
 }
 
-// Reward of a step that ended in state `s`: kind 0 Gymnasium, 1 the paper's height reward.
-fn acrobot_reward(kind: u32, s: vec4<f32>, terminated: bool) -> f32 {
+// Reward of a step that ended in a state with `trig`: kind 0 Gymnasium, 1 the paper's height reward.
+fn acrobot_reward(kind: u32, trig: vec4<f32>, terminated: bool) -> f32 {
     if (kind == 0u) {
         return select(-1.0, 0.0, terminated);
     }
-    return -1.0 - sin_cos_f32(s.x).y - sin_cos_f32(s.x + s.y).y;
+    let c12 = trig.y * trig.w - trig.x * trig.z;
+    return -1.0 - trig.y - c12;
 }
 
 // §A.2 observation [cos θ1, sin θ1, cos θ2, sin θ2, θ̇1, θ̇2] into act_a[0..6].
-fn acrobot_observe_into_input(s: vec4<f32>) {
-    let a = sin_cos_f32(s.x);
-    let b = sin_cos_f32(s.y);
-    act_a[0] = vec4<f32>(a.y, a.x, b.y, b.x);
+fn acrobot_observe_into_input(s: vec4<f32>, trig: vec4<f32>) {
+    act_a[0] = vec4<f32>(trig.y, trig.x, trig.w, trig.z);
     act_a[1] = vec4<f32>(s.z, s.w, 0.0, 0.0);
 }
 
 // §A.3 reset: (u − 2^23)·(0.2 / 2^24) from the top 24 bits u of each of four Philox words.
-fn acrobot_reset_state(instance: u32, step: u32) -> vec4<f32> {
-    let x = rng_u32x4(instance, step, PURPOSE_RESET, 0u);
+fn acrobot_reset_from_words(x: vec4<u32>) -> vec4<f32> {
     let c = 0.2f / 16777216.0f;
     return vec4<f32>(
         f32(i32(x.x >> 8u) - 8388608) * c,
@@ -102,4 +115,9 @@ fn acrobot_reset_state(instance: u32, step: u32) -> vec4<f32> {
         f32(i32(x.z >> 8u) - 8388608) * c,
         f32(i32(x.w >> 8u) - 8388608) * c,
     );
+}
+
+// The reset state of `instance` whose episode ended at the step before `step`.
+fn acrobot_reset_state(instance: u32, step: u32) -> vec4<f32> {
+    return acrobot_reset_from_words(rng_u32x4(instance, step, PURPOSE_RESET, 0u));
 }

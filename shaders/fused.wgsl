@@ -22,99 +22,216 @@ const RO_EP_RETURN: u32 = 16u;
 const RO_EP_LENGTH: u32 = 17u;
 const RO_EPSILON: u32 = 18u;
 
-fn write_obs_row(field: u32, row: u32, s: vec4<f32>) {
-    let a = sin_cos_f32(s.x);
-    let b = sin_cos_f32(s.y);
+// The §A.2 observation of state `s` (with its `trig`) into rollout field `field`, row `row`.
+fn write_obs_row(field: u32, row: u32, s: vec4<f32>, trig: vec4<f32>) {
     let base = params.rows * field + row * 6u;
-    rollout[base] = bitcast<u32>(a.y);
-    rollout[base + 1u] = bitcast<u32>(a.x);
-    rollout[base + 2u] = bitcast<u32>(b.y);
-    rollout[base + 3u] = bitcast<u32>(b.x);
+    rollout[base] = bitcast<u32>(trig.y);
+    rollout[base + 1u] = bitcast<u32>(trig.x);
+    rollout[base + 2u] = bitcast<u32>(trig.w);
+    rollout[base + 3u] = bitcast<u32>(trig.z);
     rollout[base + 4u] = bitcast<u32>(s.z);
     rollout[base + 5u] = bitcast<u32>(s.w);
 }
 
-@compute @workgroup_size(64)
-fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= params.n) {
+// One rollout row: the transition (s, a, r, s', terminated, truncated), the finished episode's
+// return and length on its last row (0 elsewhere), and the ε the action was chosen with.
+fn write_row(row: u32, s: vec4<f32>, trig: vec4<f32>, ns: vec4<f32>, trig_ns: vec4<f32>, a: u32, r: f32,
+             terminated: bool, truncated: bool, st: Inst, eps_used: f32) {
+    let done = terminated || truncated;
+    write_obs_row(RO_OBS, row, s, trig);
+    write_obs_row(RO_NEXT_OBS, row, ns, trig_ns);
+    rollout[params.rows * RO_ACTION + row] = a;
+    rollout[params.rows * RO_REWARD + row] = bitcast<u32>(r);
+    rollout[params.rows * RO_TERMINATED + row] = select(0u, 1u, terminated);
+    rollout[params.rows * RO_TRUNCATED + row] = select(0u, 1u, truncated);
+    rollout[params.rows * RO_EP_RETURN + row] = bitcast<u32>(select(0.0, st.ep_ret, done));
+    rollout[params.rows * RO_EP_LENGTH + row] = select(0u, st.ep_step, done);
+    rollout[params.rows * RO_EPSILON + row] = bitcast<u32>(eps_used);
+}
+
+// One instance of the random-action loop (`fused_random`): its state, the trigonometry of its
+// current env state, its steps taken in this dispatch, and the Philox words of this iteration.
+struct RandomLane {
+    st: Inst,
+    trig: vec4<f32>,
+    t: u32,
+    pending_reset: bool,
+    // First word of `x` that is a step of this iteration (4: none, the iteration was a reset).
+    phase: u32,
+    x: vec4<u32>,
+}
+
+fn random_lane(i: u32, st: Inst) -> RandomLane {
+    return RandomLane(st, acrobot_trig(st.s), 0u, false, 4u, vec4<u32>(0u));
+}
+
+fn random_lane_busy(lane: RandomLane) -> bool {
+    return lane.t < params.k || lane.pending_reset;
+}
+
+// The one Philox call of an iteration: the reset of an instance whose episode ended in the
+// previous iteration (applied here; the counter is the step after the episode end, as in the
+// per-step loop), else the random-action block (i, g >> 2) of its current step g.
+fn random_draw(i: u32, lane: ptr<function, RandomLane>) {
+    let g = (*lane).st.gstep;
+    let reset = (*lane).pending_reset;
+    let counter = select(
+        vec4<u32>(i, g >> 2u, PURPOSE_RANDOM_ACTION, 0u),
+        vec4<u32>(i, g, PURPOSE_RESET, 0u),
+        reset,
+    );
+    let x = philox4x32_10(counter, vec2<u32>(params.key0, params.key1));
+    (*lane).x = x;
+    (*lane).phase = select(g & 3u, 4u, reset);
+    if (reset) {
+        (*lane).st.s = acrobot_reset_from_words(x);
+        (*lane).trig = acrobot_trig((*lane).st.s);
+        (*lane).st.ep_step = 0u;
+        (*lane).st.ep_ret = 0.0;
+        (*lane).pending_reset = false;
+    }
+}
+
+// Word `w` of the drawn block as one env step, if it is a step of this iteration (w ≥ phase),
+// the instance has steps left and its episode has not ended in an earlier word.
+fn random_substep(i: u32, lane: ptr<function, RandomLane>, w: u32) {
+    if (w < (*lane).phase || (*lane).t >= params.k || (*lane).pending_reset) {
         return;
     }
+    let a = explore_uniform_action(u32_to_unit_f32((*lane).x[w]), params.n_actions);
+    // Env step (envs.md §A.4), reward, counters, time limit — as in `fused_main`.
+    let s = (*lane).st.s;
+    let ns = acrobot_step_state(s, (*lane).trig, f32(a) - 1.0);
+    let trig_ns = acrobot_trig(ns);
+    let terminated = acrobot_height(trig_ns) > 1.0;
+    let r = acrobot_reward(REWARD_KIND, trig_ns, terminated);
+    (*lane).st.gstep += 1u;
+    (*lane).st.ep_step += 1u;
+    (*lane).st.ep_ret += r;
+    let truncated = !terminated && (*lane).st.ep_step >= params.max_steps;
+    if (RECORD == 1u) {
+        write_row((params.t_base + (*lane).t) * params.n + i, s, (*lane).trig, ns, trig_ns, a, r, terminated,
+                  truncated, (*lane).st, 1.0);
+    }
+    (*lane).t += 1u;
+    (*lane).st.s = ns;
+    (*lane).trig = trig_ns;
+    if (terminated || truncated) {
+        (*lane).st.done_count += 1u;
+        (*lane).st.done_len += (*lane).st.ep_step;
+        (*lane).st.done_ret += (*lane).st.ep_ret;
+        (*lane).pending_reset = true;
+    }
+}
+
+// Uniform random actions (MODE 0): each invocation runs instances 2j and 2j + 1 side by side,
+// each for its K steps, in iterations of exactly one Philox call per instance (`random_draw`):
+// the call either resets an instance whose episode ended in the previous iteration, or gives
+// the random-action block (i, g >> 2) — word g & 3 is step g's action
+// (`Philox::random_action_word`) — and the instance takes the steps from g to the end of that
+// block, stopping early at an episode end or at step K.
+// Why this shape: llvmpipe runs 8 invocations per SIMD register and executes every branch
+// under a mask, so a per-step loop pays ten Philox rounds per step for the action and ten more
+// for the rarely taken reset; and one instance's RK4 step is a chain of dependent operations,
+// so two independent instances per invocation, interleaved word by word, keep the FMA units
+// busy. Step for step the transitions, actions, resets and counters are those of
+// `Shard::chunk_step` in src/backend/cpu.rs: a reset keeps the counter of the step after the
+// episode end and is computed before the instance's next step (design.md §Data flow).
+fn fused_random(i: u32) {
+    var lane = random_lane(i, load_inst(i));
+    loop {
+        if (!random_lane_busy(lane)) {
+            break;
+        }
+        random_draw(i, &lane);
+        // Word by word, unrolled (constant word indices, no loop mask).
+        random_substep(i, &lane, 0u);
+        random_substep(i, &lane, 1u);
+        random_substep(i, &lane, 2u);
+        random_substep(i, &lane, 3u);
+    }
+    state[i] = lane.st;
+}
+
+// An instance's state at the start of a dispatch (episode counters cleared on the first one).
+fn load_inst(i: u32) -> Inst {
     var st = state[i];
-    // The unrolled forward's weights, once per dispatch (software adapters: mlp_fixed.rs).
-    // @mlp-weights
     if (params.reset_counters == 1u) {
         st.done_count = 0u;
         st.done_len = 0u;
         st.done_ret = 0.0;
     }
+    return st;
+}
+
+@compute @workgroup_size(64)
+fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    // MODE 0: two instances per invocation (`fused_random`, `INSTANCES_PER_INVOCATION_RANDOM`
+    // in src/backend/wgpu/gpu.rs).
+    if (MODE == 0u) {
+        if (gid.x < params.n) {
+            fused_random(gid.x);
+        }
+        return;
+    }
+    let i = gid.x;
+    if (i >= params.n) {
+        return;
+    }
+    var st = load_inst(i);
+    // The unrolled forward's weights, once per dispatch (software adapters: mlp_fixed.rs).
+    // @mlp-weights
     let n_act = params.n_actions;
     let total0 = f32(params.total_hi) * 4294967296.0 + f32(params.total_lo);
+    var trig = acrobot_trig(st.s);
     for (var t = 0u; t < params.k; t += 1u) {
-        // obs → MLP → strategy (Eq. 1, 2, 8), or a uniform random action.
-        var a = 0u;
-        var eps_used = 1.0f;
-        var q_taken = 0.0f;
-        if (MODE == 0u) {
-            let x = rng_u32x4(i, st.gstep, PURPOSE_RANDOM_ACTION, 0u).x;
-            a = explore_uniform_action(u32_to_unit_f32(x), n_act);
-        } else {
-            acrobot_observe_into_input(st.s);
-            // @mlp-forward
-            let xi = u32_to_unit_f32(rng_u32x4(i, st.gstep, PURPOSE_EXPLORE_TEST, 0u).x);
-            let u = u32_to_unit_f32(rng_u32x4(i, st.gstep, PURPOSE_EXPLORE_SAMPLE, 0u).x);
-            eps_used = st.eps;
-            a = explore_select(STRATEGY, st.eps, xi, u, n_act);
-            q_taken = q_cur[a];
-        }
+        // obs → MLP → strategy (Eq. 1, 2, 8); MODE 0 (random actions) is `fused_random`.
+        acrobot_observe_into_input(st.s, trig);
+        // @mlp-forward
+        let xi = u32_to_unit_f32(rng_u32x4(i, st.gstep, PURPOSE_EXPLORE_TEST, 0u).x);
+        let u = u32_to_unit_f32(rng_u32x4(i, st.gstep, PURPOSE_EXPLORE_SAMPLE, 0u).x);
+        let eps_used = st.eps;
+        let a = explore_select(STRATEGY, st.eps, xi, u, n_act);
+        let q_taken = q_cur[a];
         // Env step (envs.md §A.4), reward, counters, time limit.
-        let ns = acrobot_step_state(st.s, f32(a) - 1.0);
-        let terminated = acrobot_height(ns) > 1.0;
-        let r = acrobot_reward(REWARD_KIND, ns, terminated);
+        let ns = acrobot_step_state(st.s, trig, f32(a) - 1.0);
+        let trig_ns = acrobot_trig(ns);
+        let terminated = acrobot_height(trig_ns) > 1.0;
+        let r = acrobot_reward(REWARD_KIND, trig_ns, terminated);
         st.gstep += 1u;
         st.ep_step += 1u;
         st.ep_ret += r;
         let truncated = !terminated && st.ep_step >= params.max_steps;
         let done = terminated || truncated;
         // Exploration update of this instance's ε (method.md §1).
-        if (MODE == 1u) {
-            switch STRATEGY {
-                case 1u: {
-                    if (params.eg_has_decay == 1u) {
-                        st.eps = epsilon_schedule(total0 + f32(t + 1u) * f32(params.n));
-                    }
+        switch STRATEGY {
+            case 1u: {
+                if (params.eg_has_decay == 1u) {
+                    st.eps = epsilon_schedule(total0 + f32(t + 1u) * f32(params.n));
                 }
-                case 3u: {
-                    let s3 = rbe_update(vec3<f32>(st.r_mt, st.r_lt, st.eps), r, done, st.ep_ret);
-                    st.r_mt = s3.x;
-                    st.r_lt = s3.y;
-                    st.eps = s3.z;
-                }
-                case 4u: {
-                    // TD error δ = r + γ(1 − term)·max_a Q(s', a) − Q(s, a) from the acting net.
-                    acrobot_observe_into_input(ns);
-                    // @mlp-forward
-                    var mx = q_cur[0];
-                    for (var b = 1u; b < n_act; b += 1u) {
-                        mx = max(mx, q_cur[b]);
-                    }
-                    let not_term = select(1.0, 0.0, terminated);
-                    st.eps = vdbe_update(st.eps, r + params.gamma * not_term * mx - q_taken);
-                }
-                default: {}
             }
+            case 3u: {
+                let s3 = rbe_update(vec3<f32>(st.r_mt, st.r_lt, st.eps), r, done, st.ep_ret);
+                st.r_mt = s3.x;
+                st.r_lt = s3.y;
+                st.eps = s3.z;
+            }
+            case 4u: {
+                // TD error δ = r + γ(1 − term)·max_a Q(s', a) − Q(s, a) from the acting net.
+                acrobot_observe_into_input(ns, trig_ns);
+                // @mlp-forward
+                var mx = q_cur[0];
+                for (var b = 1u; b < n_act; b += 1u) {
+                    mx = max(mx, q_cur[b]);
+                }
+                let not_term = select(1.0, 0.0, terminated);
+                st.eps = vdbe_update(st.eps, r + params.gamma * not_term * mx - q_taken);
+            }
+            default: {}
         }
         if (RECORD == 1u) {
-            let row = (params.t_base + t) * params.n + i;
-            write_obs_row(RO_OBS, row, st.s);
-            write_obs_row(RO_NEXT_OBS, row, ns);
-            rollout[params.rows * RO_ACTION + row] = a;
-            rollout[params.rows * RO_REWARD + row] = bitcast<u32>(r);
-            rollout[params.rows * RO_TERMINATED + row] = select(0u, 1u, terminated);
-            rollout[params.rows * RO_TRUNCATED + row] = select(0u, 1u, truncated);
-            rollout[params.rows * RO_EP_RETURN + row] = bitcast<u32>(select(0.0, st.ep_ret, done));
-            rollout[params.rows * RO_EP_LENGTH + row] = select(0u, st.ep_step, done);
-            rollout[params.rows * RO_EPSILON + row] = bitcast<u32>(eps_used);
+            write_row((params.t_base + t) * params.n + i, st.s, trig, ns, trig_ns, a, r, terminated, truncated, st,
+                      eps_used);
         }
         // Same-step auto-reset; the finished episode's counters go to the statistics.
         if (done) {
@@ -122,10 +239,12 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
             st.done_len += st.ep_step;
             st.done_ret += st.ep_ret;
             st.s = acrobot_reset_state(i, st.gstep);
+            trig = acrobot_trig(st.s);
             st.ep_step = 0u;
             st.ep_ret = 0.0;
         } else {
             st.s = ns;
+            trig = trig_ns;
         }
     }
     state[i] = st;

@@ -45,17 +45,18 @@ fn probe_acrobot(@builtin(global_invocation_id) gid: vec3<u32>) {
     let rows = params.rows;
     for (var t = 0u; t < params.k; t += 1u) {
         let a = aux[4u * n + t * n + i];
-        s = acrobot_step_state(s, f32(a) - 1.0);
-        let terminated = acrobot_height(s) > 1.0;
+        s = acrobot_step_state(s, acrobot_trig(s), f32(a) - 1.0);
+        let trig = acrobot_trig(s);
+        let terminated = acrobot_height(trig) > 1.0;
         let row = t * n + i;
         for (var c = 0u; c < 4u; c += 1u) {
             rollout[4u * row + c] = bitcast<u32>(s[c]);
         }
-        acrobot_observe_into_input(s);
+        acrobot_observe_into_input(s, trig);
         for (var c = 0u; c < 6u; c += 1u) {
             rollout[4u * rows + 6u * row + c] = bitcast<u32>(act_a[c >> 2u][c & 3u]);
         }
-        rollout[10u * rows + row] = bitcast<u32>(acrobot_reward(params.reward_kind, s, terminated));
+        rollout[10u * rows + row] = bitcast<u32>(acrobot_reward(params.reward_kind, trig, terminated));
         rollout[11u * rows + row] = select(0u, 1u, terminated);
     }
 }

@@ -34,6 +34,10 @@ pub struct TrainConfig {
     /// Acrobot reward (method.md §4): `gymnasium` (default) or `paper-height`.
     #[serde(default)]
     pub reward: RewardKind,
+    /// TimeLimit: truncate an episode after this many steps (Gymnasium's `max_episode_steps`);
+    /// absent: the env's registered limit (Acrobot-v1 500, LunarLander-v3 1000).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_episode_steps: Option<u32>,
     /// Env arithmetic on the CPU backend: `f32` (the shader's) or `f64` (Gymnasium's).
     #[serde(default = "default_precision")]
     pub precision: String,
@@ -164,6 +168,9 @@ impl TrainConfig {
         if self.num_envs == 0 {
             return Err(invalid("num_envs = 0 must be ≥ 1 (--envs)".into()));
         }
+        if self.max_episode_steps == Some(0) {
+            return Err(invalid("max_episode_steps = 0 must be ≥ 1".into()));
+        }
         if self.total_steps == 0 {
             return Err(invalid("total_steps = 0 must be ≥ 1".into()));
         }
@@ -196,6 +203,7 @@ impl TrainConfig {
         EnvOptions {
             precision: self.precision.parse().unwrap_or_default(),
             acrobot_reward: self.reward,
+            max_episode_steps: self.max_episode_steps,
             ..EnvOptions::default()
         }
     }

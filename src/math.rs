@@ -33,6 +33,14 @@ pub trait Real:
     /// bit-exactness, f32 uses sin x, because rounding π/2 to f32 biases every gravity term by
     /// 4e-8 rad, which the chaotic swing-up amplifies (measured on the reference traces).
     fn cos_minus_half_pi(self) -> Self;
+    /// Acrobot's two gravity terms (cos(θ1 − π/2), cos(θ1 + θ2 − π/2)) given θ2's (sin, cos).
+    /// f64: Gymnasium's own form, bit for bit. f32: sin θ1 and the angle-sum identity
+    /// sin θ1 cos θ2 + cos θ1 sin θ2, so a dynamics stage needs the sines and cosines of θ1 and
+    /// θ2 only (two `sin_cos` instead of three; the shader carries them from the step before).
+    fn gravity_terms(theta1: Self, theta2: Self, sin_t2: Self, cos_t2: Self) -> (Self, Self);
+    /// (cos θ1, cos(θ1 + θ2)) for the height. f64: direct; f32: cos θ1 cos θ2 − sin θ1 sin θ2,
+    /// from the same two `sin_cos` as the observation.
+    fn cos_terms(theta1: Self, theta2: Self) -> (Self, Self);
     fn to_f32(self) -> f32;
     fn to_f64(self) -> f64;
 }
@@ -53,6 +61,17 @@ impl Real for f64 {
     #[inline(always)]
     fn cos_minus_half_pi(self) -> Self {
         f64::cos(self - std::f64::consts::FRAC_PI_2)
+    }
+    #[inline(always)]
+    fn gravity_terms(theta1: f64, theta2: f64, _sin_t2: f64, _cos_t2: f64) -> (f64, f64) {
+        (
+            theta1.cos_minus_half_pi(),
+            (theta1 + theta2).cos_minus_half_pi(),
+        )
+    }
+    #[inline(always)]
+    fn cos_terms(theta1: f64, theta2: f64) -> (f64, f64) {
+        (f64::cos(theta1), f64::cos(theta1 + theta2))
     }
     #[inline(always)]
     fn to_f32(self) -> f32 {
@@ -76,6 +95,17 @@ impl Real for f32 {
     #[inline(always)]
     fn cos_minus_half_pi(self) -> Self {
         sin_cos_f32(self).0
+    }
+    #[inline(always)]
+    fn gravity_terms(theta1: f32, _theta2: f32, sin_t2: f32, cos_t2: f32) -> (f32, f32) {
+        let (sin_t1, cos_t1) = sin_cos_f32(theta1);
+        (sin_t1, sin_t1 * cos_t2 + cos_t1 * sin_t2)
+    }
+    #[inline(always)]
+    fn cos_terms(theta1: f32, theta2: f32) -> (f32, f32) {
+        let (sin_t1, cos_t1) = sin_cos_f32(theta1);
+        let (sin_t2, cos_t2) = sin_cos_f32(theta2);
+        (cos_t1, cos_t1 * cos_t2 - sin_t1 * sin_t2)
     }
     #[inline(always)]
     fn to_f32(self) -> f32 {

@@ -17,7 +17,8 @@ const PHILOX_W1: u32 = 0xBB67_AE85;
 pub enum Purpose {
     /// Environment reset state (Acrobot's 4 uniforms, LunarLander's terrain and force).
     Reset = 1,
-    /// Random actions of the benchmark / random policy.
+    /// Random actions of the benchmark / random policy. Discrete actions share one call per
+    /// four steps ([`Philox::random_action_word`]); continuous ones use (instance, step).
     RandomAction = 2,
     /// The exploration test ξ < ε (Eq. 1, Eq. 8).
     ExploreTest = 3,
@@ -97,6 +98,16 @@ impl Philox {
             .map(u32_to_unit_f32)
     }
 
+    /// The Philox word behind a uniformly random *discrete* action of `instance` at `step`:
+    /// word `step & 3` of the call (instance, step >> 2, RandomAction, 0). One call serves four
+    /// consecutive steps, so the fused WGSL kernel draws once per 4-step block
+    /// (`shaders/fused.wgsl`, `fused_random`) instead of paying ten Philox rounds per step; every
+    /// backend uses this same word, so random actions stay identical across backends.
+    #[inline(always)]
+    pub fn random_action_word(&self, instance: u32, step: u32) -> u32 {
+        self.u32x4(instance, step >> 2, Purpose::RandomAction, 0)[(step & 3) as usize]
+    }
+
     /// A derived generator for a sub-stream (evaluation instances, replay sampling, …), so that
     /// those draws never collide with the training instances' counters.
     pub fn derive(&self, tag: u32) -> Self {
@@ -118,6 +129,17 @@ pub fn box_muller(u1: f32, u2: f32) -> (f32, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn random_action_words_tile_one_call_per_four_steps() {
+        let g = Philox::new(77);
+        for step in [0u32, 1, 2, 3, 4, 401, 4095, u32::MAX] {
+            let block = g.u32x4(9, step / 4, Purpose::RandomAction, 0);
+            assert_eq!(g.random_action_word(9, step), block[(step % 4) as usize]);
+        }
+        // Neighbouring steps take different words (a step's action is not its neighbour's).
+        assert_ne!(g.random_action_word(9, 4), g.random_action_word(9, 5));
+    }
 
     /// Random123 `kat_vectors`, the three philox4x32 10 lines (counter, key → output).
     #[test]

@@ -109,6 +109,19 @@ fn out_of_range_values_name_the_field_and_range() {
             "unknown environment id `CartPole-v1`",
         ),
     ];
+    // A top-level key the shipped file leaves out (the env's own time limit applies).
+    let with_limit = |v: &str| {
+        base.replacen(
+            "env = \"Acrobot-v1\"",
+            &format!("env = \"Acrobot-v1\"\nmax_episode_steps = {v}"),
+            1,
+        )
+    };
+    let e = check(&with_limit("0")).unwrap_err().to_string();
+    assert!(e.contains("max_episode_steps = 0 must be ≥ 1"), "{e}");
+    let c = check(&with_limit("200")).unwrap();
+    assert_eq!(c.env_options().max_episode_steps, Some(200));
+    assert_eq!(check(&base).unwrap().env_options().max_episode_steps, None);
     for (key, value, want) in cases {
         let e = check(&set(&base, key, value)).unwrap_err();
         assert!(matches!(e, ConfigError::Invalid { .. }), "{key}: {e}");

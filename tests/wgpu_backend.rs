@@ -119,6 +119,51 @@ fn truncation_and_auto_reset_match_the_cpu_backend() {
     );
 }
 
+#[test]
+fn random_kernel_resets_at_every_block_phase_match_the_cpu_backend() {
+    let Some(ctx) = gpu() else { return };
+    // A 7-step time limit ends episodes at steps 7, 14, 21, 28, … — every phase of the 4-step
+    // random-action blocks of `fused_random` — and K = 13 splits blocks across dispatches; an
+    // odd N leaves the last invocation's partner lane empty. Row for row the same actions, the
+    // same flags and episode lengths, reset observations bit for bit, states to f32 rounding.
+    let mut cfg = config(999, Policy::Random);
+    cfg.env_options.max_episode_steps = Some(7);
+    let mut g = WgpuBackend::new(ctx, &cfg).unwrap();
+    let mut c = CpuBackend::new(&cfg).unwrap();
+    let mut resets = 0;
+    for call in 0..4 {
+        let rg = g.collect(13).unwrap().clone();
+        let rc = c.collect(13).unwrap().clone();
+        let (differ, obs_err, _) = compare(&rg, &rc);
+        assert_eq!(differ, 0, "call {call}: actions");
+        assert!(obs_err < 1e-4, "call {call}: max |Δobs| = {obs_err:e}");
+        assert_eq!(rg.truncated, rc.truncated, "call {call}: truncated");
+        assert_eq!(rg.terminated, rc.terminated, "call {call}: terminated");
+        assert_eq!(rg.episode_length, rc.episode_length, "call {call}");
+        for row in 0..rg.rows() {
+            if rg.truncated[row] == 1 {
+                resets += 1;
+                // The next row of the instance starts from its reset state: same bits.
+                let next = row + rg.n;
+                if next < rg.rows() {
+                    assert_eq!(
+                        rg.obs[next * 6..next * 6 + 6],
+                        rc.obs[next * 6..next * 6 + 6]
+                    );
+                }
+            }
+        }
+    }
+    assert!(
+        resets >= 999 * 7,
+        "{resets} episode ends in 52 steps of 999 instances"
+    );
+    let sg = g.run_steps(50).unwrap();
+    let sc = c.run_steps(50).unwrap();
+    assert_eq!((sg.steps, sg.episodes), (sc.steps, sc.episodes));
+    assert_eq!(sg.length_sum, sc.length_sum);
+}
+
 fn mlp_parity(strategy: StrategyConfig) {
     let Some(ctx) = gpu() else { return };
     let cfg = config(2048, mlp(strategy));

@@ -11,7 +11,7 @@ use crate::backend::{Backend, BackendConfig, MlpShape, Policy, Rollout};
 use crate::envs::registry::make_cpu_env;
 use crate::envs::{ActionSpace, Actions, EnvId, VecEnv};
 use crate::explore::{uniform_action, Explorer, StrategyConfig};
-use crate::rng::{Philox, Purpose};
+use crate::rng::{u32_to_unit_f32, Philox, Purpose};
 
 pub struct HostActor {
     env: Box<dyn VecEnv>,
@@ -129,10 +129,8 @@ impl HostActor {
         match &mut self.policy {
             PolicyState::Random => {
                 for (i, a) in self.actions.iter_mut().enumerate() {
-                    let u = self
-                        .rng
-                        .uniform4(i as u32, self.step, Purpose::RandomAction, 0)[0];
-                    *a = uniform_action(u, na);
+                    let x = self.rng.random_action_word(i as u32, self.step);
+                    *a = uniform_action(u32_to_unit_f32(x), na);
                 }
                 self.rollout.epsilon[rows.clone()].fill(1.0);
             }

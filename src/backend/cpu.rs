@@ -30,6 +30,8 @@ const MIN_PER_THREAD: usize = 1024;
 struct StepCtx<'a> {
     rng: Philox,
     kind: RewardKind,
+    /// TimeLimit of an episode (`EnvOptions::time_limit`).
+    max_steps: u32,
     gamma: f32,
     net: Option<&'a MlpCpu>,
     /// Env steps taken by all instances before this `collect` (ε-greedy schedule).
@@ -189,7 +191,7 @@ impl Shard {
                 for (b, a) in act.iter_mut().enumerate().take(nb) {
                     let j = c0 + b;
                     let (gi, gs) = ((self.start + j) as u32, self.global_step[j]);
-                    let x = ctx.rng.u32x4(gi, gs, Purpose::RandomAction, 0)[0];
+                    let x = ctx.rng.random_action_word(gi, gs);
                     *a = uniform_action(u32_to_unit_f32(x), NA);
                 }
             }
@@ -227,7 +229,7 @@ impl Shard {
             self.global_step[j] = self.global_step[j].wrapping_add(1);
             self.ep_step[j] += 1;
             self.ep_return[j] += r;
-            let truncated = !terminated && self.ep_step[j] >= acrobot::MAX_EPISODE_STEPS;
+            let truncated = !terminated && self.ep_step[j] >= ctx.max_steps;
             let done = terminated || truncated;
             if let Some(ex) = self.explorer.as_mut() {
                 let td = if vdbe {
@@ -308,6 +310,7 @@ impl CpuBackend {
         if n == 0 {
             bail!(crate::envs::EnvError::ZeroEnvs(0));
         }
+        config.env_options.validate()?;
         if u32::try_from(n).is_err() {
             bail!("--envs {n} is more than the 2^32 instances the RNG counter can name");
         }
@@ -408,6 +411,7 @@ impl CpuBackend {
         let ctx = StepCtx {
             rng: self.rng,
             kind: self.config.env_options.acrobot_reward,
+            max_steps: self.config.env_options.time_limit(EnvId::Acrobot),
             gamma: self.config.gamma,
             net: self.net.as_ref(),
             total_before: self.total_steps,
@@ -490,15 +494,14 @@ impl Generic {
                 }
                 _ => {
                     for i in 0..n {
-                        let u = ctx.rng.uniform4(
-                            i as u32,
-                            self.global_step[i],
-                            Purpose::RandomAction,
-                            0,
-                        );
+                        let gs = self.global_step[i];
                         match space {
-                            ActionSpace::Discrete(na) => self.act_u32[i] = uniform_action(u[0], na),
+                            ActionSpace::Discrete(na) => {
+                                let x = ctx.rng.random_action_word(i as u32, gs);
+                                self.act_u32[i] = uniform_action(u32_to_unit_f32(x), na);
+                            }
                             ActionSpace::Box { dim, low, high } => {
+                                let u = ctx.rng.uniform4(i as u32, gs, Purpose::RandomAction, 0);
                                 let row = &mut self.act_f32[i * dim..(i + 1) * dim];
                                 for (a, &ud) in row.iter_mut().zip(u.iter()) {
                                     *a = low + (high - low) * ud;

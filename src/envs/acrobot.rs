@@ -45,7 +45,8 @@ impl std::str::FromStr for RewardKind {
 
 /// §A.5 "book" dynamics: derivatives of [θ1, θ2, θ̇1, θ̇2] under torque `a`.
 /// The constants are written out as Gymnasium does (m = l = 1, lc = 0.5, I = 1, g = 9.8);
-/// `cos(x − π/2)` is Gymnasium's form in f64 and sin x in f32 (see `Real::cos_minus_half_pi`).
+/// The gravity terms `cos(x − π/2)` are Gymnasium's form in f64 and, in f32, sin θ1 and the
+/// angle-sum identity for θ1 + θ2 (see `Real::gravity_terms`).
 #[inline(always)]
 fn dsdt<R: Real>(s: [R; 4], a: R) -> [R; 4] {
     let [theta1, theta2, dtheta1, dtheta2] = s;
@@ -63,10 +64,11 @@ fn dsdt<R: Real>(s: [R; 4], a: R) -> [R; 4] {
     let d1 =
         m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + R::lit(2.0) * l1 * lc2 * cos_t2) + i1 + i2;
     let d2 = m2 * (lc2 * lc2 + l1 * lc2 * cos_t2) + i2;
-    let phi2 = m2 * lc2 * g * (theta1 + theta2).cos_minus_half_pi();
+    let (grav1, grav12) = R::gravity_terms(theta1, theta2, sin_t2, cos_t2);
+    let phi2 = m2 * lc2 * g * grav12;
     let phi1 = -m2 * l1 * lc2 * dtheta2 * dtheta2 * sin_t2
         - R::lit(2.0) * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin_t2
-        + (m1 * lc1 + m2 * l1) * g * theta1.cos_minus_half_pi()
+        + (m1 * lc1 + m2 * l1) * g * grav1
         + phi2;
     let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * dtheta1 * dtheta1 * sin_t2 - phi2)
         / (m2 * lc2 * lc2 + i2 - d2 * d2 / d1);
@@ -137,7 +139,8 @@ pub fn step_state<R: Real>(s: [R; 4], torque: R) -> [R; 4] {
 /// §A.4 steps 5–6: terminated iff −cos θ1 − cos(θ1 + θ2) > 1.
 #[inline(always)]
 pub fn height<R: Real>(s: [R; 4]) -> R {
-    -s[0].cos() - (s[0] + s[1]).cos()
+    let (c1, c12) = R::cos_terms(s[0], s[1]);
+    -c1 - c12
 }
 
 /// Reward of a step that ended in state `s` (`terminated` from [`height`]).
@@ -151,7 +154,10 @@ pub fn reward<R: Real>(kind: RewardKind, s: [R; 4], terminated: bool) -> R {
                 R::lit(-1.0)
             }
         }
-        RewardKind::PaperHeight => R::lit(-1.0) - s[0].cos() - (s[0] + s[1]).cos(),
+        RewardKind::PaperHeight => {
+            let (c1, c12) = R::cos_terms(s[0], s[1]);
+            R::lit(-1.0) - c1 - c12
+        }
     }
 }
 
@@ -344,6 +350,8 @@ pub struct AcrobotVec {
     n: usize,
     rng: Philox,
     kind: RewardKind,
+    /// TimeLimit (Gymnasium's `max_episode_steps`; Acrobot-v1 registers 500).
+    max_steps: u32,
     state: AcrobotState,
     /// Steps taken by each instance since construction: the RNG step counter.
     global_step: Vec<u32>,
@@ -358,6 +366,12 @@ enum AcrobotState {
 }
 
 impl AcrobotVec {
+    /// The same env with another time limit (≥ 1; `EnvOptions::max_episode_steps`).
+    pub fn with_time_limit(mut self, max_steps: u32) -> Self {
+        self.max_steps = max_steps.max(1);
+        self
+    }
+
     pub fn new(n: usize, seed: u64, precision: Precision, kind: RewardKind) -> Self {
         let state = match precision {
             Precision::F64 => AcrobotState::F64(Soa::new(n)),
@@ -367,6 +381,7 @@ impl AcrobotVec {
             n,
             rng: Philox::new(seed),
             kind,
+            max_steps: MAX_EPISODE_STEPS,
             state,
             global_step: vec![0; n],
             ep_step: vec![0; n],
@@ -438,7 +453,7 @@ impl VecEnv for AcrobotVec {
             self.global_step[i] = self.global_step[i].wrapping_add(1);
             self.ep_step[i] += 1;
             self.ep_return[i] += self.out.reward[i];
-            let truncated = self.out.terminated[i] == 0 && self.ep_step[i] >= MAX_EPISODE_STEPS;
+            let truncated = self.out.terminated[i] == 0 && self.ep_step[i] >= self.max_steps;
             self.out.truncated[i] = truncated as u32;
             let range = i * OBS_DIM..(i + 1) * OBS_DIM;
             if self.out.terminated[i] != 0 || truncated {

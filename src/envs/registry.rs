@@ -107,6 +107,29 @@ pub struct EnvOptions {
     pub precision: Precision,
     pub acrobot_reward: acrobot::RewardKind,
     pub lunar: lunar_lander::LunarOptions,
+    /// TimeLimit: truncate an episode after this many steps (Gymnasium's `max_episode_steps`);
+    /// `None` keeps the env's registered limit (Acrobot-v1 500, LunarLander-v3 1000).
+    pub max_episode_steps: Option<u32>,
+}
+
+impl EnvOptions {
+    /// Reject options no env can run with.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        if self.max_episode_steps == Some(0) {
+            return Err(EnvError::Invalid(
+                "max_episode_steps = 0: an episode needs at least one step".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The time limit of `id` under these options.
+    pub fn time_limit(&self, id: EnvId) -> u32 {
+        self.max_episode_steps.unwrap_or(match id {
+            EnvId::Acrobot => acrobot::MAX_EPISODE_STEPS,
+            EnvId::LunarLander | EnvId::LunarLanderContinuous => self.lunar.max_episode_steps,
+        })
+    }
 }
 
 impl Default for EnvOptions {
@@ -115,6 +138,7 @@ impl Default for EnvOptions {
             precision: Precision::F32,
             acrobot_reward: acrobot::RewardKind::Gymnasium,
             lunar: lunar_lander::LunarOptions::default(),
+            max_episode_steps: None,
         }
     }
 }
@@ -129,19 +153,23 @@ pub fn make_cpu_env(
     if num_envs == 0 {
         return Err(EnvError::ZeroEnvs(0));
     }
+    options.validate()?;
+    let limit = options.time_limit(id);
     Ok(match id {
-        EnvId::Acrobot => Box::new(acrobot::AcrobotVec::new(
-            num_envs,
-            seed,
-            options.precision,
-            options.acrobot_reward,
-        )),
+        EnvId::Acrobot => Box::new(
+            acrobot::AcrobotVec::new(num_envs, seed, options.precision, options.acrobot_reward)
+                .with_time_limit(limit),
+        ),
         EnvId::LunarLander | EnvId::LunarLanderContinuous => {
+            let lunar = lunar_lander::LunarOptions {
+                max_episode_steps: limit,
+                ..options.lunar.clone()
+            };
             Box::new(lunar_lander::LunarLanderVec::new(
                 id == EnvId::LunarLanderContinuous,
                 num_envs,
                 seed,
-                options.lunar.clone(),
+                lunar,
             )?)
         }
     })

@@ -30,6 +30,10 @@ pub const FUSED_STATS: &str = "fused_stats";
 /// Invocations per workgroup of every entry point (`@workgroup_size(64)`).
 pub const WORKGROUP: u32 = 64;
 
+/// Instances per invocation of the random-action fused kernel (`fused_random` in
+/// shaders/fused.wgsl: two independent RK4 chains per invocation); the MLP kernel runs one.
+pub const INSTANCES_PER_INVOCATION_RANDOM: u32 = 1;
+
 /// The WGSL implementation of [`Backend`].
 pub struct WgpuBackend {
     ctx: GpuContext,
@@ -85,6 +89,7 @@ impl WgpuBackend {
         if n == 0 {
             bail!(crate::envs::EnvError::ZeroEnvs(0));
         }
+        config.env_options.validate()?;
         let max_groups = ctx.limits.max_compute_workgroups_per_dimension as usize;
         if n > max_groups * WORKGROUP as usize {
             bail!(
@@ -104,7 +109,7 @@ impl WgpuBackend {
                 RewardKind::Gymnasium => 0,
                 RewardKind::PaperHeight => 1,
             },
-            max_steps: acrobot::MAX_EPISODE_STEPS,
+            max_steps: config.env_options.time_limit(EnvId::Acrobot),
             gamma: config.gamma,
             vdbe_sigma: 1.0,
             ..Params::default()

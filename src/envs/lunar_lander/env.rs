@@ -5,7 +5,7 @@
 //! - every step's two dispersion uniforms(−1, 1): `Purpose::Dispersion` (instance, global step,
 //!   block 0); the hidden reset step uses block 1 of the reset's counter.
 
-use super::consts::{CHUNKS, H, INITIAL_RANDOM, MAX_EPISODE_STEPS, OBS_DIM};
+use super::consts::{CHUNKS, H, INITIAL_RANDOM, OBS_DIM};
 use super::lander::{iterations, post_step, pre_step, Action, Lander, Powers};
 use super::physics::{step_worlds, Model, Terrain, World};
 use super::LunarOptions;
@@ -145,7 +145,7 @@ fn step_chunk(
         m.global_step = m.global_step.wrapping_add(1);
         m.ep_step += 1;
         m.ep_return += r.reward;
-        let truncated = !r.terminated && m.ep_step >= MAX_EPISODE_STEPS;
+        let truncated = !r.terminated && m.ep_step >= opts.max_episode_steps;
         let row = i * OBS_DIM..(i + 1) * OBS_DIM;
         out.final_obs[row.clone()].copy_from_slice(&r.obs);
         out.reward[i] = r.reward as f32;

@@ -25,6 +25,8 @@ pub struct LunarOptions {
     pub enable_wind: bool,
     pub wind_power: f32,
     pub turbulence_power: f32,
+    /// TimeLimit: an episode is truncated after this many steps (Gymnasium registers 1000).
+    pub max_episode_steps: u32,
 }
 
 impl Default for LunarOptions {
@@ -35,6 +37,7 @@ impl Default for LunarOptions {
             enable_wind: false,
             wind_power: 15.0,
             turbulence_power: 1.5,
+            max_episode_steps: consts::MAX_EPISODE_STEPS,
         }
     }
 }
@@ -42,6 +45,9 @@ impl Default for LunarOptions {
 impl LunarOptions {
     /// Reject settings the solver cannot run with.
     pub fn validate(&self) -> Result<(), String> {
+        if self.max_episode_steps == 0 {
+            return Err("max_episode_steps must be at least 1".into());
+        }
         if self.velocity_iterations == 0 {
             return Err("lunar velocity_iterations must be at least 1".into());
         }
