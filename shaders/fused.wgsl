@@ -54,35 +54,41 @@ fn write_row(row: u32, s: vec4<f32>, trig: vec4<f32>, ns: vec4<f32>, trig_ns: ve
 struct RandomLane {
     st: Inst,
     trig: vec4<f32>,
-    t: u32,
+    // gstep after this dispatch's K steps.
+    g_end: u32,
     pending_reset: bool,
-    // First word of `x` that is a step of this iteration (4: none, the iteration was a reset).
-    phase: u32,
+    // The 16-bit halves lo..hi of `x` are this iteration's steps (none when it is a reset; `hi`
+    // drops to 0 when an episode ends, so the later halves wait for the reset).
+    lo: u32,
+    hi: u32,
     x: vec4<u32>,
 }
 
-fn random_lane(i: u32, st: Inst) -> RandomLane {
-    return RandomLane(st, acrobot_trig(st.s), 0u, false, 4u, vec4<u32>(0u));
+fn random_lane(st: Inst) -> RandomLane {
+    return RandomLane(st, acrobot_trig(st.s), st.gstep + params.k, false, 0u, 0u, vec4<u32>(0u));
 }
 
 fn random_lane_busy(lane: RandomLane) -> bool {
-    return lane.t < params.k || lane.pending_reset;
+    return lane.st.gstep != lane.g_end || lane.pending_reset;
 }
 
 // The one Philox call of an iteration: the reset of an instance whose episode ended in the
 // previous iteration (applied here; the counter is the step after the episode end, as in the
-// per-step loop), else the random-action block (i, g >> 2) of its current step g.
+// per-step loop), else the random-action block (i, g >> 3) of its current step g, whose halves
+// g & 7 .. 7 it steps (fewer if the dispatch ends first).
 fn random_draw(i: u32, lane: ptr<function, RandomLane>) {
     let g = (*lane).st.gstep;
     let reset = (*lane).pending_reset;
     let counter = select(
-        vec4<u32>(i, g >> 2u, PURPOSE_RANDOM_ACTION, 0u),
+        vec4<u32>(i, g >> 3u, PURPOSE_RANDOM_ACTION, 0u),
         vec4<u32>(i, g, PURPOSE_RESET, 0u),
         reset,
     );
     let x = philox4x32_10(counter, vec2<u32>(params.key0, params.key1));
     (*lane).x = x;
-    (*lane).phase = select(g & 3u, 4u, reset);
+    let lo = g & 7u;
+    (*lane).lo = lo;
+    (*lane).hi = select(min(8u, lo + ((*lane).g_end - g)), 0u, reset);
     if (reset) {
         (*lane).st.s = acrobot_reset_from_words(x);
         (*lane).trig = acrobot_trig((*lane).st.s);
@@ -92,28 +98,30 @@ fn random_draw(i: u32, lane: ptr<function, RandomLane>) {
     }
 }
 
-// Word `w` of the drawn block as one env step, if it is a step of this iteration (w ≥ phase),
-// the instance has steps left and its episode has not ended in an earlier word.
+// Half `w` of the drawn block as one env step, if it is one of this iteration's steps; the
+// action is ⌊h·n / 2^16⌋ of the half h (`Philox::random_discrete_action`).
 fn random_substep(i: u32, lane: ptr<function, RandomLane>, w: u32) {
-    if (w < (*lane).phase || (*lane).t >= params.k || (*lane).pending_reset) {
+    if (w < (*lane).lo || w >= (*lane).hi) {
         return;
     }
-    let a = explore_uniform_action(u32_to_unit_f32((*lane).x[w]), params.n_actions);
+    let h = ((*lane).x[w >> 1u] >> (16u * (w & 1u))) & 0xFFFFu;
+    let a = (h * params.n_actions) >> 16u;
     // Env step (envs.md §A.4), reward, counters, time limit — as in `fused_main`.
     let s = (*lane).st.s;
     let ns = acrobot_step_state(s, (*lane).trig, f32(a) - 1.0);
     let trig_ns = acrobot_trig(ns);
     let terminated = acrobot_height(trig_ns) > 1.0;
     let r = acrobot_reward(REWARD_KIND, trig_ns, terminated);
+    // This step's index in the dispatch (the rollout row block).
+    let t = params.k - ((*lane).g_end - (*lane).st.gstep);
     (*lane).st.gstep += 1u;
     (*lane).st.ep_step += 1u;
     (*lane).st.ep_ret += r;
     let truncated = !terminated && (*lane).st.ep_step >= params.max_steps;
     if (RECORD == 1u) {
-        write_row((params.t_base + (*lane).t) * params.n + i, s, (*lane).trig, ns, trig_ns, a, r, terminated,
+        write_row((params.t_base + t) * params.n + i, s, (*lane).trig, ns, trig_ns, a, r, terminated,
                   truncated, (*lane).st, 1.0);
     }
-    (*lane).t += 1u;
     (*lane).st.s = ns;
     (*lane).trig = trig_ns;
     if (terminated || truncated) {
@@ -121,34 +129,37 @@ fn random_substep(i: u32, lane: ptr<function, RandomLane>, w: u32) {
         (*lane).st.done_len += (*lane).st.ep_step;
         (*lane).st.done_ret += (*lane).st.ep_ret;
         (*lane).pending_reset = true;
+        (*lane).hi = 0u;
     }
 }
 
-// Uniform random actions (MODE 0): each invocation runs instances 2j and 2j + 1 side by side,
-// each for its K steps, in iterations of exactly one Philox call per instance (`random_draw`):
-// the call either resets an instance whose episode ended in the previous iteration, or gives
-// the random-action block (i, g >> 2) — word g & 3 is step g's action
-// (`Philox::random_action_word`) — and the instance takes the steps from g to the end of that
-// block, stopping early at an episode end or at step K.
+// Uniform random actions (MODE 0): the K steps of instance i in iterations of exactly one
+// Philox call (`random_draw`): the call either resets an instance whose episode ended in the
+// previous iteration, or gives the random-action block (i, g >> 3) — its 16-bit half g & 7 is
+// step g's action (`Philox::random_discrete_action`) — and the instance takes the steps from g
+// to the end of that block, stopping early at an episode end or at step K.
 // Why this shape: llvmpipe runs 8 invocations per SIMD register and executes every branch
-// under a mask, so a per-step loop pays ten Philox rounds per step for the action and ten more
-// for the rarely taken reset; and one instance's RK4 step is a chain of dependent operations,
-// so two independent instances per invocation, interleaved word by word, keep the FMA units
-// busy. Step for step the transitions, actions, resets and counters are those of
-// `Shard::chunk_step` in src/backend/cpu.rs: a reset keeps the counter of the step after the
-// episode end and is computed before the instance's next step (design.md §Data flow).
+// under a mask, so a per-step loop paid ten Philox rounds per step for the action and ten more
+// for the rarely taken reset (BENCHMARKS.md has the figures). Step for step the transitions,
+// actions, resets and counters are those of `Shard::chunk_step` in src/backend/cpu.rs: a reset
+// keeps the counter of the step after the episode end and is computed before the instance's
+// next step (design.md §Data flow).
 fn fused_random(i: u32) {
-    var lane = random_lane(i, load_inst(i));
+    var lane = random_lane(load_inst(i));
     loop {
         if (!random_lane_busy(lane)) {
             break;
         }
         random_draw(i, &lane);
-        // Word by word, unrolled (constant word indices, no loop mask).
+        // Half by half, unrolled (constant word indices and shifts, no loop mask).
         random_substep(i, &lane, 0u);
         random_substep(i, &lane, 1u);
         random_substep(i, &lane, 2u);
         random_substep(i, &lane, 3u);
+        random_substep(i, &lane, 4u);
+        random_substep(i, &lane, 5u);
+        random_substep(i, &lane, 6u);
+        random_substep(i, &lane, 7u);
     }
     state[i] = lane.st;
 }
@@ -166,16 +177,12 @@ fn load_inst(i: u32) -> Inst {
 
 @compute @workgroup_size(64)
 fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    // MODE 0: two instances per invocation (`fused_random`, `INSTANCES_PER_INVOCATION_RANDOM`
-    // in src/backend/wgpu/gpu.rs).
-    if (MODE == 0u) {
-        if (gid.x < params.n) {
-            fused_random(gid.x);
-        }
-        return;
-    }
     let i = gid.x;
     if (i >= params.n) {
+        return;
+    }
+    if (MODE == 0u) {
+        fused_random(i);
         return;
     }
     var st = load_inst(i);

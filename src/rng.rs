@@ -18,7 +18,7 @@ pub enum Purpose {
     /// Environment reset state (Acrobot's 4 uniforms, LunarLander's terrain and force).
     Reset = 1,
     /// Random actions of the benchmark / random policy. Discrete actions share one call per
-    /// four steps ([`Philox::random_action_word`]); continuous ones use (instance, step).
+    /// eight steps ([`Philox::random_discrete_action`]); continuous ones use (instance, step).
     RandomAction = 2,
     /// The exploration test ξ < ε (Eq. 1, Eq. 8).
     ExploreTest = 3,
@@ -98,14 +98,17 @@ impl Philox {
             .map(u32_to_unit_f32)
     }
 
-    /// The Philox word behind a uniformly random *discrete* action of `instance` at `step`:
-    /// word `step & 3` of the call (instance, step >> 2, RandomAction, 0). One call serves four
-    /// consecutive steps, so the fused WGSL kernel draws once per 4-step block
-    /// (`shaders/fused.wgsl`, `fused_random`) instead of paying ten Philox rounds per step; every
-    /// backend uses this same word, so random actions stay identical across backends.
+    /// A uniformly random *discrete* action in 0..n of `instance` at `step`: the 16-bit half
+    /// `step & 1` of word `(step >> 1) & 3` of the call (instance, step >> 3, RandomAction, 0),
+    /// mapped as ⌊h·n / 2^16⌋ (n ≤ 2^16; each action's probability is within 2^-16 of 1/n).
+    /// One call serves eight consecutive steps, so the fused WGSL kernel draws once per 8-step
+    /// block (`shaders/fused.wgsl`, `fused_random`) instead of paying ten Philox rounds per step;
+    /// every backend uses this mapping, so random actions stay identical across backends.
     #[inline(always)]
-    pub fn random_action_word(&self, instance: u32, step: u32) -> u32 {
-        self.u32x4(instance, step >> 2, Purpose::RandomAction, 0)[(step & 3) as usize]
+    pub fn random_discrete_action(&self, instance: u32, step: u32, n: u32) -> u32 {
+        let x = self.u32x4(instance, step >> 3, Purpose::RandomAction, 0);
+        let h = (x[((step >> 1) & 3) as usize] >> (16 * (step & 1))) & 0xFFFF;
+        (h * n) >> 16
     }
 
     /// A derived generator for a sub-stream (evaluation instances, replay sampling, …), so that
@@ -131,14 +134,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn random_action_words_tile_one_call_per_four_steps() {
+    fn random_discrete_actions_tile_one_call_per_eight_steps() {
         let g = Philox::new(77);
-        for step in [0u32, 1, 2, 3, 4, 401, 4095, u32::MAX] {
-            let block = g.u32x4(9, step / 4, Purpose::RandomAction, 0);
-            assert_eq!(g.random_action_word(9, step), block[(step % 4) as usize]);
+        for step in [0u32, 1, 2, 3, 4, 7, 8, 401, 4095, u32::MAX] {
+            let block = g.u32x4(9, step / 8, Purpose::RandomAction, 0);
+            let half = (block[((step % 8) / 2) as usize] >> (16 * (step % 2))) & 0xFFFF;
+            assert_eq!(g.random_discrete_action(9, step, 3), half * 3 / 65536);
         }
-        // Neighbouring steps take different words (a step's action is not its neighbour's).
-        assert_ne!(g.random_action_word(9, 4), g.random_action_word(9, 5));
+        // All actions occur, with frequencies near 1/n (20 000 draws, 4 actions: ±3 %).
+        let mut count = [0u32; 4];
+        for step in 0..20_000 {
+            let a = g.random_discrete_action(5, step, 4);
+            count[a as usize] += 1;
+        }
+        for c in count {
+            assert!((4850..=5150).contains(&c), "{count:?}");
+        }
     }
 
     /// Random123 `kat_vectors`, the three philox4x32 10 lines (counter, key → output).

@@ -122,7 +122,7 @@ fn truncation_and_auto_reset_match_the_cpu_backend() {
 #[test]
 fn random_kernel_resets_at_every_block_phase_match_the_cpu_backend() {
     let Some(ctx) = gpu() else { return };
-    // A 7-step time limit ends episodes at steps 7, 14, 21, 28, … — every phase of the 4-step
+    // A 7-step time limit ends episodes at steps 7, 14, 21, 28, … — every phase of the 8-step
     // random-action blocks of `fused_random` — and K = 13 splits blocks across dispatches; an
     // odd N leaves the last invocation's partner lane empty. Row for row the same actions, the
     // same flags and episode lengths, reset observations bit for bit, states to f32 rounding.

@@ -10,8 +10,8 @@ use super::nets::HostMlp;
 use crate::backend::{Backend, BackendConfig, MlpShape, Policy, Rollout};
 use crate::envs::registry::make_cpu_env;
 use crate::envs::{ActionSpace, Actions, EnvId, VecEnv};
-use crate::explore::{uniform_action, Explorer, StrategyConfig};
-use crate::rng::{u32_to_unit_f32, Philox, Purpose};
+use crate::explore::{Explorer, StrategyConfig};
+use crate::rng::{Philox, Purpose};
 
 pub struct HostActor {
     env: Box<dyn VecEnv>,
@@ -129,8 +129,9 @@ impl HostActor {
         match &mut self.policy {
             PolicyState::Random => {
                 for (i, a) in self.actions.iter_mut().enumerate() {
-                    let x = self.rng.random_action_word(i as u32, self.step);
-                    *a = uniform_action(u32_to_unit_f32(x), na);
+                    *a = self
+                        .rng
+                        .random_discrete_action(i as u32, self.step, na as u32);
                 }
                 self.rollout.epsilon[rows.clone()].fill(1.0);
             }

@@ -16,8 +16,8 @@ use super::{Backend, BackendConfig, Policy, Rollout, StepStats};
 use crate::envs::acrobot::{self, RewardKind};
 use crate::envs::registry::make_cpu_env;
 use crate::envs::{ActionSpace, Actions, EnvId, Precision, VecEnv};
-use crate::explore::{uniform_action, Explorer, StrategyConfig};
-use crate::rng::{u32_to_unit_f32, Philox, Purpose};
+use crate::explore::{Explorer, StrategyConfig};
+use crate::rng::{Philox, Purpose};
 use anyhow::{bail, Context};
 
 /// Instances per chunk of the fused loop: the chunk's state, activations and Q-values stay in L1.
@@ -191,8 +191,7 @@ impl Shard {
                 for (b, a) in act.iter_mut().enumerate().take(nb) {
                     let j = c0 + b;
                     let (gi, gs) = ((self.start + j) as u32, self.global_step[j]);
-                    let x = ctx.rng.random_action_word(gi, gs);
-                    *a = uniform_action(u32_to_unit_f32(x), NA);
+                    *a = ctx.rng.random_discrete_action(gi, gs, NA as u32);
                 }
             }
         }
@@ -497,8 +496,8 @@ impl Generic {
                         let gs = self.global_step[i];
                         match space {
                             ActionSpace::Discrete(na) => {
-                                let x = ctx.rng.random_action_word(i as u32, gs);
-                                self.act_u32[i] = uniform_action(u32_to_unit_f32(x), na);
+                                self.act_u32[i] =
+                                    ctx.rng.random_discrete_action(i as u32, gs, na as u32);
                             }
                             ActionSpace::Box { dim, low, high } => {
                                 let u = ctx.rng.uniform4(i as u32, gs, Purpose::RandomAction, 0);

@@ -3,7 +3,7 @@
 
 use super::device::{DeviceError, GpuContext};
 use super::layout::{Inst, Params, Program, ROLLOUT_WORDS};
-use super::{INSTANCES_PER_INVOCATION_RANDOM, WORKGROUP};
+use super::WORKGROUP;
 use crate::backend::Rollout;
 use ::wgpu::util::DeviceExt;
 
@@ -214,13 +214,7 @@ impl Buffers {
             });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &self.bind_group, &[]);
-            let per = if p.mode == 0 {
-                INSTANCES_PER_INVOCATION_RANDOM
-            } else {
-                1
-            };
-            let invocations = (self.n as u32).div_ceil(per);
-            pass.dispatch_workgroups(invocations.div_ceil(WORKGROUP), 1, 1);
+            pass.dispatch_workgroups((self.n as u32).div_ceil(WORKGROUP), 1, 1);
         }
         Ok(enc)
     }

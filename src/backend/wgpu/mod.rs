@@ -30,10 +30,6 @@ pub const FUSED_STATS: &str = "fused_stats";
 /// Invocations per workgroup of every entry point (`@workgroup_size(64)`).
 pub const WORKGROUP: u32 = 64;
 
-/// Instances per invocation of the random-action fused kernel (`fused_random` in
-/// shaders/fused.wgsl: two independent RK4 chains per invocation); the MLP kernel runs one.
-pub const INSTANCES_PER_INVOCATION_RANDOM: u32 = 1;
-
 /// The WGSL implementation of [`Backend`].
 pub struct WgpuBackend {
     ctx: GpuContext,
