@@ -14,11 +14,13 @@ fn sin_cos_f32(x: f32) -> vec2<f32> {
     // Cephes sinf / cosf minimax polynomials on [−π/4, π/4].
     let s = r + r * z * (-1.6666655e-1f + z * (8.332161e-3f + z * -1.9515296e-4f));
     let c = 1.0 - 0.5 * z + z * z * (4.1666646e-2f + z * (-1.3887316e-3f + z * 2.4433157e-5f));
-    let qi = i32(q);
-    let swap = (qi & 1) != 0;
-    var sn = select(s, c, swap);
-    var cs = select(c, s, swap);
-    sn = select(sn, -sn, (qi & 2) != 0);
-    cs = select(cs, -cs, ((qi + 1) & 2) != 0);
-    return vec2<f32>(sn, cs);
+    // Quadrant q mod 4: swap sin and cos on odd q, flip sin's sign when bit 1 of q is set and
+    // cos's when bit 1 of q + 1 is: the flips XOR the sign bit (the same bits as negation).
+    let qi = u32(i32(q));
+    let swap = (qi & 1u) != 0u;
+    let sn = select(s, c, swap);
+    let cs = select(c, s, swap);
+    let sign_s = (qi & 2u) << 30u;
+    let sign_c = ((qi + 1u) & 2u) << 30u;
+    return vec2<f32>(bitcast<f32>(bitcast<u32>(sn) ^ sign_s), bitcast<f32>(bitcast<u32>(cs) ^ sign_c));
 }

@@ -127,16 +127,17 @@ pub fn sin_cos_f32(x: f32) -> (f32, f32) {
     // Cephes sinf / cosf minimax polynomials on [−π/4, π/4].
     let s = r + r * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
     let c = 1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
-    let qi = q as i32;
+    // Quadrant q mod 4: swap sin and cos on odd q, flip sin's sign when bit 1 of q is set and
+    // cos's when bit 1 of q + 1 is: the flips XOR the sign bit (the same bits as negation).
+    let qi = q as i32 as u32;
     let swap = (qi & 1) != 0;
     let (sn, cs) = if swap { (c, s) } else { (s, c) };
-    let sn = if (qi & 2) != 0 { -sn } else { sn };
-    let cs = if (qi.wrapping_add(1) & 2) != 0 {
-        -cs
-    } else {
-        cs
-    };
-    (sn, cs)
+    let sign_s = (qi & 2) << 30;
+    let sign_c = (qi.wrapping_add(1) & 2) << 30;
+    (
+        f32::from_bits(sn.to_bits() ^ sign_s),
+        f32::from_bits(cs.to_bits() ^ sign_c),
+    )
 }
 
 #[cfg(test)]
