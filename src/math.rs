@@ -41,6 +41,9 @@ pub trait Real:
     /// (cos θ1, cos(θ1 + θ2)) for the height. f64: direct; f32: cos θ1 cos θ2 − sin θ1 sin θ2,
     /// from the same two `sin_cos` as the observation.
     fn cos_terms(theta1: Self, theta2: Self) -> (Self, Self);
+    /// x / d as Acrobot's dynamics divide by d1: f64 divides (Gymnasium, bit for bit); f32
+    /// multiplies by `inv_d` = 1/d, computed once per stage (two divisions of four saved).
+    fn div_by(x: Self, d: Self, inv_d: Self) -> Self;
     fn to_f32(self) -> f32;
     fn to_f64(self) -> f64;
 }
@@ -72,6 +75,10 @@ impl Real for f64 {
     #[inline(always)]
     fn cos_terms(theta1: f64, theta2: f64) -> (f64, f64) {
         (f64::cos(theta1), f64::cos(theta1 + theta2))
+    }
+    #[inline(always)]
+    fn div_by(x: f64, d: f64, _inv_d: f64) -> f64 {
+        x / d
     }
     #[inline(always)]
     fn to_f32(self) -> f32 {
@@ -106,6 +113,10 @@ impl Real for f32 {
         let (sin_t1, cos_t1) = sin_cos_f32(theta1);
         let (sin_t2, cos_t2) = sin_cos_f32(theta2);
         (cos_t1, cos_t1 * cos_t2 - sin_t1 * sin_t2)
+    }
+    #[inline(always)]
+    fn div_by(x: f32, _d: f32, inv_d: f32) -> f32 {
+        x * inv_d
     }
     #[inline(always)]
     fn to_f32(self) -> f32 {

@@ -70,9 +70,12 @@ fn dsdt<R: Real>(s: [R; 4], a: R) -> [R; 4] {
         - R::lit(2.0) * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin_t2
         + (m1 * lc1 + m2 * l1) * g * grav1
         + phi2;
-    let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * dtheta1 * dtheta1 * sin_t2 - phi2)
-        / (m2 * lc2 * lc2 + i2 - d2 * d2 / d1);
-    let ddtheta1 = -(d2 * ddtheta2 + phi1) / d1;
+    // The divisions by d1 (`Real::div_by`: f64 divides, f32 multiplies by 1/d1).
+    let inv_d1 = R::lit(1.0) / d1;
+    let ddtheta2 =
+        (a + R::div_by(d2, d1, inv_d1) * phi1 - m2 * l1 * lc2 * dtheta1 * dtheta1 * sin_t2 - phi2)
+            / (m2 * lc2 * lc2 + i2 - R::div_by(d2 * d2, d1, inv_d1));
+    let ddtheta1 = R::div_by(-(d2 * ddtheta2 + phi1), d1, inv_d1);
     [dtheta1, dtheta2, ddtheta1, ddtheta2]
 }
 
