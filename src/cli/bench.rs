@@ -119,11 +119,10 @@ pub fn median(xs: &[f64]) -> f64 {
 }
 
 /// Random actions for the env-only CPU `VecEnv` bench, from Philox with the bench's own derived
-/// key (the fused backends' `Policy::Random` draws one (instance, step, RandomAction) call per
-/// step instead, identically on CPU and WGSL; this stream is cheaper). Discrete: one call of
-/// (instance, t / 8, RandomAction) gives 8 actions as 16-bit fractions ⌊h·n / 2^16⌋ (bias
-/// < 2^-16), refilled every 8 steps, so the generator does not dominate the env's own cost.
-/// Continuous: one call per instance and 2 steps (4 uniforms).
+/// key. Discrete: the mapping of [`Philox::random_discrete_action`] (one call of (instance, t / 8,
+/// RandomAction) gives 8 actions as 16-bit fractions ⌊h·n / 2^16⌋), with the call's words kept
+/// for its 8 steps, so the generator does not dominate the env's own cost. Continuous: one call
+/// per instance and 2 steps (4 uniforms).
 struct RandomActions {
     rng: Philox,
     space: ActionSpace,
