@@ -1,7 +1,7 @@
 // The fused act-and-step kernel (design.md §Data flow): one invocation per instance runs K steps
 // of obs → MLP → strategy → env step → exploration update → rollout row → auto-reset, with the
 // instance's state read once and written once. Same sequence as `Shard::chunk_step` in
-// src/backend/cpu.rs.
+// src/backend/cpu.rs; with random actions (MODE 0) the same steps run as `fused_random`.
 
 // Pipeline constants (one pipeline per combination): LLVM drops the code of the other modes,
 // which a SIMD-per-lane driver such as llvmpipe would otherwise execute under a mask.
@@ -50,7 +50,7 @@ fn write_row(row: u32, s: vec4<f32>, trig: vec4<f32>, ns: vec4<f32>, trig_ns: ve
 }
 
 // One instance of the random-action loop (`fused_random`): its state, the trigonometry of its
-// current env state, its steps taken in this dispatch, and the Philox words of this iteration.
+// current env state, the step count at which its dispatch ends, and this iteration's Philox words.
 struct RandomLane {
     st: Inst,
     trig: vec4<f32>,
