@@ -50,6 +50,8 @@ for backend in wgpu cpu; do
     for policy in random mlp; do
         for n in 1024 4096 65536; do
             for k in 1 32 128; do
+                # The CPU env-only bench is the VecEnv loop: it has no K, one row per N.
+                [[ $backend == cpu && $policy == random && $k != 1 ]] && continue
                 run "$backend" "$policy" "$n" "$k"
             done
         done
