@@ -102,6 +102,23 @@ fn acrobot_reward(kind: u32, trig: vec4<f32>, terminated: bool) -> f32 {
     return -1.0 - trig.y - c12;
 }
 
+// One env step from state `s` (with its `trig`) under `torque` (envs.md §A.4–A.6), in the order
+// of `physics_pass_body` / `Shard::chunk_step`: the next state and its trig, termination, then
+// the reward of `kind`. Counters and the time limit are the callers'.
+struct Transition {
+    ns: vec4<f32>,
+    trig_ns: vec4<f32>,
+    r: f32,
+    terminated: bool,
+}
+
+fn acrobot_transition(kind: u32, s: vec4<f32>, trig: vec4<f32>, torque: f32) -> Transition {
+    let ns = acrobot_step_state(s, trig, torque);
+    let trig_ns = acrobot_trig(ns);
+    let terminated = acrobot_height(trig_ns) > 1.0;
+    return Transition(ns, trig_ns, acrobot_reward(kind, trig_ns, terminated), terminated);
+}
+
 // §A.2 observation [cos θ1, sin θ1, cos θ2, sin θ2, θ̇1, θ̇2] into act_a[0..6].
 fn acrobot_observe_into_input(s: vec4<f32>, trig: vec4<f32>) {
     act_a[0] = vec4<f32>(trig.y, trig.x, trig.w, trig.z);

@@ -106,25 +106,21 @@ fn random_substep(i: u32, lane: ptr<function, RandomLane>, w: u32) {
     }
     let h = ((*lane).x[w >> 1u] >> (16u * (w & 1u))) & 0xFFFFu;
     let a = (h * params.n_actions) >> 16u;
-    // Env step (envs.md §A.4), reward, counters, time limit — as in `fused_main`.
-    let s = (*lane).st.s;
-    let ns = acrobot_step_state(s, (*lane).trig, f32(a) - 1.0);
-    let trig_ns = acrobot_trig(ns);
-    let terminated = acrobot_height(trig_ns) > 1.0;
-    let r = acrobot_reward(REWARD_KIND, trig_ns, terminated);
-    // This step's index in the dispatch (the rollout row block).
+    // This step's index in the dispatch (the rollout row block), before the counters advance.
     let t = params.k - ((*lane).g_end - (*lane).st.gstep);
+    let s = (*lane).st.s;
+    let e = acrobot_transition(REWARD_KIND, s, (*lane).trig, f32(a) - 1.0);
     (*lane).st.gstep += 1u;
     (*lane).st.ep_step += 1u;
-    (*lane).st.ep_ret += r;
-    let truncated = !terminated && (*lane).st.ep_step >= params.max_steps;
+    (*lane).st.ep_ret += e.r;
+    let truncated = !e.terminated && (*lane).st.ep_step >= params.max_steps;
     if (RECORD == 1u) {
-        write_row((params.t_base + t) * params.n + i, s, (*lane).trig, ns, trig_ns, a, r, terminated,
+        write_row((params.t_base + t) * params.n + i, s, (*lane).trig, e.ns, e.trig_ns, a, e.r, e.terminated,
                   truncated, (*lane).st, 1.0);
     }
-    (*lane).st.s = ns;
-    (*lane).trig = trig_ns;
-    if (terminated || truncated) {
+    (*lane).st.s = e.ns;
+    (*lane).trig = e.trig_ns;
+    if (e.terminated || truncated) {
         (*lane).st.done_count += 1u;
         (*lane).st.done_len += (*lane).st.ep_step;
         (*lane).st.done_ret += (*lane).st.ep_ret;
@@ -201,10 +197,12 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let a = explore_select(STRATEGY, st.eps, xi, u, n_act);
         let q_taken = q_cur[a];
         // Env step (envs.md §A.4), reward, counters, time limit.
-        let ns = acrobot_step_state(st.s, trig, f32(a) - 1.0);
-        let trig_ns = acrobot_trig(ns);
-        let terminated = acrobot_height(trig_ns) > 1.0;
-        let r = acrobot_reward(REWARD_KIND, trig_ns, terminated);
+        let s = st.s;
+        let e = acrobot_transition(REWARD_KIND, s, trig, f32(a) - 1.0);
+        let ns = e.ns;
+        let trig_ns = e.trig_ns;
+        let r = e.r;
+        let terminated = e.terminated;
         st.gstep += 1u;
         st.ep_step += 1u;
         st.ep_ret += r;
@@ -237,7 +235,7 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
             default: {}
         }
         if (RECORD == 1u) {
-            write_row((params.t_base + t) * params.n + i, st.s, trig, ns, trig_ns, a, r, terminated, truncated, st,
+            write_row((params.t_base + t) * params.n + i, s, trig, ns, trig_ns, a, r, terminated, truncated, st,
                       eps_used);
         }
         // Same-step auto-reset; the finished episode's counters go to the statistics.

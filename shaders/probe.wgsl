@@ -43,11 +43,14 @@ fn probe_acrobot(@builtin(global_invocation_id) gid: vec3<u32>) {
     var s = vec4<f32>(bitcast<f32>(aux[4u * i]), bitcast<f32>(aux[4u * i + 1u]),
                       bitcast<f32>(aux[4u * i + 2u]), bitcast<f32>(aux[4u * i + 3u]));
     let rows = params.rows;
+    // The trig of `s`, carried from step to step as the fused kernel does.
+    var trig = acrobot_trig(s);
     for (var t = 0u; t < params.k; t += 1u) {
         let a = aux[4u * n + t * n + i];
-        s = acrobot_step_state(s, acrobot_trig(s), f32(a) - 1.0);
-        let trig = acrobot_trig(s);
-        let terminated = acrobot_height(trig) > 1.0;
+        let e = acrobot_transition(params.reward_kind, s, trig, f32(a) - 1.0);
+        s = e.ns;
+        trig = e.trig_ns;
+        let terminated = e.terminated;
         let row = t * n + i;
         for (var c = 0u; c < 4u; c += 1u) {
             rollout[4u * row + c] = bitcast<u32>(s[c]);
@@ -56,7 +59,7 @@ fn probe_acrobot(@builtin(global_invocation_id) gid: vec3<u32>) {
         for (var c = 0u; c < 6u; c += 1u) {
             rollout[4u * rows + 6u * row + c] = bitcast<u32>(act_a[c >> 2u][c & 3u]);
         }
-        rollout[10u * rows + row] = bitcast<u32>(acrobot_reward(params.reward_kind, trig, terminated));
+        rollout[10u * rows + row] = bitcast<u32>(e.r);
         rollout[11u * rows + row] = select(0u, 1u, terminated);
     }
 }
