@@ -191,8 +191,10 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // obs → MLP → strategy (Eq. 1, 2, 8); MODE 0 (random actions) is `fused_random`.
         acrobot_observe_into_input(st.s, trig);
         // @mlp-forward
-        let xi = u32_to_unit_f32(rng_u32x4(i, st.gstep, PURPOSE_EXPLORE_TEST, 0u).x);
-        let u = u32_to_unit_f32(rng_u32x4(i, st.gstep, PURPOSE_EXPLORE_SAMPLE, 0u).x);
+        // ξ and u from one Philox call (`Philox::explore_uniforms`).
+        let xu = rng_u32x4(i, st.gstep, PURPOSE_EXPLORE_TEST, 0u);
+        let xi = u32_to_unit_f32(xu.x);
+        let u = u32_to_unit_f32(xu.y);
         let eps_used = st.eps;
         let a = explore_select(STRATEGY, st.eps, xi, u, n_act);
         let q_taken = q_cur[a];

@@ -9,8 +9,8 @@ const PHILOX_W1: u32 = 0xBB67AE85u;
 
 const PURPOSE_RESET: u32 = 1u;
 const PURPOSE_RANDOM_ACTION: u32 = 2u;
+// ξ (word 0) and u (word 1) of a step's exploring action.
 const PURPOSE_EXPLORE_TEST: u32 = 3u;
-const PURPOSE_EXPLORE_SAMPLE: u32 = 4u;
 
 // (hi, lo) of the 64-bit product a·b.
 fn mul_hi_lo(a: u32, b: u32) -> vec2<u32> {

@@ -20,9 +20,11 @@ pub enum Purpose {
     /// Random actions of the benchmark / random policy. Discrete actions share one call per
     /// eight steps ([`Philox::random_discrete_action`]); continuous ones use (instance, step).
     RandomAction = 2,
-    /// The exploration test ξ < ε (Eq. 1, Eq. 8).
+    /// The exploration draws of one step ([`Philox::explore_uniforms`]): word 0 is ξ of the
+    /// test ξ < ε (Eq. 1, Eq. 8), word 1 the u of the categorical draw of Softmax sampling
+    /// (Eq. 2) or of a uniform random action.
     ExploreTest = 3,
-    /// The categorical draw of Softmax sampling (Eq. 2) or a uniform random action.
+    /// Reserved: no backend draws it any more (ξ and u share one `ExploreTest` call).
     ExploreSample = 4,
     /// LunarLander engine dispersion (envs.md §B.5 step 4).
     Dispersion = 5,
@@ -109,6 +111,14 @@ impl Philox {
         let x = self.u32x4(instance, step >> 3, Purpose::RandomAction, 0);
         let h = (x[((step >> 1) & 3) as usize] >> (16 * (step & 1))) & 0xFFFF;
         (h * n) >> 16
+    }
+
+    /// (ξ, u) of an exploring action of `instance` at `step`: words 0 and 1 of one call
+    /// (instance, step, ExploreTest, 0), so a step costs one Philox call (every backend, WGSL too).
+    #[inline(always)]
+    pub fn explore_uniforms(&self, instance: u32, step: u32) -> (f32, f32) {
+        let x = self.u32x4(instance, step, Purpose::ExploreTest, 0);
+        (u32_to_unit_f32(x[0]), u32_to_unit_f32(x[1]))
     }
 
     /// A derived generator for a sub-stream (evaluation instances, replay sampling, …), so that

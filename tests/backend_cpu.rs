@@ -126,8 +126,8 @@ fn check_decisions(strategy: StrategyConfig, k: usize, calls: usize) {
             total += n as u64;
             for i in 0..n {
                 let row = t * n + i;
-                let xi = rng.uniform4(i as u32, step_of[i], Purpose::ExploreTest, 0)[0];
-                let u = rng.uniform4(i as u32, step_of[i], Purpose::ExploreSample, 0)[0];
+                // ξ and u: words 0 and 1 of one (instance, step, ExploreTest) call.
+                let [xi, u, _, _] = rng.uniform4(i as u32, step_of[i], Purpose::ExploreTest, 0);
                 assert_eq!(r.epsilon[row], ex.epsilon[i], "ε in force, row {row}");
                 let a = ex.select_one(i, &q[i * 3..i * 3 + 3], xi, u);
                 assert_eq!(

@@ -139,9 +139,7 @@ impl HostActor {
                 mlp.forward(&self.rollout.obs[obs_rows.clone()], n, &mut self.q);
                 for (i, a) in self.actions.iter_mut().enumerate() {
                     // One Philox call per instance and step: ξ for the ε test, u for the draw.
-                    let [xi, u, _, _] =
-                        self.rng
-                            .uniform4(i as u32, self.step, Purpose::ExploreTest, 0);
+                    let (xi, u) = self.rng.explore_uniforms(i as u32, self.step);
                     *a = explorer.select_one(i, &self.q[i * na..(i + 1) * na], xi, u);
                 }
                 self.rollout.epsilon[rows.clone()].copy_from_slice(&explorer.epsilon);

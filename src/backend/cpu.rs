@@ -181,8 +181,7 @@ impl Shard {
                 for b in 0..nb {
                     let j = c0 + b;
                     let (gi, gs) = ((self.start + j) as u32, self.global_step[j]);
-                    let xi = ctx.rng.uniform4(gi, gs, Purpose::ExploreTest, 0)[0];
-                    let u = ctx.rng.uniform4(gi, gs, Purpose::ExploreSample, 0)[0];
+                    let (xi, u) = ctx.rng.explore_uniforms(gi, gs);
                     eps_used[b] = ex.epsilon[j];
                     act[b] = ex.select_one(j, &q[b * NA..(b + 1) * NA], xi, u);
                 }
@@ -485,8 +484,7 @@ impl Generic {
                     net.forward(&obs, n, &mut self.q, &mut self.scratch);
                     for i in 0..n {
                         let gs = self.global_step[i];
-                        let xi = ctx.rng.uniform4(i as u32, gs, Purpose::ExploreTest, 0)[0];
-                        let u = ctx.rng.uniform4(i as u32, gs, Purpose::ExploreSample, 0)[0];
+                        let (xi, u) = ctx.rng.explore_uniforms(i as u32, gs);
                         self.eps_used[i] = ex.epsilon[i];
                         self.act_u32[i] = ex.select_one(i, &self.q[i * na..(i + 1) * na], xi, u);
                     }

@@ -54,7 +54,7 @@ pub fn loop_cap(info: &::wgpu::AdapterInfo, policy: &Policy) -> usize {
     if info.device_type != ::wgpu::DeviceType::Cpu {
         return usize::MAX;
     }
-    // Philox (9 rounds looped) × 3 draws, wrap/clip and the strategy's loops over actions: an
+    // Philox (9 rounds looped) × 2 draws, wrap/clip and the strategy's loops over actions: an
     // upper bound per step (the random-action kernel draws about once per 8 steps).
     let mut per_step = 48;
     if let Policy::Mlp { shape, strategy } = policy {
