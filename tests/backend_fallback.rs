@@ -5,21 +5,24 @@
 
 use std::process::Command;
 
+/// A tiny `vec-train bench` on `backend` (64 instances, 4 steps, K = 2, one repetition).
+fn bench(backend: &str) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_vec-train"));
+    cmd.args([
+        "bench",
+        "--backend",
+        backend,
+        "--envs",
+        "64",
+        "--steps",
+        "4",
+    ])
+    .args(["--steps-per-dispatch", "2", "--repeats", "1"]);
+    cmd
+}
+
 fn vec_train_without_vulkan(backend: &str) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_vec-train"))
-        .args([
-            "bench",
-            "--backend",
-            backend,
-            "--envs",
-            "64",
-            "--steps",
-            "4",
-            "--steps-per-dispatch",
-            "2",
-            "--repeats",
-            "1",
-        ])
+    bench(backend)
         .env("VK_ICD_FILENAMES", "/nonexistent")
         .env("VK_DRIVER_FILES", "/nonexistent")
         .env_remove("VK_ADD_DRIVER_FILES")
@@ -63,16 +66,8 @@ fn explicit_wgpu_without_adapter_is_an_error_naming_the_cause() {
 
 #[test]
 fn explicit_wgpu_names_the_adapter_when_there_is_one() {
-    let out = Command::new(env!("CARGO_BIN_EXE_vec-train"))
-        .args(["bench", "--backend", "wgpu", "--envs", "64", "--steps", "4"])
-        .args([
-            "--steps-per-dispatch",
-            "2",
-            "--repeats",
-            "1",
-            "--policy",
-            "mlp",
-        ])
+    let out = bench("wgpu")
+        .args(["--policy", "mlp"])
         .output()
         .expect("run vec-train");
     let err = String::from_utf8_lossy(&out.stderr);
@@ -108,16 +103,8 @@ fn auto_prefers_the_cpu_backend_over_a_software_adapter() {
     };
     let software = ctx.info.device_type == wgpu::DeviceType::Cpu;
     drop(ctx);
-    let out = Command::new(env!("CARGO_BIN_EXE_vec-train"))
-        .args(["bench", "--backend", "auto", "--envs", "64", "--steps", "4"])
-        .args([
-            "--steps-per-dispatch",
-            "2",
-            "--repeats",
-            "1",
-            "--policy",
-            "mlp",
-        ])
+    let out = bench("auto")
+        .args(["--policy", "mlp"])
         .output()
         .expect("run vec-train");
     let err = String::from_utf8_lossy(&out.stderr);

@@ -369,9 +369,10 @@ enum AcrobotState {
 }
 
 impl AcrobotVec {
-    /// The same env with another time limit (≥ 1; `EnvOptions::max_episode_steps`).
+    /// The same env with another time limit (`EnvOptions::max_episode_steps`, which
+    /// `EnvOptions::validate` keeps ≥ 1).
     pub fn with_time_limit(mut self, max_steps: u32) -> Self {
-        self.max_steps = max_steps.max(1);
+        self.max_steps = max_steps;
         self
     }
 
