@@ -1,4 +1,4 @@
-//! `vec-train-trace/1` files (format: `../shared/reference/README.md`): episodes recorded from
+//! `vec-train-trace/1` files (format: `tests/data/README.md`): episodes recorded from
 //! real Gymnasium, replayed open loop through the project's environments.
 
 use crate::envs::EnvId;

@@ -1,15 +1,14 @@
 //! Acrobot-v1 parity with real Gymnasium: replay every recorded episode of
-//! `../shared/reference/traces/acrobot-v1.json` open loop (issue 2, envs.md §A).
+//! `tests/data/traces/acrobot-v1.json` open loop (issue 2, envs.md §A).
+
+mod common;
 
 use vec_train::envs::Precision;
 use vec_train::replay::{replay_cpu, Tolerance};
 use vec_train::trace::Trace;
 
 fn trace() -> Trace {
-    Trace::load(std::path::Path::new(
-        "../shared/reference/traces/acrobot-v1.json",
-    ))
-    .expect("reference trace")
+    Trace::load(&common::reference("traces/acrobot-v1.json")).expect("reference trace")
 }
 
 #[test]
@@ -19,7 +18,7 @@ fn f64_matches_gymnasium_within_1e9_over_whole_episodes() {
     assert_eq!(tol.max_error, 1e-9);
     assert_eq!(tol.steps, None);
     let r = replay_cpu(&t, Precision::F64, tol).unwrap();
-    assert_eq!(r.episodes.len(), 15);
+    assert_eq!(r.episodes.len(), t.episodes.len());
     for e in &r.episodes {
         assert_eq!(
             e.steps_compared, e.length,

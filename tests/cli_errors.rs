@@ -1,6 +1,8 @@
 //! Bad input gets one clear line on stderr naming the problem and exit code 2, never a panic
 //! (issue 2 §Bad input). Good input of the same commands exits 0.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
@@ -105,9 +107,10 @@ fn bench_unknown_env_lists_known_ids() {
 
 #[test]
 fn replay_reference_trace_json_passes() {
+    let acrobot_trace = common::reference("traces/acrobot-v1.json");
     let out = vec_train(&[
         "replay",
-        "../shared/reference/traces/acrobot-v1.json",
+        acrobot_trace.to_str().unwrap(),
         "--precision",
         "f64",
         "--json",
@@ -116,7 +119,8 @@ fn replay_reference_trace_json_passes() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["pass"], true);
     let eps = v["episodes"].as_array().unwrap();
-    assert_eq!(eps.len(), 15);
+    let recorded = vec_train::trace::Trace::load(&acrobot_trace).unwrap();
+    assert_eq!(eps.len(), recorded.episodes.len());
     for e in eps {
         assert!(e["max_obs_error"].as_f64().unwrap() <= 1e-9);
         assert!(e["max_reward_error"].as_f64().unwrap() <= 1e-9);
@@ -127,9 +131,10 @@ fn replay_reference_trace_json_passes() {
 #[test]
 fn replay_out_of_tolerance_exits_1() {
     // f32 arithmetic cannot meet the f64 tolerance: a failing comparison, not bad input.
+    let acrobot_trace = common::reference("traces/acrobot-v1.json");
     let out = vec_train(&[
         "replay",
-        "../shared/reference/traces/acrobot-v1.json",
+        acrobot_trace.to_str().unwrap(),
         "--precision",
         "f32",
         "--tolerance",
@@ -198,8 +203,8 @@ fn every_subcommand_has_help() {
 #[test]
 fn replay_lunar_lander_traces_pass() {
     for f in ["lunar-lander-v3", "lunar-lander-continuous-v3"] {
-        let path = format!("../shared/reference/traces/{f}.json");
-        let out = vec_train(&["replay", &path, "--json"]);
+        let path = common::reference(&format!("traces/{f}.json"));
+        let out = vec_train(&["replay", path.to_str().unwrap(), "--json"]);
         assert_eq!(out.status.code(), Some(0), "{f}");
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(v["pass"], true);
@@ -211,7 +216,7 @@ fn replay_lunar_lander_traces_pass() {
 
 #[test]
 fn replay_lunar_lander_malformed_terrain_is_exit_2() {
-    let text = std::fs::read_to_string("../shared/reference/traces/lunar-lander-v3.json").unwrap();
+    let text = std::fs::read_to_string(common::reference("traces/lunar-lander-v3.json")).unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     v["episodes"][2]["reset"]["terrain_heights"] = serde_json::json!(vec![1.0; 11]);
     let p = temp_file("badterrain.json", &v.to_string());

@@ -2,6 +2,8 @@
 //! writes every output; `eval` scores its checkpoint; a non-finite loss exits 1 and keeps
 //! the metrics.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -18,7 +20,7 @@ fn tmp(tag: &str) -> PathBuf {
 
 /// A small, fast config derived from the default: few instances, small network.
 fn small_config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
-    let mut text = std::fs::read_to_string("configs/default.toml").unwrap();
+    let mut text = std::fs::read_to_string(common::config("default.toml")).unwrap();
     let base: &[(&str, &str)] = &[
         ("num_envs", "64"),
         ("total_steps", "12800"),

@@ -1,11 +1,13 @@
 //! Config files: every shipped config parses and validates; unknown keys, wrong types and
 //! out-of-range values are one message naming the field (and the file).
 
+mod common;
+
 use vec_train::config::{ConfigError, TrainConfig};
 use vec_train::explore::StrategyConfig;
 
 fn load_default() -> String {
-    std::fs::read_to_string("configs/default.toml").expect("configs/default.toml")
+    std::fs::read_to_string(common::config("default.toml")).expect("configs/default.toml")
 }
 
 fn check(text: &str) -> Result<TrainConfig, ConfigError> {
@@ -33,12 +35,13 @@ fn set(text: &str, key: &str, value: &str) -> String {
 #[test]
 fn shipped_configs_parse_validate_and_carry_the_papers_parameters() {
     for (file, want) in [
-        ("configs/default.toml", "rbe-softmax"),
-        ("configs/acrobot-rb-dqn.toml", "rbe-softmax"),
-        ("configs/acrobot-dqn-epsilon-greedy.toml", "epsilon-greedy"),
-        ("configs/acrobot-dqn-softmax.toml", "softmax"),
+        ("default.toml", "rbe-softmax"),
+        ("acrobot-rb-dqn.toml", "rbe-softmax"),
+        ("acrobot-dqn-epsilon-greedy.toml", "epsilon-greedy"),
+        ("acrobot-dqn-softmax.toml", "softmax"),
     ] {
-        let c = TrainConfig::load(std::path::Path::new(file)).unwrap_or_else(|e| panic!("{e}"));
+        let path = common::config(file);
+        let c = TrainConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
         c.validate(file).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(c.strategy.name(), want, "{file}");
         assert_eq!(c.env, "Acrobot-v1");

@@ -1,15 +1,17 @@
-//! Replay of the recorded Gymnasium LunarLander traces (issue 4 "Numbers it must reach"):
-//! obs within 1e-3 until first contact, crash/out-of-bounds endings within ±3 steps, heuristic
-//! episodes land with a return within ±15.
+//! Replay of the recorded Gymnasium LunarLander traces (`tests/data/traces/`): obs within 1e-3
+//! until first contact, then each episode's ending as the trace's own (crash / out of bounds /
+//! landed / truncated) within ±3 steps, heuristic episodes with a return within ±15 — including
+//! the heuristic episodes on which Gymnasium itself crashes or leaves the screen.
 
-use std::path::Path;
+mod common;
+
 use vec_train::envs::lunar_lander::replay::replay_episode;
 use vec_train::envs::lunar_lander::LunarOptions;
 use vec_train::envs::EnvId;
 use vec_train::trace::Trace;
 
 fn replay_file(name: &str, continuous: bool) {
-    let path = Path::new("../shared/reference/traces").join(name);
+    let path = common::reference("traces").join(name);
     let trace = Trace::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let want = if continuous {
         EnvId::LunarLanderContinuous
@@ -56,8 +58,8 @@ fn continuous_trace_replays() {
 /// A trace whose terrain is malformed is a clear error, not a panic.
 #[test]
 fn malformed_terrain_is_an_error() {
-    let path = Path::new("../shared/reference/traces/lunar-lander-v3.json");
-    let trace = Trace::load(path).unwrap_or_else(|e| panic!("{e}"));
+    let path = common::reference("traces/lunar-lander-v3.json");
+    let trace = Trace::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let opts = LunarOptions::default();
     let mut ep = trace.episodes[0].clone();
     ep["reset"]["terrain_heights"][4] = serde_json::json!(-1.0);
@@ -70,4 +72,32 @@ fn malformed_terrain_is_an_error() {
     let mut ep = trace.episodes[0].clone();
     ep["steps"]["action"][0] = serde_json::json!(7);
     assert!(replay_episode(false, 0, &ep, &opts).is_err());
+}
+
+/// The ending is judged against the trace's own: a heuristic episode that Gymnasium crashed
+/// (recorded on seed 120 of the discrete trace) fails once the trace is edited to say it landed,
+/// and a landed one fails once the trace says it crashed.
+#[test]
+fn heuristic_endings_are_judged_against_the_trace() {
+    let path = common::reference("traces/lunar-lander-v3.json");
+    let trace = Trace::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let opts = LunarOptions::default();
+    let mut crashed = 0;
+    for (i, ep) in trace.episodes.iter().enumerate() {
+        if ep["policy"] != "heuristic" {
+            continue;
+        }
+        let n = ep["length"].as_u64().unwrap() as usize;
+        let landed = ep["steps"]["reward"][n - 1].as_f64() == Some(100.0);
+        assert!(replay_episode(false, i, ep, &opts).unwrap().pass, "#{i}");
+        let mut edited = ep.clone();
+        edited["steps"]["reward"][n - 1] = serde_json::json!(if landed { -100.0 } else { 100.0 });
+        let r = replay_episode(false, i, &edited, &opts).unwrap();
+        assert!(!r.pass, "#{i}: an edited ending must fail: {:?}", r.note);
+        crashed += usize::from(!landed);
+    }
+    assert!(
+        crashed >= 1,
+        "the trace holds a heuristic episode that does not land"
+    );
 }

@@ -1,7 +1,9 @@
 //! 1000 episodes with the project's own seeds against Gymnasium's statistics
-//! (`../shared/reference/gymnasium-stats.json`, issue 4): heuristic mean return within ±3% and
+//! (`tests/data/gymnasium-stats.json`, issue 4): heuristic mean return within ±3% and
 //! landed fraction within ±3 points; random-policy mean return and mean length within ±5%.
 //! Slow in debug: CI runs `cargo test --release --test lunar_stats`.
+
+mod common;
 
 use vec_train::cli::heuristic::run_heuristic;
 use vec_train::envs::lunar_lander::{LunarLanderVec, LunarOptions};
@@ -18,7 +20,7 @@ struct Reference {
 }
 
 fn reference(env: &str, policy: &str) -> Reference {
-    let text = std::fs::read_to_string("../shared/reference/gymnasium-stats.json")
+    let text = std::fs::read_to_string(common::reference("gymnasium-stats.json"))
         .expect("reference statistics");
     let v: serde_json::Value = serde_json::from_str(&text).expect("JSON");
     let r = v["results"]

@@ -1,15 +1,17 @@
 //! CI learning smoke test (issue 5): a short fixed-budget RB-DQN run on Acrobot-v1 with the
 //! default config's learner must reach a greedy evaluation ≥ −150 (random play scores ≈ −499,
-//! `../shared/reference/gymnasium-stats.json`). Run it in release:
+//! `tests/data/gymnasium-stats.json`). Run it in release:
 //! `cargo test --release --test train_smoke` (≈ 3 M env steps; ~10 s on 2 cores).
+
+mod common;
 
 use vec_train::config::TrainConfig;
 use vec_train::train::{train, Progress, RunOptions};
 
 /// Gymnasium's random-policy mean return for Acrobot-v1 over 1000 episodes (reference data).
 fn random_baseline() -> f64 {
-    let text = std::fs::read_to_string("../shared/reference/gymnasium-stats.json")
-        .expect("../shared/reference/gymnasium-stats.json");
+    let text = std::fs::read_to_string(common::reference("gymnasium-stats.json"))
+        .expect("tests/data/gymnasium-stats.json");
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     v["results"]
         .as_array()
@@ -22,11 +24,12 @@ fn random_baseline() -> f64 {
 
 #[test]
 fn rb_dqn_learns_acrobot_within_a_fixed_budget() {
-    let mut cfg = TrainConfig::load(std::path::Path::new("configs/default.toml")).unwrap();
+    let path = common::config("default.toml");
+    let mut cfg = TrainConfig::load(&path).unwrap();
     cfg.seed = 7;
     cfg.total_steps = 3_145_728; // 96 collects of 8 steps × 4096 instances
     cfg.eval_every_steps = 131_072;
-    cfg.validate("configs/default.toml").unwrap();
+    cfg.validate(&path.display().to_string()).unwrap();
     let out = std::env::temp_dir().join(format!("vt-smoke-{}", std::process::id()));
     let s = train(
         &cfg,
@@ -35,7 +38,7 @@ fn rb_dqn_learns_acrobot_within_a_fixed_budget() {
             name: Some("smoke".into()),
             force: true,
             progress: Progress::Quiet,
-            config_path: "configs/default.toml".into(),
+            config_path: path.display().to_string(),
         },
     )
     .unwrap();

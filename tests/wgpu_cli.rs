@@ -1,6 +1,8 @@
 //! `vec-train replay --backend wgpu`: the reference Acrobot trace through the WGSL kernels.
 //! Without an adapter the test prints why and returns, unless VEC_TRAIN_REQUIRE_GPU=1 (CI).
 
+mod common;
+
 use std::process::Command;
 
 fn have_adapter() -> bool {
@@ -20,7 +22,9 @@ fn replay(extra: &[&str]) -> (Option<i32>, serde_json::Value) {
     let out = Command::new(env!("CARGO_BIN_EXE_vec-train"))
         .args([
             "replay",
-            "../shared/reference/traces/acrobot-v1.json",
+            common::reference("traces/acrobot-v1.json")
+                .to_str()
+                .unwrap(),
             "--backend",
             "wgpu",
             "--json",

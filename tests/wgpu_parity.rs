@@ -5,6 +5,8 @@
 // Index loops read side by side with the per-component tolerances they check.
 #![allow(clippy::needless_range_loop)]
 
+mod common;
+
 use vec_train::backend::mlp::init_weights;
 use vec_train::backend::wgpu::probe::{ExploreInputs, Probe};
 use vec_train::backend::wgpu::replay_acrobot_f32_wgpu;
@@ -302,8 +304,8 @@ fn vdbe_softmax_and_epsilon_greedy_match() {
 #[test]
 fn wgpu_replay_of_the_reference_acrobot_trace_is_within_1e4() {
     let Some(p) = probe(8) else { return };
-    let path = std::path::Path::new("../shared/reference/traces/acrobot-v1.json");
-    let trace = vec_train::trace::Trace::load(path).expect("reference trace");
+    let path = common::reference("traces/acrobot-v1.json");
+    let trace = vec_train::trace::Trace::load(&path).expect("reference trace");
     let mut resets = Vec::new();
     let mut actions = Vec::new();
     let mut states = Vec::new();
