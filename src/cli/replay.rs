@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReplayArgs {
-    /// A `vec-train-trace/1` JSON file (e.g. ../shared/reference/traces/acrobot-v1.json).
+    /// A `vec-train-trace/1` JSON file (e.g. tests/data/traces/acrobot-v1.json).
     pub trace: PathBuf,
     /// Arithmetic of the CPU environment: f64 reproduces Gymnasium, f32 is the shader's.
     #[arg(long, default_value = "f64")]
@@ -65,8 +65,8 @@ fn print_table(r: &ReplayReport) {
     let window = match r.tolerance.steps {
         Some(s) => format!("first {s} steps"),
         None if r.env.starts_with("LunarLander") => {
-            "obs until the first contact event; then the same ending within ±3 steps, and \
-             heuristic episodes land with return within ±15"
+            "obs until the first contact event; then the trace's own ending, within ±3 steps \
+             (heuristic episodes: with return within ±15)"
                 .into()
         }
         None => "whole episodes".into(),

@@ -2,12 +2,14 @@
 //! the trace's terrain draws, initial force and every step's dispersion draws are fed to the
 //! project's env, so the two run the same episode.
 //!
-//! Criteria (issue 4): until the first contact event the observations agree to 1e-3 (this
-//! covers the reset step, motors, engines and dispersion); `fixed`/`random` episodes end the
-//! same way (crash or out of bounds) within ±3 steps; `heuristic` episodes land (+100) with a
-//! return within ±15 of the trace's. After first contact a heuristic episode is run closed loop
-//! (the controller sees this env's observations), because contact phases only agree
-//! statistically (envs.md §C.11, §D).
+//! Criteria: until the first contact event the observations agree to 1e-3 (this covers the
+//! reset step, motors, engines and dispersion). Every episode is judged against the trace's own
+//! outcome: `fixed`/`random` episodes end the same way (landed, crashed, out of bounds or
+//! truncated) within ±3 steps; `heuristic` episodes end the same way as the trace's with a return
+//! within ±15 — Gymnasium's heuristic crashes or leaves the screen on a few percent of seeds, and
+//! reproducing that is a pass. After first contact a heuristic episode is run closed loop (the
+//! controller sees this env's observations), because contact phases only agree statistically
+//! (envs.md §C.11, §D), so its end step is not compared.
 
 use super::consts::{CHUNKS, OBS_DIM};
 use super::heuristic;
@@ -281,11 +283,12 @@ pub fn replay_episode(
         r.obs[t_last][0],
     );
     let obs_ok = max_obs <= OBS_TOLERANCE;
-    let end_ok = if heuristic_policy {
-        mine == Ending::Landed && (ret - r.ret).abs() <= HEURISTIC_RETURN_TOLERANCE
-    } else {
-        mine == theirs && steps.abs_diff(n) <= END_STEP_TOLERANCE
-    };
+    let end_ok = mine == theirs
+        && if heuristic_policy {
+            (ret - r.ret).abs() <= HEURISTIC_RETURN_TOLERANCE
+        } else {
+            steps.abs_diff(n) <= END_STEP_TOLERANCE
+        };
     let note = format!(
         "{} after {steps} steps, return {ret:.2}; trace {} after {n} steps, return {:.2}; \
          obs compared over {} steps (first contact at step {window})",
