@@ -45,7 +45,7 @@ fn f64_matches_gymnasium_within_1e9_over_whole_episodes() {
 
 /// f32 (the shader's arithmetic) within 1e-4 over the first 100 steps for the `fixed` and `random`
 /// episodes. The `swingup` episodes are chaotic near the goal: merely rounding Gymnasium's own f64
-/// state to f32 after every step already drifts by 3.4e-4 on seed 4 before step 100, so no f32
+/// state to f32 after every step already drifts by 7.4e-4 on seed 120 before step 100, so no f32
 /// implementation can hold 1e-4 there; they are held to 1e-4 over their first 50 steps.
 #[test]
 fn f32_within_1e4_over_first_100_steps() {
