@@ -1,30 +1,38 @@
-//! Learner-side costs (release): one DQN gradient update at several batch sizes, the acting
-//! forward for 4096 rows (plain Rust vs candle), and one host-actor step of 4096 instances.
+//! Learner-side costs (release): one DQN gradient update at several batch sizes, one DDPG update
+//! (critic + actor + Polyak) at several network sizes, the acting forward for 4096 rows (plain
+//! Rust vs candle), and one CPU-backend step of 4096 instances.
 //! `cargo bench --bench learner`; set RAYON_NUM_THREADS=1 or 2 to compare candle threads.
 
 use candle_core::{Device, Tensor};
 use criterion::{criterion_group, criterion_main, Criterion};
-use vec_train::agents::actor::HostActor;
+use vec_train::agents::ddpg::{DdpgConfig, DdpgLearner};
 use vec_train::agents::dqn::{DqnConfig, DqnLearner};
-use vec_train::agents::nets::{init_flat, HostMlp, QNetwork};
+use vec_train::agents::nets::QNetwork;
 use vec_train::agents::replay::Batch;
+use vec_train::backend::cpu::CpuBackend;
+use vec_train::backend::mlp::{init_weights, MlpCpu, Scratch};
 use vec_train::backend::{Backend, BackendConfig, MlpShape, Policy};
-use vec_train::envs::{EnvId, EnvOptions};
+use vec_train::envs::{ActionBox, EnvId, EnvOptions};
 use vec_train::explore::StrategyConfig;
-use vec_train::rng::Philox;
+use vec_train::rng::{Philox, Purpose};
 
-fn batch(n: usize, rng: &Philox) -> Batch {
+fn batch(n: usize, obs_dim: usize, action_dim: usize, rng: &Philox) -> Batch {
     let mut b = Batch {
         size: n,
         ..Batch::default()
     };
     for k in 0..n {
-        let u = rng.uniform4(k as u32, 0, vec_train::rng::Purpose::Replay, 0);
-        for j in 0..6 {
+        let u = rng.uniform4(k as u32, 0, Purpose::Replay, 0);
+        for j in 0..obs_dim {
             b.obs.push(u[j % 4] * 2.0 - 1.0);
             b.next_obs.push(u[(j + 1) % 4] * 2.0 - 1.0);
         }
-        b.actions.push((u[0] * 3.0) as u32 % 3);
+        if action_dim == 0 {
+            b.actions.push((u[0] * 3.0) as u32 % 3);
+        } else {
+            b.actions_f32
+                .extend((0..action_dim).map(|d| u[(d + 2) % 4] * 2.0 - 1.0));
+        }
         b.rewards.push(-1.0);
         b.terminated.push((u[1] < 0.01) as u32 as f32);
     }
@@ -40,40 +48,48 @@ fn benches(c: &mut Criterion) {
             ..DqnConfig::default()
         };
         let mut l = DqnLearner::new(cfg, shape.clone(), &rng).unwrap();
-        let b = batch(bs, &rng);
+        let b = batch(bs, 6, 0, &rng);
         c.bench_function(&format!("dqn_update_6-64-64-3_batch{bs}"), |bch| {
             bch.iter(|| l.update(&b).unwrap())
         });
     }
-    let w = init_flat(&shape, &rng);
+    let lunar = ActionBox {
+        dim: 2,
+        low: -1.0,
+        high: 1.0,
+    };
+    for (hidden, bs) in [
+        (vec![64, 64], 256usize),
+        (vec![128, 128], 256),
+        (vec![256, 256], 256),
+        (vec![400, 300], 256),
+        (vec![256, 256], 1024),
+    ] {
+        let cfg = DdpgConfig {
+            actor_hidden: hidden.clone(),
+            critic_hidden: hidden.clone(),
+            batch_size: bs,
+            ..DdpgConfig::default()
+        };
+        let mut l = DdpgLearner::new(cfg, 8, lunar, &rng).unwrap();
+        let b = batch(bs, 8, 2, &rng);
+        let name = format!("ddpg_update_{}x{}_batch{bs}", hidden[0], hidden[1]);
+        c.bench_function(&name, |bch| bch.iter(|| l.update(&b).unwrap()));
+    }
+    let w = init_weights(&shape, &rng);
     let x: Vec<f32> = (0..4096 * 6).map(|k| ((k as f32) * 0.1).sin()).collect();
-    let mut host = HostMlp::new(shape.clone(), &w).unwrap();
-    let mut out = Vec::new();
-    c.bench_function("host_forward_4096", |b| {
-        b.iter(|| host.forward(&x, 4096, &mut out))
+    let host = MlpCpu::new(&shape, &w).unwrap();
+    let mut out = vec![0.0; 4096 * 3];
+    let mut scratch = Scratch::default();
+    c.bench_function("cpu_mlp_forward_4096", |b| {
+        b.iter(|| host.forward(&x, 4096, &mut out, &mut scratch))
     });
     let net = QNetwork::from_flat(shape.clone(), &w).unwrap();
     let xt = Tensor::from_slice(&x, (4096, 6), &Device::Cpu).unwrap();
     c.bench_function("candle_forward_4096", |b| {
         b.iter(|| net.forward(&xt).unwrap().to_vec2::<f32>().unwrap())
     });
-    let mut actor = HostActor::new(&BackendConfig {
-        env: EnvId::Acrobot,
-        env_options: EnvOptions::default(),
-        num_envs: 4096,
-        seed: 1,
-        policy: Policy::Mlp {
-            shape: shape.clone(),
-            strategy: StrategyConfig::paper_default("rbe-softmax").unwrap(),
-        },
-        gamma: 0.99,
-    })
-    .unwrap();
-    actor.set_weights(&w).unwrap();
-    c.bench_function("host_actor_step_4096", |b| {
-        b.iter(|| actor.collect(1).unwrap().rows())
-    });
-    let mut cpu = vec_train::backend::cpu::CpuBackend::new(&BackendConfig {
+    let mut cpu = CpuBackend::new(&BackendConfig {
         env: EnvId::Acrobot,
         env_options: EnvOptions::default(),
         num_envs: 4096,

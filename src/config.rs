@@ -2,7 +2,9 @@
 //! out-of-range value is one message naming the field, the allowed range and the file (CLI exit
 //! code 2), before anything is written.
 
+use crate::agents::ddpg::DdpgConfig;
 use crate::agents::dqn::DqnConfig;
+use crate::agents::Algorithm;
 use crate::backend::BackendChoice;
 use crate::envs::{acrobot::RewardKind, EnvId, EnvOptions, Precision};
 use crate::explore::StrategyConfig;
@@ -67,7 +69,27 @@ pub struct TrainConfig {
     pub converged_evals: usize,
     /// Exploration strategy and its parameters (`strategy = "rbe-softmax"`, …).
     pub strategy: StrategyConfig,
-    pub dqn: DqnConfig,
+    /// `dqn` (discrete actions) or `ddpg` (continuous). Absent: `ddpg` if the file has a
+    /// `[ddpg]` table or the env's actions are continuous, else `dqn`; [`TrainConfig::parse`]
+    /// fills it in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub algorithm: Option<Algorithm>,
+    /// The DQN learner's table (absent: its defaults, when the algorithm is DQN).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dqn: Option<DqnConfig>,
+    /// The DDPG learner's table (absent: its defaults, when the algorithm is DDPG).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ddpg: Option<DdpgConfig>,
+}
+
+/// What the training loop needs from either learner's table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoopParams {
+    pub rollout_steps: usize,
+    pub buffer_size: usize,
+    pub learning_starts: usize,
+    pub batch_size: usize,
+    pub gamma: f32,
 }
 
 fn default_precision() -> String {
@@ -110,11 +132,82 @@ impl TrainConfig {
         Self::parse(&p, &text)
     }
 
+    /// Parse TOML text and fill in the algorithm and its table where the file leaves them out.
     pub fn parse(path: &str, text: &str) -> Result<Self, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let mut c: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
             path: path.to_string(),
             message: e.to_string().trim_end().replace('\n', " | "),
-        })
+        })?;
+        let algorithm = c.algorithm.unwrap_or_else(|| {
+            let continuous = EnvId::parse(&c.env)
+                .map(|e| e.action_space().as_box().is_some())
+                .unwrap_or(false);
+            if c.ddpg.is_some() || (continuous && c.dqn.is_none()) {
+                Algorithm::Ddpg
+            } else {
+                Algorithm::Dqn
+            }
+        });
+        c.algorithm = Some(algorithm);
+        match algorithm {
+            Algorithm::Dqn if c.ddpg.is_none() => {
+                c.dqn.get_or_insert_with(DqnConfig::default);
+            }
+            Algorithm::Ddpg if c.dqn.is_none() => {
+                c.ddpg.get_or_insert_with(DdpgConfig::default);
+            }
+            _ => {} // both tables: an error `validate` names
+        }
+        Ok(c)
+    }
+
+    /// The learner that trains this config.
+    pub fn algorithm(&self) -> Algorithm {
+        self.algorithm.unwrap_or(Algorithm::Dqn)
+    }
+
+    /// The `[dqn]` table (its defaults where the file has none).
+    pub fn dqn(&self) -> DqnConfig {
+        self.dqn.clone().unwrap_or_default()
+    }
+
+    /// The `[ddpg]` table (its defaults where the file has none).
+    pub fn ddpg(&self) -> DdpgConfig {
+        self.ddpg.clone().unwrap_or_default()
+    }
+
+    /// The loop's parameters from the active learner's table.
+    pub fn loop_params(&self) -> LoopParams {
+        match self.algorithm() {
+            Algorithm::Dqn => {
+                let d = self.dqn();
+                LoopParams {
+                    rollout_steps: d.rollout_steps,
+                    buffer_size: d.buffer_size,
+                    learning_starts: d.learning_starts,
+                    batch_size: d.batch_size,
+                    gamma: d.gamma,
+                }
+            }
+            Algorithm::Ddpg => {
+                let d = self.ddpg();
+                LoopParams {
+                    rollout_steps: d.rollout_steps,
+                    buffer_size: d.buffer_size,
+                    learning_starts: d.learning_starts,
+                    batch_size: d.batch_size,
+                    gamma: d.gamma,
+                }
+            }
+        }
+    }
+
+    /// U, the gradient updates after a collect of `rows` transitions.
+    pub fn updates_for(&self, rows: usize) -> usize {
+        match self.algorithm() {
+            Algorithm::Dqn => self.dqn().updates_for(rows),
+            Algorithm::Ddpg => self.ddpg().updates_for(rows),
+        }
     }
 
     /// The resolved config as TOML (written to `runs/<name>/config.toml`).
@@ -157,10 +250,33 @@ impl TrainConfig {
             message,
         };
         let env = EnvId::parse(&self.env).map_err(|e| invalid(format!("env: {e}")))?;
-        if !matches!(env.action_space(), crate::envs::ActionSpace::Discrete(_)) {
-            return Err(invalid(format!(
-                "env = {env} has continuous actions; DQN needs a discrete env (Acrobot-v1, LunarLander-v3)"
-            )));
+        let continuous = env.action_space().as_box().is_some();
+        let algorithm = self.algorithm();
+        match (algorithm, continuous) {
+            (Algorithm::Dqn, true) => {
+                return Err(invalid(format!(
+                    "algorithm = \"dqn\" needs a discrete env (Acrobot-v1, LunarLander-v3), but env = {env} has continuous actions; use algorithm = \"ddpg\""
+                )))
+            }
+            (Algorithm::Ddpg, false) => {
+                return Err(invalid(format!(
+                    "algorithm = \"ddpg\" needs a continuous env (LunarLanderContinuous-v3), but env = {env} has discrete actions; use algorithm = \"dqn\""
+                )))
+            }
+            _ => {}
+        }
+        match (algorithm, self.dqn.is_some(), self.ddpg.is_some()) {
+            (Algorithm::Dqn, _, true) => {
+                return Err(invalid(
+                    "a [ddpg] table is given but algorithm = \"dqn\"; remove one".into(),
+                ))
+            }
+            (Algorithm::Ddpg, true, _) => {
+                return Err(invalid(
+                    "a [dqn] table is given but algorithm = \"ddpg\"; remove one".into(),
+                ))
+            }
+            _ => {}
         }
         self.precision
             .parse::<Precision>()
@@ -188,10 +304,18 @@ impl TrainConfig {
                 "strategy = \"greedy\" does not explore; training needs epsilon-greedy, softmax, rbe-softmax or vdbe-softmax".into(),
             ));
         }
+        if algorithm == Algorithm::Ddpg && matches!(self.strategy, StrategyConfig::VdbeSoftmax(_)) {
+            return Err(invalid(
+                "strategy = \"vdbe-softmax\" is not defined for DDPG (it adapts ε from discrete Q-values); use epsilon-greedy, softmax or rbe-softmax".into(),
+            ));
+        }
         self.strategy
             .validate()
             .map_err(|m| invalid(format!("strategy.{m}")))?;
-        self.dqn.validate().map_err(invalid)?;
+        match algorithm {
+            Algorithm::Dqn => self.dqn().validate().map_err(invalid)?,
+            Algorithm::Ddpg => self.ddpg().validate().map_err(invalid)?,
+        }
         Ok(())
     }
 

@@ -1,12 +1,12 @@
-//! Greedy evaluation (issue 5 §5, method.md §4) and checkpoints.
+//! Greedy evaluation (docs/method.md §4) and checkpoints.
 //!
-//! An evaluation plays `episodes` episodes with argmax Q on instances of its own (never the
-//! training instances), seeded from the run seed through `Philox::derive`, so evaluation `j` of
-//! a run always sees the same start states and no two evaluations share them. Every instance
-//! plays exactly one episode; the score is the mean return.
+//! An evaluation plays `episodes` episodes greedily (argmax Q, or the actor's μ(s)) on CPU
+//! instances of its own (never the training instances), seeded from the run seed through
+//! `Philox::derive`, so evaluation `j` of a run always sees the same start states and no two
+//! evaluations share them. Every instance plays exactly one episode; the score is the mean return.
 
-use crate::agents::actor::HostActor;
-use crate::backend::{Backend, MlpShape};
+use crate::backend::cpu::CpuBackend;
+use crate::backend::{Backend, BackendConfig, MlpShape, Policy};
 use crate::envs::{EnvId, EnvOptions};
 use crate::rng::Philox;
 use candle_core::{Device, Tensor};
@@ -85,22 +85,24 @@ impl Evaluator {
         k[0] as u64 | (k[1] as u64) << 32
     }
 
-    /// Evaluation number `round` of the network `weights` (flat `MlpShape` layout).
+    /// Evaluation number `round` of `policy`'s networks with the flat `weights`
+    /// (`Policy::num_params` long), acting greedily whatever the policy's strategy.
     pub fn evaluate(
         &self,
-        shape: &MlpShape,
+        policy: &Policy,
         weights: &[f32],
         round: u32,
     ) -> anyhow::Result<EvalResult> {
         let n = self.episodes;
-        let mut actor = HostActor::greedy(
-            self.env,
-            self.env_options.clone(),
-            n,
-            self.seed_for(round),
-            shape.clone(),
-            weights,
-        )?;
+        let mut actor = CpuBackend::new(&BackendConfig {
+            env: self.env,
+            env_options: self.env_options.clone(),
+            num_envs: n,
+            seed: self.seed_for(round),
+            policy: policy.greedy(),
+            gamma: 0.0,
+        })?;
+        actor.set_weights(weights)?;
         let mut returns = vec![f32::NAN; n];
         let mut lengths = vec![0u32; n];
         let mut left = n;
@@ -144,7 +146,8 @@ pub enum CheckpointError {
 }
 
 /// Tensor names: `{prefix}.{layer}.weight` `[out, in]` and `{prefix}.{layer}.bias` `[out]`
-/// (PyTorch's `nn.Linear` convention), for `prefix` = `q` (online) and `target`.
+/// (PyTorch's `nn.Linear` convention). DQN writes `q` (online) and `target`; DDPG `actor`,
+/// `critic`, `actor_target` and `critic_target`.
 fn tensor_names(prefix: &str, l: usize) -> (String, String) {
     (format!("{prefix}.{l}.weight"), format!("{prefix}.{l}.bias"))
 }
@@ -171,24 +174,21 @@ fn split_layers(
     Ok(())
 }
 
-/// Write online and target parameters to `path` atomically (temp file + rename).
-pub fn save_checkpoint(
-    path: &Path,
-    shape: &MlpShape,
-    online: &[f32],
-    target: &[f32],
-) -> anyhow::Result<()> {
+/// Write networks, each (prefix, shape, flat parameters), to `path` atomically (temp file +
+/// rename).
+pub fn save_checkpoint(path: &Path, nets: &[(&str, &MlpShape, &[f32])]) -> anyhow::Result<()> {
     let mut tensors = HashMap::new();
-    split_layers("q", shape, online, &mut tensors)?;
-    split_layers("target", shape, target, &mut tensors)?;
+    for (prefix, shape, flat) in nets {
+        split_layers(prefix, shape, flat, &mut tensors)?;
+    }
     let tmp = path.with_extension("safetensors.tmp");
     candle_core::safetensors::save(&tensors, &tmp)?;
     std::fs::rename(&tmp, path)?;
     Ok(())
 }
 
-/// Read the flat parameters under `prefix` (`q` or `target`), checking every layer's shape
-/// against `shape` and that the checkpoint has no further layers.
+/// Read the flat parameters under `prefix` (`q`, `target`, `actor`, …), checking every layer's
+/// shape against `shape` and that the checkpoint has no further layers.
 pub fn load_checkpoint(
     path: &Path,
     shape: &MlpShape,
@@ -244,7 +244,7 @@ pub fn load_checkpoint(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agents::nets::init_flat;
+    use crate::backend::mlp::init_weights;
 
     #[test]
     fn checkpoint_round_trip_and_mismatch_errors() {
@@ -252,9 +252,9 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("c.safetensors");
         let shape = MlpShape::new(vec![6, 16, 3]);
-        let on = init_flat(&shape, &Philox::new(1));
-        let tg = init_flat(&shape, &Philox::new(2));
-        save_checkpoint(&path, &shape, &on, &tg).unwrap();
+        let on = init_weights(&shape, &Philox::new(1));
+        let tg = init_weights(&shape, &Philox::new(2));
+        save_checkpoint(&path, &[("q", &shape, &on), ("target", &shape, &tg)]).unwrap();
         assert_eq!(load_checkpoint(&path, &shape, "q").unwrap(), on);
         assert_eq!(load_checkpoint(&path, &shape, "target").unwrap(), tg);
         let wider = MlpShape::new(vec![6, 32, 3]);
@@ -280,9 +280,13 @@ mod tests {
     #[test]
     fn evaluation_plays_each_episode_once_with_its_own_seeds() {
         let shape = MlpShape::new(vec![6, 8, 3]);
-        let w = init_flat(&shape, &Philox::new(0));
+        let w = init_weights(&shape, &Philox::new(0));
+        let policy = Policy::Mlp {
+            shape,
+            strategy: crate::explore::StrategyConfig::Greedy,
+        };
         let ev = Evaluator::new(EnvId::Acrobot, EnvOptions::default(), 7, 42);
-        let a = ev.evaluate(&shape, &w, 0).unwrap();
+        let a = ev.evaluate(&policy, &w, 0).unwrap();
         assert_eq!(a.returns.len(), 7);
         assert!(a.returns.iter().all(|r| (-500.0..=0.0).contains(r)));
         assert!(a.lengths.iter().all(|&l| (1..=500).contains(&l)));
@@ -290,7 +294,7 @@ mod tests {
         for (r, l) in a.returns.iter().zip(&a.lengths) {
             assert!(*r == -(*l as f32 - 1.0) || (*l == 500 && *r == -500.0));
         }
-        assert_eq!(ev.evaluate(&shape, &w, 0).unwrap().returns, a.returns);
+        assert_eq!(ev.evaluate(&policy, &w, 0).unwrap().returns, a.returns);
         assert_ne!(ev.seed_for(0), ev.seed_for(1));
     }
 }

@@ -24,11 +24,13 @@ pub enum Purpose {
     /// test ξ < ε (Eq. 1, Eq. 8), word 1 the u of the categorical draw of Softmax sampling
     /// (Eq. 2) or of a uniform random action.
     ExploreTest = 3,
-    /// Reserved: no backend draws it any more (ξ and u share one `ExploreTest` call).
-    ExploreSample = 4,
+    /// Gaussian action noise of DDPG's optional `action_noise` (docs/method.md §2):
+    /// normal j of (instance, step, ActionNoise) for action dimension j ([`Philox::normals4`]).
+    ActionNoise = 4,
     /// LunarLander engine dispersion (envs.md §B.5 step 4).
     Dispersion = 5,
-    /// DDPG candidate noise (method.md §2).
+    /// The Gaussian perturbations n_k of DDPG's Softmax candidates (docs/method.md §2):
+    /// [`Philox::candidate_normal`].
     CandidateNoise = 6,
     /// Replay-buffer sampling on the host.
     Replay = 7,
@@ -119,6 +121,18 @@ impl Philox {
     pub fn explore_uniforms(&self, instance: u32, step: u32) -> (f32, f32) {
         let x = self.u32x4(instance, step, Purpose::ExploreTest, 0);
         (u32_to_unit_f32(x[0]), u32_to_unit_f32(x[1]))
+    }
+
+    /// Four standard normals for (instance, step, purpose, block): the call's four uniforms as
+    /// two Box–Muller pairs (words 0, 1 → normals 0, 1; words 2, 3 → normals 2, 3). Normal j of a
+    /// stream is `normals4(.., j / 4)[j % 4]`; candidate k = 1..K−1 of a d-dimensional action
+    /// takes j = (k − 1)·d + dim (`explore::continuous`).
+    #[inline]
+    pub fn normals4(&self, instance: u32, step: u32, purpose: Purpose, block: u32) -> [f32; 4] {
+        let u = self.uniform4(instance, step, purpose, block);
+        let (a, b) = box_muller(u[0], u[1]);
+        let (c, d) = box_muller(u[2], u[3]);
+        [a, b, c, d]
     }
 
     /// A derived generator for a sub-stream (evaluation instances, replay sampling, …), so that

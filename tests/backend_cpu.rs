@@ -92,11 +92,12 @@ fn check_decisions(strategy: StrategyConfig, k: usize, calls: usize) {
     let cfg = config(n, mlp(strategy.clone()), Precision::F32);
     let shape = MlpShape::new(vec![6, 64, 64, 3]);
     // Fresh weights after the first call: set_weights must take effect.
-    let w1 = init_weights(&shape, 1234);
+    let w1 = init_weights(&shape, &Philox::new(1234));
     let mut b = CpuBackend::new(&cfg).unwrap();
     let mut ex = Explorer::new(strategy.clone(), n, 3);
     let rng = Philox::new(cfg.seed);
-    let mut nets = vec![MlpCpu::new(&shape, &init_weights(&shape, cfg.seed)).unwrap()];
+    let mut nets =
+        vec![MlpCpu::new(&shape, &init_weights(&shape, &Philox::new(cfg.seed))).unwrap()];
     nets.push(MlpCpu::new(&shape, &w1).unwrap());
     let mut scratch = Scratch::default();
     let mut step_of = vec![0u32; n];
@@ -183,7 +184,7 @@ fn bad_input_is_an_error_not_a_panic() {
     let mut b = CpuBackend::new(&config(8, mlp(s.clone()), Precision::F32)).unwrap();
     let e = b.set_weights(&[0.0; 10]).unwrap_err().to_string();
     assert!(e.contains("needs 4803"), "{e}");
-    let mut w = init_weights(&shape, 1);
+    let mut w = init_weights(&shape, &Philox::new(1));
     w[3] = f32::INFINITY;
     assert!(b
         .set_weights(&w)

@@ -1,6 +1,8 @@
 //! `vec-train sweep`: every (strategy, seed) trained into its own folder, a report over them, and
 //! an interrupted sweep resumes without retraining completed runs.
 
+mod common;
+
 use std::process::Command;
 
 fn vec_train(args: &[&str]) -> std::process::Output {
@@ -91,4 +93,77 @@ fn sweep_bad_input_is_exit_2() {
     assert!(String::from_utf8_lossy(&r.stderr).contains("no-such-strategy"));
     let r = vec_train(&["report", "/nonexistent-runs"]);
     assert_eq!(r.status.code(), Some(2));
+}
+
+/// Two configs with the same strategy get folders named after their files, and the report keeps
+/// them apart because their configs differ (here in the reward), naming the key.
+#[test]
+fn sweep_configs_of_one_strategy_do_not_collide_or_pool() {
+    let out = std::env::temp_dir().join(format!("vec-train-sweep-cfg-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let base = std::fs::read_to_string(common::config("acrobot-rb-dqn.toml")).unwrap();
+    let height = out.join("acrobot-rb-dqn-height.toml");
+    std::fs::write(
+        &height,
+        base.replace("reward = \"gymnasium\"", "reward = \"paper-height\""),
+    )
+    .unwrap();
+    let configs = format!(
+        "{},{}",
+        common::config("acrobot-rb-dqn.toml").display(),
+        height.display()
+    );
+    let runs = out.join("runs");
+    let r = vec_train(&[
+        "sweep",
+        "--configs",
+        &configs,
+        "--seeds",
+        "1",
+        "--envs",
+        "128",
+        "--total-steps",
+        "140000",
+        "--backend",
+        "cpu",
+        "--out",
+        runs.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    for run in ["acrobot-rb-dqn-s0", "acrobot-rb-dqn-height-s0"] {
+        assert!(runs.join(run).join("summary.json").is_file(), "{run}");
+    }
+    let report = std::fs::read_to_string(runs.join("report.md")).unwrap();
+    assert!(
+        report.contains("rbe-softmax [reward = \"paper-height\"] | 1 |"),
+        "{report}"
+    );
+    assert!(
+        report.contains("rbe-softmax [reward = \"gymnasium\"] | 1 |"),
+        "{report}"
+    );
+    // The same file twice would share folders: bad input before anything runs.
+    let twice = format!(
+        "{},{}",
+        common::config("acrobot-rb-dqn.toml").display(),
+        common::config("acrobot-rb-dqn.toml").display()
+    );
+    let r = vec_train(&[
+        "sweep",
+        "--configs",
+        &twice,
+        "--seeds",
+        "1",
+        "--out",
+        "/tmp/x-none",
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("share the run folders"));
+    let _ = std::fs::remove_dir_all(&out);
 }

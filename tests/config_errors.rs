@@ -3,6 +3,7 @@
 
 mod common;
 
+use vec_train::agents::Algorithm;
 use vec_train::config::{ConfigError, TrainConfig};
 use vec_train::explore::StrategyConfig;
 
@@ -134,4 +135,103 @@ fn out_of_range_values_name_the_field_and_range() {
             "{key} = {value}: {m}"
         );
     }
+}
+
+fn lunar(name: &str) -> String {
+    std::fs::read_to_string(common::config(name)).expect("lunar config")
+}
+
+#[test]
+fn shipped_ddpg_configs_carry_the_papers_table_2_parameters() {
+    for (file, want) in [
+        ("lunar-rb-ddpg.toml", "rbe-softmax"),
+        ("lunar-ddpg-epsilon-greedy.toml", "epsilon-greedy"),
+        ("lunar-ddpg-softmax.toml", "softmax"),
+    ] {
+        let c = TrainConfig::load(&common::config(file)).unwrap_or_else(|e| panic!("{e}"));
+        c.validate(file).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(c.algorithm(), Algorithm::Ddpg, "{file}");
+        assert_eq!(c.env, "LunarLanderContinuous-v3");
+        assert_eq!(c.strategy.name(), want, "{file}");
+        assert_eq!(c.eval_episodes, 50, "{file}");
+        let d = c.ddpg();
+        assert_eq!(
+            (d.candidates, d.candidate_sigma, d.action_noise),
+            (16, 0.3, 0.0)
+        );
+        match &c.strategy {
+            StrategyConfig::RbeSoftmax(p) => {
+                assert_eq!((p.tau_mt, p.tau_lt, p.tau), (2.0, 2.0, 5.0), "{file}")
+            }
+            StrategyConfig::EpsilonGreedy { epsilon, .. } => assert_eq!(*epsilon, 0.1),
+            StrategyConfig::Softmax { tau } => assert_eq!(*tau, 5.0),
+            o => panic!("{file}: {o:?}"),
+        }
+    }
+    // The three differ only in [strategy].
+    let strip = |t: String| {
+        let i = t.find("\n[strategy]\n").unwrap();
+        let j = t.find("\n[ddpg]\n").unwrap();
+        let head: Vec<&str> = t[..i].lines().filter(|l| !l.starts_with('#')).collect();
+        (head.join("\n"), t[j..].to_string())
+    };
+    let rb = strip(lunar("lunar-rb-ddpg.toml"));
+    assert_eq!(rb, strip(lunar("lunar-ddpg-softmax.toml")));
+    assert_eq!(rb, strip(lunar("lunar-ddpg-epsilon-greedy.toml")));
+}
+
+#[test]
+fn algorithm_and_env_must_agree_and_unsupported_strategies_are_named() {
+    let base = lunar("lunar-rb-ddpg.toml");
+    let e = check(&set(&base, "env", "\"LunarLander-v3\""))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("algorithm = \"ddpg\" needs a continuous env") && e.contains("LunarLander-v3"),
+        "{e}"
+    );
+    let e = check(&set(&load_default(), "env", "\"LunarLanderContinuous-v3\""))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("algorithm = \"dqn\" needs a discrete env"),
+        "{e}"
+    );
+    let vdbe = base.replace("strategy = \"rbe-softmax\"", "strategy = \"vdbe-softmax\"");
+    let vdbe: String = vdbe
+        .lines()
+        .filter(|l| !l.starts_with("tau_") && !l.starts_with("theta"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let e = check(&vdbe).unwrap_err().to_string();
+    assert!(e.contains("vdbe-softmax\" is not defined for DDPG"), "{e}");
+    let both = format!("{base}\n[dqn]\nhidden = [8]\n");
+    let e = check(&both).unwrap_err().to_string();
+    assert!(
+        e.contains("a [dqn] table is given but algorithm = \"ddpg\""),
+        "{e}"
+    );
+    let e = check(&base.replace("[ddpg]\n", "[ddpg]\nactor_lr = 0.1\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown field `actor_lr`"), "{e}");
+    let e = check(&set(&base, "candidates", "0"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("ddpg.candidates = 0"), "{e}");
+}
+
+#[test]
+fn the_algorithm_follows_the_table_or_the_env_when_left_out() {
+    let base = lunar("lunar-rb-ddpg.toml").replace("algorithm = \"ddpg\"\n", "");
+    assert_eq!(check(&base).unwrap().algorithm(), Algorithm::Ddpg);
+    // No [ddpg] table either: the continuous env picks DDPG with its defaults.
+    let i = base.find("[ddpg]").unwrap();
+    let c = check(&base[..i]).unwrap();
+    assert_eq!(c.algorithm(), Algorithm::Ddpg);
+    assert_eq!(c.ddpg(), vec_train::agents::ddpg::DdpgConfig::default());
+    // The resolved config names the algorithm and the table it used.
+    let back = TrainConfig::parse("back.toml", &c.to_toml().unwrap()).unwrap();
+    assert_eq!(back, c);
+    assert!(c.to_toml().unwrap().contains("algorithm = \"ddpg\""));
 }

@@ -13,7 +13,7 @@ fn counts(ex: &Explorer, q: &[f32], seed: u64) -> Vec<u64> {
     let rng = Philox::new(seed);
     let mut c = vec![0u64; q.len()];
     for t in 0..DRAWS {
-        let w = rng.uniform4(0, t, Purpose::ExploreSample, 0);
+        let w = rng.uniform4(0, t, Purpose::ActionNoise, 0);
         c[ex.select_one(0, q, w[0], w[1]) as usize] += 1;
     }
     c

@@ -173,7 +173,10 @@ fn mlp_parity(strategy: StrategyConfig) {
     let mut differ = 0;
     for call in 0..3 {
         if call == 1 {
-            let w = init_weights(&MlpShape::new(vec![6, 64, 64, 3]), 99);
+            let w = init_weights(
+                &MlpShape::new(vec![6, 64, 64, 3]),
+                &vec_train::rng::Philox::new(99),
+            );
             g.set_weights(&w).unwrap();
             c.set_weights(&w).unwrap();
         }

@@ -154,7 +154,7 @@ fn mlp_wgsl_matches_candle_forward() {
     // The paper's net, and odd sizes (unaligned rows, a partial last vec4, three hidden layers).
     for (sizes, seed) in [(vec![6, 64, 64, 3], 77u64), (vec![6, 10, 7, 13, 3], 5)] {
         let shape = MlpShape::new(sizes);
-        let flat = init_weights(&shape, seed);
+        let flat = init_weights(&shape, &Philox::new(seed));
         let rows = 2000;
         let rng = Philox::new(8);
         let x: Vec<f32> = (0..rows * 6)

@@ -15,16 +15,17 @@ use candle_core::{Device, Tensor, D};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use serde::{Deserialize, Serialize};
 
-/// Learner and loop hyper-parameters (the `[dqn]` table of a config).
+/// Learner and loop hyper-parameters (the `[dqn]` table of a config). A key left out takes its
+/// value from [`DqnConfig::default`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct DqnConfig {
     /// Hidden layer widths of the Q-network MLP (ReLU).
     pub hidden: Vec<usize>,
     pub learning_rate: f64,
     /// If set, the learning rate falls linearly from `learning_rate` to this over the run's
     /// `total_steps` (steadier final greedy policy).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub learning_rate_end: Option<f64>,
     /// Discount γ ∈ [0, 1].
     pub gamma: f32,
@@ -34,7 +35,7 @@ pub struct DqnConfig {
     pub learning_starts: usize,
     /// K: env steps per instance per `collect` call.
     pub rollout_steps: usize,
-    /// U: gradient updates after each collect. Exclusive with `replay_ratio`.
+    /// U: gradient updates after each collect. Exclusive with `replay_ratio`; with neither, U = 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub updates_per_collect: Option<usize>,
     /// Sampled transitions per collected transition; U = round(ratio · K · N / batch), ≥ 1.
@@ -43,7 +44,7 @@ pub struct DqnConfig {
     /// Hard target update every this many gradient updates (ignored with `polyak_tau`).
     pub target_update: usize,
     /// Polyak rate: target ← τ·online + (1 − τ)·target after every update, τ ∈ (0, 1].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub polyak_tau: Option<f64>,
     /// Huber loss threshold δ (SB3's smooth-L1: δ = 1).
     pub huber_delta: f64,
@@ -51,12 +52,7 @@ pub struct DqnConfig {
     pub max_grad_norm: f64,
     pub double_dqn: bool,
     /// Adam ε (PyTorch default 1e-8).
-    #[serde(default = "default_adam_eps")]
     pub adam_eps: f64,
-}
-
-fn default_adam_eps() -> f64 {
-    1e-8
 }
 
 impl Default for DqnConfig {
@@ -131,9 +127,6 @@ impl DqnConfig {
                     "dqn.updates_per_collect and dqn.replay_ratio are exclusive; set one".into(),
                 )
             }
-            (None, None) => {
-                return Err("dqn: set updates_per_collect (≥ 0) or replay_ratio (> 0)".into())
-            }
             (None, Some(r)) if !(r > 0.0 && r.is_finite()) => {
                 return Err(format!(
                     "dqn.replay_ratio = {r} must be a finite number > 0"
@@ -169,7 +162,7 @@ impl DqnConfig {
         match (self.updates_per_collect, self.replay_ratio) {
             (Some(u), _) => u,
             (None, Some(r)) => ((r * rows as f64 / self.batch_size as f64).round() as usize).max(1),
-            (None, None) => 0,
+            (None, None) => 1,
         }
     }
 
@@ -370,6 +363,7 @@ mod tests {
             size: a.len(),
             obs,
             actions: a,
+            actions_f32: Vec::new(),
             rewards: r,
             next_obs: next,
             terminated: t,

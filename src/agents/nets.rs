@@ -6,11 +6,12 @@
 //! averaging each become a handful of tensor ops instead of a handful per layer, which matters
 //! because at these sizes candle's cost is per op, not per flop (method.md §3, issue 5).
 //!
-//! [`HostMlp`] is the same forward in plain Rust for the CPU-side greedy evaluation; a test holds
-//! it against the candle forward.
+//! The backends act with the same forward in plain Rust (`backend::mlp::MlpCpu`); a test holds
+//! the two against each other.
 
+use crate::backend::mlp::init_weights;
 use crate::backend::MlpShape;
-use crate::rng::{Philox, Purpose};
+use crate::rng::Philox;
 use candle_core::{DType, Device, Tensor, Var};
 
 /// Errors from building or loading a network.
@@ -34,31 +35,6 @@ pub fn check_shape(shape: &MlpShape) -> Result<(), NetError> {
         return Err(NetError::BadShape(shape.sizes.clone()));
     }
     Ok(())
-}
-
-/// PyTorch's `nn.Linear` default initialisation (kaiming-uniform with a = √5, which is
-/// U(−1/√fan_in, 1/√fan_in) for W, and the same bound for b), drawn from the run's Philox
-/// generator so a seed fixes the network: counter = (layer, block, Init, 0).
-pub fn init_flat(shape: &MlpShape, rng: &Philox) -> Vec<f32> {
-    let mut flat = vec![0.0f32; shape.num_params()];
-    for l in 0..shape.num_layers() {
-        let (w_off, b_off) = shape.offsets(l);
-        let fan_in = shape.sizes[l];
-        let fan_out = shape.sizes[l + 1];
-        let bound = 1.0 / (fan_in as f32).sqrt();
-        let count = fan_in * fan_out + fan_out;
-        for block in 0..count.div_ceil(4) {
-            let u = rng.uniform4(l as u32, block as u32, Purpose::Init, 0);
-            for (j, &x) in u.iter().enumerate() {
-                let k = block * 4 + j;
-                if k < count {
-                    flat[w_off + k] = (2.0 * x - 1.0) * bound;
-                }
-            }
-        }
-        debug_assert_eq!(w_off + fan_in * fan_out, b_off);
-    }
-    flat
 }
 
 /// Forward pass of the MLP whose parameters are the flat tensor `params` (ReLU on hidden
@@ -89,10 +65,10 @@ pub struct QNetwork {
 }
 
 impl QNetwork {
-    /// A freshly initialised network (see [`init_flat`]).
+    /// A freshly initialised network (`backend::mlp::init_weights`).
     pub fn new(shape: MlpShape, rng: &Philox) -> Result<Self, NetError> {
         check_shape(&shape)?;
-        let flat = init_flat(&shape, rng);
+        let flat = init_weights(&shape, rng);
         Self::from_flat(shape, &flat)
     }
 
@@ -137,105 +113,6 @@ impl QNetwork {
     }
 }
 
-/// The same MLP forward in plain Rust, over a batch of rows, for host-side acting and greedy
-/// evaluation. Weights are kept transposed (`[in][out]`) so the inner loop is an axpy over
-/// contiguous outputs, which the compiler vectorises without reassociating any sum.
-#[derive(Clone, Debug)]
-pub struct HostMlp {
-    shape: MlpShape,
-    /// Per layer: W transposed `[in][out]`, then b `[out]`.
-    wt: Vec<Vec<f32>>,
-    b: Vec<Vec<f32>>,
-    scratch: [Vec<f32>; 2],
-}
-
-impl HostMlp {
-    pub fn new(shape: MlpShape, flat: &[f32]) -> Result<Self, NetError> {
-        check_shape(&shape)?;
-        let mut m = Self {
-            wt: Vec::new(),
-            b: Vec::new(),
-            scratch: [Vec::new(), Vec::new()],
-            shape,
-        };
-        m.set_weights(flat)?;
-        Ok(m)
-    }
-
-    pub fn shape(&self) -> &MlpShape {
-        &self.shape
-    }
-
-    /// Load a flat vector in the `MlpShape` layout.
-    pub fn set_weights(&mut self, flat: &[f32]) -> Result<(), NetError> {
-        let shape = &self.shape;
-        if flat.len() != shape.num_params() {
-            return Err(NetError::ParamCount {
-                sizes: shape.sizes.clone(),
-                expected: shape.num_params(),
-                got: flat.len(),
-            });
-        }
-        self.wt.clear();
-        self.b.clear();
-        for l in 0..shape.num_layers() {
-            let (w_off, b_off) = shape.offsets(l);
-            let (n_in, n_out) = (shape.sizes[l], shape.sizes[l + 1]);
-            let mut wt = vec![0.0f32; n_in * n_out];
-            for o in 0..n_out {
-                for i in 0..n_in {
-                    wt[i * n_out + o] = flat[w_off + o * n_in + i];
-                }
-            }
-            self.wt.push(wt);
-            self.b.push(flat[b_off..b_off + n_out].to_vec());
-        }
-        Ok(())
-    }
-
-    /// Q-values `[rows × out]` for observations `x` `[rows × in]`.
-    pub fn forward(&mut self, x: &[f32], rows: usize, out: &mut Vec<f32>) {
-        let last = self.shape.num_layers() - 1;
-        let [cur, next] = &mut self.scratch;
-        for l in 0..=last {
-            let (n_in, n_out) = (self.shape.sizes[l], self.shape.sizes[l + 1]);
-            let src: &[f32] = if l == 0 { x } else { &cur[..] };
-            let dst: &mut Vec<f32> = if l == last { &mut *out } else { &mut *next };
-            dst.clear();
-            dst.resize(rows * n_out, 0.0);
-            layer(src, &self.wt[l], &self.b[l], n_in, n_out, l < last, dst);
-            if l < last {
-                std::mem::swap(cur, next);
-            }
-        }
-    }
-}
-
-/// One dense layer over `rows = src.len() / n_in` rows: dst = src·Wᵀ + b (ReLU if `relu`).
-fn layer(
-    src: &[f32],
-    wt: &[f32],
-    bias: &[f32],
-    n_in: usize,
-    n_out: usize,
-    relu: bool,
-    dst: &mut [f32],
-) {
-    for (x, h) in src.chunks_exact(n_in).zip(dst.chunks_exact_mut(n_out)) {
-        h.copy_from_slice(bias);
-        for (&xi, w) in x.iter().zip(wt.chunks_exact(n_out)) {
-            for (ho, &wo) in h.iter_mut().zip(w) {
-                *ho += xi * wo;
-            }
-        }
-        if relu {
-            for v in h.iter_mut() {
-                *v = v.max(0.0);
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -270,9 +147,9 @@ mod tests {
         let x: Vec<f32> = (0..rows * 6).map(|k| ((k as f32) * 0.37).sin()).collect();
         let xt = Tensor::from_slice(&x, (rows, 6), &Device::Cpu).unwrap();
         let q = net.forward(&xt).unwrap().to_vec2::<f32>().unwrap();
-        let mut host = HostMlp::new(shape.clone(), &flat).unwrap();
-        let mut hq = Vec::new();
-        host.forward(&x, rows, &mut hq);
+        let host = crate::backend::mlp::MlpCpu::new(&shape, &flat).unwrap();
+        let mut hq = vec![0.0; rows * 3];
+        host.forward(&x, rows, &mut hq, &mut Default::default());
         for r in 0..rows {
             let want = naive_forward(&shape, &flat, &x[r * 6..(r + 1) * 6]);
             for a in 0..3 {
@@ -299,9 +176,9 @@ mod tests {
     #[test]
     fn init_is_seeded_and_bounded() {
         let shape = MlpShape::new(vec![6, 64, 3]);
-        let a = init_flat(&shape, &Philox::new(5));
-        assert_eq!(a, init_flat(&shape, &Philox::new(5)));
-        assert_ne!(a, init_flat(&shape, &Philox::new(6)));
+        let a = init_weights(&shape, &Philox::new(5));
+        assert_eq!(a, init_weights(&shape, &Philox::new(5)));
+        assert_ne!(a, init_weights(&shape, &Philox::new(6)));
         let (w1, _) = shape.offsets(1);
         let bound0 = 1.0 / 6f32.sqrt();
         assert!(a[..w1].iter().all(|v| v.abs() <= bound0));

@@ -10,7 +10,10 @@ use crate::rng::{Philox, Purpose};
 pub struct Batch {
     pub size: usize,
     pub obs: Vec<f32>,
+    /// Discrete actions `[size]` (empty for a continuous buffer).
     pub actions: Vec<u32>,
+    /// Continuous actions `[size × action_dim]` (empty for a discrete buffer).
+    pub actions_f32: Vec<f32>,
     pub rewards: Vec<f32>,
     pub next_obs: Vec<f32>,
     /// 1.0 where the episode terminated: no bootstrap. Truncation is 0 here, so it bootstraps
@@ -23,12 +26,15 @@ pub struct Batch {
 pub struct ReplayBuffer {
     capacity: usize,
     obs_dim: usize,
+    /// 0 for discrete actions, else the width of a continuous action.
+    action_dim: usize,
     len: usize,
     /// Next row to write.
     head: usize,
     obs: Vec<f32>,
     next_obs: Vec<f32>,
     actions: Vec<u32>,
+    actions_f32: Vec<f32>,
     rewards: Vec<f32>,
     terminated: Vec<f32>,
     rng: Philox,
@@ -37,15 +43,20 @@ pub struct ReplayBuffer {
 }
 
 impl ReplayBuffer {
-    pub fn new(capacity: usize, obs_dim: usize, rng: Philox) -> Self {
+    /// A ring of `capacity` transitions; `action_dim` = 0 stores discrete actions, d > 0
+    /// continuous ones of width d (`Rollout::action_dim`).
+    pub fn new(capacity: usize, obs_dim: usize, action_dim: usize, rng: Philox) -> Self {
+        let discrete = action_dim == 0;
         Self {
             capacity,
             obs_dim,
+            action_dim,
             len: 0,
             head: 0,
             obs: vec![0.0; capacity * obs_dim],
             next_obs: vec![0.0; capacity * obs_dim],
-            actions: vec![0; capacity],
+            actions: vec![0; if discrete { capacity } else { 0 }],
+            actions_f32: vec![0.0; capacity * action_dim],
             rewards: vec![0.0; capacity],
             terminated: vec![0.0; capacity],
             rng,
@@ -66,6 +77,10 @@ impl ReplayBuffer {
     /// Append every row of `r` (row t·N + i), overwriting the oldest rows once full. When the
     /// rollout alone exceeds the capacity, only its newest `capacity` rows are kept.
     pub fn insert(&mut self, r: &Rollout) {
+        assert_eq!(
+            r.action_dim, self.action_dim,
+            "rollout and replay buffer disagree on the action width"
+        );
         let rows = r.rows();
         let skip = rows.saturating_sub(self.capacity);
         let mut src = skip;
@@ -82,7 +97,13 @@ impl ReplayBuffer {
         let d = self.obs_dim;
         self.obs[dst * d..(dst + n) * d].copy_from_slice(&r.obs[src * d..(src + n) * d]);
         self.next_obs[dst * d..(dst + n) * d].copy_from_slice(&r.next_obs[src * d..(src + n) * d]);
-        self.actions[dst..dst + n].copy_from_slice(&r.actions[src..src + n]);
+        if self.action_dim == 0 {
+            self.actions[dst..dst + n].copy_from_slice(&r.actions[src..src + n]);
+        } else {
+            let a = self.action_dim;
+            self.actions_f32[dst * a..(dst + n) * a]
+                .copy_from_slice(&r.actions_f32[src * a..(src + n) * a]);
+        }
         self.rewards[dst..dst + n].copy_from_slice(&r.rewards[src..src + n]);
         for (t, &v) in self.terminated[dst..dst + n]
             .iter_mut()
@@ -96,11 +117,12 @@ impl ReplayBuffer {
     /// indices: counter = (draw low word, draw high word, Replay, 0) on the buffer's own key.
     pub fn sample(&mut self, size: usize, b: &mut Batch) {
         assert!(self.len > 0, "sample from an empty replay buffer");
-        let d = self.obs_dim;
+        let (d, ad) = (self.obs_dim, self.action_dim);
         b.size = size;
         b.obs.resize(size * d, 0.0);
         b.next_obs.resize(size * d, 0.0);
-        b.actions.resize(size, 0);
+        b.actions.resize(if ad == 0 { size } else { 0 }, 0);
+        b.actions_f32.resize(size * ad, 0.0);
         b.rewards.resize(size, 0.0);
         b.terminated.resize(size, 0.0);
         let len = self.len as u64;
@@ -120,7 +142,12 @@ impl ReplayBuffer {
                 b.obs[k * d..(k + 1) * d].copy_from_slice(&self.obs[idx * d..(idx + 1) * d]);
                 b.next_obs[k * d..(k + 1) * d]
                     .copy_from_slice(&self.next_obs[idx * d..(idx + 1) * d]);
-                b.actions[k] = self.actions[idx];
+                if ad == 0 {
+                    b.actions[k] = self.actions[idx];
+                } else {
+                    b.actions_f32[k * ad..(k + 1) * ad]
+                        .copy_from_slice(&self.actions_f32[idx * ad..(idx + 1) * ad]);
+                }
                 b.rewards[k] = self.rewards[idx];
                 b.terminated[k] = self.terminated[idx];
             }
@@ -140,6 +167,8 @@ mod tests {
             k,
             n,
             obs_dim: d,
+            action_dim: 0,
+            actions_f32: Vec::new(),
             obs: (0..rows * d).map(|x| base + (x / d) as f32).collect(),
             next_obs: (0..rows * d).map(|x| base + (x / d) as f32 + 0.5).collect(),
             actions: (0..rows).map(|r| r as u32 % 3).collect(),
@@ -154,7 +183,7 @@ mod tests {
 
     #[test]
     fn ring_wraps_and_keeps_the_newest_rows() {
-        let mut rb = ReplayBuffer::new(10, 2, Philox::new(0));
+        let mut rb = ReplayBuffer::new(10, 2, 0, Philox::new(0));
         rb.insert(&rollout(2, 3, 0.0)); // rows 0..6
         assert_eq!(rb.len(), 6);
         rb.insert(&rollout(2, 3, 100.0)); // 4 fit, 2 wrap to the front
@@ -176,7 +205,7 @@ mod tests {
 
     #[test]
     fn samples_are_consistent_rows_and_cover_the_buffer() {
-        let mut rb = ReplayBuffer::new(64, 2, Philox::new(3));
+        let mut rb = ReplayBuffer::new(64, 2, 0, Philox::new(3));
         rb.insert(&rollout(4, 8, 0.0)); // 32 rows
         let mut b = Batch::default();
         let mut seen = [0usize; 32];

@@ -9,15 +9,18 @@
 //! auto-reset and the rollout row. `shaders/fused.wgsl` runs the same sequence per invocation.
 //!
 //! Any other env (LunarLander, Acrobot in f64) goes through its [`VecEnv`] with the same
-//! per-instance RNG streams, batched over all instances per step.
+//! per-instance RNG streams, batched over all instances per step; continuous actions come from
+//! DDPG's actor and the continuous strategies there ([`super::actor_critic`]).
 
+use super::actor_critic::ActorCriticCpu;
 use super::mlp::{init_weights, MlpCpu, Scratch};
 use super::{Backend, BackendConfig, Policy, Rollout, StepStats};
 use crate::envs::acrobot::{self, RewardKind};
 use crate::envs::registry::make_cpu_env;
-use crate::envs::{ActionSpace, Actions, EnvId, Precision, VecEnv};
+use crate::envs::{ActionBox, ActionSpace, Actions, EnvId, Precision, VecEnv};
+use crate::explore::continuous::uniform_box_action;
 use crate::explore::{Explorer, StrategyConfig};
-use crate::rng::{Philox, Purpose};
+use crate::rng::Philox;
 use anyhow::{bail, Context};
 
 /// Instances per chunk of the fused loop: the chunk's state, activations and Q-values stay in L1.
@@ -277,6 +280,8 @@ struct Generic {
     env: Box<dyn VecEnv>,
     global_step: Vec<u32>,
     explorer: Option<Explorer>,
+    /// DDPG's actor and critic (continuous actions).
+    ac: Option<ActorCriticCpu>,
     scratch: Scratch,
     q: Vec<f32>,
     qn: Vec<f32>,
@@ -314,8 +319,21 @@ impl CpuBackend {
         }
         let rng = Philox::new(config.seed);
         let obs_dim = config.env.obs_dim();
+        let space = config.env.action_space();
+        let mut ac = None;
         let (net, strategy) = match &config.policy {
             Policy::Random => (None, None),
+            Policy::ActorCritic(spec) => {
+                let Some(bounds) = space.as_box() else {
+                    bail!(
+                        "an actor-critic policy picks continuous actions; {} has discrete actions ({})",
+                        config.env,
+                        space.describe()
+                    );
+                };
+                ac = Some(ActorCriticCpu::new(spec, obs_dim, bounds, config.seed)?);
+                (None, Some((spec.strategy.clone(), bounds.dim)))
+            }
             Policy::Mlp { shape, strategy } => {
                 let ActionSpace::Discrete(na) = config.env.action_space() else {
                     bail!(
@@ -331,11 +349,13 @@ impl CpuBackend {
                     );
                 }
                 strategy.validate().map_err(anyhow::Error::msg)?;
-                let net = MlpCpu::new(shape, &init_weights(shape, config.seed))?;
+                let net = MlpCpu::new(shape, &init_weights(shape, &Philox::new(config.seed)))?;
                 (Some(net), Some((strategy.clone(), na)))
             }
         };
-        let fused = config.env == EnvId::Acrobot && config.env_options.precision == Precision::F32;
+        let fused = config.env == EnvId::Acrobot
+            && config.env_options.precision == Precision::F32
+            && ac.is_none();
         let (engine, threads) = if fused {
             let threads = crate::parallel::threads_for(n, MIN_PER_THREAD);
             let per = n.div_ceil(threads);
@@ -358,6 +378,7 @@ impl CpuBackend {
                 env,
                 global_step: vec![0; n],
                 explorer,
+                ac,
                 scratch: Scratch::default(),
                 q: Vec::new(),
                 qn: Vec::new(),
@@ -375,6 +396,7 @@ impl CpuBackend {
             rollout: Rollout {
                 n,
                 obs_dim,
+                action_dim: space.as_box().map_or(0, |b| b.dim),
                 ..Rollout::default()
             },
             total_steps: 0,
@@ -392,19 +414,9 @@ impl CpuBackend {
             bail!("steps per collect must be at least 1");
         }
         let n = self.config.num_envs;
-        let obs_dim = self.rollout.obs_dim;
         if record {
-            let r = &mut self.rollout;
-            r.k = k;
-            r.obs.resize(k * n * obs_dim, 0.0);
-            r.next_obs.resize(k * n * obs_dim, 0.0);
-            r.actions.resize(k * n, 0);
-            r.rewards.resize(k * n, 0.0);
-            r.terminated.resize(k * n, 0);
-            r.truncated.resize(k * n, 0);
-            r.episode_return.resize(k * n, 0.0);
-            r.episode_length.resize(k * n, 0);
-            r.epsilon.resize(k * n, 0.0);
+            self.rollout.k = k;
+            self.rollout.resize(k * n);
         }
         let ctx = StepCtx {
             rng: self.rng,
@@ -477,8 +489,18 @@ impl Generic {
         for t in 0..k {
             let obs = self.env.obs().to_vec();
             let total_steps = ctx.total_before + ((t + 1) * n) as u64;
-            match (&self.explorer, ctx.net) {
-                (Some(ex), Some(net)) => {
+            match (&self.explorer, ctx.net, self.ac.as_mut()) {
+                (Some(ex), _, Some(ac)) => {
+                    ac.act(
+                        &ctx.rng,
+                        ex,
+                        &obs,
+                        &self.global_step,
+                        &mut self.act_f32,
+                        &mut self.eps_used,
+                    );
+                }
+                (Some(ex), Some(net), None) => {
                     let na = ex.n_actions;
                     self.q.resize(n * na, 0.0);
                     net.forward(&obs, n, &mut self.q, &mut self.scratch);
@@ -498,11 +520,9 @@ impl Generic {
                                     ctx.rng.random_discrete_action(i as u32, gs, na as u32);
                             }
                             ActionSpace::Box { dim, low, high } => {
-                                let u = ctx.rng.uniform4(i as u32, gs, Purpose::RandomAction, 0);
                                 let row = &mut self.act_f32[i * dim..(i + 1) * dim];
-                                for (a, &ud) in row.iter_mut().zip(u.iter()) {
-                                    *a = low + (high - low) * ud;
-                                }
+                                let b = ActionBox { dim, low, high };
+                                uniform_box_action(&ctx.rng, i as u32, gs, b, row);
                             }
                         }
                     }
@@ -548,10 +568,11 @@ impl Generic {
                     r.obs[row * od..(row + 1) * od].copy_from_slice(&obs[i * od..(i + 1) * od]);
                     r.next_obs[row * od..(row + 1) * od]
                         .copy_from_slice(&out.final_obs[i * od..(i + 1) * od]);
-                    r.actions[row] = match space {
-                        ActionSpace::Discrete(_) => self.act_u32[i],
-                        ActionSpace::Box { .. } => 0,
-                    };
+                    match space {
+                        ActionSpace::Discrete(_) => r.actions[row] = self.act_u32[i],
+                        ActionSpace::Box { dim, .. } => r.actions_f32[row * dim..(row + 1) * dim]
+                            .copy_from_slice(&self.act_f32[i * dim..(i + 1) * dim]),
+                    }
                     r.rewards[row] = out.reward[i];
                     r.terminated[row] = out.terminated[i];
                     r.truncated[row] = out.truncated[i];
@@ -580,10 +601,14 @@ impl Backend for CpuBackend {
         self.config.num_envs
     }
     fn set_weights(&mut self, flat: &[f32]) -> anyhow::Result<()> {
-        let Policy::Mlp { shape, .. } = &self.config.policy else {
-            bail!("set_weights: this backend runs the random policy, which has no network");
-        };
-        self.net = Some(MlpCpu::new(shape, flat)?);
+        match (&self.config.policy, &mut self.engine) {
+            (Policy::Mlp { shape, .. }, _) => self.net = Some(MlpCpu::new(shape, flat)?),
+            (Policy::ActorCritic(_), Engine::Generic(g)) => match g.ac.as_mut() {
+                Some(ac) => ac.set_weights(flat)?,
+                None => bail!("set_weights: the actor-critic policy has no networks here"),
+            },
+            _ => bail!("set_weights: this backend runs the random policy, which has no network"),
+        }
         Ok(())
     }
     fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {

@@ -53,10 +53,11 @@ pub fn check_weights(shape: &MlpShape, flat: &[f32]) -> Result<(), MlpError> {
     Ok(())
 }
 
-/// Deterministic initial weights (PyTorch/candle `Linear` default: U(−1/√in, 1/√in) for W and b),
-/// drawn from the run's generator with `Purpose::Init` so every backend starts from the same net.
-pub fn init_weights(shape: &MlpShape, seed: u64) -> Vec<f32> {
-    let rng = crate::rng::Philox::new(seed);
+/// Deterministic initial weights: PyTorch's `nn.Linear` default (kaiming-uniform with a = √5,
+/// i.e. U(−1/√fan_in, 1/√fan_in) for W, and the same bound for b), drawn from `rng` so a seed
+/// fixes the network and every backend starts from the same one: value k of layer l (W then b)
+/// is word k % 4 of the call (l, k / 4, Init, 0).
+pub fn init_weights(shape: &MlpShape, rng: &crate::rng::Philox) -> Vec<f32> {
     let mut flat = vec![0.0f32; shape.num_params()];
     for l in 0..shape.num_layers() {
         let (w_off, b_off) = shape.offsets(l);
@@ -279,7 +280,7 @@ mod tests {
     fn blocked_forward_matches_reference() {
         for sizes in [vec![6, 64, 64, 3], vec![6, 10, 7, 33, 3]] {
             let shape = MlpShape::new(sizes);
-            let flat = init_weights(&shape, 11);
+            let flat = init_weights(&shape, &crate::rng::Philox::new(11));
             let net = MlpCpu::new(&shape, &flat).unwrap();
             let rows = 13; // not a multiple of ROWS: exercises the padded tail block
             let rng = crate::rng::Philox::new(5);

@@ -6,6 +6,7 @@
 //! `cpu` is the plain-Rust engine, `wgpu` the WGSL one; [`create`] picks one from
 //! `--backend auto|wgpu|cpu` (design.md §Backends and fallback).
 
+pub mod actor_critic;
 pub mod cpu;
 pub mod mlp;
 pub mod select;
@@ -84,11 +85,67 @@ impl MlpShape {
 pub enum Policy {
     /// Uniform random actions (env-only benchmark, random baseline).
     Random,
-    /// The acting MLP's Q-values fed to the exploration strategy.
+    /// The acting MLP's Q-values fed to the exploration strategy (DQN, discrete actions).
     Mlp {
         shape: MlpShape,
         strategy: StrategyConfig,
     },
+    /// DDPG's actor μ(s) and the critic that scores Softmax candidates (continuous actions).
+    ActorCritic(ActorCritic),
+}
+
+impl Policy {
+    /// Length of the flat weight vector `Backend::set_weights` takes (0 for `Random`).
+    pub fn num_params(&self) -> usize {
+        match self {
+            Policy::Random => 0,
+            Policy::Mlp { shape, .. } => shape.num_params(),
+            Policy::ActorCritic(ac) => ac.actor.num_params() + ac.critic.num_params(),
+        }
+    }
+
+    /// The same networks acting greedily (argmax Q, or μ(s)): what evaluation runs.
+    pub fn greedy(&self) -> Policy {
+        match self {
+            Policy::Random => Policy::Random,
+            Policy::Mlp { shape, .. } => Policy::Mlp {
+                shape: shape.clone(),
+                strategy: StrategyConfig::Greedy,
+            },
+            Policy::ActorCritic(ac) => Policy::ActorCritic(ActorCritic {
+                strategy: StrategyConfig::Greedy,
+                action_noise: 0.0,
+                ..ac.clone()
+            }),
+        }
+    }
+
+    /// The exploration strategy, if the policy has one.
+    pub fn strategy(&self) -> Option<&StrategyConfig> {
+        match self {
+            Policy::Random => None,
+            Policy::Mlp { strategy, .. } => Some(strategy),
+            Policy::ActorCritic(ac) => Some(&ac.strategy),
+        }
+    }
+}
+
+/// The acting side of DDPG (docs/method.md §2). The flat weights are the actor's followed by the
+/// critic's, each in the [`MlpShape`] layout; the actor's output goes through tanh and is scaled
+/// to the env's action box.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActorCritic {
+    /// obs → … → action_dim.
+    pub actor: MlpShape,
+    /// (obs ++ action) → … → 1.
+    pub critic: MlpShape,
+    pub strategy: StrategyConfig,
+    /// |C(s)|: μ(s) and `candidates − 1` perturbations.
+    pub candidates: usize,
+    /// σ_c of the candidates' perturbations.
+    pub candidate_sigma: f32,
+    /// σ of the optional Gaussian noise on every acting action (0 = off).
+    pub action_noise: f32,
 }
 
 /// Everything a backend needs to build its instances.
@@ -109,10 +166,14 @@ pub struct Rollout {
     pub k: usize,
     pub n: usize,
     pub obs_dim: usize,
+    /// 0 for a discrete action space, else the width of a continuous action.
+    pub action_dim: usize,
     /// `[K·N × obs_dim]` the observation the action was chosen from.
     pub obs: Vec<f32>,
-    /// `[K·N]` discrete action.
+    /// `[K·N]` discrete action (empty for continuous actions).
     pub actions: Vec<u32>,
+    /// `[K·N × action_dim]` continuous action (empty for discrete actions).
+    pub actions_f32: Vec<f32>,
     pub rewards: Vec<f32>,
     /// `[K·N × obs_dim]` the observation the step produced (before auto-reset): bootstrap target.
     pub next_obs: Vec<f32>,
@@ -133,12 +194,13 @@ impl Rollout {
         self.terminated[row] != 0 || self.truncated[row] != 0
     }
 
-    /// Size every field for `rows` rows (keeps `k`, `n`, `obs_dim`).
+    /// Size every field for `rows` rows (keeps `k`, `n`, `obs_dim`, `action_dim`).
     pub fn resize(&mut self, rows: usize) {
-        let od = self.obs_dim;
+        let (od, ad) = (self.obs_dim, self.action_dim);
         self.obs.resize(rows * od, 0.0);
         self.next_obs.resize(rows * od, 0.0);
-        self.actions.resize(rows, 0);
+        self.actions.resize(if ad == 0 { rows } else { 0 }, 0);
+        self.actions_f32.resize(rows * ad, 0.0);
         self.rewards.resize(rows, 0.0);
         self.terminated.resize(rows, 0);
         self.truncated.resize(rows, 0);

@@ -8,6 +8,9 @@ use crate::envs::{EnvId, Precision};
 
 /// Why the WGSL backend cannot run this configuration, if it cannot.
 pub fn wgpu_unsupported(config: &BackendConfig) -> Option<String> {
+    if matches!(config.policy, super::Policy::ActorCritic(_)) {
+        return Some("the WGSL backend does not run DDPG's actor and critic yet".into());
+    }
     if config.env != EnvId::Acrobot {
         return Some(format!(
             "the WGSL backend implements Acrobot-v1 only, not {}",

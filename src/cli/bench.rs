@@ -29,7 +29,8 @@ pub struct BenchArgs {
     /// Steps per dispatch K of the fused backends.
     #[arg(long, default_value_t = 128)]
     pub steps_per_dispatch: usize,
-    /// random (env only) or mlp (fused act-and-step with a random 2×64 MLP and RBE-Softmax).
+    /// random (env only) or mlp (fused act-and-step with random 2×64 networks: a Q-network and
+    /// RBE-Softmax, or for a continuous env an actor and critic and RB-DDPG).
     #[arg(long, default_value = "random")]
     pub policy: String,
     /// LunarLander solver velocity iterations (Gymnasium: 180).
@@ -216,7 +217,8 @@ fn bench_cpu_env(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<B
 
 /// Throughput through a [`Backend`] (the CPU fused loop or the WGSL kernels), K steps per call:
 /// `--policy random` is env-only (`run_steps`: only counters cross back), `--policy mlp` is the
-/// fused act-and-step with a randomly initialised obs→64→64→|A| network and RBE-Softmax
+/// fused act-and-step with a randomly initialised obs→64→64→|A| Q-network and RBE-Softmax, or
+/// for a continuous env a 64→64 actor and critic with RB-DDPG (16 critic-scored candidates)
 /// (`collect`: the whole K × N rollout is read back, as the trainer does).
 fn bench_backend(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<BenchResult> {
     use crate::backend::{create, BackendChoice, BackendConfig, MlpShape, Policy};
@@ -224,15 +226,26 @@ fn bench_backend(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<B
     let choice: BackendChoice = args.backend.parse().map_err(anyhow::Error::msg)?;
     let k = args.steps_per_dispatch;
     anyhow::ensure!(k > 0, "--steps-per-dispatch must be at least 1 (got 0)");
-    let policy = match args.policy.as_str() {
-        "mlp" => {
-            let ActionSpace::Discrete(na) = env.action_space() else {
-                anyhow::bail!("--policy mlp needs discrete actions; {env} has continuous ones");
+    let strategy = StrategyConfig::RbeSoftmax(RbeParams::default());
+    let policy = match (args.policy.as_str(), env.action_space()) {
+        ("mlp", ActionSpace::Discrete(na)) => Policy::Mlp {
+            shape: MlpShape::new(vec![env.obs_dim(), 64, 64, na]),
+            strategy,
+        },
+        ("mlp", ActionSpace::Box { dim, .. }) => {
+            let d = crate::agents::ddpg::DdpgConfig {
+                actor_hidden: vec![64, 64],
+                critic_hidden: vec![64, 64],
+                ..Default::default()
             };
-            Policy::Mlp {
-                shape: MlpShape::new(vec![env.obs_dim(), 64, 64, na]),
-                strategy: StrategyConfig::RbeSoftmax(RbeParams::default()),
-            }
+            Policy::ActorCritic(crate::backend::ActorCritic {
+                actor: d.actor_shape(env.obs_dim(), dim),
+                critic: d.critic_shape(env.obs_dim(), dim),
+                strategy,
+                candidates: d.candidates,
+                candidate_sigma: d.candidate_sigma,
+                action_noise: 0.0,
+            })
         }
         _ => Policy::Random,
     };

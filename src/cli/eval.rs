@@ -2,8 +2,10 @@
 //! on fresh instances. The network shape and env come from the run's `config.toml` beside the
 //! checkpoint, or from `--config`.
 
+use crate::backend::Policy;
 use crate::config::TrainConfig;
 use crate::eval::{load_checkpoint, Evaluator};
+use crate::train::policy_of;
 use std::io::Write as _;
 use std::path::PathBuf;
 
@@ -47,20 +49,25 @@ pub fn run(args: EvalArgs) -> anyhow::Result<i32> {
     let cfg = TrainConfig::load(&cfg_path)?;
     cfg.validate(&cfg_path.display().to_string())?;
     let env = cfg.env_id();
-    let n_actions = match env.action_space() {
-        crate::envs::ActionSpace::Discrete(n) => n,
-        _ => anyhow::bail!("{env} has continuous actions; this checkpoint is not a DQN policy"),
+    let policy = policy_of(&cfg)?;
+    let weights = match &policy {
+        Policy::Mlp { shape, .. } => load_checkpoint(&args.checkpoint, shape, "q")?,
+        Policy::ActorCritic(ac) => {
+            let mut w = load_checkpoint(&args.checkpoint, &ac.actor, "actor")?;
+            w.extend(load_checkpoint(&args.checkpoint, &ac.critic, "critic")?);
+            w
+        }
+        Policy::Random => anyhow::bail!("a config without networks has no checkpoint to score"),
     };
-    let shape = cfg.dqn.shape(env.obs_dim(), n_actions);
-    let weights = load_checkpoint(&args.checkpoint, &shape, "q")?;
     let seed = args.seed.unwrap_or(cfg.seed);
     let ev = Evaluator::new(env, cfg.env_options(), args.episodes, seed);
     // Round u32::MAX: a stream no training-time evaluation (rounds 0, 1, …) uses.
-    let r = ev.evaluate(&shape, &weights, u32::MAX)?;
+    let r = ev.evaluate(&policy, &weights, u32::MAX)?;
     if args.json {
         let v = serde_json::json!({
             "checkpoint": args.checkpoint.display().to_string(),
             "env": env.as_str(),
+            "algorithm": cfg.algorithm().name(),
             "episodes": r.episodes,
             "seed": seed,
             "mean": r.mean,

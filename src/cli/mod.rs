@@ -12,10 +12,7 @@ pub mod train;
 
 use clap::{Parser, Subcommand};
 
-/// A run that started but failed (exit code 1), as opposed to bad input (exit code 2).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct RunFailure(pub String);
+use crate::train::RunFailure;
 
 #[derive(Parser, Debug)]
 #[command(

@@ -1,7 +1,8 @@
-//! `vec-train sweep`: the paper's experiment in one command — every (strategy, seed) pair
-//! trained one after another into `<out>/<strategy>-s<seed>/`, then `vec-train report`'s
-//! tables over them. A sweep that is interrupted resumes: runs whose `summary.json` says
-//! `completed` are kept, not trained again.
+//! `vec-train sweep`: the paper's experiment in one command — every (variant, seed) pair
+//! trained one after another into `<out>/<variant>-s<seed>/` (the variant is the config file's
+//! stem with `--configs`, the strategy with `--strategies`), then `vec-train report`'s tables
+//! over them. A sweep that is interrupted resumes: runs whose `summary.json` says `completed`
+//! are kept, not trained again.
 
 use crate::cli::train::{resolve, TrainArgs};
 use crate::report::runs;
@@ -64,10 +65,16 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
         backend: args.backend,
         ..TrainArgs::default()
     };
-    let variants: Vec<TrainArgs> = if !args.configs.is_empty() {
+    let variants: Vec<(String, TrainArgs)> = if !args.configs.is_empty() {
         args.configs
             .iter()
-            .map(|c| base(Some(c.clone()), None))
+            .map(|c| {
+                let stem = c
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| c.display().to_string());
+                (stem, base(Some(c.clone()), None))
+            })
             .collect()
     } else {
         anyhow::ensure!(
@@ -76,26 +83,26 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
         );
         args.strategies
             .iter()
-            .map(|s| base(args.config.clone(), Some(s.clone())))
+            .map(|s| (s.clone(), base(args.config.clone(), Some(s.clone()))))
             .collect()
     };
+    let mut stems: Vec<&String> = variants.iter().map(|(n, _)| n).collect();
+    stems.sort();
+    if let Some(w) = stems.windows(2).find(|w| w[0] == w[1]) {
+        anyhow::bail!(
+            "two variants would share the run folders `{}-s*`; give the configs different file names",
+            w[0]
+        );
+    }
     let mut plan = Vec::new();
-    for v in &variants {
+    for (variant, v) in &variants {
         let (cfg, path) = resolve(v)?;
         for seed in args.seed_start..args.seed_start + args.seeds {
             let mut cfg = cfg.clone();
             cfg.seed = seed;
-            let name = format!("{}-s{seed}", cfg.strategy.name());
-            plan.push((cfg, path.clone(), name));
+            plan.push((cfg, path.clone(), format!("{variant}-s{seed}")));
         }
     }
-    let mut names: Vec<&String> = plan.iter().map(|p| &p.2).collect();
-    names.sort();
-    names.dedup();
-    anyhow::ensure!(
-        names.len() == plan.len(),
-        "two variants share a strategy; give each config a different strategy"
-    );
     std::fs::create_dir_all(&args.out)
         .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", args.out.display()))?;
     let total = plan.len();

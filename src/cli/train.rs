@@ -1,5 +1,5 @@
-//! `vec-train train` (and the bare `vec-train [FLAGS]`): DQN with the chosen exploration
-//! strategy on N instances; flags override the config (issue 5 §6).
+//! `vec-train train` (and the bare `vec-train [FLAGS]`): DQN or DDPG (the config's `algorithm`)
+//! with the chosen exploration strategy on N instances; flags override the config.
 
 use crate::backend::BackendChoice;
 use crate::config::{default_config_path, Overrides, TrainConfig};
@@ -8,7 +8,8 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct TrainArgs {
-    /// TOML config (default: configs/default.toml, RB-DQN on Acrobot-v1).
+    /// TOML config (default: configs/default.toml, RB-DQN on Acrobot-v1; configs/lunar-rb-ddpg.toml
+    /// trains RB-DDPG on LunarLanderContinuous-v3).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Number of parallel environment instances (overrides the config).
@@ -20,8 +21,8 @@ pub struct TrainArgs {
     /// Env steps of all instances together (overrides the config).
     #[arg(long)]
     pub total_steps: Option<u64>,
-    /// epsilon-greedy | softmax | rbe-softmax | vdbe-softmax (the paper's parameters unless the
-    /// config already names this strategy).
+    /// epsilon-greedy | softmax | rbe-softmax | vdbe-softmax (DQN only) (the paper's parameters
+    /// unless the config already names this strategy).
     #[arg(long)]
     pub strategy: Option<String>,
     /// auto | wgpu | cpu.
@@ -82,7 +83,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<i32> {
     let s = train(&cfg, &opts)?;
     let fmt = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.1}"));
     println!(
-        "done: {} env steps, {} updates, {:.1} s; final eval {} ± {}, best {}, first ≥ {} at {} s / {} steps → {}",
+        "done: {} {}, {} env steps, {} updates, {:.1} s; final eval {} ± {}, best {}, first ≥ {} at {} s / {} steps → {}",
+        s.algorithm,
+        s.env,
         s.env_steps,
         s.gradient_updates,
         s.wall_seconds,

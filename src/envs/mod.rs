@@ -20,7 +20,36 @@ pub enum ActionSpace {
     Box { dim: usize, low: f32, high: f32 },
 }
 
+/// A continuous action space's box [low, high]^dim.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActionBox {
+    pub dim: usize,
+    pub low: f32,
+    pub high: f32,
+}
+
+impl ActionBox {
+    /// `x` clipped into [low, high].
+    #[inline]
+    pub fn clip(&self, x: f32) -> f32 {
+        x.clamp(self.low, self.high)
+    }
+    /// The affine map of tanh's [−1, 1] onto [low, high]: a = mul · tanh(z) + add.
+    pub fn tanh_scale(&self) -> (f32, f32) {
+        let half = (self.high - self.low) / 2.0;
+        (half, self.low + half)
+    }
+}
+
 impl ActionSpace {
+    /// The box of a continuous space, `None` for a discrete one.
+    pub fn as_box(&self) -> Option<ActionBox> {
+        match *self {
+            ActionSpace::Discrete(_) => None,
+            ActionSpace::Box { dim, low, high } => Some(ActionBox { dim, low, high }),
+        }
+    }
+
     /// Number of action values per instance (1 for discrete).
     pub fn width(&self) -> usize {
         match self {

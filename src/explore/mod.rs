@@ -5,6 +5,7 @@
 //! (RBE, Eqs. 3–7) or TD error (VDBE) into its own ε. `shaders/explore.wgsl` implements the same
 //! steps in the same order.
 
+pub mod continuous;
 pub mod rbe;
 pub mod sampling;
 pub mod vdbe;

@@ -1,18 +1,27 @@
 //! Collect finished runs (`runs/<name>/summary.json`) and build the paper's tables from them:
-//! per (env, strategy) the mean and std over runs of the converged score, and RBE-Softmax
-//! against each baseline (% improvement, % std reduction, one-sided Welch and Mann–Whitney).
+//! per variant the mean and std over runs of the converged score, and RBE-Softmax against each
+//! baseline (% improvement, % std reduction, one-sided Welch and Mann–Whitney).
+//!
+//! A *variant* is a run's resolved `config.toml` without its seed: runs pool only when every
+//! other key agrees, so two configs with the same strategy but another env, reward or learner
+//! setting stay apart, and the table names the keys in which they differ. RBE-Softmax is
+//! compared with the variants that differ from it in the `[strategy]` table alone.
 
 use super::stats::{self, OneSided};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// What a report needs from one run's `summary.json`.
+/// What a report needs from one run's `summary.json` and `config.toml`.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunRecord {
     pub dir: String,
     pub env: String,
     pub strategy: String,
+    /// The run's config as flattened `key = value` pairs, without `seed` (empty for a run
+    /// without `config.toml`: then env and strategy alone identify it).
+    #[serde(skip)]
+    pub config: BTreeMap<String, String>,
     pub seed: u64,
     /// The converged score (mean of the last evaluations; method.md §4).
     pub score: f64,
@@ -65,10 +74,17 @@ fn read_run(dir: &Path) -> anyhow::Result<RunRecord> {
     let score = f("converged_eval_mean")
         .or_else(|| f("final_eval_mean"))
         .ok_or_else(|| anyhow::anyhow!("`{}` has no evaluation score yet", path.display()))?;
+    let status = s("status")?;
+    anyhow::ensure!(
+        status == "completed",
+        "`{}` is not a completed run (status: {status}); finish it (rerun the sweep) or leave it out",
+        path.display()
+    );
     Ok(RunRecord {
         dir: dir.display().to_string(),
         env: s("env")?,
         strategy: s("strategy")?,
+        config: read_config(dir)?,
         seed: v.get("seed").and_then(|x| x.as_u64()).unwrap_or(0),
         score,
         final_eval_mean: f("final_eval_mean"),
@@ -77,11 +93,66 @@ fn read_run(dir: &Path) -> anyhow::Result<RunRecord> {
     })
 }
 
-/// One (env, strategy) row of the table.
+/// `config.toml` of a run folder flattened to `table.key = value`, without the seed.
+fn read_config(dir: &Path) -> anyhow::Result<BTreeMap<String, String>> {
+    let path = dir.join("config.toml");
+    let mut out = BTreeMap::new();
+    if !path.is_file() {
+        return Ok(out);
+    }
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| anyhow::anyhow!("cannot read `{}`: {e}", path.display()))?;
+    let v: toml::Table = text
+        .parse()
+        .map_err(|e| anyhow::anyhow!("`{}` is not TOML: {e}", path.display()))?;
+    fn walk(prefix: &str, t: &toml::Table, out: &mut BTreeMap<String, String>) {
+        for (k, v) in t {
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v {
+                toml::Value::Table(sub) => walk(&key, sub, out),
+                other => {
+                    out.insert(key, other.to_string());
+                }
+            }
+        }
+    }
+    walk("", &v, &mut out);
+    out.remove("seed");
+    Ok(out)
+}
+
+/// The identity of a run's variant: its config (or env and strategy without one).
+fn identity(r: &RunRecord) -> Vec<(String, String)> {
+    if r.config.is_empty() {
+        vec![
+            ("env".into(), format!("\"{}\"", r.env)),
+            ("strategy.strategy".into(), format!("\"{}\"", r.strategy)),
+        ]
+    } else {
+        r.config.clone().into_iter().collect()
+    }
+}
+
+/// The non-strategy part of an identity: variants with the same one are compared.
+fn setting(id: &[(String, String)]) -> Vec<(String, String)> {
+    id.iter()
+        .filter(|(k, _)| !k.starts_with("strategy."))
+        .cloned()
+        .collect()
+}
+
+/// One variant's row of the table.
 #[derive(Clone, Debug, Serialize)]
 pub struct StrategyRow {
     pub env: String,
     pub strategy: String,
+    /// The strategy, and where another variant of the report differs in more than the
+    /// strategy, the keys that set this one apart (e.g. `rbe-softmax [reward = "paper-height"]`).
+    pub variant: String,
     pub runs: usize,
     pub score_mean: f64,
     pub score_std: f64,
@@ -105,6 +176,8 @@ pub struct Comparison {
 #[derive(Clone, Debug, Serialize)]
 pub struct Report {
     pub alpha: f64,
+    /// Config keys (outside `[strategy]`) whose values differ between the report's variants.
+    pub differing: Vec<String>,
     pub rows: Vec<StrategyRow>,
     pub comparisons: Vec<Comparison>,
 }
@@ -122,23 +195,59 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
     })
 }
 
-/// Build the tables; `ours` is the strategy compared against every other one of the same env.
+/// Build the tables; `ours` is the strategy compared against every variant whose config differs
+/// from one of its variants in the `[strategy]` table alone.
 pub fn build(runs: &[RunRecord], ours: &str, alpha: f64) -> Report {
-    let mut groups: BTreeMap<(String, String), Vec<&RunRecord>> = BTreeMap::new();
+    let mut groups: BTreeMap<Vec<(String, String)>, Vec<&RunRecord>> = BTreeMap::new();
     for r in runs {
-        groups
-            .entry((r.env.clone(), r.strategy.clone()))
-            .or_default()
-            .push(r);
+        groups.entry(identity(r)).or_default().push(r);
     }
+    // Keys outside [strategy] whose values are not the same in every variant: they name a row.
+    let ids: Vec<&Vec<(String, String)>> = groups.keys().collect();
+    let mut differing: Vec<String> = Vec::new();
+    let all_keys: std::collections::BTreeSet<&String> = ids
+        .iter()
+        .flat_map(|id| id.iter().map(|(k, _)| k))
+        .collect();
+    for k in all_keys {
+        if k.starts_with("strategy.") {
+            continue;
+        }
+        let vals: std::collections::BTreeSet<Option<&String>> = ids
+            .iter()
+            .map(|id| id.iter().find(|(kk, _)| kk == k).map(|(_, v)| v))
+            .collect();
+        if vals.len() > 1 {
+            differing.push(k.clone());
+        }
+    }
+    let label = |id: &[(String, String)], strategy: &str| {
+        let parts: Vec<String> = differing
+            .iter()
+            .filter(|k| k.as_str() != "env")
+            .map(|k| {
+                let v = id
+                    .iter()
+                    .find(|(kk, _)| kk == k)
+                    .map_or("(absent)".to_string(), |(_, v)| v.clone());
+                format!("{k} = {v}")
+            })
+            .collect();
+        if parts.is_empty() {
+            strategy.to_string()
+        } else {
+            format!("{strategy} [{}]", parts.join(", "))
+        }
+    };
     let scores = |g: &[&RunRecord]| g.iter().map(|r| r.score).collect::<Vec<_>>();
     let rows: Vec<StrategyRow> = groups
         .iter()
-        .map(|((env, strategy), g)| {
+        .map(|(id, g)| {
             let (m, s) = stats::mean_std(&scores(g));
             StrategyRow {
-                env: env.clone(),
-                strategy: strategy.clone(),
+                env: g[0].env.clone(),
+                strategy: g[0].strategy.clone(),
+                variant: label(id, &g[0].strategy),
                 runs: g.len(),
                 score_mean: m,
                 score_std: s,
@@ -158,22 +267,25 @@ pub fn build(runs: &[RunRecord], ours: &str, alpha: f64) -> Report {
         })
         .collect();
     let mut comparisons = Vec::new();
-    for ((env, strategy), ours_runs) in &groups {
-        if strategy != ours {
+    for (id, ours_runs) in &groups {
+        if ours_runs[0].strategy != ours {
             continue;
         }
         let a = scores(ours_runs);
         let (ma, sa) = stats::mean_std(&a);
-        for ((env_b, base), base_runs) in &groups {
-            if env_b != env || base == ours {
+        for (id_b, base_runs) in &groups {
+            if base_runs[0].strategy == ours
+                || base_runs[0].env != ours_runs[0].env
+                || setting(id_b) != setting(id)
+            {
                 continue;
             }
             let b = scores(base_runs);
             let (mb, sb) = stats::mean_std(&b);
             comparisons.push(Comparison {
-                env: env.clone(),
-                ours: ours.to_string(),
-                baseline: base.clone(),
+                env: ours_runs[0].env.clone(),
+                ours: label(id, ours),
+                baseline: label(id_b, &base_runs[0].strategy),
                 percent_improvement: stats::percent_improvement(ma, mb),
                 percent_std_reduction: stats::percent_std_reduction(sa, sb),
                 welch: stats::welch_t_test_greater(&a, &b, alpha),
@@ -183,6 +295,7 @@ pub fn build(runs: &[RunRecord], ours: &str, alpha: f64) -> Report {
     }
     Report {
         alpha,
+        differing,
         rows,
         comparisons,
     }
@@ -192,12 +305,12 @@ pub fn build(runs: &[RunRecord], ours: &str, alpha: f64) -> Report {
 pub fn to_markdown(r: &Report) -> String {
     let opt = |x: Option<f64>, p: usize| x.map(|v| format!("{v:.p$}")).unwrap_or("–".into());
     let mut s = String::new();
-    s.push_str("| env | strategy | runs | converged score (mean, std) | solved runs | median s to solve | median steps to solve |\n|---|---|---|---|---|---|---|\n");
+    s.push_str("| env | variant | runs | converged score (mean, std) | solved runs | median s to solve | median steps to solve |\n|---|---|---|---|---|---|---|\n");
     for row in &r.rows {
         s.push_str(&format!(
             "| {} | {} | {} | ({:.1}, {:.1}) | {}/{} | {} | {} |\n",
             row.env,
-            row.strategy,
+            row.variant,
             row.runs,
             row.score_mean,
             row.score_std,
@@ -205,6 +318,18 @@ pub fn to_markdown(r: &Report) -> String {
             row.runs,
             opt(row.median_seconds_to_solve, 1),
             opt(row.median_steps_to_solve, 0)
+        ));
+    }
+    let named: Vec<&String> = r.differing.iter().filter(|k| k.as_str() != "env").collect();
+    if !named.is_empty() {
+        s.push_str(&format!(
+            "\nThe variants' configs differ in more than the strategy: {}. Only variants that \
+             differ in the [strategy] table alone are compared below.\n",
+            named
+                .iter()
+                .map(|k| format!("`{k}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
         ));
     }
     if !r.comparisons.is_empty() {
@@ -244,12 +369,77 @@ mod tests {
             dir: format!("runs/{strategy}-{seed}"),
             env: "Acrobot-v1".into(),
             strategy: strategy.into(),
+            config: BTreeMap::new(),
             seed,
             score,
             final_eval_mean: Some(score),
             first_solved_wall_seconds: (score >= -100.0).then_some(10.0 + seed as f64),
             first_solved_env_steps: None,
         }
+    }
+
+    fn with_config(strategy: &str, seed: u64, score: f64, reward: &str) -> RunRecord {
+        let mut r = rec(strategy, seed, score);
+        r.config = [
+            ("env", "\"Acrobot-v1\""),
+            ("reward", reward),
+            ("num_envs", "4096"),
+            ("strategy.strategy", &format!("\"{strategy}\"")),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+        r
+    }
+
+    /// Runs with the same strategy but another reward are separate variants, named by the key
+    /// that differs, and RBE-Softmax is compared only with the baseline of its own setting.
+    #[test]
+    fn variants_are_config_identities_and_comparisons_stay_within_a_setting() {
+        let mut runs = Vec::new();
+        for s in 0..4 {
+            runs.push(with_config(
+                "rbe-softmax",
+                s,
+                -80.0 - s as f64,
+                "\"gymnasium\"",
+            ));
+            runs.push(with_config("softmax", s, -90.0 - s as f64, "\"gymnasium\""));
+            runs.push(with_config(
+                "rbe-softmax",
+                s,
+                -170.0 - s as f64,
+                "\"paper-height\"",
+            ));
+        }
+        let r = build(&runs, "rbe-softmax", 0.05);
+        assert_eq!(r.rows.len(), 3, "{:#?}", r.rows);
+        assert_eq!(r.differing, vec!["reward".to_string()]);
+        let labels: Vec<&str> = r.rows.iter().map(|x| x.variant.as_str()).collect();
+        assert!(
+            labels.contains(&"rbe-softmax [reward = \"paper-height\"]"),
+            "{labels:?}"
+        );
+        assert!(
+            labels.contains(&"rbe-softmax [reward = \"gymnasium\"]"),
+            "{labels:?}"
+        );
+        assert!(r.rows.iter().all(|x| x.runs == 4));
+        // The paper-height RBE runs have no softmax baseline of their own setting.
+        assert_eq!(r.comparisons.len(), 1);
+        assert_eq!(
+            r.comparisons[0].ours,
+            "rbe-softmax [reward = \"gymnasium\"]"
+        );
+        assert_eq!(
+            r.comparisons[0].baseline,
+            "softmax [reward = \"gymnasium\"]"
+        );
+        let md = to_markdown(&r);
+        assert!(
+            md.contains("differ in more than the strategy: `reward`"),
+            "{md}"
+        );
     }
 
     #[test]

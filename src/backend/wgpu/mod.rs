@@ -135,7 +135,7 @@ impl WgpuBackend {
             base.set_shape(shape);
             base.set_strategy(strategy, na);
             eps0 = Explorer::new(strategy.clone(), 1, na).epsilon[0];
-            weights = init_weights(shape, config.seed);
+            weights = init_weights(shape, &Philox::new(config.seed));
         }
         let (max_w, max_a) = array_sizes(&config.policy, na);
         // Two pipelines of the fused kernel, with and without rollout rows (shaders/fused.wgsl).

@@ -1,43 +1,41 @@
-//! The training loop of design.md §Data flow, for DQN:
+//! The training loop of docs/design.md §D, for every algorithm:
 //!
 //! ```text
 //! loop: collect K steps from N instances (acting weights w) → insert the K·N transitions
 //!       → U gradient updates (once the buffer holds `learning_starts`) → push w' to the backend
 //! ```
-//! With `pipeline = true` (default) the U updates of iteration i run on a second thread while
-//! the backend collects rollout i+1 with the weights of iteration i−1: the two halves use the
-//! machine's two cores at once, and the acting weights are one iteration old (as in any
-//! actor–learner split). Evaluation (greedy, own instances, `eval.rs`) runs every
-//! `eval_every_episodes` completed training episodes and/or `eval_every_steps` env steps.
+//! The learner is DQN or DDPG behind [`learner::Learner`]. With `pipeline = true` (default) the
+//! U updates of iteration i run on a second thread while the backend collects rollout i+1 with
+//! the weights of iteration i−1: the two halves use the machine's two cores at once, and the
+//! acting weights are one iteration old (as in any actor–learner split). Evaluation (greedy, own
+//! instances, `eval.rs`) runs every `eval_every_episodes` completed training episodes and/or
+//! `eval_every_steps` env steps.
 //!
-//! Outputs (`runs/<name>/`, design.md §Outputs): `config.toml` (resolved), `metrics.csv`,
-//! `eval.csv`, `checkpoint.safetensors`, `summary.json`, each written atomically.
+//! Outputs (`runs/<name>/`, docs/design.md §O) are written by [`run_dir`]; progress by
+//! [`progress`].
 
-use crate::agents::dqn::{DqnLearner, UpdateError, UpdateStats};
+pub mod learner;
+pub mod progress;
+pub mod run_dir;
+
+pub use learner::{build_learner, policy_of, Learner};
+pub use progress::Progress;
+pub use run_dir::{prepare_run_dir, write_atomic, RunDirError, RunFailure, Summary};
+
+use crate::agents::dqn::{UpdateError, UpdateStats};
 use crate::agents::replay::{Batch, ReplayBuffer};
-use crate::backend::{Backend, BackendChoice, BackendConfig, Policy};
+use crate::backend::{Backend, BackendChoice, BackendConfig};
 use crate::config::TrainConfig;
-use crate::eval::{save_checkpoint, EvalResult, Evaluator};
+use crate::eval::Evaluator;
 use crate::rng::Philox;
-use std::fmt::Write as _;
-use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use progress::{RecentReturns, Reporter};
+use run_dir::{MetricRow, Record};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// Sub-stream tags of the run seed (`Philox::derive`).
 const INIT_TAG: u32 = 0x1A17_0000;
 const REPLAY_TAG: u32 = 0x4E91_0000;
-
-/// How progress is shown.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Progress {
-    /// A bar on a terminal, log lines otherwise.
-    Auto,
-    /// Periodic log lines on stdout.
-    Log,
-    /// Nothing but the final line.
-    Quiet,
-}
 
 /// Where and how a run writes.
 #[derive(Clone, Debug)]
@@ -49,47 +47,6 @@ pub struct RunOptions {
     pub progress: Progress,
     /// Where the config came from (named in messages).
     pub config_path: String,
-}
-
-/// `summary.json`.
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-pub struct Summary {
-    pub status: String,
-    pub env: String,
-    pub strategy: String,
-    pub seed: u64,
-    pub num_envs: usize,
-    pub env_steps: u64,
-    pub gradient_updates: u64,
-    pub episodes: u64,
-    pub wall_seconds: f64,
-    pub evaluations: usize,
-    pub eval_cadence: String,
-    pub final_eval_mean: Option<f64>,
-    pub final_eval_std: Option<f64>,
-    pub best_eval_mean: Option<f64>,
-    /// Mean of the last `converged_evals` evaluations (method.md §4).
-    pub converged_eval_mean: Option<f64>,
-    pub solved_threshold: f64,
-    pub first_solved_env_steps: Option<u64>,
-    pub first_solved_wall_seconds: Option<f64>,
-    pub backend: String,
-    pub adapter: String,
-    pub run_dir: String,
-}
-
-/// Errors before anything is written (bad input: exit code 2).
-#[derive(Debug, thiserror::Error)]
-pub enum RunDirError {
-    #[error(
-        "run folder `{0}` already exists; pass --force to overwrite it or --name to pick another"
-    )]
-    Exists(String),
-    #[error("cannot create run folder `{path}`: {source}")]
-    Create {
-        path: String,
-        source: std::io::Error,
-    },
 }
 
 /// Build the backend the config asks for (`backend::select`): `auto` takes wgpu when an adapter
@@ -145,190 +102,16 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (yoe + era * 400 + (m <= 2) as i64, m, d)
 }
 
-/// Write `contents` to `path` via a temp file and a rename (never a half-written file).
-pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, contents)?;
-    std::fs::rename(&tmp, path)
-}
-
-/// Create (or with `force`, empty) the run folder.
-pub fn prepare_run_dir(dir: &Path, force: bool) -> Result<(), RunDirError> {
-    let p = dir.display().to_string();
-    if dir.exists() {
-        if !force {
-            return Err(RunDirError::Exists(p));
-        }
-        for f in [
-            "config.toml",
-            "metrics.csv",
-            "eval.csv",
-            "checkpoint.safetensors",
-            "summary.json",
-        ] {
-            let _ = std::fs::remove_file(dir.join(f));
-        }
-    }
-    std::fs::create_dir_all(dir).map_err(|source| RunDirError::Create { path: p, source })
-}
-
-/// One row of `metrics.csv`.
-struct MetricRow {
-    env_steps: u64,
-    episodes: u64,
-    wall: f64,
-    steps_per_s: f64,
-    updates: u64,
-    train_return: f64,
-    eval_return: f64,
-    mean_eps: f32,
-    mean_dr: f32,
-    loss: f64,
-}
-
-/// Rolling mean of the last 100 finished training episodes' returns.
-struct RecentReturns {
-    buf: Vec<f32>,
-    next: usize,
-}
-
-impl RecentReturns {
-    fn push(&mut self, r: f32) {
-        if self.buf.len() < 100 {
-            self.buf.push(r);
-        } else {
-            self.buf[self.next] = r;
-            self.next = (self.next + 1) % 100;
-        }
-    }
-    fn mean(&self) -> f64 {
-        if self.buf.is_empty() {
-            f64::NAN
-        } else {
-            self.buf.iter().map(|&r| r as f64).sum::<f64>() / self.buf.len() as f64
-        }
-    }
-}
-
-/// The run's in-memory record, flushed to disk at every evaluation and at the end.
-struct Record {
-    dir: PathBuf,
-    metrics: String,
-    evals: String,
-    results: Vec<(u64, f64, EvalResult)>,
-}
-
-impl Record {
-    fn new(dir: PathBuf) -> Self {
-        Self {
-            dir,
-            metrics: "env_steps,episodes,wall_seconds,steps_per_second,gradient_updates,\
-                      train_return,eval_return,mean_epsilon,mean_delta_r,loss\n"
-                .into(),
-            evals: "eval,env_steps,wall_seconds,gradient_updates,mean,std,min,max,mean_length,episodes\n"
-                .into(),
-            results: Vec::new(),
-        }
-    }
-    fn metric(&mut self, m: &MetricRow) {
-        let _ = writeln!(
-            self.metrics,
-            "{},{},{:.3},{:.0},{},{},{},{:.5},{:.5},{}",
-            m.env_steps,
-            m.episodes,
-            m.wall,
-            m.steps_per_s,
-            m.updates,
-            fmt_opt(m.train_return),
-            fmt_opt(m.eval_return),
-            m.mean_eps,
-            m.mean_dr,
-            fmt_opt(m.loss)
-        );
-    }
-    fn eval(&mut self, steps: u64, wall: f64, updates: u64, e: EvalResult) {
-        let _ = writeln!(
-            self.evals,
-            "{},{steps},{wall:.3},{updates},{:.3},{:.3},{},{},{:.2},{}",
-            self.results.len(),
-            e.mean,
-            e.std,
-            e.min,
-            e.max,
-            e.mean_length,
-            e.episodes
-        );
-        self.results.push((steps, wall, e));
-    }
-    fn flush(&self) -> std::io::Result<()> {
-        write_atomic(&self.dir.join("metrics.csv"), self.metrics.as_bytes())?;
-        write_atomic(&self.dir.join("eval.csv"), self.evals.as_bytes())
-    }
-}
-
-fn fmt_opt(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:.4}")
-    } else {
-        String::new()
-    }
-}
-
-/// Progress display: an indicatif bar on a terminal, else a log line every few seconds.
-struct Reporter {
-    bar: Option<indicatif::ProgressBar>,
-    log: bool,
-    last_log: Instant,
-}
-
-impl Reporter {
-    fn new(mode: Progress, total: u64) -> Self {
-        let term = std::io::stdout().is_terminal();
-        let bar = (mode == Progress::Auto && term).then(|| {
-            let b = indicatif::ProgressBar::new(total);
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps {per_sec} {msg}",
-                )
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
-            );
-            b
-        });
-        Self {
-            log: bar.is_none() && mode != Progress::Quiet,
-            bar,
-            last_log: Instant::now(),
-        }
-    }
-    fn update(&mut self, steps: u64, sps: f64, wall: f64, status: &str, force: bool) {
-        if let Some(b) = &self.bar {
-            b.set_position(steps);
-            b.set_message(status.to_string());
-        } else if self.log && (force || self.last_log.elapsed().as_secs_f64() >= 2.0) {
-            self.last_log = Instant::now();
-            println!("[{wall:7.1}s] steps {steps} ({sps:.0}/s) {status}");
-        }
-    }
-    fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish();
-        }
-    }
-}
-
 /// Run U updates, each on a fresh minibatch; returns the mean loss, or the first failure.
 fn run_updates(
-    learner: &mut DqnLearner,
+    learner: &mut dyn Learner,
     replay: &mut ReplayBuffer,
     batch: &mut Batch,
     u: usize,
 ) -> Result<Option<UpdateStats>, UpdateError> {
     let mut sum = UpdateStats::default();
     for _ in 0..u {
-        replay.sample(learner.cfg.batch_size, batch);
+        replay.sample(learner.batch_size(), batch);
         let s = learner.update(batch)?;
         sum.loss += s.loss;
         sum.grad_norm += s.grad_norm;
@@ -342,7 +125,7 @@ fn run_updates(
 }
 
 /// Train with a validated config; writes `runs/<name>/`. A non-finite loss ends the run with
-/// [`crate::cli::RunFailure`] after saving the metrics (the checkpoint stays the last good one).
+/// [`RunFailure`] after saving the metrics (the checkpoint stays the last good one).
 pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     let start = Instant::now();
     cfg.validate(&opts.config_path)?;
@@ -353,29 +136,26 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     }
 
     let env = cfg.env_id();
-    let n_actions = match env.action_space() {
-        crate::envs::ActionSpace::Discrete(n) => n,
-        _ => anyhow::bail!("{env} has continuous actions; DQN needs a discrete env"),
-    };
-    let shape = cfg.dqn.shape(env.obs_dim(), n_actions);
+    let lp = cfg.loop_params();
+    let policy = policy_of(cfg)?;
     let bcfg = BackendConfig {
         env,
         env_options: cfg.env_options(),
         num_envs: cfg.num_envs,
         seed: cfg.seed,
-        policy: Policy::Mlp {
-            shape: shape.clone(),
-            strategy: cfg.strategy.clone(),
-        },
-        gamma: cfg.dqn.gamma,
+        policy: policy.clone(),
+        gamma: lp.gamma,
     };
     // The backend first: a missing adapter is bad input and must leave nothing behind.
     let (mut backend, line) = make_backend(&bcfg, cfg.backend)?;
+    let root = Philox::new(cfg.seed);
+    let mut learner = build_learner(cfg, &root.derive(INIT_TAG))?;
     prepare_run_dir(&dir, opts.force)?;
     write_atomic(&dir.join("config.toml"), cfg.to_toml()?.as_bytes())?;
     if opts.progress != Progress::Quiet {
         println!(
-            "vec-train: {} {}, {line}, {} instances, seed {}, run folder {}",
+            "vec-train: {} + {} on {}, {line}, {} instances, seed {}, run folder {}",
+            learner.algorithm(),
             cfg.strategy.name(),
             env,
             cfg.num_envs,
@@ -383,25 +163,26 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
             dir.display()
         );
     }
-    let root = Philox::new(cfg.seed);
-    let mut learner = DqnLearner::new(cfg.dqn.clone(), shape.clone(), &root.derive(INIT_TAG))?;
     backend.set_weights(&learner.acting_weights()?)?;
-    let mut replay = ReplayBuffer::new(cfg.dqn.buffer_size, env.obs_dim(), root.derive(REPLAY_TAG));
+    let action_dim = env.action_space().as_box().map_or(0, |b| b.dim);
+    let mut replay = ReplayBuffer::new(
+        lp.buffer_size,
+        env.obs_dim(),
+        action_dim,
+        root.derive(REPLAY_TAG),
+    );
     let mut batch = Batch::default();
     let evaluator = Evaluator::new(env, cfg.env_options(), cfg.eval_episodes, cfg.seed);
 
-    let k = cfg.dqn.rollout_steps;
+    let k = lp.rollout_steps;
     let rows = k * cfg.num_envs;
-    let u_per = cfg.dqn.updates_for(rows);
+    let u_per = cfg.updates_for(rows);
     let threshold = env.reward_threshold();
     let mut rec = Record::new(dir.clone());
     let mut reporter = Reporter::new(opts.progress, cfg.total_steps);
     let (mut env_steps, mut episodes) = (0u64, 0u64);
     let (mut eps_since_eval, mut steps_since_eval) = (0u64, 0u64);
-    let mut recent = RecentReturns {
-        buf: Vec::new(),
-        next: 0,
-    };
+    let mut recent = RecentReturns::default();
     let mut first_solved: Option<(u64, f64)> = None;
     let mut best: Option<f64> = None;
     let mut last_eval = f64::NAN;
@@ -410,14 +191,14 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     let mut failure: Option<String> = None;
     let mut last_metric_wall = 0.0f64;
 
-    let do_eval = |learner: &DqnLearner,
+    let do_eval = |learner: &dyn Learner,
                    rec: &mut Record,
                    env_steps: u64,
                    best: &mut Option<f64>,
                    first_solved: &mut Option<(u64, f64)>|
      -> anyhow::Result<f64> {
         let w = learner.acting_weights()?;
-        let e = evaluator.evaluate(&shape, &w, rec.results.len() as u32)?;
+        let e = evaluator.evaluate(&policy, &w, rec.results.len() as u32)?;
         let wall = start.elapsed().as_secs_f64();
         let mean = e.mean;
         if first_solved.is_none() && mean >= threshold {
@@ -426,12 +207,7 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
         *best = Some(best.map_or(mean, |b: f64| b.max(mean)));
         rec.eval(env_steps, wall, learner.updates(), e);
         // The checkpoint always holds parameters that passed a finite loss: the last good ones.
-        save_checkpoint(
-            &rec.dir.join("checkpoint.safetensors"),
-            &shape,
-            &w,
-            &learner.target_weights()?,
-        )?;
+        learner.save_checkpoint(&rec.dir.join("checkpoint.safetensors"))?;
         rec.flush()?;
         Ok(mean)
     };
@@ -439,10 +215,9 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     while env_steps < cfg.total_steps {
         // Updates decided last iteration run now, beside this collect (or after it, unpipelined).
         let u = pending_updates;
-        let lr = learner.learning_rate_at(env_steps as f64 / cfg.total_steps as f64);
-        learner.set_learning_rate(lr);
+        learner.set_progress(env_steps as f64 / cfg.total_steps as f64);
         let (collected, upd) = if cfg.pipeline && u > 0 {
-            let learner_ref = &mut learner;
+            let learner_ref: &mut dyn Learner = learner.as_mut();
             let (replay_ref, batch_ref) = (&mut replay, &mut batch);
             std::thread::scope(|s| {
                 let h = s.spawn(move || run_updates(learner_ref, replay_ref, batch_ref, u));
@@ -455,7 +230,7 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
                 (c, upd)
             })
         } else {
-            let upd = run_updates(&mut learner, &mut replay, &mut batch, u);
+            let upd = run_updates(learner.as_mut(), &mut replay, &mut batch, u);
             (backend.collect(k), upd)
         };
         match upd {
@@ -481,7 +256,7 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
                 recent.push(r.episode_return[row]);
             }
         }
-        pending_updates = if replay.len() >= cfg.dqn.learning_starts {
+        pending_updates = if replay.len() >= lp.learning_starts {
             u_per
         } else {
             0
@@ -494,7 +269,13 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
             || (cfg.eval_every_steps > 0 && steps_since_eval >= cfg.eval_every_steps);
         let evaluated = due && learner.updates() > 0;
         if evaluated {
-            last_eval = do_eval(&learner, &mut rec, env_steps, &mut best, &mut first_solved)?;
+            last_eval = do_eval(
+                learner.as_ref(),
+                &mut rec,
+                env_steps,
+                &mut best,
+                &mut first_solved,
+            )?;
             eps_since_eval = 0;
             steps_since_eval = 0;
         }
@@ -539,23 +320,22 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     // iteration just evaluated them, or training failed).
     let last_eval_steps = rec.results.last().map(|(s, _, _)| *s);
     if failure.is_none() && last_eval_steps != Some(env_steps) && learner.updates() > 0 {
-        do_eval(&learner, &mut rec, env_steps, &mut best, &mut first_solved)?;
+        do_eval(
+            learner.as_ref(),
+            &mut rec,
+            env_steps,
+            &mut best,
+            &mut first_solved,
+        )?;
     }
     let wall = start.elapsed().as_secs_f64();
     rec.flush()?;
     let last = rec.results.last().map(|(_, _, e)| e);
-    let ce = cfg.converged_evals.min(rec.results.len());
-    let converged = (ce > 0).then(|| {
-        rec.results[rec.results.len() - ce..]
-            .iter()
-            .map(|(_, _, e)| e.mean)
-            .sum::<f64>()
-            / ce as f64
-    });
     let summary = Summary {
         status: failure
             .clone()
             .map_or("completed".into(), |f| format!("failed: {f}")),
+        algorithm: learner.algorithm().to_string(),
         env: env.to_string(),
         strategy: cfg.strategy.name().into(),
         seed: cfg.seed,
@@ -569,7 +349,7 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
         final_eval_mean: last.map(|e| e.mean),
         final_eval_std: last.map(|e| e.std),
         best_eval_mean: best,
-        converged_eval_mean: converged,
+        converged_eval_mean: rec.converged(cfg.converged_evals),
         solved_threshold: threshold,
         first_solved_env_steps: first_solved.map(|(s, _)| s),
         first_solved_wall_seconds: first_solved.map(|(_, w)| w),
@@ -582,7 +362,7 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     if let Some(f) = failure {
-        return Err(crate::cli::RunFailure(format!("{f} (run folder {})", dir.display())).into());
+        return Err(RunFailure(format!("{f} (run folder {})", dir.display())).into());
     }
     Ok(summary)
 }

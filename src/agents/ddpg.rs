@@ -1,0 +1,645 @@
+//! The DDPG learner on candle (Lillicrap et al. 2016; docs/method.md §3): a deterministic actor
+//! μ(s) with a tanh output scaled to the action box, a critic Q(s, a), target copies of both
+//! moved by Polyak averaging, one Adam per network with its own learning rate, optional
+//! gradient-norm clipping.
+//!
+//! Critic target (one step):  y = r + γ · (1 − terminated) · Q'(s', μ'(s'))
+//! Critic loss:               mean (Q(s, a) − y)²
+//! Actor loss:                −mean Q(s, μ(s))   (the critic's parameters held fixed)
+//! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
+//!
+//! Both networks keep their parameters in one flat `Var` in the [`MlpShape`] layout, as the
+//! Q-network does (`nets.rs`): the acting weights the backends take are the actor's flat vector
+//! followed by the critic's (the critic scores the Softmax candidates, docs/method.md §2).
+
+use super::dqn::{clip_grad_norm, UpdateError, UpdateStats};
+use super::nets::{forward_flat, NetError, QNetwork};
+use super::replay::Batch;
+use crate::backend::MlpShape;
+use crate::envs::ActionBox;
+use crate::rng::Philox;
+use candle_core::{Device, Tensor};
+use candle_nn::{AdamW, Optimizer, ParamsAdamW};
+use serde::{Deserialize, Serialize};
+
+/// Sub-stream tags of the two networks' initialisations.
+const ACTOR_INIT_TAG: u32 = 0xAC70_0000;
+const CRITIC_INIT_TAG: u32 = 0xC217_0000;
+
+/// Learner and loop hyper-parameters (the `[ddpg]` table of a config). Every key may be omitted;
+/// the defaults are the ones measured to learn LunarLanderContinuous-v3 fastest in wall time on
+/// the development machine (BENCHMARKS.md, "Learning: DDPG").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DdpgConfig {
+    /// Hidden layer widths of the actor μ(s) (ReLU; tanh output). The original paper: [400, 300].
+    pub actor_hidden: Vec<usize>,
+    /// Hidden layer widths of the critic Q(s, a) (ReLU; linear output). The paper: [400, 300].
+    pub critic_hidden: Vec<usize>,
+    pub actor_learning_rate: f64,
+    pub critic_learning_rate: f64,
+    /// Discount γ ∈ [0, 1].
+    pub gamma: f32,
+    /// Polyak rate: target ← τ·online + (1 − τ)·target after every update, τ ∈ (0, 1].
+    pub polyak_tau: f64,
+    pub batch_size: usize,
+    pub buffer_size: usize,
+    /// Transitions collected (all instances together) before the first gradient update.
+    pub learning_starts: usize,
+    /// K: env steps per instance per `collect` call.
+    pub rollout_steps: usize,
+    /// U: gradient updates (critic and actor each) after each collect. Exclusive with
+    /// `replay_ratio`; with neither, `replay_ratio` = 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub updates_per_collect: Option<usize>,
+    /// Sampled transitions per collected transition; U = round(ratio · K · N / batch), ≥ 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replay_ratio: Option<f64>,
+    /// Clip each network's global gradient L2 norm to this. 0 disables clipping.
+    pub max_grad_norm: f64,
+    /// σ of Gaussian noise added to every acting action (then clipped to the box), on top of the
+    /// strategy. 0 = off, as for the paper's three variants (docs/method.md §2).
+    pub action_noise: f32,
+    /// Size of the Softmax candidate set C(s) (μ(s) and `candidates − 1` perturbations).
+    pub candidates: usize,
+    /// σ_c of the candidates' Gaussian perturbation of μ(s).
+    pub candidate_sigma: f32,
+    /// Adam ε.
+    pub adam_eps: f64,
+}
+
+impl Default for DdpgConfig {
+    fn default() -> Self {
+        Self {
+            actor_hidden: vec![256, 256],
+            critic_hidden: vec![256, 256],
+            actor_learning_rate: 1e-3,
+            critic_learning_rate: 1e-3,
+            gamma: 0.99,
+            polyak_tau: 0.005,
+            batch_size: 256,
+            buffer_size: 1_000_000,
+            learning_starts: 10_000,
+            rollout_steps: 1,
+            updates_per_collect: None,
+            replay_ratio: Some(1.0),
+            max_grad_norm: 0.0,
+            action_noise: 0.0,
+            candidates: 16,
+            candidate_sigma: 0.3,
+            adam_eps: 1e-8,
+        }
+    }
+}
+
+impl DdpgConfig {
+    /// Range checks; the message names the field (as `ddpg.<field>`) and the allowed range.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return Err(format!("ddpg.gamma = {} is outside [0, 1]", self.gamma));
+        }
+        for (name, v) in [
+            ("actor_learning_rate", self.actor_learning_rate),
+            ("critic_learning_rate", self.critic_learning_rate),
+            ("adam_eps", self.adam_eps),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(format!("ddpg.{name} = {v} must be a finite number > 0"));
+            }
+        }
+        for (name, h) in [
+            ("actor_hidden", &self.actor_hidden),
+            ("critic_hidden", &self.critic_hidden),
+        ] {
+            if h.is_empty() || h.contains(&0) {
+                return Err(format!(
+                    "ddpg.{name} = {h:?} must list at least one layer width, each ≥ 1"
+                ));
+            }
+        }
+        if !(self.polyak_tau > 0.0 && self.polyak_tau <= 1.0) {
+            return Err(format!(
+                "ddpg.polyak_tau = {} is outside (0, 1]",
+                self.polyak_tau
+            ));
+        }
+        for (name, v) in [
+            ("batch_size", self.batch_size),
+            ("buffer_size", self.buffer_size),
+            ("rollout_steps", self.rollout_steps),
+        ] {
+            if v == 0 {
+                return Err(format!("ddpg.{name} = 0 must be ≥ 1"));
+            }
+        }
+        if self.buffer_size < self.batch_size {
+            return Err(format!(
+                "ddpg.buffer_size = {} is smaller than ddpg.batch_size = {}; it must be ≥ batch_size",
+                self.buffer_size, self.batch_size
+            ));
+        }
+        match (self.updates_per_collect, self.replay_ratio) {
+            (Some(_), Some(_)) => {
+                return Err(
+                    "ddpg.updates_per_collect and ddpg.replay_ratio are exclusive; set one".into(),
+                )
+            }
+            (None, Some(r)) if !(r > 0.0 && r.is_finite()) => {
+                return Err(format!(
+                    "ddpg.replay_ratio = {r} must be a finite number > 0"
+                ))
+            }
+            _ => {}
+        }
+        if !(self.max_grad_norm >= 0.0 && self.max_grad_norm.is_finite()) {
+            return Err(format!(
+                "ddpg.max_grad_norm = {} must be ≥ 0 (0 disables clipping)",
+                self.max_grad_norm
+            ));
+        }
+        if !(self.action_noise >= 0.0 && self.action_noise.is_finite()) {
+            return Err(format!(
+                "ddpg.action_noise = {} must be ≥ 0 (0 = off)",
+                self.action_noise
+            ));
+        }
+        if !(1..=256).contains(&self.candidates) {
+            return Err(format!(
+                "ddpg.candidates = {} is outside 1..=256",
+                self.candidates
+            ));
+        }
+        if !(self.candidate_sigma >= 0.0 && self.candidate_sigma.is_finite()) {
+            return Err(format!(
+                "ddpg.candidate_sigma = {} must be ≥ 0",
+                self.candidate_sigma
+            ));
+        }
+        Ok(())
+    }
+
+    /// U for a collect of `rows` transitions.
+    pub fn updates_for(&self, rows: usize) -> usize {
+        match (self.updates_per_collect, self.replay_ratio) {
+            (Some(u), _) => u,
+            (None, r) => {
+                let r = r.unwrap_or(1.0);
+                ((r * rows as f64 / self.batch_size as f64).round() as usize).max(1)
+            }
+        }
+    }
+
+    /// The actor's shape: obs → hidden → action_dim.
+    pub fn actor_shape(&self, obs_dim: usize, action_dim: usize) -> MlpShape {
+        let mut sizes = vec![obs_dim];
+        sizes.extend_from_slice(&self.actor_hidden);
+        sizes.push(action_dim);
+        MlpShape::new(sizes)
+    }
+
+    /// The critic's shape: (obs ++ action) → hidden → 1.
+    pub fn critic_shape(&self, obs_dim: usize, action_dim: usize) -> MlpShape {
+        let mut sizes = vec![obs_dim + action_dim];
+        sizes.extend_from_slice(&self.critic_hidden);
+        sizes.push(1);
+        MlpShape::new(sizes)
+    }
+}
+
+/// μ(s) of the actor whose flat parameters are `params`: the scaled tanh of the MLP's output.
+pub fn actor_forward(
+    shape: &MlpShape,
+    bounds: ActionBox,
+    params: &Tensor,
+    obs: &Tensor,
+) -> candle_core::Result<Tensor> {
+    let (mul, add) = bounds.tanh_scale();
+    forward_flat(shape, params, obs)?
+        .tanh()?
+        .affine(mul as f64, add as f64)
+}
+
+/// Q(s, a) `[rows]` of the critic whose flat parameters are `params`.
+pub fn critic_forward(
+    shape: &MlpShape,
+    params: &Tensor,
+    obs: &Tensor,
+    actions: &Tensor,
+) -> candle_core::Result<Tensor> {
+    let x = Tensor::cat(&[obs, actions], 1)?;
+    forward_flat(shape, params, &x)?.squeeze(1)
+}
+
+/// One network with its optimiser.
+struct Trained {
+    net: QNetwork,
+    target: Tensor,
+    opt: AdamW,
+}
+
+impl Trained {
+    fn new(net: QNetwork, lr: f64, eps: f64) -> candle_core::Result<Self> {
+        let target = net.params.as_tensor().copy()?;
+        // AdamW with zero weight decay is Adam (Kingma & Ba 2015).
+        let opt = AdamW::new(
+            vec![net.params.clone()],
+            ParamsAdamW {
+                lr,
+                beta1: 0.9,
+                beta2: 0.999,
+                eps,
+                weight_decay: 0.0,
+            },
+        )?;
+        Ok(Self { net, target, opt })
+    }
+
+    /// Clip and apply the gradient of `loss`; Err if the loss or the gradient is not finite
+    /// (nothing applied then).
+    fn step(&mut self, loss: &Tensor, max_norm: f64, step: u64) -> Result<f32, UpdateError> {
+        let v = loss.to_scalar::<f32>()?;
+        if !v.is_finite() {
+            return Err(UpdateError::NonFinite { step, value: v });
+        }
+        let mut grads = loss.backward()?;
+        let p = self.net.params.as_tensor();
+        let g = grads
+            .remove(p)
+            .ok_or_else(|| candle_core::Error::Msg("a network got no gradient".into()))?;
+        let (g, norm) = clip_grad_norm(g, max_norm)?;
+        if !norm.is_finite() {
+            return Err(UpdateError::NonFinite { step, value: norm });
+        }
+        // The optimiser reads only this network's entry of the store.
+        grads.insert(p, g);
+        self.opt.step(&grads)?;
+        Ok(v)
+    }
+
+    fn polyak(&mut self, tau: f64) -> candle_core::Result<()> {
+        let online = self.net.params.as_tensor();
+        self.target = ((online * tau)? + (&self.target * (1.0 - tau))?)?;
+        Ok(())
+    }
+}
+
+/// The DDPG learner: actor, critic, their targets and optimisers.
+pub struct DdpgLearner {
+    pub cfg: DdpgConfig,
+    pub bounds: ActionBox,
+    actor: Trained,
+    critic: Trained,
+    updates: u64,
+}
+
+impl DdpgLearner {
+    /// Fresh networks for an env with `obs_dim` observations and the action box `bounds`,
+    /// initialised from sub-streams of `rng` (PyTorch's `nn.Linear` default, `nets::init_flat`).
+    pub fn new(
+        cfg: DdpgConfig,
+        obs_dim: usize,
+        bounds: ActionBox,
+        rng: &Philox,
+    ) -> Result<Self, NetError> {
+        let actor = QNetwork::new(
+            cfg.actor_shape(obs_dim, bounds.dim),
+            &rng.derive(ACTOR_INIT_TAG),
+        )?;
+        let critic = QNetwork::new(
+            cfg.critic_shape(obs_dim, bounds.dim),
+            &rng.derive(CRITIC_INIT_TAG),
+        )?;
+        Ok(Self {
+            actor: Trained::new(actor, cfg.actor_learning_rate, cfg.adam_eps)?,
+            critic: Trained::new(critic, cfg.critic_learning_rate, cfg.adam_eps)?,
+            cfg,
+            bounds,
+            updates: 0,
+        })
+    }
+
+    pub fn actor_shape(&self) -> &MlpShape {
+        &self.actor.net.shape
+    }
+    pub fn critic_shape(&self) -> &MlpShape {
+        &self.critic.net.shape
+    }
+
+    /// Gradient updates applied so far (one critic and one actor step each).
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// Online actor ++ online critic, flat: what the backends act with.
+    pub fn acting_weights(&self) -> candle_core::Result<Vec<f32>> {
+        let mut w = self.actor.net.to_flat()?;
+        w.extend(self.critic.net.to_flat()?);
+        Ok(w)
+    }
+
+    /// Target actor ++ target critic, flat.
+    pub fn target_weights(&self) -> candle_core::Result<Vec<f32>> {
+        let mut w = self.actor.target.to_vec1::<f32>()?;
+        w.extend(self.critic.target.to_vec1::<f32>()?);
+        Ok(w)
+    }
+
+    /// Replace online and target parameters (checkpoint restore), each actor ++ critic.
+    pub fn load(&mut self, online: &[f32], target: &[f32]) -> Result<(), NetError> {
+        let na = self.actor.net.shape.num_params();
+        let want = na + self.critic.net.shape.num_params();
+        for v in [online, target] {
+            if v.len() != want {
+                return Err(NetError::ParamCount {
+                    sizes: self.actor.net.shape.sizes.clone(),
+                    expected: want,
+                    got: v.len(),
+                });
+            }
+        }
+        self.actor.net.load_flat(&online[..na])?;
+        self.critic.net.load_flat(&online[na..])?;
+        self.actor.target = Tensor::from_slice(&target[..na], na, &Device::Cpu)?;
+        self.critic.target = Tensor::from_slice(&target[na..], target.len() - na, &Device::Cpu)?;
+        Ok(())
+    }
+
+    /// Scale both learning rates by `factor` of their configured values (the schedule).
+    pub fn set_learning_rate_factor(&mut self, factor: f64) {
+        self.actor
+            .opt
+            .set_learning_rate(self.cfg.actor_learning_rate * factor);
+        self.critic
+            .opt
+            .set_learning_rate(self.cfg.critic_learning_rate * factor);
+    }
+
+    /// One critic step, then one actor step, then both Polyak moves, on `b`. A non-finite loss
+    /// or gradient is reported and that network's step is not applied (nor the Polyak moves); the
+    /// run then stops with the checkpoint of its last evaluation.
+    pub fn update(&mut self, b: &Batch) -> Result<UpdateStats, UpdateError> {
+        let dev = Device::Cpu;
+        let n = b.size;
+        let (ashape, cshape) = (self.actor.net.shape.clone(), self.critic.net.shape.clone());
+        let d = ashape.input();
+        let ad = self.bounds.dim;
+        let obs = Tensor::from_slice(&b.obs, (n, d), &dev)?;
+        let next_obs = Tensor::from_slice(&b.next_obs, (n, d), &dev)?;
+        let actions = Tensor::from_slice(&b.actions_f32, (n, ad), &dev)?;
+        let rewards = Tensor::from_slice(&b.rewards, n, &dev)?;
+        let not_term = Tensor::from_slice(&b.terminated, n, &dev)?.affine(-1.0, 1.0)?;
+        let step = self.updates + 1;
+
+        // Critic: regress Q(s, a) on the target networks' one-step value (no gradient there).
+        let a_next = actor_forward(&ashape, self.bounds, &self.actor.target, &next_obs)?;
+        let q_next = critic_forward(&cshape, &self.critic.target, &next_obs, &a_next)?;
+        let y = (rewards + (not_term * q_next)?.affine(self.cfg.gamma as f64, 0.0)?)?.detach();
+        let q = critic_forward(&cshape, self.critic.net.params.as_tensor(), &obs, &actions)?;
+        let critic_loss = (&q - &y)?.sqr()?.mean_all()?;
+        let critic_loss_v = self
+            .critic
+            .step(&critic_loss, self.cfg.max_grad_norm, step)?;
+
+        // Actor: ascend Q(s, μ(s)) with the (just updated) critic held fixed.
+        let mu = actor_forward(
+            &ashape,
+            self.bounds,
+            self.actor.net.params.as_tensor(),
+            &obs,
+        )?;
+        let critic_fixed = self.critic.net.params.as_tensor().detach();
+        let actor_loss = critic_forward(&cshape, &critic_fixed, &obs, &mu)?
+            .mean_all()?
+            .neg()?;
+        self.actor.step(&actor_loss, self.cfg.max_grad_norm, step)?;
+
+        self.critic.polyak(self.cfg.polyak_tau)?;
+        self.actor.polyak(self.cfg.polyak_tau)?;
+        self.updates = step;
+        let q_mean = q.mean_all()?.to_scalar::<f32>()?;
+        Ok(UpdateStats {
+            loss: critic_loss_v,
+            grad_norm: 0.0,
+            q_mean,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BOX1: ActionBox = ActionBox {
+        dim: 1,
+        low: -1.0,
+        high: 1.0,
+    };
+
+    fn cfg() -> DdpgConfig {
+        DdpgConfig {
+            actor_hidden: vec![16],
+            critic_hidden: vec![32],
+            actor_learning_rate: 3e-3,
+            critic_learning_rate: 3e-3,
+            gamma: 0.9,
+            polyak_tau: 0.05,
+            batch_size: 8,
+            buffer_size: 8,
+            ..DdpgConfig::default()
+        }
+    }
+
+    fn batch(obs: Vec<f32>, next: Vec<f32>, a: Vec<f32>, r: Vec<f32>, t: Vec<f32>) -> Batch {
+        Batch {
+            size: r.len(),
+            obs,
+            actions: Vec::new(),
+            actions_f32: a,
+            rewards: r,
+            next_obs: next,
+            terminated: t,
+        }
+    }
+
+    fn q_of(l: &DdpgLearner, s: &[f32], a: &[f32]) -> Vec<f32> {
+        let dev = Device::Cpu;
+        let n = a.len();
+        let obs = Tensor::from_slice(s, (n, s.len() / n), &dev).unwrap();
+        let act = Tensor::from_slice(a, (n, 1), &dev).unwrap();
+        critic_forward(
+            l.critic_shape(),
+            l.critic.net.params.as_tensor(),
+            &obs,
+            &act,
+        )
+        .unwrap()
+        .to_vec1::<f32>()
+        .unwrap()
+    }
+
+    fn mu_of(l: &DdpgLearner, s: &[f32]) -> Vec<f32> {
+        let obs = Tensor::from_slice(s, (1, s.len()), &Device::Cpu).unwrap();
+        actor_forward(
+            l.actor_shape(),
+            l.bounds,
+            l.actor.net.params.as_tensor(),
+            &obs,
+        )
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1::<f32>()
+        .unwrap()
+    }
+
+    /// A one-state MDP, reward 1 on every action, s' = s: the critic's fixed point is
+    /// Q = 1/(1 − γ) = 10 without termination and Q = r = 1 when every row terminates.
+    #[test]
+    fn critic_converges_to_the_bellman_value_and_termination_cuts_the_bootstrap() {
+        for (term, want) in [(0.0f32, 10.0f32), (1.0, 1.0)] {
+            let mut l = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(3)).unwrap();
+            let s = [0.3f32, -0.6];
+            let a: Vec<f32> = (0..8).map(|k| -0.9 + 0.25 * k as f32).collect();
+            let b = batch(
+                s.repeat(8),
+                s.repeat(8),
+                a.clone(),
+                vec![1.0; 8],
+                vec![term; 8],
+            );
+            for _ in 0..3000 {
+                l.update(&b).unwrap();
+            }
+            for q in q_of(&l, &s.repeat(8), &a) {
+                assert!((q - want).abs() < 0.5, "term={term}: Q = {q}, want {want}");
+            }
+        }
+    }
+
+    /// A bandit with r = −(a − 0.4)², every step terminal: the actor climbs the learned critic
+    /// to μ(s) ≈ 0.4 (inside the box, away from the tanh's flat ends).
+    #[test]
+    fn actor_ascends_the_critic_to_the_best_action() {
+        let mut l = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(5)).unwrap();
+        let s = [0.5f32, 0.1];
+        let a: Vec<f32> = (0..8).map(|k| -0.95 + 0.27 * k as f32).collect();
+        let r: Vec<f32> = a.iter().map(|x| -(x - 0.4) * (x - 0.4)).collect();
+        let b = batch(s.repeat(8), s.repeat(8), a, r, vec![1.0; 8]);
+        for _ in 0..4000 {
+            l.update(&b).unwrap();
+        }
+        let mu = mu_of(&l, &s)[0];
+        assert!((mu - 0.4).abs() < 0.1, "μ(s) = {mu}");
+    }
+
+    #[test]
+    fn targets_follow_by_polyak_and_acting_weights_are_actor_then_critic() {
+        let mut l = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(7)).unwrap();
+        let na = l.actor_shape().num_params();
+        let nc = l.critic_shape().num_params();
+        let w0 = l.acting_weights().unwrap();
+        assert_eq!(w0.len(), na + nc);
+        assert_eq!(l.target_weights().unwrap(), w0, "targets start as copies");
+        let b = batch(
+            vec![0.1, 0.2, 0.3, 0.4],
+            vec![0.2, 0.1, 0.0, 0.3],
+            vec![0.5, -0.5],
+            vec![-1.0, 2.0],
+            vec![0.0, 1.0],
+        );
+        l.update(&b).unwrap();
+        let (on, tg) = (l.acting_weights().unwrap(), l.target_weights().unwrap());
+        assert_ne!(on, w0, "both networks moved");
+        for ((t, t0), o) in tg.iter().zip(&w0).zip(&on) {
+            assert!((t - (0.05 * o + 0.95 * t0)).abs() < 1e-6);
+        }
+        // load() restores both exactly.
+        let mut m = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(8)).unwrap();
+        m.load(&on, &tg).unwrap();
+        assert_eq!(m.acting_weights().unwrap(), on);
+        assert_eq!(m.target_weights().unwrap(), tg);
+        assert!(m.load(&on[1..], &tg).is_err());
+    }
+
+    #[test]
+    fn a_non_finite_loss_is_reported_and_not_applied() {
+        let mut l = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(9)).unwrap();
+        let good = batch(
+            vec![0.1; 4],
+            vec![0.1; 4],
+            vec![0.0; 2],
+            vec![1.0; 2],
+            vec![0.0; 2],
+        );
+        l.update(&good).unwrap();
+        let before = (l.acting_weights().unwrap(), l.target_weights().unwrap());
+        let bad = batch(
+            vec![0.1; 4],
+            vec![0.1; 4],
+            vec![0.0; 2],
+            vec![f32::NAN; 2],
+            vec![0.0; 2],
+        );
+        match l.update(&bad) {
+            Err(UpdateError::NonFinite { step, .. }) => assert_eq!(step, 2),
+            other => panic!("expected NonFinite, got {other:?}"),
+        }
+        assert_eq!(
+            (l.acting_weights().unwrap(), l.target_weights().unwrap()),
+            before
+        );
+        assert_eq!(l.updates(), 1);
+    }
+
+    #[test]
+    fn the_tanh_output_is_scaled_to_the_box() {
+        let b = ActionBox {
+            dim: 1,
+            low: -2.0,
+            high: 6.0,
+        };
+        let l = DdpgLearner::new(cfg(), 2, b, &Philox::new(1)).unwrap();
+        let (mul, add) = b.tanh_scale();
+        assert_eq!((mul, add), (4.0, 2.0));
+        let mu = mu_of(&l, &[100.0, -100.0])[0];
+        assert!((-2.0..=6.0).contains(&mu), "{mu}");
+    }
+
+    #[test]
+    fn validation_names_field_and_range() {
+        let bad = |c: DdpgConfig| c.validate().unwrap_err();
+        assert!(bad(DdpgConfig {
+            gamma: 1.5,
+            ..DdpgConfig::default()
+        })
+        .contains("ddpg.gamma = 1.5 is outside [0, 1]"));
+        assert!(bad(DdpgConfig {
+            polyak_tau: 0.0,
+            ..DdpgConfig::default()
+        })
+        .contains("ddpg.polyak_tau"));
+        assert!(bad(DdpgConfig {
+            candidates: 0,
+            ..DdpgConfig::default()
+        })
+        .contains("ddpg.candidates = 0"));
+        assert!(bad(DdpgConfig {
+            updates_per_collect: Some(4),
+            replay_ratio: Some(1.0),
+            ..DdpgConfig::default()
+        })
+        .contains("exclusive"));
+        assert!(bad(DdpgConfig {
+            actor_hidden: vec![],
+            ..DdpgConfig::default()
+        })
+        .contains("ddpg.actor_hidden"));
+        DdpgConfig::default().validate().unwrap();
+        // Neither updates_per_collect nor replay_ratio: replay_ratio 1.
+        let c = DdpgConfig {
+            replay_ratio: None,
+            ..DdpgConfig::default()
+        };
+        assert_eq!(c.updates_for(2560), 10);
+    }
+}

@@ -1,0 +1,186 @@
+//! A run's folder and its files (docs/design.md §O): `config.toml`, `metrics.csv`, `eval.csv`,
+//! `checkpoint.safetensors`, `summary.json`, each written to a temporary name and renamed, so a
+//! reader never sees half a file.
+
+use crate::eval::EvalResult;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The files a run writes (and `--force` removes first).
+pub const RUN_FILES: [&str; 5] = [
+    "config.toml",
+    "metrics.csv",
+    "eval.csv",
+    "checkpoint.safetensors",
+    "summary.json",
+];
+
+/// A run that started but failed (exit code 1), as opposed to bad input (exit code 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct RunFailure(pub String);
+
+/// Errors before anything is written (bad input: exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum RunDirError {
+    #[error(
+        "run folder `{0}` already exists; pass --force to overwrite it or --name to pick another"
+    )]
+    Exists(String),
+    #[error("cannot create run folder `{path}`: {source}")]
+    Create {
+        path: String,
+        source: std::io::Error,
+    },
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Summary {
+    pub status: String,
+    /// `dqn` or `ddpg`.
+    #[serde(default = "default_algorithm")]
+    pub algorithm: String,
+    pub env: String,
+    pub strategy: String,
+    pub seed: u64,
+    pub num_envs: usize,
+    pub env_steps: u64,
+    pub gradient_updates: u64,
+    pub episodes: u64,
+    pub wall_seconds: f64,
+    pub evaluations: usize,
+    pub eval_cadence: String,
+    pub final_eval_mean: Option<f64>,
+    pub final_eval_std: Option<f64>,
+    pub best_eval_mean: Option<f64>,
+    /// Mean of the last `converged_evals` evaluations (docs/method.md §4).
+    pub converged_eval_mean: Option<f64>,
+    pub solved_threshold: f64,
+    pub first_solved_env_steps: Option<u64>,
+    pub first_solved_wall_seconds: Option<f64>,
+    pub backend: String,
+    pub adapter: String,
+    pub run_dir: String,
+}
+
+fn default_algorithm() -> String {
+    "dqn".into()
+}
+
+/// Write `contents` to `path` via a temp file and a rename (never a half-written file).
+pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, contents)?;
+    std::fs::rename(&tmp, path)
+}
+
+/// Create (or with `force`, empty) the run folder.
+pub fn prepare_run_dir(dir: &Path, force: bool) -> Result<(), RunDirError> {
+    let p = dir.display().to_string();
+    if dir.exists() {
+        if !force {
+            return Err(RunDirError::Exists(p));
+        }
+        for f in RUN_FILES {
+            let _ = std::fs::remove_file(dir.join(f));
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|source| RunDirError::Create { path: p, source })
+}
+
+/// One row of `metrics.csv`.
+pub(crate) struct MetricRow {
+    pub env_steps: u64,
+    pub episodes: u64,
+    pub wall: f64,
+    pub steps_per_s: f64,
+    pub updates: u64,
+    pub train_return: f64,
+    pub eval_return: f64,
+    pub mean_eps: f32,
+    pub mean_dr: f32,
+    pub loss: f64,
+}
+
+/// The run's in-memory record, flushed to disk at every evaluation and at the end.
+pub(crate) struct Record {
+    pub dir: PathBuf,
+    metrics: String,
+    evals: String,
+    /// (env steps, wall seconds, result) of every evaluation so far.
+    pub results: Vec<(u64, f64, EvalResult)>,
+}
+
+impl Record {
+    pub(crate) fn new(dir: PathBuf) -> Self {
+        Self {
+            dir,
+            metrics: "env_steps,episodes,wall_seconds,steps_per_second,gradient_updates,\
+                      train_return,eval_return,mean_epsilon,mean_delta_r,loss\n"
+                .into(),
+            evals: "eval,env_steps,wall_seconds,gradient_updates,mean,std,min,max,mean_length,episodes\n"
+                .into(),
+            results: Vec::new(),
+        }
+    }
+
+    pub(crate) fn metric(&mut self, m: &MetricRow) {
+        let _ = writeln!(
+            self.metrics,
+            "{},{},{:.3},{:.0},{},{},{},{:.5},{:.5},{}",
+            m.env_steps,
+            m.episodes,
+            m.wall,
+            m.steps_per_s,
+            m.updates,
+            fmt_opt(m.train_return),
+            fmt_opt(m.eval_return),
+            m.mean_eps,
+            m.mean_dr,
+            fmt_opt(m.loss)
+        );
+    }
+
+    pub(crate) fn eval(&mut self, steps: u64, wall: f64, updates: u64, e: EvalResult) {
+        let _ = writeln!(
+            self.evals,
+            "{},{steps},{wall:.3},{updates},{:.3},{:.3},{},{},{:.2},{}",
+            self.results.len(),
+            e.mean,
+            e.std,
+            e.min,
+            e.max,
+            e.mean_length,
+            e.episodes
+        );
+        self.results.push((steps, wall, e));
+    }
+
+    pub(crate) fn flush(&self) -> std::io::Result<()> {
+        write_atomic(&self.dir.join("metrics.csv"), self.metrics.as_bytes())?;
+        write_atomic(&self.dir.join("eval.csv"), self.evals.as_bytes())
+    }
+
+    /// Mean of the last `n` evaluations' means (the converged score), if any.
+    pub(crate) fn converged(&self, n: usize) -> Option<f64> {
+        let n = n.min(self.results.len());
+        (n > 0).then(|| {
+            self.results[self.results.len() - n..]
+                .iter()
+                .map(|(_, _, e)| e.mean)
+                .sum::<f64>()
+                / n as f64
+        })
+    }
+}
+
+fn fmt_opt(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.4}")
+    } else {
+        String::new()
+    }
+}

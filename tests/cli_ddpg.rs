@@ -1,0 +1,202 @@
+//! The `vec-train` binary with DDPG on LunarLanderContinuous-v3: a short run writes every output
+//! and names its algorithm, `eval` scores its checkpoint, a checkpoint whose networks do not match
+//! the config is one line and exit 2, and the algorithm/env mismatches are bad input that writes
+//! nothing.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vec-train"))
+}
+
+fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("vt-ddpg-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// configs/lunar-rb-ddpg.toml with small sizes and `edits` applied (`key = value` lines).
+fn small_config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
+    let mut text = std::fs::read_to_string(common::config("lunar-rb-ddpg.toml")).unwrap();
+    let base: &[(&str, &str)] = &[
+        ("num_envs", "16"),
+        ("total_steps", "1600"),
+        ("eval_episodes", "2"),
+        ("eval_every_steps", "800"),
+        ("actor_hidden", "[16]"),
+        ("critic_hidden", "[16]"),
+        ("batch_size", "32"),
+        ("buffer_size", "10_000"),
+        ("learning_starts", "320"),
+        ("rollout_steps", "10"),
+    ];
+    for (k, v) in base.iter().chain(edits) {
+        let mut done = false;
+        text = text
+            .lines()
+            .map(|l| {
+                if !done && l.trim_start().starts_with(&format!("{k} =")) {
+                    done = true;
+                    format!("{k} = {v}")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        assert!(done, "key {k} not in lunar-rb-ddpg.toml");
+    }
+    let p = dir.join("small.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
+    let d = tmp("run");
+    let cfg = small_config(&d, &[]);
+    let runs = d.join("runs");
+    let out = bin()
+        .args(["--config", cfg.to_str().unwrap(), "--backend", "cpu"])
+        .args(["--name", "r", "--out"])
+        .arg(&runs)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dir = runs.join("r");
+    for f in vec_train::train::run_dir::RUN_FILES {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["algorithm"], "ddpg");
+    assert_eq!(s["env"], "LunarLanderContinuous-v3");
+    assert_eq!(s["solved_threshold"], 200.0);
+    assert_eq!(s["env_steps"], 1600);
+    assert!(s["gradient_updates"].as_u64().unwrap() > 0);
+    let resolved = vec_train::config::TrainConfig::load(&dir.join("config.toml")).unwrap();
+    assert_eq!(resolved.algorithm(), vec_train::agents::Algorithm::Ddpg);
+    assert_eq!(resolved.ddpg().actor_hidden, vec![16]);
+
+    let ck = dir.join("checkpoint.safetensors");
+    let out = bin()
+        .args(["eval", "--checkpoint", ck.to_str().unwrap()])
+        .args(["--episodes", "3", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["algorithm"], "ddpg");
+    assert_eq!(v["returns"].as_array().unwrap().len(), 3);
+
+    // Networks of another shape than the checkpoint's: one line naming the tensor, exit 2.
+    for (k, v, want) in [
+        ("actor_hidden", "[32]", "actor.0.weight"),
+        ("critic_hidden", "[8, 8]", "critic.0.weight"),
+    ] {
+        let other = small_config(&d, &[(k, v)]);
+        let out = bin()
+            .args(["eval", "--checkpoint", ck.to_str().unwrap(), "--config"])
+            .arg(&other)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(want), "{k}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+    // A DQN checkpoint is not a DDPG one.
+    let dqn = std::fs::read_to_string(common::config("default.toml")).unwrap();
+    let p = d.join("dqn.toml");
+    std::fs::write(&p, dqn).unwrap();
+    let out = bin()
+        .args(["eval", "--checkpoint", ck.to_str().unwrap(), "--config"])
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("q.0.weight"));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn mismatched_algorithm_env_or_strategy_exits_2_and_writes_nothing() {
+    let d = tmp("bad");
+    let runs = d.join("runs");
+    for (edits, want) in [
+        (
+            vec![("env", "\"LunarLander-v3\"")],
+            "algorithm = \"ddpg\" needs a continuous env",
+        ),
+        (
+            vec![("algorithm", "\"dqn\"")],
+            "algorithm = \"dqn\" needs a discrete env",
+        ),
+        (
+            vec![("algorithm", "\"dqn\""), ("env", "\"LunarLander-v3\"")],
+            "a [ddpg] table is given but algorithm = \"dqn\"",
+        ),
+        (
+            vec![("polyak_tau", "2.0")],
+            "ddpg.polyak_tau = 2 is outside (0, 1]",
+        ),
+    ] {
+        let cfg = small_config(&d, &edits);
+        let out = bin()
+            .args(["--config", cfg.to_str().unwrap(), "--out"])
+            .arg(&runs)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(want), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!runs.exists(), "nothing may be written");
+    }
+    let cfg = small_config(&d, &[]);
+    let out = bin()
+        .args([
+            "--config",
+            cfg.to_str().unwrap(),
+            "--strategy",
+            "vdbe-softmax",
+        ])
+        .args(["--out"])
+        .arg(&runs)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("not defined for DDPG"), "{err}");
+    // DQN on the continuous lander.
+    let dqn = std::fs::read_to_string(common::config("default.toml"))
+        .unwrap()
+        .replace("env = \"Acrobot-v1\"", "env = \"LunarLanderContinuous-v3\"");
+    let p = d.join("dqn-cont.toml");
+    std::fs::write(&p, dqn).unwrap();
+    let out = bin()
+        .args(["--config", p.to_str().unwrap(), "--out"])
+        .arg(&runs)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("algorithm = \"dqn\" needs a discrete env"),
+        "{err}"
+    );
+    assert!(!runs.exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
