@@ -13,7 +13,7 @@
 //! followed by the critic's (the critic scores the Softmax candidates, docs/method.md §2).
 
 use super::dqn::{clip_grad_norm, UpdateError, UpdateStats};
-use super::nets::{forward_flat, NetError, QNetwork};
+use super::nets::{forward_flat, polyak, target_copy, NetError, QNetwork};
 use super::replay::Batch;
 use crate::backend::MlpShape;
 use crate::envs::ActionBox;
@@ -38,6 +38,13 @@ pub struct DdpgConfig {
     pub critic_hidden: Vec<usize>,
     pub actor_learning_rate: f64,
     pub critic_learning_rate: f64,
+    /// If set, the actor's learning rate falls linearly to this over the run's `total_steps`
+    /// (a steadier final policy; as DQN's `learning_rate_end`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub actor_learning_rate_end: Option<f64>,
+    /// The same for the critic.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub critic_learning_rate_end: Option<f64>,
     /// Discount γ ∈ [0, 1].
     pub gamma: f32,
     /// Polyak rate: target ← τ·online + (1 − τ)·target after every update, τ ∈ (0, 1].
@@ -75,6 +82,8 @@ impl Default for DdpgConfig {
             critic_hidden: vec![256, 256],
             actor_learning_rate: 1e-3,
             critic_learning_rate: 1e-3,
+            actor_learning_rate_end: None,
+            critic_learning_rate_end: None,
             gamma: 0.99,
             polyak_tau: 0.005,
             batch_size: 256,
@@ -99,10 +108,13 @@ impl DdpgConfig {
             return Err(format!("ddpg.gamma = {} is outside [0, 1]", self.gamma));
         }
         for (name, v) in [
-            ("actor_learning_rate", self.actor_learning_rate),
-            ("critic_learning_rate", self.critic_learning_rate),
-            ("adam_eps", self.adam_eps),
+            ("actor_learning_rate", Some(self.actor_learning_rate)),
+            ("critic_learning_rate", Some(self.critic_learning_rate)),
+            ("actor_learning_rate_end", self.actor_learning_rate_end),
+            ("critic_learning_rate_end", self.critic_learning_rate_end),
+            ("adam_eps", Some(self.adam_eps)),
         ] {
+            let Some(v) = v else { continue };
             if !(v > 0.0 && v.is_finite()) {
                 return Err(format!("ddpg.{name} = {v} must be a finite number > 0"));
             }
@@ -239,7 +251,7 @@ struct Trained {
 
 impl Trained {
     fn new(net: QNetwork, lr: f64, eps: f64) -> candle_core::Result<Self> {
-        let target = net.params.as_tensor().copy()?;
+        let target = target_copy(net.params.as_tensor())?;
         // AdamW with zero weight decay is Adam (Kingma & Ba 2015).
         let opt = AdamW::new(
             vec![net.params.clone()],
@@ -277,8 +289,7 @@ impl Trained {
     }
 
     fn polyak(&mut self, tau: f64) -> candle_core::Result<()> {
-        let online = self.net.params.as_tensor();
-        self.target = ((online * tau)? + (&self.target * (1.0 - tau))?)?;
+        self.target = polyak(&self.target, self.net.params.as_tensor(), tau)?;
         Ok(())
     }
 }
@@ -364,14 +375,27 @@ impl DdpgLearner {
         Ok(())
     }
 
-    /// Scale both learning rates by `factor` of their configured values (the schedule).
-    pub fn set_learning_rate_factor(&mut self, factor: f64) {
-        self.actor
-            .opt
-            .set_learning_rate(self.cfg.actor_learning_rate * factor);
-        self.critic
-            .opt
-            .set_learning_rate(self.cfg.critic_learning_rate * factor);
+    /// The (actor, critic) learning rates at run progress `frac` ∈ [0, 1]: linear from the
+    /// configured rate to its `_end` value where one is set.
+    pub fn learning_rates_at(&self, frac: f64) -> (f64, f64) {
+        let f = frac.clamp(0.0, 1.0);
+        let at = |lr0: f64, end: Option<f64>| end.map_or(lr0, |e| (1.0 - f) * lr0 + f * e);
+        (
+            at(
+                self.cfg.actor_learning_rate,
+                self.cfg.actor_learning_rate_end,
+            ),
+            at(
+                self.cfg.critic_learning_rate,
+                self.cfg.critic_learning_rate_end,
+            ),
+        )
+    }
+
+    /// Set both optimisers' step sizes (the schedule calls this once per collect).
+    pub fn set_learning_rates(&mut self, (actor, critic): (f64, f64)) {
+        self.actor.opt.set_learning_rate(actor);
+        self.critic.opt.set_learning_rate(critic);
     }
 
     /// One critic step, then one actor step, then both Polyak moves, on `b`. A non-finite loss
@@ -553,6 +577,10 @@ mod tests {
         for ((t, t0), o) in tg.iter().zip(&w0).zip(&on) {
             assert!((t - (0.05 * o + 0.95 * t0)).abs() < 1e-6);
         }
+        // Targets record no gradient graph (a chain through every Polyak step would hold all
+        // earlier targets in memory).
+        l.update(&b).unwrap();
+        assert!(!l.actor.target.track_op() && !l.critic.target.track_op());
         // load() restores both exactly.
         let mut m = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(8)).unwrap();
         m.load(&on, &tg).unwrap();
@@ -634,7 +662,27 @@ mod tests {
             ..DdpgConfig::default()
         })
         .contains("ddpg.actor_hidden"));
+        assert!(bad(DdpgConfig {
+            critic_learning_rate_end: Some(-1.0),
+            ..DdpgConfig::default()
+        })
+        .contains("ddpg.critic_learning_rate_end = -1"));
         DdpgConfig::default().validate().unwrap();
+        let l = DdpgLearner::new(
+            DdpgConfig {
+                actor_learning_rate: 1e-3,
+                actor_learning_rate_end: Some(1e-4),
+                critic_learning_rate: 2e-3,
+                ..cfg()
+            },
+            2,
+            BOX1,
+            &Philox::new(0),
+        )
+        .unwrap();
+        let (a, c) = l.learning_rates_at(0.5);
+        assert!((a - 5.5e-4).abs() < 1e-12 && c == 2e-3, "{a} {c}");
+        assert_eq!(l.learning_rates_at(3.0).0, 1e-4);
         // Neither updates_per_collect nor replay_ratio: replay_ratio 1.
         let c = DdpgConfig {
             replay_ratio: None,

@@ -7,7 +7,7 @@
 //!   a* = argmax_a Q_online(s', a)            (Double DQN)
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
 
-use super::nets::{forward_flat, NetError, QNetwork};
+use super::nets::{forward_flat, polyak, target_copy, NetError, QNetwork};
 use super::replay::Batch;
 use crate::backend::MlpShape;
 use crate::rng::Philox;
@@ -224,7 +224,7 @@ impl DqnLearner {
 
     /// A learner starting from existing online parameters (target = online).
     pub fn with_network(cfg: DqnConfig, online: QNetwork) -> Result<Self, NetError> {
-        let target = online.params.as_tensor().copy()?;
+        let target = target_copy(online.params.as_tensor())?;
         // AdamW with zero weight decay is Adam (Kingma & Ba 2015), as SB3/CleanRL use.
         let opt = AdamW::new(
             vec![online.params.clone()],
@@ -336,12 +336,11 @@ impl DqnLearner {
 
         match self.cfg.polyak_tau {
             Some(tau) => {
-                let online = self.online.params.as_tensor();
-                self.target = ((online * tau)? + (&self.target * (1.0 - tau))?)?;
+                self.target = polyak(&self.target, self.online.params.as_tensor(), tau)?;
             }
             None => {
                 if self.updates.is_multiple_of(self.cfg.target_update as u64) {
-                    self.target = self.online.params.as_tensor().copy()?;
+                    self.target = target_copy(self.online.params.as_tensor())?;
                 }
             }
         }
@@ -439,6 +438,10 @@ mod tests {
         for ((t, t0), o) in l.target_weights().unwrap().iter().zip(&t0).zip(&on) {
             assert!((t - (0.25 * o + 0.75 * t0)).abs() < 1e-6);
         }
+        // The target records no gradient graph: otherwise every Polyak step would keep the
+        // previous target alive (memory growing with the updates).
+        l.update(&b).unwrap();
+        assert!(!l.target.track_op());
     }
 
     #[test]

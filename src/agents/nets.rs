@@ -58,6 +58,18 @@ pub fn forward_flat(shape: &MlpShape, params: &Tensor, x: &Tensor) -> candle_cor
     Ok(h)
 }
 
+/// A target network's parameters: a copy of `online` that tracks no gradient graph. (A copy that
+/// did — `Tensor::copy` of a variable records its op — would make every Polyak step keep the
+/// previous target alive through the graph: memory growing with every update.)
+pub fn target_copy(online: &Tensor) -> candle_core::Result<Tensor> {
+    Ok(online.copy()?.detach())
+}
+
+/// Polyak averaging, target ← τ·online + (1 − τ)·target, detached (see [`target_copy`]).
+pub fn polyak(target: &Tensor, online: &Tensor, tau: f64) -> candle_core::Result<Tensor> {
+    Ok(((online.detach() * tau)? + (target * (1.0 - tau))?)?.detach())
+}
+
 /// A trainable Q-network: the shape and its flat parameter variable.
 pub struct QNetwork {
     pub shape: MlpShape,

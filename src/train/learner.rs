@@ -73,7 +73,10 @@ impl Learner for DdpgLearner {
     fn batch_size(&self) -> usize {
         self.cfg.batch_size
     }
-    fn set_progress(&mut self, _frac: f64) {}
+    fn set_progress(&mut self, frac: f64) {
+        let lrs = self.learning_rates_at(frac);
+        self.set_learning_rates(lrs);
+    }
     fn acting_weights(&self) -> candle_core::Result<Vec<f32>> {
         DdpgLearner::acting_weights(self)
     }
