@@ -13,7 +13,10 @@
 # Env: OUT (default runs/bench-learning[-SUITE]), BENCH_MD (default BENCHMARKS.md), BIN (default
 # target/release/vec-train, built first), VARIANTS (a subset of the suite's strategies), EXTRA
 # (more flags for every run), SB3_SPS (Stable-Baselines3 DDPG steps/s measured beside this run by
-# ../peers/sb3_run.py; the lunar table then states the speed ratio), NOTE (a line for the table).
+# ../peers/sb3_run.py; the lunar table then states the speed ratio), NOTE (a line for the table),
+# REUSE=1 (keep a run whose summary.json says "completed" instead of training it again), TRAIN=0
+# (train nothing: the table from the runs already in OUT; a variant with fewer seeds there than
+# listed shows its own count).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 suite=${SUITE:-acrobot}
@@ -48,7 +51,11 @@ if [ -z "${BIN:-}" ]; then cargo build --release --quiet; fi
 bin=${BIN:-target/release/vec-train}
 for v in "${variants[@]}"; do
   [ -n "${cfg[$v]:-}" ] || { echo "variant $v is not in suite $suite" >&2; exit 2; }
+  [ "${TRAIN:-1}" = 0 ] && continue
   for s in "${seeds[@]}"; do
+    if [ "${REUSE:-0}" = 1 ] && grep -qs '"status": "completed"' "$out/$v-s$s/summary.json"; then
+      echo "== $suite $v seed $s: kept ($out/$v-s$s)"; continue
+    fi
     echo "== $suite $v seed $s ($(date -u +%H:%M:%S))"
     # shellcheck disable=SC2086
     "$bin" --config "${cfg[$v]}" "${flags[@]}" --seed "$s" --out "$out" \
@@ -75,10 +82,17 @@ def evals(run):
 def secs(v):
     return f"{v:.1f} s" if v < 120 else f"{v / 60:.1f} min"
 
+def have(v, s):
+    return os.path.exists(os.path.join(out, f"{v}-s{s}", "summary.json"))
+
+variants = [v for v in variants if any(have(v, s) for s in seeds)]
+if not variants:
+    sys.exit(f"no runs in {out} for seeds {' '.join(seeds)}")
 rows, medians = [], {}
 for v in variants:
-    S = [json.load(open(os.path.join(out, f"{v}-s{s}", "summary.json"))) for s in seeds]
-    E = [evals(f"{v}-s{s}") for s in seeds]
+    vs = [s for s in seeds if have(v, s)]
+    S = [json.load(open(os.path.join(out, f"{v}-s{s}", "summary.json"))) for s in vs]
+    E = [evals(f"{v}-s{s}") for s in vs]
     solved = sum(x["first_solved_wall_seconds"] is not None for x in S)
     t = [x["first_solved_wall_seconds"] for x in S]
     medians[v] = statistics.median([x for x in t if x is not None]) if solved else None
@@ -94,7 +108,7 @@ for v in variants:
         f"s{x['seed']}: {secs(x['first_solved_wall_seconds']) if x['first_solved_wall_seconds'] else 'never'}"
         f" / {x['converged_eval_mean']:.1f}" for x in S)
     rows.append(f"|  per seed (time to solve / converged) | {per} | | | | | | |")
-s0 = json.load(open(os.path.join(out, f"{variants[0]}-s{seeds[0]}", "summary.json")))
+s0 = json.load(open(next(os.path.join(out, f"{variants[0]}-s{s}", "summary.json") for s in seeds if have(variants[0], s))))
 title = {
     "acrobot": "DQN on Acrobot-v1, `vec-train --envs 4096 --seed S`",
     "lunar": "DDPG on LunarLanderContinuous-v3, `vec-train --config configs/lunar-*.toml --seed S`",

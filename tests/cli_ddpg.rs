@@ -200,3 +200,56 @@ fn mismatched_algorithm_env_or_strategy_exits_2_and_writes_nothing() {
     assert!(!runs.exists());
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// Table 2 in one command: a sweep over the three shipped DDPG configs (tiny budget) writes one
+/// folder per config and seed, and the report compares RB-DDPG with both baselines.
+#[test]
+fn table_2_sweep_over_the_three_ddpg_configs_reports_the_comparisons() {
+    let d = tmp("sweep");
+    let configs = [
+        "lunar-ddpg-epsilon-greedy",
+        "lunar-ddpg-softmax",
+        "lunar-rb-ddpg",
+    ]
+    .map(|c| common::config(&format!("{c}.toml")).display().to_string())
+    .join(",");
+    let out = bin()
+        .args([
+            "sweep",
+            "--configs",
+            &configs,
+            "--seeds",
+            "1",
+            "--envs",
+            "16",
+        ])
+        .args(["--total-steps", "30000", "--backend", "cpu", "--out"])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for run in [
+        "lunar-ddpg-epsilon-greedy-s0",
+        "lunar-ddpg-softmax-s0",
+        "lunar-rb-ddpg-s0",
+    ] {
+        assert!(d.join(run).join("summary.json").is_file(), "{run}");
+    }
+    let report = std::fs::read_to_string(d.join("report.md")).unwrap();
+    for row in [
+        "| LunarLanderContinuous-v3 | rbe-softmax | 1 |",
+        "| LunarLanderContinuous-v3 | epsilon-greedy | 1 |",
+        "| LunarLanderContinuous-v3 | softmax | 1 |",
+        "| LunarLanderContinuous-v3 | epsilon-greedy | ",
+    ] {
+        assert!(report.contains(row), "{row} not in {report}");
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("report.json")).unwrap()).unwrap();
+    assert_eq!(v["report"]["comparisons"].as_array().unwrap().len(), 2);
+    std::fs::remove_dir_all(&d).unwrap();
+}

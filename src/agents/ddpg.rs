@@ -73,30 +73,38 @@ pub struct DdpgConfig {
     pub candidate_sigma: f32,
     /// Adam ε.
     pub adam_eps: f64,
+    /// Decoupled weight decay of the critic's Adam (AdamW; the original DDPG regularised the
+    /// critic with L2 weight decay). 0 = plain Adam.
+    pub critic_weight_decay: f64,
 }
 
 impl Default for DdpgConfig {
+    /// The `[ddpg]` table of `configs/lunar-rb-ddpg.toml` (64-64 networks learned
+    /// LunarLanderContinuous-v3 fastest in wall time of the sizes measured, BENCHMARKS.md) but for
+    /// the learning-rate decay, which is off unless an `_end` rate is set: a default end would
+    /// silently turn a user's own learning rate into a schedule.
     fn default() -> Self {
         Self {
-            actor_hidden: vec![256, 256],
-            critic_hidden: vec![256, 256],
-            actor_learning_rate: 1e-3,
-            critic_learning_rate: 1e-3,
+            actor_hidden: vec![64, 64],
+            critic_hidden: vec![64, 64],
+            actor_learning_rate: 3e-4,
+            critic_learning_rate: 3e-4,
             actor_learning_rate_end: None,
             critic_learning_rate_end: None,
             gamma: 0.99,
             polyak_tau: 0.005,
             batch_size: 256,
             buffer_size: 1_000_000,
-            learning_starts: 10_000,
-            rollout_steps: 1,
+            learning_starts: 20_000,
+            rollout_steps: 4,
             updates_per_collect: None,
-            replay_ratio: Some(1.0),
-            max_grad_norm: 0.0,
+            replay_ratio: Some(2.0),
+            max_grad_norm: 10.0,
             action_noise: 0.0,
             candidates: 16,
             candidate_sigma: 0.3,
             adam_eps: 1e-8,
+            critic_weight_decay: 0.0,
         }
     }
 }
@@ -181,6 +189,12 @@ impl DdpgConfig {
                 self.candidates
             ));
         }
+        if !(self.critic_weight_decay >= 0.0 && self.critic_weight_decay.is_finite()) {
+            return Err(format!(
+                "ddpg.critic_weight_decay = {} must be ≥ 0",
+                self.critic_weight_decay
+            ));
+        }
         if !(self.candidate_sigma >= 0.0 && self.candidate_sigma.is_finite()) {
             return Err(format!(
                 "ddpg.candidate_sigma = {} must be ≥ 0",
@@ -250,9 +264,9 @@ struct Trained {
 }
 
 impl Trained {
-    fn new(net: QNetwork, lr: f64, eps: f64) -> candle_core::Result<Self> {
+    fn new(net: QNetwork, lr: f64, eps: f64, weight_decay: f64) -> candle_core::Result<Self> {
         let target = target_copy(net.params.as_tensor())?;
-        // AdamW with zero weight decay is Adam (Kingma & Ba 2015).
+        // AdamW: Adam (Kingma & Ba 2015) with decoupled weight decay (0 = plain Adam).
         let opt = AdamW::new(
             vec![net.params.clone()],
             ParamsAdamW {
@@ -260,7 +274,7 @@ impl Trained {
                 beta1: 0.9,
                 beta2: 0.999,
                 eps,
-                weight_decay: 0.0,
+                weight_decay,
             },
         )?;
         Ok(Self { net, target, opt })
@@ -321,8 +335,13 @@ impl DdpgLearner {
             &rng.derive(CRITIC_INIT_TAG),
         )?;
         Ok(Self {
-            actor: Trained::new(actor, cfg.actor_learning_rate, cfg.adam_eps)?,
-            critic: Trained::new(critic, cfg.critic_learning_rate, cfg.adam_eps)?,
+            actor: Trained::new(actor, cfg.actor_learning_rate, cfg.adam_eps, 0.0)?,
+            critic: Trained::new(
+                critic,
+                cfg.critic_learning_rate,
+                cfg.adam_eps,
+                cfg.critic_weight_decay,
+            )?,
             cfg,
             bounds,
             updates: 0,
@@ -469,6 +488,7 @@ mod tests {
             polyak_tau: 0.05,
             batch_size: 8,
             buffer_size: 8,
+            max_grad_norm: 0.0,
             ..DdpgConfig::default()
         }
     }

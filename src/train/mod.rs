@@ -262,7 +262,16 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
             0
         };
         if u > 0 {
-            backend.set_weights(&learner.acting_weights()?)?;
+            // Finite losses can still leave weights the backends refuse (e.g. an overflow to
+            // infinity): a failed run, not bad input.
+            if let Err(e) = backend.set_weights(&learner.acting_weights()?) {
+                failure = Some(format!(
+                    "the weights after gradient update {} cannot act: {e:#}; training stopped, \
+                     the metrics and the last good checkpoint are kept",
+                    learner.updates()
+                ));
+                break;
+            }
         }
 
         let due = (cfg.eval_every_episodes > 0 && eps_since_eval >= cfg.eval_every_episodes)

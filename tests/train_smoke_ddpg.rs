@@ -1,0 +1,68 @@
+//! CI learning smoke test for DDPG: a short fixed-budget RB-DDPG run on LunarLanderContinuous-v3
+//! with the shipped config's learner must end clearly above the random policy (final greedy
+//! evaluation ≥ −50; random play scores ≈ −212, `tests/data/gymnasium-stats.json`).
+//! About a minute on 2 cores in release: `cargo test --release --test train_smoke_ddpg`.
+
+mod common;
+
+use vec_train::config::TrainConfig;
+use vec_train::train::{train, Progress, RunOptions};
+
+/// Gymnasium's random-policy mean return for LunarLanderContinuous-v3 (reference data).
+fn random_baseline() -> f64 {
+    let text = std::fs::read_to_string(common::reference("gymnasium-stats.json"))
+        .expect("tests/data/gymnasium-stats.json");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["results"]
+        .as_array()
+        .expect("results")
+        .iter()
+        .find(|r| r["env"] == "LunarLanderContinuous-v3" && r["policy"] == "random")
+        .and_then(|r| r["return_mean"].as_f64())
+        .expect("LunarLanderContinuous-v3 random return_mean")
+}
+
+#[test]
+fn rb_ddpg_lands_clear_of_the_random_policy_within_a_fixed_budget() {
+    let path = common::config("lunar-rb-ddpg.toml");
+    let mut cfg = TrainConfig::load(&path).unwrap();
+    cfg.seed = SMOKE_SEED;
+    cfg.total_steps = SMOKE_STEPS;
+    cfg.eval_every_steps = 1_000_000;
+    let mut d = cfg.ddpg();
+    // The schedule's end comes with the shorter budget: the final policy is the settled one.
+    d.actor_learning_rate_end = Some(d.actor_learning_rate / 10.0);
+    d.critic_learning_rate_end = Some(d.critic_learning_rate / 10.0);
+    cfg.ddpg = Some(d);
+    cfg.validate(&path.display().to_string()).unwrap();
+    let out = std::env::temp_dir().join(format!("vt-smoke-ddpg-{}", std::process::id()));
+    let s = train(
+        &cfg,
+        &RunOptions {
+            out: out.clone(),
+            name: Some("smoke".into()),
+            force: true,
+            progress: Progress::Quiet,
+            config_path: path.display().to_string(),
+        },
+    )
+    .unwrap();
+    let fin = s.final_eval_mean.expect("evaluations ran");
+    let random = random_baseline();
+    println!(
+        "final greedy evaluation {fin:.1} after {} env steps / {} updates, {:.0} s (random {random:.1})",
+        s.env_steps, s.gradient_updates, s.wall_seconds
+    );
+    assert_eq!(s.algorithm, "ddpg");
+    assert!(
+        fin >= -50.0,
+        "final greedy evaluation {fin} after {} env steps / {} updates (random ≈ {random})",
+        s.env_steps,
+        s.gradient_updates,
+    );
+    assert!(fin > random + 150.0);
+    std::fs::remove_dir_all(&out).ok();
+}
+
+const SMOKE_SEED: u64 = 7;
+const SMOKE_STEPS: u64 = 3_500_000;
