@@ -55,10 +55,9 @@ pub fn create_quiet(
                 Some(why) => why,
                 None => match GpuContext::open() {
                     // A software rasterizer (lavapipe) runs the shaders on the same CPU cores as
-                    // the CPU backend, only slower: measured on the 2-core dev machine, the fused
-                    // act-and-step loop ran at 0.21 M steps/s there vs 4.0 M on the CPU backend
-                    // (BENCHMARKS.md). So `auto` takes hardware GPUs only; `--backend wgpu` still
-                    // uses a software adapter when asked.
+                    // the CPU backend, only slower for the fused act-and-step loop (BENCHMARKS.md
+                    // has the measured ratio). So `auto` takes hardware GPUs only; `--backend
+                    // wgpu` still uses a software adapter when asked.
                     Ok(ctx) if ctx.info.device_type == ::wgpu::DeviceType::Cpu => format!(
                         "the only adapter, {}, is a software rasterizer, slower than the CPU \
                          backend (--backend wgpu uses it anyway)",
