@@ -8,7 +8,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use vec_train::agents::ddpg::{DdpgConfig, DdpgLearner};
 use vec_train::agents::dqn::{DqnConfig, DqnLearner};
 use vec_train::agents::nets::QNetwork;
-use vec_train::agents::replay::Batch;
+use vec_train::agents::replay_buffer::Batch;
 use vec_train::backend::cpu::CpuBackend;
 use vec_train::backend::mlp::{init_weights, MlpCpu, Scratch};
 use vec_train::backend::{Backend, BackendConfig, MlpShape, Policy};

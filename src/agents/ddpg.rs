@@ -14,7 +14,7 @@
 
 use super::dqn::{clip_grad_norm, UpdateError, UpdateStats};
 use super::nets::{forward_flat, polyak, target_copy, NetError, QNetwork};
-use super::replay::Batch;
+use super::replay_buffer::Batch;
 use crate::backend::MlpShape;
 use crate::envs::ActionBox;
 use crate::rng::Philox;

@@ -8,7 +8,7 @@
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
 
 use super::nets::{forward_flat, polyak, target_copy, NetError, QNetwork};
-use super::replay::Batch;
+use super::replay_buffer::Batch;
 use crate::backend::MlpShape;
 use crate::rng::Philox;
 use candle_core::{Device, Tensor, D};

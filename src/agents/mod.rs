@@ -1,11 +1,11 @@
 //! Learners and what they need: the flat-parameter networks (`nets`), the host replay buffer
-//! (`replay`), the DQN learner (`dqn`, discrete actions) and the DDPG learner (`ddpg`,
+//! (`replay_buffer`; trace replay is `crate::replay`), the DQN learner (`dqn`, discrete actions) and the DDPG learner (`ddpg`,
 //! continuous actions).
 
 pub mod ddpg;
 pub mod dqn;
 pub mod nets;
-pub mod replay;
+pub mod replay_buffer;
 
 /// Which learner trains the run (`algorithm = "dqn" | "ddpg"` in a config).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

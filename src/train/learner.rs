@@ -3,7 +3,7 @@
 
 use crate::agents::ddpg::DdpgLearner;
 use crate::agents::dqn::{DqnLearner, UpdateError, UpdateStats};
-use crate::agents::replay::Batch;
+use crate::agents::replay_buffer::Batch;
 use crate::agents::Algorithm;
 use crate::backend::{ActorCritic, Policy};
 use crate::config::TrainConfig;

@@ -23,7 +23,7 @@ pub use progress::Progress;
 pub use run_dir::{prepare_run_dir, write_atomic, RunDirError, RunFailure, Summary};
 
 use crate::agents::dqn::{UpdateError, UpdateStats};
-use crate::agents::replay::{Batch, ReplayBuffer};
+use crate::agents::replay_buffer::{Batch, ReplayBuffer};
 use crate::backend::{Backend, BackendChoice, BackendConfig};
 use crate::config::TrainConfig;
 use crate::eval::Evaluator;
