@@ -27,6 +27,20 @@ pub enum ConfigError {
     Invalid { path: String, message: String },
 }
 
+/// A TOML error as one line, `line L, column C: message` (toml's own text draws the offending
+/// line across several lines).
+fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
+    let message = e.message().trim_end().replace('\n', " ");
+    match e.span().and_then(|span| text.get(..span.start)) {
+        Some(before) => {
+            let line = before.matches('\n').count() + 1;
+            let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            format!("line {line}, column {column}: {message}")
+        }
+        None => message,
+    }
+}
+
 /// One training run, as a TOML file describes it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -136,7 +150,7 @@ impl TrainConfig {
     pub fn parse(path: &str, text: &str) -> Result<Self, ConfigError> {
         let mut c: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
             path: path.to_string(),
-            message: e.to_string().trim_end().replace('\n', " | "),
+            message: toml_error_line(text, &e),
         })?;
         let algorithm = c.algorithm.unwrap_or_else(|| {
             let continuous = EnvId::parse(&c.env)

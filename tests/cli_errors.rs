@@ -228,3 +228,28 @@ fn replay_lunar_lander_malformed_terrain_is_exit_2() {
     let out = vec_train(&["replay", p.to_str().unwrap()]);
     assert_bad_input(&out, &["episode 2", "terrain"]);
 }
+
+/// Each cause is named once: the io error's text is not repeated after the message that quotes it.
+#[test]
+fn a_missing_file_names_its_cause_once() {
+    for args in [
+        vec!["replay", "/nonexistent/trace.json"],
+        vec!["--config", "/nonexistent/config.toml"],
+    ] {
+        let out = vec_train(&args);
+        assert_bad_input(&out, &["/nonexistent/", "os error 2"]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(stderr.matches("os error 2").count(), 1, "{stderr}");
+    }
+}
+
+/// A TOML syntax error is one line with the file, line and column.
+#[test]
+fn toml_syntax_error_is_one_line_with_line_and_column() {
+    let p = temp_file("syntax.toml", "env = \"Acrobot-v1\"\nnum_envs = [\n");
+    let out = vec_train(&["--config", p.to_str().unwrap()]);
+    assert_bad_input(&out, &[p.to_str().unwrap(), "line 3, column 1"]);
+    let p = temp_file("missing.toml", "env = \"Acrobot-v1\"\nseed = 1\n");
+    let out = vec_train(&["--config", p.to_str().unwrap()]);
+    assert_bad_input(&out, &["line 1, column 1", "missing field"]);
+}

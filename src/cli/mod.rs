@@ -77,7 +77,7 @@ pub fn main() -> i32 {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", one_line(&e));
             if e.downcast_ref::<RunFailure>().is_some() {
                 1
             } else {
@@ -85,4 +85,21 @@ pub fn main() -> i32 {
             }
         }
     }
+}
+
+/// The error and its causes on one line, each cause once: the errors here usually write their
+/// source into their own message already, and anyhow's `{:#}` would repeat it.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string().replace('\n', " ");
+        if line.contains(text.trim()) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(text.trim());
+    }
+    line
 }
