@@ -57,9 +57,15 @@ pub struct TrainConfig {
     /// Env arithmetic on the CPU backend: `f32` (the shader's) or `f64` (Gymnasium's).
     #[serde(default = "default_precision")]
     pub precision: String,
+    /// Parallel training instances (default 1024).
+    #[serde(default = "default_num_envs")]
     pub num_envs: usize,
+    /// Master seed of every random stream (default 0).
+    #[serde(default)]
     pub seed: u64,
-    /// Env steps of all instances together.
+    /// Env steps of all instances together. Left out: the budget of the env's shipped configs
+    /// ([`default_total_steps`]).
+    #[serde(default)]
     pub total_steps: u64,
     #[serde(default)]
     pub backend: BackendChoice,
@@ -81,7 +87,9 @@ pub struct TrainConfig {
     /// "Converged score" = mean of the last this many evaluations (method.md §4).
     #[serde(default = "default_converged_evals")]
     pub converged_evals: usize,
-    /// Exploration strategy and its parameters (`strategy = "rbe-softmax"`, …).
+    /// Exploration strategy and its parameters (`strategy = "rbe-softmax"`, …). Left out:
+    /// RBE-Softmax with the paper's parameters.
+    #[serde(default = "default_strategy")]
     pub strategy: StrategyConfig,
     /// `dqn` (discrete actions) or `ddpg` (continuous). Absent: `ddpg` if the file has a
     /// `[ddpg]` table or the env's actions are continuous, else `dqn`; [`TrainConfig::parse`]
@@ -104,6 +112,23 @@ pub struct LoopParams {
     pub learning_starts: usize,
     pub batch_size: usize,
     pub gamma: f32,
+}
+
+fn default_num_envs() -> usize {
+    1024
+}
+
+fn default_strategy() -> StrategyConfig {
+    StrategyConfig::RbeSoftmax(Default::default())
+}
+
+/// The env-step budget a config without `total_steps` gets: that of the env's shipped configs
+/// (Acrobot-v1 12 M as Table 1's, the landers 30 M as Table 2's; docs/method.md §4).
+pub fn default_total_steps(env: EnvId) -> u64 {
+    match env {
+        EnvId::Acrobot => 12_000_000,
+        EnvId::LunarLander | EnvId::LunarLanderContinuous => 30_000_000,
+    }
 }
 
 fn default_precision() -> String {
@@ -152,6 +177,15 @@ impl TrainConfig {
             path: path.to_string(),
             message: toml_error_line(text, &e),
         })?;
+        // `total_steps` has a per-env default; an explicit 0 stays 0 (and `validate` names it).
+        let names_total_steps = text
+            .parse::<toml::Table>()
+            .is_ok_and(|t| t.contains_key("total_steps"));
+        if !names_total_steps {
+            if let Ok(env) = EnvId::parse(&c.env) {
+                c.total_steps = default_total_steps(env);
+            }
+        }
         let algorithm = c.algorithm.unwrap_or_else(|| {
             let continuous = EnvId::parse(&c.env)
                 .map(|e| e.action_space().as_box().is_some())

@@ -249,7 +249,8 @@ fn toml_syntax_error_is_one_line_with_line_and_column() {
     let p = temp_file("syntax.toml", "env = \"Acrobot-v1\"\nnum_envs = [\n");
     let out = vec_train(&["--config", p.to_str().unwrap()]);
     assert_bad_input(&out, &[p.to_str().unwrap(), "line 3, column 1"]);
-    let p = temp_file("missing.toml", "env = \"Acrobot-v1\"\nseed = 1\n");
+    // `env` is the one key without a default.
+    let p = temp_file("missing.toml", "seed = 1\nnum_envs = 8\n");
     let out = vec_train(&["--config", p.to_str().unwrap()]);
-    assert_bad_input(&out, &["line 1, column 1", "missing field"]);
+    assert_bad_input(&out, &["line 1, column 1", "missing field `env`"]);
 }

@@ -235,3 +235,27 @@ fn the_algorithm_follows_the_table_or_the_env_when_left_out() {
     assert_eq!(back, c);
     assert!(c.to_toml().unwrap().contains("algorithm = \"ddpg\""));
 }
+
+/// A config may leave keys out: they take the documented defaults (`env` is the only required
+/// key); unknown keys stay errors.
+#[test]
+fn a_one_line_config_takes_the_documented_defaults() {
+    use vec_train::agents::ddpg::DdpgConfig;
+    use vec_train::explore::StrategyConfig;
+    let c = check("env = \"LunarLanderContinuous-v3\"\n").unwrap();
+    assert_eq!((c.num_envs, c.seed, c.total_steps), (1024, 0, 30_000_000));
+    assert_eq!(
+        c.strategy,
+        StrategyConfig::paper_default("rbe-softmax").unwrap()
+    );
+    assert_eq!(c.ddpg(), DdpgConfig::default());
+    let c = check("env = \"Acrobot-v1\"\nnum_envs = 64\n").unwrap();
+    assert_eq!((c.num_envs, c.total_steps), (64, 12_000_000));
+    let c = check("env = \"LunarLander-v3\"\ntotal_steps = 5000\n").unwrap();
+    assert_eq!(c.total_steps, 5000);
+    // An explicit 0 is not replaced by the default: validation names it.
+    let e = check("env = \"Acrobot-v1\"\ntotal_steps = 0\n").unwrap_err();
+    assert!(e.to_string().contains("total_steps = 0"), "{e}");
+    let e = check("env = \"Acrobot-v1\"\nnum_env = 64\n").unwrap_err();
+    assert!(e.to_string().contains("num_env"), "{e}");
+}
