@@ -14,11 +14,8 @@ use std::path::{Path, PathBuf};
 /// Why a config could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("cannot read config `{path}`: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    #[error("cannot read config `{path}`: {cause}")]
+    Io { path: String, cause: std::io::Error },
     /// Unknown key, wrong type, malformed TOML (the message names the key and its line).
     #[error("config `{path}`: {message}")]
     Parse { path: String, message: String },
@@ -164,9 +161,9 @@ impl TrainConfig {
     /// Read and parse a TOML file (not yet validated).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Io {
             path: p.clone(),
-            source,
+            cause,
         })?;
         Self::parse(&p, &text)
     }
@@ -178,10 +175,11 @@ impl TrainConfig {
             message: toml_error_line(text, &e),
         })?;
         // `total_steps` has a per-env default; an explicit 0 stays 0 (and `validate` names it).
-        let names_total_steps = text
-            .parse::<toml::Table>()
-            .is_ok_and(|t| t.contains_key("total_steps"));
-        if !names_total_steps {
+        let left_out = c.total_steps == 0
+            && !text
+                .parse::<toml::Table>()
+                .is_ok_and(|t| t.contains_key("total_steps"));
+        if left_out {
             if let Ok(env) = EnvId::parse(&c.env) {
                 c.total_steps = default_total_steps(env);
             }

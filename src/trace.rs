@@ -8,22 +8,19 @@ use std::path::Path;
 /// Why a trace could not be read. Each is one line naming the problem (CLI exit code 2).
 #[derive(Debug, thiserror::Error)]
 pub enum TraceError {
-    #[error("cannot read trace `{path}`: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
-    #[error("`{path}` is not JSON: {source}")]
+    #[error("cannot read trace `{path}`: {cause}")]
+    Io { path: String, cause: std::io::Error },
+    #[error("`{path}` is not JSON: {cause}")]
     NotJson {
         path: String,
-        source: serde_json::Error,
+        cause: serde_json::Error,
     },
     #[error("`{path}` is not a vec-train-trace/1 file: {why}")]
     Format { path: String, why: String },
-    #[error("`{path}`: {source}")]
+    #[error("`{path}`: {cause}")]
     UnknownEnv {
         path: String,
-        source: crate::envs::EnvError,
+        cause: crate::envs::EnvError,
     },
     #[error("`{path}`, episode {episode}: {why}")]
     Episode {
@@ -44,18 +41,18 @@ pub struct Trace {
 impl Trace {
     pub fn load(path: &Path) -> Result<Trace, TraceError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| TraceError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| TraceError::Io {
             path: p.clone(),
-            source,
+            cause,
         })?;
         Self::parse(&p, &text)
     }
 
     pub fn parse(path: &str, text: &str) -> Result<Trace, TraceError> {
         let v: serde_json::Value =
-            serde_json::from_str(text).map_err(|source| TraceError::NotJson {
+            serde_json::from_str(text).map_err(|cause| TraceError::NotJson {
                 path: path.to_string(),
-                source,
+                cause,
             })?;
         let format_err = |why: &str| TraceError::Format {
             path: path.to_string(),
@@ -70,9 +67,9 @@ impl Trace {
             .get("env")
             .and_then(|e| e.as_str())
             .ok_or_else(|| format_err("no \"env\" string"))?;
-        let env = EnvId::parse(env_str).map_err(|source| TraceError::UnknownEnv {
+        let env = EnvId::parse(env_str).map_err(|cause| TraceError::UnknownEnv {
             path: path.to_string(),
-            source,
+            cause,
         })?;
         let episodes = v
             .get("episodes")

@@ -77,7 +77,9 @@ pub fn main() -> i32 {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {}", one_line(&e));
+            // `{:#}` appends each source; the crate's errors quote their cause in their own message
+            // and keep it out of `source()` (a field named `cause`), so it is named once.
+            eprintln!("error: {e:#}");
             if e.downcast_ref::<RunFailure>().is_some() {
                 1
             } else {
@@ -85,21 +87,4 @@ pub fn main() -> i32 {
             }
         }
     }
-}
-
-/// The error and its causes on one line, each cause once: the errors here usually write their
-/// source into their own message already, and anyhow's `{:#}` would repeat it.
-fn one_line(e: &anyhow::Error) -> String {
-    let mut line = String::new();
-    for cause in e.chain() {
-        let text = cause.to_string().replace('\n', " ");
-        if line.contains(text.trim()) {
-            continue;
-        }
-        if !line.is_empty() {
-            line.push_str(": ");
-        }
-        line.push_str(text.trim());
-    }
-    line
 }

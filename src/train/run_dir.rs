@@ -27,11 +27,8 @@ pub enum RunDirError {
         "run folder `{0}` already exists; pass --force to overwrite it or --name to pick another"
     )]
     Exists(String),
-    #[error("cannot create run folder `{path}`: {source}")]
-    Create {
-        path: String,
-        source: std::io::Error,
-    },
+    #[error("cannot create run folder `{path}`: {cause}")]
+    Create { path: String, cause: std::io::Error },
 }
 
 /// `summary.json`.
@@ -88,7 +85,7 @@ pub fn prepare_run_dir(dir: &Path, force: bool) -> Result<(), RunDirError> {
             let _ = std::fs::remove_file(dir.join(f));
         }
     }
-    std::fs::create_dir_all(dir).map_err(|source| RunDirError::Create { path: p, source })
+    std::fs::create_dir_all(dir).map_err(|cause| RunDirError::Create { path: p, cause })
 }
 
 /// One row of `metrics.csv`.

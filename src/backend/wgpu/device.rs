@@ -11,10 +11,10 @@ use std::sync::{Arc, Mutex};
 pub enum DeviceError {
     #[error("no GPU adapter found ({why})")]
     NoAdapter { why: String },
-    #[error("adapter {adapter} could not open a device: {source}")]
+    #[error("adapter {adapter} could not open a device: {cause}")]
     RequestDevice {
         adapter: String,
-        source: ::wgpu::RequestDeviceError,
+        cause: ::wgpu::RequestDeviceError,
     },
     #[error("GPU error on {adapter}: {message}")]
     Gpu { adapter: String, message: String },
@@ -89,9 +89,9 @@ impl GpuContext {
                 trace: ::wgpu::Trace::Off,
             })
             .await
-            .map_err(|source| DeviceError::RequestDevice {
+            .map_err(|cause| DeviceError::RequestDevice {
                 adapter: describe(&info),
-                source,
+                cause,
             })?;
         let errors = Arc::new(Mutex::new(Vec::new()));
         let sink = errors.clone();
