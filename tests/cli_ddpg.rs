@@ -66,11 +66,7 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
         .arg(&runs)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_success(&out);
     let dir = runs.join("r");
     for f in vec_train::train::run_dir::RUN_FILES {
         assert!(dir.join(f).is_file(), "{f} missing");
@@ -92,11 +88,7 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
         .args(["--episodes", "3", "--json"])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_success(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["algorithm"], "ddpg");
     assert_eq!(v["returns"].as_array().unwrap().len(), 3);
@@ -227,11 +219,7 @@ fn table_2_sweep_over_the_three_ddpg_configs_reports_the_comparisons() {
         .arg(&d)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_success(&out);
     for run in [
         "lunar-ddpg-epsilon-greedy-s0",
         "lunar-ddpg-softmax-s0",
@@ -244,9 +232,14 @@ fn table_2_sweep_over_the_three_ddpg_configs_reports_the_comparisons() {
         "| LunarLanderContinuous-v3 | rbe-softmax | 1 |",
         "| LunarLanderContinuous-v3 | epsilon-greedy | 1 |",
         "| LunarLanderContinuous-v3 | softmax | 1 |",
-        "| LunarLanderContinuous-v3 | epsilon-greedy | ",
+        "% improvement",
     ] {
         assert!(report.contains(row), "{row} not in {report}");
+    }
+    // Each baseline twice: its row of scores and its row of the comparison table.
+    for baseline in ["epsilon-greedy", "softmax"] {
+        let row = format!("| LunarLanderContinuous-v3 | {baseline} | ");
+        assert_eq!(report.matches(&row).count(), 2, "{row} in {report}");
     }
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("report.json")).unwrap()).unwrap();

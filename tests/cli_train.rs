@@ -128,11 +128,7 @@ fn a_short_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
         c
     };
     let out = args("r1").output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_success(&out);
     let dir = runs.join("r1");
     for f in [
         "config.toml",
@@ -193,11 +189,7 @@ fn a_short_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
         ])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_success(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["episodes"], 6);
     assert_eq!(v["returns"].as_array().unwrap().len(), 6);

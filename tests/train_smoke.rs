@@ -8,20 +8,6 @@ mod common;
 use vec_train::config::TrainConfig;
 use vec_train::train::{train, Progress, RunOptions};
 
-/// Gymnasium's random-policy mean return for Acrobot-v1 over 1000 episodes (reference data).
-fn random_baseline() -> f64 {
-    let text = std::fs::read_to_string(common::reference("gymnasium-stats.json"))
-        .expect("tests/data/gymnasium-stats.json");
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    v["results"]
-        .as_array()
-        .expect("results")
-        .iter()
-        .find(|r| r["env"] == "Acrobot-v1" && r["policy"] == "random")
-        .and_then(|r| r["return_mean"].as_f64())
-        .expect("Acrobot-v1 random return_mean")
-}
-
 #[test]
 fn rb_dqn_learns_acrobot_within_a_fixed_budget() {
     let path = common::config("default.toml");
@@ -43,13 +29,13 @@ fn rb_dqn_learns_acrobot_within_a_fixed_budget() {
     )
     .unwrap();
     let best = s.best_eval_mean.expect("evaluations ran");
+    let random = common::random_return("Acrobot-v1");
     assert!(
         best >= -150.0,
-        "best greedy evaluation {best} after {} env steps / {} updates (random ≈ {})",
+        "best greedy evaluation {best} after {} env steps / {} updates (random ≈ {random})",
         s.env_steps,
         s.gradient_updates,
-        random_baseline()
     );
-    assert!(best > random_baseline() + 300.0);
+    assert!(best > random + 300.0);
     std::fs::remove_dir_all(&out).ok();
 }

@@ -1,26 +1,12 @@
 //! CI learning smoke test for DDPG: a short fixed-budget RB-DDPG run on LunarLanderContinuous-v3
 //! with the shipped config's learner must end clearly above the random policy (final greedy
 //! evaluation ≥ −50; random play scores ≈ −212, `tests/data/gymnasium-stats.json`).
-//! About a minute on 2 cores in release: `cargo test --release --test train_smoke_ddpg`.
+//! About two minutes on 2 cores in release: `cargo test --release --test train_smoke_ddpg`.
 
 mod common;
 
 use vec_train::config::TrainConfig;
 use vec_train::train::{train, Progress, RunOptions};
-
-/// Gymnasium's random-policy mean return for LunarLanderContinuous-v3 (reference data).
-fn random_baseline() -> f64 {
-    let text = std::fs::read_to_string(common::reference("gymnasium-stats.json"))
-        .expect("tests/data/gymnasium-stats.json");
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    v["results"]
-        .as_array()
-        .expect("results")
-        .iter()
-        .find(|r| r["env"] == "LunarLanderContinuous-v3" && r["policy"] == "random")
-        .and_then(|r| r["return_mean"].as_f64())
-        .expect("LunarLanderContinuous-v3 random return_mean")
-}
 
 #[test]
 fn rb_ddpg_lands_clear_of_the_random_policy_within_a_fixed_budget() {
@@ -48,7 +34,7 @@ fn rb_ddpg_lands_clear_of_the_random_policy_within_a_fixed_budget() {
     )
     .unwrap();
     let fin = s.final_eval_mean.expect("evaluations ran");
-    let random = random_baseline();
+    let random = common::random_return("LunarLanderContinuous-v3");
     println!(
         "final greedy evaluation {fin:.1} after {} env steps / {} updates, {:.0} s (random {random:.1})",
         s.env_steps, s.gradient_updates, s.wall_seconds

@@ -19,3 +19,27 @@ pub fn reference(rel: &str) -> PathBuf {
 pub fn config(name: &str) -> PathBuf {
     crate_file("configs").join(name)
 }
+
+/// Gymnasium's random-policy mean return for `env` over the 1000 recorded seeds
+/// (`tests/data/gymnasium-stats.json`).
+pub fn random_return(env: &str) -> f64 {
+    let text = std::fs::read_to_string(reference("gymnasium-stats.json"))
+        .expect("tests/data/gymnasium-stats.json");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["results"]
+        .as_array()
+        .expect("results")
+        .iter()
+        .find(|r| r["env"] == env && r["policy"] == "random")
+        .and_then(|r| r["return_mean"].as_f64())
+        .unwrap_or_else(|| panic!("{env} random return_mean"))
+}
+
+/// A child `vec-train` exited 0; otherwise fail with its stderr.
+pub fn assert_success(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
