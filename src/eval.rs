@@ -33,6 +33,17 @@ pub struct EvalResult {
     pub lengths: Vec<u32>,
 }
 
+crate::snapshot_struct!(EvalResult {
+    episodes,
+    mean,
+    std,
+    min,
+    max,
+    mean_length,
+    returns,
+    lengths
+});
+
 impl EvalResult {
     pub fn from_episodes(returns: Vec<f32>, lengths: Vec<u32>) -> Self {
         let n = returns.len().max(1) as f64;

@@ -14,5 +14,6 @@ pub mod parallel;
 pub mod replay;
 pub mod report;
 pub mod rng;
+pub mod snapshot;
 pub mod trace;
 pub mod train;

@@ -15,11 +15,12 @@
 use super::dqn::{clip_grad_norm, UpdateError, UpdateStats};
 use super::nets::{forward_flat, polyak, target_copy, NetError, QNetwork};
 use super::replay_buffer::Batch;
+use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
 use crate::envs::ActionBox;
 use crate::rng::Philox;
+use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use serde::{Deserialize, Serialize};
 
 /// Sub-stream tags of the two networks' initialisations.
@@ -260,23 +261,14 @@ pub fn critic_forward(
 struct Trained {
     net: QNetwork,
     target: Tensor,
-    opt: AdamW,
+    opt: Adam,
 }
 
 impl Trained {
     fn new(net: QNetwork, lr: f64, eps: f64, weight_decay: f64) -> candle_core::Result<Self> {
         let target = target_copy(net.params.as_tensor())?;
-        // AdamW: Adam (Kingma & Ba 2015) with decoupled weight decay (0 = plain Adam).
-        let opt = AdamW::new(
-            vec![net.params.clone()],
-            ParamsAdamW {
-                lr,
-                beta1: 0.9,
-                beta2: 0.999,
-                eps,
-                weight_decay,
-            },
-        )?;
+        // Adam (Kingma & Ba 2015) with decoupled weight decay (0 = plain Adam).
+        let opt = Adam::new(&net.params, AdamParams::new(lr, eps, weight_decay))?;
         Ok(Self { net, target, opt })
     }
 
@@ -296,10 +288,27 @@ impl Trained {
         if !norm.is_finite() {
             return Err(UpdateError::NonFinite { step, value: norm });
         }
-        // The optimiser reads only this network's entry of the store.
-        grads.insert(p, g);
-        self.opt.step(&grads)?;
+        self.opt.step(&self.net.params, &g)?;
         Ok(v)
+    }
+
+    fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
+        w.put(&self.net.to_flat()?);
+        w.put(&self.target.to_vec1::<f32>()?);
+        self.opt.save(w)
+    }
+
+    fn load_state(&mut self, r: &mut Reader<'_>, what: &str) -> Result<(), SnapshotError> {
+        let n = self.net.shape.num_params();
+        let (mut online, mut target) = (vec![0f32; n], vec![0f32; n]);
+        r.fill(&mut online, what)?;
+        r.fill(&mut target, what)?;
+        self.net
+            .load_flat(&online)
+            .map_err(|e| r.invalid(format!("{what}: {e}")))?;
+        self.target = Tensor::from_slice(&target, n, &Device::Cpu)
+            .map_err(|e| r.invalid(format!("{what}'s target: {e}")))?;
+        self.opt.load(r)
     }
 
     fn polyak(&mut self, tau: f64) -> candle_core::Result<()> {
@@ -372,6 +381,24 @@ impl DdpgLearner {
         let mut w = self.actor.target.to_vec1::<f32>()?;
         w.extend(self.critic.target.to_vec1::<f32>()?);
         Ok(w)
+    }
+
+    /// Both networks with their targets and optimisers, and the update count (`--resume`).
+    pub fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
+        w.section("ddpg learner");
+        w.put(&self.updates);
+        self.actor.save_state(w)?;
+        self.critic.save_state(w)
+    }
+
+    /// Restore what `save_state` wrote into a learner of the same shapes.
+    pub fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        r.section("ddpg learner")?;
+        let updates: u64 = r.get()?;
+        self.actor.load_state(r, "the actor")?;
+        self.critic.load_state(r, "the critic")?;
+        self.updates = updates;
+        Ok(())
     }
 
     /// Replace online and target parameters (checkpoint restore), each actor ++ critic.

@@ -9,10 +9,11 @@
 
 use super::nets::{forward_flat, polyak, target_copy, NetError, QNetwork};
 use super::replay_buffer::Batch;
+use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
 use crate::rng::Philox;
+use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor, D};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use serde::{Deserialize, Serialize};
 
 /// Learner and loop hyper-parameters (the `[dqn]` table of a config). A key left out takes its
@@ -212,7 +213,7 @@ pub struct DqnLearner {
     pub online: QNetwork,
     /// Target parameters: a plain tensor (no gradient tracking), same flat layout.
     target: Tensor,
-    opt: AdamW,
+    opt: Adam,
     updates: u64,
 }
 
@@ -225,16 +226,10 @@ impl DqnLearner {
     /// A learner starting from existing online parameters (target = online).
     pub fn with_network(cfg: DqnConfig, online: QNetwork) -> Result<Self, NetError> {
         let target = target_copy(online.params.as_tensor())?;
-        // AdamW with zero weight decay is Adam (Kingma & Ba 2015), as SB3/CleanRL use.
-        let opt = AdamW::new(
-            vec![online.params.clone()],
-            ParamsAdamW {
-                lr: cfg.learning_rate,
-                beta1: 0.9,
-                beta2: 0.999,
-                eps: cfg.adam_eps,
-                weight_decay: 0.0,
-            },
+        // Plain Adam (Kingma & Ba 2015, no weight decay), as SB3/CleanRL use.
+        let opt = Adam::new(
+            &online.params,
+            AdamParams::new(cfg.learning_rate, cfg.adam_eps, 0.0),
         )?;
         Ok(Self {
             cfg,
@@ -278,6 +273,33 @@ impl DqnLearner {
 
     pub fn target_weights(&self) -> candle_core::Result<Vec<f32>> {
         self.target.to_vec1::<f32>()
+    }
+
+    /// Online and target parameters, Adam's state and the update count (`--resume`).
+    pub fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
+        w.section("dqn learner");
+        w.put(&self.updates);
+        w.put(&self.acting_weights()?);
+        w.put(&self.target_weights()?);
+        self.opt.save(w)
+    }
+
+    /// Restore what `save_state` wrote into a learner of the same shape.
+    pub fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        r.section("dqn learner")?;
+        let updates: u64 = r.get()?;
+        let n = self.online.shape.num_params();
+        let (mut online, mut target) = (vec![0f32; n], vec![0f32; n]);
+        r.fill(&mut online, "the Q-network")?;
+        r.fill(&mut target, "the target network")?;
+        self.online
+            .load_flat(&online)
+            .map_err(|e| r.invalid(format!("the Q-network: {e}")))?;
+        self.set_target(&target)
+            .map_err(|e| r.invalid(format!("the target network: {e}")))?;
+        self.opt.load(r)?;
+        self.updates = updates;
+        Ok(())
     }
 
     /// Replace the target parameters (checkpoint restore).
@@ -330,8 +352,7 @@ impl DqnLearner {
         if !norm.is_finite() {
             return Err(UpdateError::NonFinite { step, value: norm });
         }
-        grads.insert(self.online.params.as_tensor(), g);
-        self.opt.step(&grads)?;
+        self.opt.step(&self.online.params, &g)?;
         self.updates = step;
 
         match self.cfg.polyak_tau {

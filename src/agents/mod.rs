@@ -2,6 +2,7 @@
 //! (`replay_buffer`; trace replay is `crate::replay`), the DQN learner (`dqn`, discrete actions) and the DDPG learner (`ddpg`,
 //! continuous actions).
 
+pub mod adam;
 pub mod ddpg;
 pub mod dqn;
 pub mod nets;

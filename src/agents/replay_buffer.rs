@@ -4,6 +4,7 @@
 
 use crate::backend::Rollout;
 use crate::rng::{Philox, Purpose};
+use crate::snapshot::{Reader, SnapshotError, Writer};
 
 /// A sampled minibatch, SoA, reused across updates (no allocation after the first).
 #[derive(Clone, Debug, Default)]
@@ -72,6 +73,62 @@ impl ReplayBuffer {
     }
     pub fn capacity(&self) -> usize {
         self.capacity
+    }
+
+    /// The stored rows, the ring position and the sampling counter (`vec-train --resume`,
+    /// docs/design.md §S). Only the `len` filled rows are written.
+    pub fn save_state(&self, w: &mut Writer) {
+        w.section("replay buffer");
+        w.put(&self.len);
+        w.put(&self.head);
+        w.put(&self.draws);
+        let (d, a) = (self.obs_dim, self.action_dim);
+        let l = self.len;
+        w.put(&self.obs[..l * d].to_vec());
+        w.put(&self.next_obs[..l * d].to_vec());
+        if a == 0 {
+            w.put(&self.actions[..l].to_vec());
+        } else {
+            w.put(&self.actions_f32[..l * a].to_vec());
+        }
+        w.put(&self.rewards[..l].to_vec());
+        w.put(&self.terminated[..l].to_vec());
+    }
+
+    /// Restore what `save_state` wrote into a buffer of the same capacity and widths.
+    pub fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        r.section("replay buffer")?;
+        let len: usize = r.get()?;
+        let head: usize = r.get()?;
+        let draws: u64 = r.get()?;
+        // A full ring may have its head anywhere; a filling one writes at its end.
+        if len > self.capacity
+            || head >= self.capacity.max(1)
+            || (len < self.capacity && head != len)
+        {
+            return Err(r.invalid(format!(
+                "replay buffer of {len} rows with head {head} for a capacity of {}",
+                self.capacity
+            )));
+        }
+        let (d, a) = (self.obs_dim, self.action_dim);
+        r.fill(&mut self.obs[..len * d], "the replayed observations")?;
+        r.fill(
+            &mut self.next_obs[..len * d],
+            "the replayed next observations",
+        )?;
+        if a == 0 {
+            r.fill(&mut self.actions[..len], "the replayed actions")?;
+        } else {
+            r.fill(&mut self.actions_f32[..len * a], "the replayed actions")?;
+        }
+        r.fill(&mut self.rewards[..len], "the replayed rewards")?;
+        r.fill(
+            &mut self.terminated[..len],
+            "the replayed termination flags",
+        )?;
+        (self.len, self.head, self.draws) = (len, head, draws);
+        Ok(())
     }
 
     /// Append every row of `r` (row t·N + i), overwriting the oldest rows once full. When the

@@ -21,6 +21,7 @@ use crate::envs::{ActionBox, ActionSpace, Actions, EnvId, Precision, VecEnv};
 use crate::explore::continuous::uniform_box_action;
 use crate::explore::{Explorer, StrategyConfig};
 use crate::rng::Philox;
+use crate::snapshot::{Reader, SnapshotError, Writer};
 use anyhow::{bail, Context};
 
 /// Instances per chunk of the fused loop: the chunk's state, activations and Q-values stay in L1.
@@ -614,6 +615,120 @@ impl Backend for CpuBackend {
     fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
         self.run(k, true)?;
         Ok(&self.rollout)
+    }
+    fn can_save_state(&self) -> bool {
+        true
+    }
+    fn save_state(&mut self, w: &mut Writer) -> anyhow::Result<()> {
+        // Instance order, not shard order: the shards depend on this machine's core count.
+        w.section("cpu backend");
+        w.put(&(self.config.num_envs as u64));
+        w.put(&self.total_steps);
+        let mut ex = [Vec::new(), Vec::new(), Vec::new()];
+        match &self.engine {
+            Engine::Fused(shards) => {
+                w.section("fused acrobot");
+                let cat = |f: fn(&Shard) -> &Vec<f32>| -> Vec<f32> {
+                    shards.iter().flat_map(|s| f(s).iter().copied()).collect()
+                };
+                let cat_u = |f: fn(&Shard) -> &Vec<u32>| -> Vec<u32> {
+                    shards.iter().flat_map(|s| f(s).iter().copied()).collect()
+                };
+                w.put(&cat(|s| &s.th1));
+                w.put(&cat(|s| &s.th2));
+                w.put(&cat(|s| &s.dth1));
+                w.put(&cat(|s| &s.dth2));
+                w.put(&cat_u(|s| &s.global_step));
+                w.put(&cat_u(|s| &s.ep_step));
+                w.put(&cat(|s| &s.ep_return));
+                for sh in shards {
+                    if let Some(e) = &sh.explorer {
+                        e.append_state(&mut ex);
+                    }
+                }
+            }
+            Engine::Generic(g) => {
+                w.section("generic");
+                g.env.save_state(w);
+                w.put(&g.global_step);
+                w.put(&g.eps_used);
+                if let Some(e) = &g.explorer {
+                    e.append_state(&mut ex);
+                }
+            }
+        }
+        w.put(&ex);
+        Ok(())
+    }
+    fn load_state(&mut self, r: &mut Reader<'_>) -> anyhow::Result<()> {
+        r.section("cpu backend")?;
+        let n: u64 = r.get()?;
+        if n != self.config.num_envs as u64 {
+            bail!(r.invalid(format!(
+                "{n} instances saved, the config has {}",
+                self.config.num_envs
+            )));
+        }
+        let total_steps: u64 = r.get()?;
+        let has_explorer = match &mut self.engine {
+            Engine::Fused(shards) => {
+                r.section("fused acrobot")?;
+                let mut get = |what: &str| -> Result<Vec<f32>, SnapshotError> {
+                    let mut v = vec![0f32; n as usize];
+                    r.fill(&mut v, what)?;
+                    Ok(v)
+                };
+                let (th1, th2, dth1, dth2) = (get("θ1")?, get("θ2")?, get("θ1'")?, get("θ2'")?);
+                let mut gs = vec![0u32; n as usize];
+                let mut es = vec![0u32; n as usize];
+                let mut er = vec![0f32; n as usize];
+                r.fill(&mut gs, "the step counters")?;
+                r.fill(&mut es, "the episode steps")?;
+                r.fill(&mut er, "the episode returns")?;
+                for sh in shards.iter_mut() {
+                    let span = sh.start..sh.start + sh.len;
+                    sh.th1.copy_from_slice(&th1[span.clone()]);
+                    sh.th2.copy_from_slice(&th2[span.clone()]);
+                    sh.dth1.copy_from_slice(&dth1[span.clone()]);
+                    sh.dth2.copy_from_slice(&dth2[span.clone()]);
+                    sh.global_step.copy_from_slice(&gs[span.clone()]);
+                    sh.ep_step.copy_from_slice(&es[span.clone()]);
+                    sh.ep_return.copy_from_slice(&er[span]);
+                }
+                shards.iter().any(|s| s.explorer.is_some())
+            }
+            Engine::Generic(g) => {
+                r.section("generic")?;
+                g.env.load_state(r)?;
+                r.fill(&mut g.global_step, "the step counters")?;
+                r.fill(&mut g.eps_used, "the ε in use")?;
+                g.explorer.is_some()
+            }
+        };
+        let ex: [Vec<f32>; 3] = r.get()?;
+        let want = if has_explorer { n as usize } else { 0 };
+        if ex.iter().any(|v| v.len() != want) {
+            bail!(r.invalid(format!(
+                "exploration state for {} instances, expected {want}",
+                ex[0].len()
+            )));
+        }
+        match &mut self.engine {
+            Engine::Fused(shards) => {
+                for sh in shards.iter_mut() {
+                    if let Some(e) = sh.explorer.as_mut() {
+                        e.restore_state(&ex, sh.start);
+                    }
+                }
+            }
+            Engine::Generic(g) => {
+                if let Some(e) = g.explorer.as_mut() {
+                    e.restore_state(&ex, 0);
+                }
+            }
+        }
+        self.total_steps = total_steps;
+        Ok(())
     }
     fn run_steps(&mut self, k: usize) -> anyhow::Result<StepStats> {
         self.run(k, false)

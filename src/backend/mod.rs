@@ -269,6 +269,24 @@ pub trait Backend {
         let r = self.collect(k)?;
         Ok(StepStats::of_rollout(r))
     }
+    /// Write every instance's env and exploration state and the step counters: what
+    /// [`Backend::load_state`] needs to continue exactly (`vec-train --resume`, docs/design.md
+    /// §S). The acting weights are not part of it: the learner pushes them.
+    fn save_state(&mut self, _w: &mut crate::snapshot::Writer) -> anyhow::Result<()> {
+        anyhow::bail!(
+            "the {} backend cannot save its instances' state for --resume yet; train with \
+             --backend cpu to get resumable runs",
+            self.name()
+        )
+    }
+    /// Restore what `save_state` wrote, into a backend built from the same config.
+    fn load_state(&mut self, _r: &mut crate::snapshot::Reader<'_>) -> anyhow::Result<()> {
+        anyhow::bail!("the {} backend cannot resume a run yet", self.name())
+    }
+    /// Whether `save_state` works here.
+    fn can_save_state(&self) -> bool {
+        false
+    }
 }
 
 /// The backends this machine offers, each with a one-line status (adapter or why not).

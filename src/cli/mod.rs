@@ -12,7 +12,7 @@ pub mod train;
 
 use clap::{Parser, Subcommand};
 
-use crate::train::RunFailure;
+use crate::train::{Interrupted, RunFailure};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -76,6 +76,12 @@ pub fn main() -> i32 {
     };
     match result {
         Ok(code) => code,
+        Err(e) if e.downcast_ref::<Interrupted>().is_some() => {
+            // Not an error: the run stopped where asked and says how to continue.
+            eprintln!("vec-train: {e}");
+            e.downcast_ref::<Interrupted>()
+                .map_or(1, |i| 128 + i.signal)
+        }
         Err(e) => {
             // `{:#}` appends each source; the crate's errors quote their cause in their own message
             // and keep it out of `source()` (a field named `cause`), so it is named once.

@@ -6,6 +6,7 @@
 
 use crate::cli::train::{resolve, TrainArgs};
 use crate::report::runs;
+use crate::train::resume::STATE_FILE;
 use crate::train::{train, Progress, RunOptions};
 use std::path::{Path, PathBuf};
 
@@ -113,14 +114,23 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             continue;
         }
         crate::train::set_learner_threads(cfg.learner_threads);
-        let opts = RunOptions {
-            out: args.out.clone(),
-            name: Some(name.clone()),
-            force: true,
-            progress: Progress::Quiet,
-            config_path: path,
+        super::train::install_signal_handlers()?;
+        // An interrupted run of the same config continues where it stopped.
+        let same_config = std::fs::read_to_string(dir.join("config.toml"))
+            .is_ok_and(|t| cfg.to_toml().is_ok_and(|c| c == t));
+        let s = if !args.force && same_config && dir.join(STATE_FILE).is_file() {
+            println!("[{}/{total}] {name}: resuming", i + 1);
+            crate::train::resume(&dir, Progress::Quiet)?
+        } else {
+            let opts = RunOptions {
+                out: args.out.clone(),
+                name: Some(name.clone()),
+                force: true,
+                progress: Progress::Quiet,
+                config_path: path,
+            };
+            train(&cfg, &opts)?
         };
-        let s = train(&cfg, &opts)?;
         let f = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.1}"));
         println!(
             "[{}/{total}] {name}: final eval {}, converged {}, first ≥ {} at {} s, {:.1} s",

@@ -43,6 +43,11 @@ pub struct TrainArgs {
     /// Only the final line.
     #[arg(long, conflicts_with = "log")]
     pub quiet: bool,
+    /// Continue the run in this folder from its last checkpoint (or where a signal stopped it),
+    /// with the config it was started with (docs/design.md §S).
+    #[arg(long, value_name = "RUN_DIR",
+          conflicts_with_all = ["config", "envs", "seed", "total_steps", "strategy", "backend", "out", "name", "force"])]
+    pub resume: Option<PathBuf>,
 }
 
 /// Load, override and validate the config (nothing is written on error).
@@ -65,22 +70,31 @@ pub fn resolve(args: &TrainArgs) -> anyhow::Result<(TrainConfig, String)> {
 }
 
 pub fn run(args: TrainArgs) -> anyhow::Result<i32> {
-    let (cfg, path) = resolve(&args)?;
-    crate::train::set_learner_threads(cfg.learner_threads);
-    let opts = RunOptions {
-        out: args.out.clone().unwrap_or_else(|| PathBuf::from("runs")),
-        name: args.name.clone(),
-        force: args.force,
-        progress: if args.quiet {
-            Progress::Quiet
-        } else if args.log {
-            Progress::Log
-        } else {
-            Progress::Auto
-        },
-        config_path: path,
+    let progress = if args.quiet {
+        Progress::Quiet
+    } else if args.log {
+        Progress::Log
+    } else {
+        Progress::Auto
     };
-    let s = train(&cfg, &opts)?;
+    let s = if let Some(dir) = &args.resume {
+        let cfg = crate::train::resumable_config(dir)?;
+        crate::train::set_learner_threads(cfg.learner_threads);
+        install_signal_handlers()?;
+        crate::train::resume(dir, progress)?
+    } else {
+        let (cfg, path) = resolve(&args)?;
+        crate::train::set_learner_threads(cfg.learner_threads);
+        let opts = RunOptions {
+            out: args.out.clone().unwrap_or_else(|| PathBuf::from("runs")),
+            name: args.name.clone(),
+            force: args.force,
+            progress,
+            config_path: path,
+        };
+        install_signal_handlers()?;
+        train(&cfg, &opts)?
+    };
     let fmt = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.1}"));
     println!(
         "done: {} {}, {} env steps, {} updates, {:.1} s; final eval {} ± {}, best {}, first ≥ {} at {} s / {} steps → {}",
@@ -98,4 +112,11 @@ pub fn run(args: TrainArgs) -> anyhow::Result<i32> {
         s.run_dir
     );
     Ok(0)
+}
+
+/// SIGINT / SIGTERM stop a run cleanly (`train::interrupt`); installed after the thread count is
+/// set, before training starts.
+pub fn install_signal_handlers() -> anyhow::Result<()> {
+    crate::train::interrupt::install()
+        .map_err(|e| anyhow::anyhow!("cannot install the SIGINT/SIGTERM handlers: {e}"))
 }

@@ -9,6 +9,7 @@
 use super::{check_discrete, Actions, EnvError, EnvId, Precision, StepBatch, VecEnv};
 use crate::math::Real;
 use crate::rng::{Philox, Purpose};
+use crate::snapshot::{Reader, SnapshotError, Writer};
 
 pub const DT: f64 = 0.2;
 pub const MAX_VEL_1: f64 = 4.0 * std::f64::consts::PI;
@@ -444,6 +445,48 @@ impl VecEnv for AcrobotVec {
     }
     fn obs(&self) -> &[f32] {
         &self.out.obs
+    }
+    fn save_state(&self, w: &mut Writer) {
+        w.section(ENV_NAME);
+        match &self.state {
+            AcrobotState::F64(soa) => {
+                w.put(&64u32);
+                w.put(&[&soa.th1, &soa.th2, &soa.dth1, &soa.dth2].map(|v| v.to_vec()));
+            }
+            AcrobotState::F32(soa) => {
+                w.put(&32u32);
+                w.put(&[&soa.th1, &soa.th2, &soa.dth1, &soa.dth2].map(|v| v.to_vec()));
+            }
+        }
+        w.put(&self.global_step);
+        w.put(&self.ep_step);
+        w.put(&self.ep_return);
+        w.put(&self.out.obs);
+    }
+    fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        r.section(ENV_NAME)?;
+        let bits: u32 = r.get()?;
+        match &mut self.state {
+            AcrobotState::F64(soa) if bits == 64 => {
+                for v in [&mut soa.th1, &mut soa.th2, &mut soa.dth1, &mut soa.dth2] {
+                    r.fill(v, "the f64 state")?;
+                }
+            }
+            AcrobotState::F32(soa) if bits == 32 => {
+                for v in [&mut soa.th1, &mut soa.th2, &mut soa.dth1, &mut soa.dth2] {
+                    r.fill(v, "the f32 state")?;
+                }
+            }
+            _ => {
+                return Err(r.invalid(format!(
+                    "an f{bits} state for an env of the other precision"
+                )))
+            }
+        }
+        r.fill(&mut self.global_step, "the step counters")?;
+        r.fill(&mut self.ep_step, "the episode steps")?;
+        r.fill(&mut self.ep_return, "the episode returns")?;
+        r.fill(&mut self.out.obs, "the observations")
     }
     fn step(&mut self, actions: Actions<'_>) -> Result<&StepBatch, EnvError> {
         let actions = check_discrete(ENV_NAME, actions, self.n, N_ACTIONS)?;

@@ -177,6 +177,14 @@ pub trait VecEnv: Send {
     fn obs(&self) -> &[f32];
     /// Step every instance once, auto-resetting finished ones.
     fn step(&mut self, actions: Actions<'_>) -> Result<&StepBatch, EnvError>;
+    /// Write every instance's state and RNG position: all [`VecEnv::load_state`] needs to
+    /// continue exactly (`vec-train --resume`, docs/design.md §S).
+    fn save_state(&self, w: &mut crate::snapshot::Writer);
+    /// Restore what `save_state` wrote, into an env built with the same id, size and options.
+    fn load_state(
+        &mut self,
+        r: &mut crate::snapshot::Reader<'_>,
+    ) -> Result<(), crate::snapshot::SnapshotError>;
 }
 
 /// Check a discrete action batch: right count, every action in 0..n.

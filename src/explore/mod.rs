@@ -189,6 +189,21 @@ impl Explorer {
         self.epsilon.len()
     }
 
+    /// The per-instance state (ε, r_MT, r_LT), appended in instance order to `out`.
+    pub fn append_state(&self, out: &mut [Vec<f32>; 3]) {
+        out[0].extend_from_slice(&self.epsilon);
+        out[1].extend_from_slice(&self.rbe.r_mt);
+        out[2].extend_from_slice(&self.rbe.r_lt);
+    }
+
+    /// Take this explorer's instances' state from `src` starting at instance `first`.
+    pub fn restore_state(&mut self, src: &[Vec<f32>; 3], first: usize) {
+        let n = self.num_envs();
+        self.epsilon.copy_from_slice(&src[0][first..first + n]);
+        self.rbe.r_mt.copy_from_slice(&src[1][first..first + n]);
+        self.rbe.r_lt.copy_from_slice(&src[2][first..first + n]);
+    }
+
     /// Choose one action for instance `i` from its Q-values, with uniforms `xi` (ε test) and `u`
     /// (the Softmax / uniform draw). Eq. 1, Eq. 2 and Eq. 8.
     #[inline]

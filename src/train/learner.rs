@@ -9,6 +9,7 @@ use crate::backend::{ActorCritic, Policy};
 use crate::config::TrainConfig;
 use crate::eval::save_checkpoint;
 use crate::rng::Philox;
+use crate::snapshot::{Reader, SnapshotError, Writer};
 use std::path::Path;
 
 /// What the loop asks of a learner.
@@ -26,9 +27,18 @@ pub trait Learner: Send {
     fn acting_weights(&self) -> candle_core::Result<Vec<f32>>;
     /// Write the online and target networks to `path` (atomically).
     fn save_checkpoint(&self, path: &Path) -> anyhow::Result<()>;
+    /// Networks, targets, optimiser moments and counters, exactly (`--resume`).
+    fn save_state(&self, w: &mut Writer) -> candle_core::Result<()>;
+    fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError>;
 }
 
 impl Learner for DqnLearner {
+    fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
+        DqnLearner::save_state(self, w)
+    }
+    fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        DqnLearner::load_state(self, r)
+    }
     fn algorithm(&self) -> Algorithm {
         Algorithm::Dqn
     }
@@ -61,6 +71,12 @@ impl Learner for DqnLearner {
 }
 
 impl Learner for DdpgLearner {
+    fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
+        DdpgLearner::save_state(self, w)
+    }
+    fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        DdpgLearner::load_state(self, r)
+    }
     fn algorithm(&self) -> Algorithm {
         Algorithm::Ddpg
     }

@@ -14,13 +14,15 @@
 //! Outputs (`runs/<name>/`, docs/design.md §O) are written by [`run_dir`]; progress by
 //! [`progress`].
 
+pub mod interrupt;
 pub mod learner;
 pub mod progress;
+pub mod resume;
 pub mod run_dir;
 
 pub use learner::{build_learner, policy_of, Learner};
 pub use progress::Progress;
-pub use run_dir::{prepare_run_dir, write_atomic, RunDirError, RunFailure, Summary};
+pub use run_dir::{prepare_run_dir, write_atomic, Interrupted, RunDirError, RunFailure, Summary};
 
 use crate::agents::dqn::{UpdateError, UpdateStats};
 use crate::agents::replay_buffer::{Batch, ReplayBuffer};
@@ -28,7 +30,7 @@ use crate::backend::{Backend, BackendChoice, BackendConfig};
 use crate::config::TrainConfig;
 use crate::eval::Evaluator;
 use crate::rng::Philox;
-use progress::{RecentReturns, Reporter};
+use progress::Reporter;
 use run_dir::{MetricRow, Record};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -125,16 +127,68 @@ fn run_updates(
 }
 
 /// Train with a validated config; writes `runs/<name>/`. A non-finite loss ends the run with
-/// [`RunFailure`] after saving the metrics (the checkpoint stays the last good one).
+/// [`RunFailure`] after saving the metrics (the checkpoint stays the last good one); a signal
+/// ends it with [`Interrupted`] after saving everything `--resume` needs.
 pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
-    let start = Instant::now();
     cfg.validate(&opts.config_path)?;
     let name = opts.name.clone().unwrap_or_else(|| default_run_name(cfg));
     let dir = opts.out.join(&name);
     if dir.exists() && !opts.force {
         return Err(RunDirError::Exists(dir.display().to_string()).into());
     }
+    run(cfg, &dir, opts.progress, Start::Fresh { force: opts.force })
+}
 
+/// The config of the run in `dir`, if it can be resumed: the folder exists, the run did not
+/// complete, and it has a `resume.bin` (bad input otherwise).
+pub fn resumable_config(dir: &std::path::Path) -> anyhow::Result<TrainConfig> {
+    let d = dir.display();
+    if !dir.is_dir() {
+        anyhow::bail!("cannot resume {d}: no such run folder");
+    }
+    if let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) {
+        if let Ok(s) = serde_json::from_str::<Summary>(&text) {
+            if s.status == "completed" {
+                anyhow::bail!(
+                    "cannot resume {d}: the run completed ({} env steps)",
+                    s.env_steps
+                );
+            }
+        }
+    }
+    let path = dir.join("config.toml");
+    let cfg = TrainConfig::load(&path)?;
+    cfg.validate(&path.display().to_string())?;
+    if !dir.join(resume::STATE_FILE).is_file() {
+        anyhow::bail!(
+            "cannot resume {d}: it has no {} (the run stopped before its first evaluation, or \
+             its backend cannot save state)",
+            resume::STATE_FILE
+        );
+    }
+    Ok(cfg)
+}
+
+/// Continue the run in `dir` from its `resume.bin` (docs/design.md §S): with the config the run
+/// was started with, exactly where its last checkpoint or interruption left it.
+pub fn resume(dir: &std::path::Path, progress: Progress) -> anyhow::Result<Summary> {
+    let cfg = resumable_config(dir)?;
+    run(&cfg, dir, progress, Start::Resume)
+}
+
+/// How [`run`] begins.
+enum Start {
+    Fresh { force: bool },
+    Resume,
+}
+
+fn run(
+    cfg: &TrainConfig,
+    dir: &std::path::Path,
+    progress: Progress,
+    start_how: Start,
+) -> anyhow::Result<Summary> {
+    let start = Instant::now();
     let env = cfg.env_id();
     let lp = cfg.loop_params();
     let policy = policy_of(cfg)?;
@@ -150,20 +204,6 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     let (mut backend, line) = make_backend(&bcfg, cfg.backend)?;
     let root = Philox::new(cfg.seed);
     let mut learner = build_learner(cfg, &root.derive(INIT_TAG))?;
-    prepare_run_dir(&dir, opts.force)?;
-    write_atomic(&dir.join("config.toml"), cfg.to_toml()?.as_bytes())?;
-    if opts.progress != Progress::Quiet {
-        println!(
-            "vec-train: {} + {} on {}, {line}, {} instances, seed {}, run folder {}",
-            learner.algorithm(),
-            cfg.strategy.name(),
-            env,
-            cfg.num_envs,
-            cfg.seed,
-            dir.display()
-        );
-    }
-    backend.set_weights(&learner.acting_weights()?)?;
     let action_dim = env.action_space().as_box().map_or(0, |b| b.dim);
     let mut replay = ReplayBuffer::new(
         lp.buffer_size,
@@ -171,51 +211,115 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
         action_dim,
         root.derive(REPLAY_TAG),
     );
+    let config_text = cfg.to_toml()?;
+    let mut rec = Record::new(dir.to_path_buf());
+    let mut st = resume::LoopState {
+        last_eval: f64::NAN,
+        last_loss: f64::NAN,
+        ..Default::default()
+    };
+    let resumed = matches!(start_how, Start::Resume);
+    match start_how {
+        Start::Fresh { force } => {
+            prepare_run_dir(dir, force)?;
+            write_atomic(&dir.join("config.toml"), config_text.as_bytes())?;
+        }
+        Start::Resume => resume::load(
+            dir,
+            resume::Parts {
+                config: &config_text,
+                state: &mut st,
+                record: &mut rec,
+                learner: learner.as_mut(),
+                replay: &mut replay,
+                backend: backend.as_mut(),
+            },
+        )?,
+    }
+    let resumable = backend.can_save_state();
+    if progress != Progress::Quiet {
+        println!(
+            "vec-train: {} + {} on {}, {line}, {} instances, seed {}, run folder {}{}",
+            learner.algorithm(),
+            cfg.strategy.name(),
+            env,
+            cfg.num_envs,
+            cfg.seed,
+            dir.display(),
+            if resumed {
+                format!(", resumed at env step {}", st.env_steps)
+            } else if !resumable {
+                " (not resumable: only the CPU backend saves its state)".into()
+            } else {
+                String::new()
+            }
+        );
+    }
+    backend.set_weights(&learner.acting_weights()?)?;
     let mut batch = Batch::default();
     let evaluator = Evaluator::new(env, cfg.env_options(), cfg.eval_episodes, cfg.seed);
 
     let k = lp.rollout_steps;
     let rows = k * cfg.num_envs;
     let u_per = cfg.updates_for(rows);
+    // A metrics row every `metric_every` iterations (about 1000 rows a run) and at every
+    // evaluation: counted in iterations, not seconds, so the same run writes the same rows.
+    let metric_every = (cfg.total_steps.div_ceil(rows as u64) / 1000).max(1);
     let threshold = env.reward_threshold();
-    let mut rec = Record::new(dir.clone());
-    let mut reporter = Reporter::new(opts.progress, cfg.total_steps);
-    let (mut env_steps, mut episodes) = (0u64, 0u64);
-    let (mut eps_since_eval, mut steps_since_eval) = (0u64, 0u64);
-    let mut recent = RecentReturns::default();
-    let mut first_solved: Option<(u64, f64)> = None;
-    let mut best: Option<f64> = None;
-    let mut last_eval = f64::NAN;
-    let mut last_loss = f64::NAN;
-    let mut pending_updates = 0usize;
+    let mut reporter = Reporter::new(progress, cfg.total_steps);
     let mut failure: Option<String> = None;
-    let mut last_metric_wall = 0.0f64;
+    let mut interrupted: Option<i32> = None;
+    let wall_before = st.wall;
+    let wall_now = || wall_before + start.elapsed().as_secs_f64();
 
     let do_eval = |learner: &dyn Learner,
                    rec: &mut Record,
-                   env_steps: u64,
-                   best: &mut Option<f64>,
-                   first_solved: &mut Option<(u64, f64)>|
-     -> anyhow::Result<f64> {
+                   st: &mut resume::LoopState|
+     -> anyhow::Result<()> {
         let w = learner.acting_weights()?;
         let e = evaluator.evaluate(&policy, &w, rec.results.len() as u32)?;
-        let wall = start.elapsed().as_secs_f64();
+        let wall = wall_now();
         let mean = e.mean;
-        if first_solved.is_none() && mean >= threshold {
-            *first_solved = Some((env_steps, wall));
+        if st.first_solved.is_none() && mean >= threshold {
+            st.first_solved = Some((st.env_steps, wall));
         }
-        *best = Some(best.map_or(mean, |b: f64| b.max(mean)));
-        rec.eval(env_steps, wall, learner.updates(), e);
-        // The checkpoint always holds parameters that passed a finite loss: the last good ones.
+        st.best = Some(st.best.map_or(mean, |b: f64| b.max(mean)));
+        st.last_eval = mean;
+        rec.eval(st.env_steps, wall, learner.updates(), e);
+        Ok(())
+    };
+    // The checkpoint always holds parameters that passed a finite loss: the last good ones.
+    // The resume state is written beside it, for the same moment of the run.
+    let save = |learner: &mut dyn Learner,
+                rec: &mut Record,
+                st: &mut resume::LoopState,
+                replay: &mut ReplayBuffer,
+                backend: &mut dyn Backend|
+     -> anyhow::Result<()> {
         learner.save_checkpoint(&rec.dir.join("checkpoint.safetensors"))?;
         rec.flush()?;
-        Ok(mean)
+        if backend.can_save_state() {
+            st.wall = wall_now();
+            let dir = rec.dir.clone();
+            resume::save(
+                &dir,
+                resume::Parts {
+                    config: &config_text,
+                    state: st,
+                    record: rec,
+                    learner,
+                    replay,
+                    backend,
+                },
+            )?;
+        }
+        Ok(())
     };
 
-    while env_steps < cfg.total_steps {
+    while st.env_steps < cfg.total_steps {
         // Updates decided last iteration run now, beside this collect (or after it, unpipelined).
-        let u = pending_updates;
-        learner.set_progress(env_steps as f64 / cfg.total_steps as f64);
+        let u = st.pending_updates;
+        learner.set_progress(st.env_steps as f64 / cfg.total_steps as f64);
         let (collected, upd) = if cfg.pipeline && u > 0 {
             let learner_ref: &mut dyn Learner = learner.as_mut();
             let (replay_ref, batch_ref) = (&mut replay, &mut batch);
@@ -234,12 +338,13 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
             (backend.collect(k), upd)
         };
         match upd {
-            Ok(Some(s)) => last_loss = s.loss as f64,
+            Ok(Some(s)) => st.last_loss = s.loss as f64,
             Ok(None) => {}
             Err(UpdateError::NonFinite { step, value }) => {
                 failure = Some(format!(
-                    "the loss became {value} at gradient update {step} (env step {env_steps}); \
-                     training stopped, the metrics and the last good checkpoint are kept"
+                    "the loss became {value} at gradient update {step} (env step {}); \
+                     training stopped, the metrics and the last good checkpoint are kept",
+                    st.env_steps
                 ));
                 break;
             }
@@ -247,16 +352,17 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
         }
         let r = collected?;
         replay.insert(r);
-        env_steps += rows as u64;
-        steps_since_eval += rows as u64;
+        st.iteration += 1;
+        st.env_steps += rows as u64;
+        st.steps_since_eval += rows as u64;
         for row in 0..r.rows() {
             if r.done(row) {
-                episodes += 1;
-                eps_since_eval += 1;
-                recent.push(r.episode_return[row]);
+                st.episodes += 1;
+                st.eps_since_eval += 1;
+                st.recent.push(r.episode_return[row]);
             }
         }
-        pending_updates = if replay.len() >= lp.learning_starts {
+        st.pending_updates = if replay.len() >= lp.learning_starts {
             u_per
         } else {
             0
@@ -274,94 +380,103 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
             }
         }
 
-        let due = (cfg.eval_every_episodes > 0 && eps_since_eval >= cfg.eval_every_episodes)
-            || (cfg.eval_every_steps > 0 && steps_since_eval >= cfg.eval_every_steps);
+        let due = (cfg.eval_every_episodes > 0 && st.eps_since_eval >= cfg.eval_every_episodes)
+            || (cfg.eval_every_steps > 0 && st.steps_since_eval >= cfg.eval_every_steps);
         let evaluated = due && learner.updates() > 0;
         if evaluated {
-            last_eval = do_eval(
-                learner.as_ref(),
-                &mut rec,
-                env_steps,
-                &mut best,
-                &mut first_solved,
-            )?;
-            eps_since_eval = 0;
-            steps_since_eval = 0;
+            do_eval(learner.as_ref(), &mut rec, &mut st)?;
+            st.eps_since_eval = 0;
+            st.steps_since_eval = 0;
         }
-        let wall = start.elapsed().as_secs_f64();
-        let sps = env_steps as f64 / wall.max(1e-9);
+        let wall = wall_now();
+        let sps = st.env_steps as f64 / wall.max(1e-9);
         let (mean_eps, mean_dr) = backend.exploration_stats()?;
-        if evaluated || wall - last_metric_wall >= 1.0 {
-            last_metric_wall = wall;
+        if evaluated || st.iteration.is_multiple_of(metric_every) {
             rec.metric(&MetricRow {
-                env_steps,
-                episodes,
+                env_steps: st.env_steps,
+                episodes: st.episodes,
                 wall,
                 steps_per_s: sps,
                 updates: learner.updates(),
-                train_return: recent.mean(),
-                eval_return: last_eval,
+                train_return: st.recent.mean(),
+                eval_return: st.last_eval,
                 mean_eps,
                 mean_dr,
-                loss: last_loss,
+                loss: st.last_loss,
             });
         }
+        interrupted = interrupt::requested();
+        if evaluated || interrupted.is_some() {
+            save(
+                learner.as_mut(),
+                &mut rec,
+                &mut st,
+                &mut replay,
+                backend.as_mut(),
+            )?;
+        }
         let status = format!(
-            "ep {episodes} eval {} ε {mean_eps:.3} upd {}",
-            if last_eval.is_finite() {
-                format!("{last_eval:.1}")
+            "ep {} eval {} ε {mean_eps:.3} upd {}",
+            st.episodes,
+            if st.last_eval.is_finite() {
+                format!("{:.1}", st.last_eval)
             } else {
                 "–".into()
             },
             learner.updates()
         );
         reporter.update(
-            env_steps.min(cfg.total_steps),
+            st.env_steps.min(cfg.total_steps),
             sps,
             wall,
             &status,
             evaluated,
         );
+        if interrupted.is_some() {
+            break;
+        }
     }
     reporter.finish();
 
     // The final evaluation scores the parameters training ended with (unless the last
-    // iteration just evaluated them, or training failed).
+    // iteration just evaluated them, or training failed or was interrupted).
     let last_eval_steps = rec.results.last().map(|(s, _, _)| *s);
-    if failure.is_none() && last_eval_steps != Some(env_steps) && learner.updates() > 0 {
-        do_eval(
-            learner.as_ref(),
-            &mut rec,
-            env_steps,
-            &mut best,
-            &mut first_solved,
-        )?;
+    let finished = failure.is_none() && interrupted.is_none();
+    if finished && last_eval_steps != Some(st.env_steps) && learner.updates() > 0 {
+        do_eval(learner.as_ref(), &mut rec, &mut st)?;
+        learner.save_checkpoint(&rec.dir.join("checkpoint.safetensors"))?;
     }
-    let wall = start.elapsed().as_secs_f64();
+    let wall = wall_now();
     rec.flush()?;
+    if finished {
+        // A completed run has nothing to resume; the state file would only take disk space.
+        let _ = std::fs::remove_file(dir.join(resume::STATE_FILE));
+    }
     let last = rec.results.last().map(|(_, _, e)| e);
     let summary = Summary {
-        status: failure
-            .clone()
-            .map_or("completed".into(), |f| format!("failed: {f}")),
+        status: match (&failure, interrupted) {
+            (Some(f), _) => format!("failed: {f}"),
+            (None, Some(_)) => "interrupted".into(),
+            (None, None) => "completed".into(),
+        },
         algorithm: learner.algorithm().to_string(),
         env: env.to_string(),
         strategy: cfg.strategy.name().into(),
         seed: cfg.seed,
         num_envs: cfg.num_envs,
-        env_steps,
+        env_steps: st.env_steps,
         gradient_updates: learner.updates(),
-        episodes,
+        episodes: st.episodes,
         wall_seconds: wall,
         evaluations: rec.results.len(),
         eval_cadence: eval_cadence(cfg),
         final_eval_mean: last.map(|e| e.mean),
         final_eval_std: last.map(|e| e.std),
-        best_eval_mean: best,
+        best_eval_mean: st.best,
         converged_eval_mean: rec.converged(cfg.converged_evals),
         solved_threshold: threshold,
-        first_solved_env_steps: first_solved.map(|(s, _)| s),
-        first_solved_wall_seconds: first_solved.map(|(_, w)| w),
+        first_solved_env_steps: st.first_solved.map(|(s, _)| s),
+        first_solved_wall_seconds: st.first_solved.map(|(_, w)| w),
         backend: backend.name().into(),
         adapter: backend.adapter(),
         run_dir: dir.display().to_string(),
@@ -372,6 +487,15 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     )?;
     if let Some(f) = failure {
         return Err(RunFailure(format!("{f} (run folder {})", dir.display())).into());
+    }
+    if let Some(signal) = interrupted {
+        return Err(Interrupted {
+            signal,
+            env_steps: st.env_steps,
+            dir: dir.display().to_string(),
+            resumable,
+        }
+        .into());
     }
     Ok(summary)
 }

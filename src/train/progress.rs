@@ -67,6 +67,8 @@ pub(crate) struct RecentReturns {
     next: usize,
 }
 
+crate::snapshot_struct!(RecentReturns { buf, next });
+
 impl RecentReturns {
     pub(crate) fn push(&mut self, r: f32) {
         if self.buf.len() < 100 {

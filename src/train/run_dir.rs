@@ -3,10 +3,11 @@
 //! reader never sees half a file.
 
 use crate::eval::EvalResult;
+use crate::snapshot::{Reader, SnapshotError, Writer};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// The files a run writes (and `--force` removes first).
+/// The files a completed run leaves (`--force` removes them and the resume state first).
 pub const RUN_FILES: [&str; 5] = [
     "config.toml",
     "metrics.csv",
@@ -19,6 +20,20 @@ pub const RUN_FILES: [&str; 5] = [
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct RunFailure(pub String);
+
+/// A run stopped by SIGINT / SIGTERM after writing its outputs (exit code 128 + signal).
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "interrupted by {} at env step {env_steps}; checkpoint, CSVs and summary.json are in {dir}{}",
+    super::interrupt::signal_name(*signal),
+    if *resumable { format!("; continue with: vec-train --resume {dir}") } else { String::new() }
+)]
+pub struct Interrupted {
+    pub signal: i32,
+    pub env_steps: u64,
+    pub dir: String,
+    pub resumable: bool,
+}
 
 /// Errors before anything is written (bad input: exit code 2).
 #[derive(Debug, thiserror::Error)]
@@ -81,7 +96,7 @@ pub fn prepare_run_dir(dir: &Path, force: bool) -> Result<(), RunDirError> {
         if !force {
             return Err(RunDirError::Exists(p));
         }
-        for f in RUN_FILES {
+        for f in RUN_FILES.iter().chain(&[super::resume::STATE_FILE]) {
             let _ = std::fs::remove_file(dir.join(f));
         }
     }
@@ -159,6 +174,22 @@ impl Record {
     pub(crate) fn flush(&self) -> std::io::Result<()> {
         write_atomic(&self.dir.join("metrics.csv"), self.metrics.as_bytes())?;
         write_atomic(&self.dir.join("eval.csv"), self.evals.as_bytes())
+    }
+
+    /// The CSV text and the evaluations so far (`--resume`).
+    pub(crate) fn save_state(&self, w: &mut Writer) {
+        w.section("record");
+        w.put(&self.metrics);
+        w.put(&self.evals);
+        w.put(&self.results);
+    }
+
+    pub(crate) fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        r.section("record")?;
+        self.metrics = r.get()?;
+        self.evals = r.get()?;
+        self.results = r.get()?;
+        Ok(())
     }
 
     /// Mean of the last `n` evaluations' means (the converged score), if any.

@@ -11,6 +11,7 @@ use super::physics::{step_worlds, Model, Terrain, World};
 use super::LunarOptions;
 use crate::envs::{check_continuous, check_discrete, Actions, EnvError, EnvId, StepBatch, VecEnv};
 use crate::rng::{u32_to_unit_f32, Philox, Purpose};
+use crate::snapshot::{Reader, SnapshotError, Writer};
 
 /// Instances per parallel work item.
 const PAR_CHUNK: usize = 64;
@@ -26,6 +27,15 @@ struct Meta {
     ep_return: f64,
     powers: Powers,
 }
+
+crate::snapshot_struct!(Meta {
+    prev_shaping,
+    wind,
+    global_step,
+    ep_step,
+    ep_return,
+    powers
+});
 
 /// Everything a reset draws (§B.4).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -279,6 +289,28 @@ impl VecEnv for LunarLanderVec {
 
     fn obs(&self) -> &[f32] {
         &self.out.obs
+    }
+
+    fn save_state(&self, w: &mut Writer) {
+        w.section(env_name(self.continuous));
+        w.put(&self.worlds);
+        w.put(&self.meta);
+        w.put(&self.out.obs);
+        w.put(&self.landed);
+    }
+
+    fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        r.section(env_name(self.continuous))?;
+        let worlds: Vec<World> = r.get()?;
+        let meta: Vec<Meta> = r.get()?;
+        if worlds.len() != self.n || meta.len() != self.n {
+            return Err(r.invalid(format!("{} worlds for {} instances", worlds.len(), self.n)));
+        }
+        r.fill(&mut self.out.obs, "the observations")?;
+        r.fill(&mut self.landed, "the landed flags")?;
+        self.worlds = worlds;
+        self.meta = meta;
+        Ok(())
     }
 
     fn step(&mut self, actions: Actions<'_>) -> Result<&StepBatch, EnvError> {

@@ -43,6 +43,8 @@ pub struct Powers {
     pub side: f64,
 }
 
+crate::snapshot_struct!(Powers { main, side });
+
 /// One instance: its world plus the env's own state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lander {

@@ -40,6 +40,40 @@ pub struct Manifold {
     pub points: [ManifoldPoint; 2],
 }
 
+crate::snapshot_struct!(ManifoldPoint {
+    local_point,
+    id,
+    normal_impulse,
+    tangent_impulse
+});
+
+impl crate::snapshot::Snapshot for Manifold {
+    fn save(&self, w: &mut crate::snapshot::Writer) {
+        w.put(&self.face_b);
+        w.put(&self.count);
+        w.put(&self.local_normal);
+        w.put(&self.local_point);
+        w.put(&self.points);
+    }
+    fn load(r: &mut crate::snapshot::Reader<'_>) -> Result<Self, crate::snapshot::SnapshotError> {
+        let face_b = r.get()?;
+        let count: u32 = r.get()?;
+        if count > 2 {
+            // The solver indexes `points` by `count`: refuse rather than panic later.
+            return Err(r.invalid(format!(
+                "a contact manifold with {count} points (at most 2)"
+            )));
+        }
+        Ok(Self {
+            face_b,
+            count,
+            local_normal: r.get()?,
+            local_point: r.get()?,
+            points: r.get()?,
+        })
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 struct ClipVertex {
     v: Vec2,

@@ -272,6 +272,48 @@ pub struct World {
     pub ground_contact: [bool; 2],
 }
 
+crate::snapshot_struct!(Aabb { lo, hi });
+crate::snapshot_struct!(Body {
+    c,
+    a,
+    v,
+    w,
+    c0,
+    a0,
+    sleep_time,
+    fat
+});
+crate::snapshot_struct!(JointState {
+    impulse,
+    motor_impulse,
+    at_lower,
+    at_upper
+});
+crate::snapshot_struct!(ContactSlot {
+    exists,
+    touching,
+    stamp,
+    manifold
+});
+crate::snapshot_struct!(Terrain {
+    edges,
+    friction,
+    fat
+});
+crate::snapshot_struct!(World {
+    bodies,
+    joints,
+    contacts,
+    terrain,
+    force,
+    torque,
+    inv_dt0,
+    awake,
+    steps,
+    game_over,
+    ground_contact
+});
+
 impl World {
     /// §B.4 steps 3–7: moon, lander at (W/2, H) with `initial_force` accumulated, legs 0.6 m above
     /// where the joints want them, joints with pybox2d's reference angles.

@@ -1,0 +1,336 @@
+//! Runs that survive (docs/design.md §S): the same config and seed give the same CSVs; SIGINT /
+//! SIGTERM sent to a real child stop it with every output written and exit 130 / 143; a run
+//! resumed after a signal, or after SIGKILL from its last checkpoint, writes `metrics.csv` and
+//! `eval.csv` identical to an uninterrupted run (wall-clock columns aside), for DQN and DDPG;
+//! a diverging run keeps its last good checkpoint; resume refuses what it cannot continue.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vec-train"))
+}
+
+fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("vt-resume-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// RB-DQN on Acrobot-v1, the fused CPU engine: long enough (≈ 2 s) for a signal to land.
+const ACROBOT: &str = r#"
+env = "Acrobot-v1"
+num_envs = 256
+seed = 3
+total_steps = 786_432
+backend = "cpu"
+pipeline = true
+eval_episodes = 5
+eval_every_steps = 16_384
+[dqn]
+hidden = [32, 32]
+buffer_size = 50_000
+learning_starts = 4096
+rollout_steps = 8
+updates_per_collect = 16
+batch_size = 64
+"#;
+
+/// RB-DDPG on LunarLanderContinuous-v3 (the generic CPU engine, the lander's solver state).
+const LANDER: &str = r#"
+algorithm = "ddpg"
+env = "LunarLanderContinuous-v3"
+num_envs = 64
+seed = 2
+total_steps = 98_304
+backend = "cpu"
+pipeline = true
+eval_episodes = 2
+eval_every_steps = 4096
+[strategy]
+strategy = "rbe-softmax"
+[ddpg]
+actor_hidden = [32, 32]
+critic_hidden = [32, 32]
+buffer_size = 20_000
+learning_starts = 1024
+rollout_steps = 4
+replay_ratio = 0.5
+batch_size = 64
+actor_learning_rate_end = 1e-5
+critic_learning_rate_end = 1e-5
+"#;
+
+fn write_config(d: &Path, text: &str) -> PathBuf {
+    let p = d.join("run.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn train(cfg: &Path, out: &Path, name: &str) -> Command {
+    let mut c = bin();
+    c.arg("--config")
+        .arg(cfg)
+        .arg("--out")
+        .arg(out)
+        .args(["--name", name, "--quiet"]);
+    c
+}
+
+/// The CSV's rows with the wall-clock columns removed.
+fn rows(path: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !matches!(header[i], "wall_seconds" | "steps_per_second"))
+        .collect();
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            keep.iter().map(|&i| f[i].to_string()).collect()
+        })
+        .collect()
+}
+
+fn assert_same_csvs(a: &Path, b: &Path) {
+    for f in ["metrics.csv", "eval.csv"] {
+        let (ra, rb) = (rows(&a.join(f)), rows(&b.join(f)));
+        assert!(ra.len() > 3, "{f}: only {} rows", ra.len());
+        if let Some(i) = (0..ra.len().min(rb.len())).find(|&i| ra[i] != rb[i]) {
+            panic!("{f} row {i} differs:\n{:?}\n{:?}", ra[i], rb[i]);
+        }
+        assert_eq!(ra.len(), rb.len(), "{f}: row counts differ");
+    }
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Start a run and wait until it has written its first resume state.
+fn start_until_first_checkpoint(cfg: &Path, out: &Path, name: &str) -> Child {
+    let mut child = train(cfg, out, name)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let state = out.join(name).join("resume.bin");
+    let t0 = Instant::now();
+    while !state.is_file() {
+        if let Some(st) = child.try_wait().unwrap() {
+            panic!("the run ended ({st}) before its first checkpoint");
+        }
+        assert!(t0.elapsed() < Duration::from_secs(120), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child
+}
+
+fn signal(child: &Child, sig: &str) {
+    let ok = Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill {sig} failed");
+}
+
+fn resume(dir: &Path) -> std::process::Output {
+    bin()
+        .arg("--resume")
+        .arg(dir)
+        .arg("--quiet")
+        .output()
+        .unwrap()
+}
+
+/// Interrupt a run with `sig` (expecting `code`), resume it, compare with an uninterrupted run.
+fn interrupt_and_resume(tag: &str, config: &str, sig: &str, code: i32) {
+    let d = tmp(tag);
+    let cfg = write_config(&d, config);
+    let whole = train(&cfg, &d, "whole").output().unwrap();
+    common::assert_success(&whole);
+
+    let child = start_until_first_checkpoint(&cfg, &d, "cut");
+    signal(&child, sig);
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(code), "{err}");
+    let dir = d.join("cut");
+    assert!(err.contains("--resume"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert_eq!(summary(&dir)["status"], "interrupted");
+    for f in [
+        "checkpoint.safetensors",
+        "metrics.csv",
+        "eval.csv",
+        "resume.bin",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing after the signal");
+    }
+    let cut_at = summary(&dir)["env_steps"].as_u64().unwrap();
+    assert!(cut_at < summary(&d.join("whole"))["env_steps"].as_u64().unwrap());
+
+    let out = resume(&dir);
+    common::assert_success(&out);
+    assert_same_csvs(&d.join("whole"), &dir);
+    let (a, b) = (summary(&d.join("whole")), summary(&dir));
+    assert_eq!(b["status"], "completed");
+    for k in [
+        "env_steps",
+        "gradient_updates",
+        "episodes",
+        "final_eval_mean",
+        "converged_eval_mean",
+    ] {
+        assert_eq!(a[k], b[k], "{k}");
+    }
+    assert!(
+        !dir.join("resume.bin").exists(),
+        "a completed run keeps no state"
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn dqn_interrupted_by_sigint_exits_130_and_resumes_exactly() {
+    interrupt_and_resume("dqn-int", ACROBOT, "-INT", 130);
+}
+
+#[test]
+fn ddpg_interrupted_by_sigterm_exits_143_and_resumes_exactly() {
+    interrupt_and_resume("ddpg-term", LANDER, "-TERM", 143);
+}
+
+#[test]
+fn a_killed_run_resumes_from_its_last_checkpoint_exactly() {
+    // SIGKILL leaves no chance to write: the state of the last evaluation is what remains.
+    let d = tmp("kill");
+    let cfg = write_config(&d, LANDER);
+    common::assert_success(&train(&cfg, &d, "whole").output().unwrap());
+    let mut child = start_until_first_checkpoint(&cfg, &d, "killed");
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let dir = d.join("killed");
+    common::assert_success(&resume(&dir));
+    assert_same_csvs(&d.join("whole"), &dir);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn the_same_config_and_seed_give_the_same_csvs() {
+    let d = tmp("det");
+    for (tag, config) in [("dqn", ACROBOT), ("ddpg", LANDER)] {
+        let cfg = write_config(&d, config);
+        for name in ["one", "two"] {
+            common::assert_success(&train(&cfg, &d, &format!("{tag}-{name}")).output().unwrap());
+        }
+        assert_same_csvs(&d.join(format!("{tag}-one")), &d.join(format!("{tag}-two")));
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_diverging_run_keeps_its_last_good_checkpoint_and_exits_1() {
+    // Decoupled weight decay with lr·λ = 3 multiplies the critic's weights by −2 every update:
+    // finite for a few evaluations, then an overflow.
+    let d = tmp("diverge");
+    let text = LANDER
+        .replace("eval_every_steps = 4096", "eval_every_steps = 1024")
+        .replace(
+            "critic_learning_rate_end = 1e-5",
+            "critic_weight_decay = 1e4",
+        );
+    let cfg = write_config(&d, &text);
+    let out = train(&cfg, &d, "bad").output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("gradient update"), "{err}");
+    let dir = d.join("bad");
+    assert!(summary(&dir)["status"]
+        .as_str()
+        .unwrap()
+        .starts_with("failed"));
+    assert!(
+        rows(&dir.join("eval.csv")).len() >= 2,
+        "evaluations before the failure"
+    );
+    // The checkpoint is that of the last evaluation: finite, and it scores.
+    let ck = candle_core::safetensors::load(
+        dir.join("checkpoint.safetensors"),
+        &candle_core::Device::Cpu,
+    )
+    .unwrap();
+    for (name, t) in &ck {
+        let v = t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert!(v.iter().all(|x| x.is_finite()), "{name} is not finite");
+    }
+    let ev = bin()
+        .args(["eval", "--episodes", "2", "--checkpoint"])
+        .arg(dir.join("checkpoint.safetensors"))
+        .arg("--config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    common::assert_success(&ev);
+    // Its resume state is that evaluation's too: resuming fails again, at the same update.
+    let again = resume(&dir);
+    assert_eq!(again.status.code(), Some(1));
+    let first_line = |s: &str| s.split(" (run folder").next().unwrap_or("").to_string();
+    assert_eq!(
+        first_line(&String::from_utf8_lossy(&again.stderr)),
+        first_line(&err)
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn resume_refuses_what_it_cannot_continue_with_one_line_and_exit_2() {
+    let d = tmp("refuse");
+    let cfg = write_config(&d, LANDER);
+    let check = |dir: &Path, want: &str| {
+        let out = resume(dir);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(err.contains(want), "want `{want}`: {err}");
+    };
+    check(&d.join("nope"), "no such run folder");
+    common::assert_success(&train(&cfg, &d, "done").output().unwrap());
+    check(&d.join("done"), "the run completed");
+
+    let child = start_until_first_checkpoint(&cfg, &d, "cut");
+    signal(&child, "-INT");
+    child.wait_with_output().unwrap();
+    let dir = d.join("cut");
+    let state = std::fs::read(dir.join("resume.bin")).unwrap();
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    std::fs::write(dir.join("resume.bin"), &state[..state.len() / 2]).unwrap();
+    check(&dir, "ends early");
+    std::fs::write(dir.join("resume.bin"), b"something else entirely").unwrap();
+    check(&dir, "resume.bin");
+    std::fs::write(dir.join("resume.bin"), &state).unwrap();
+    std::fs::write(
+        dir.join("config.toml"),
+        config.replace("seed = 2", "seed = 5"),
+    )
+    .unwrap();
+    check(&dir, "config.toml differs");
+    std::fs::write(dir.join("config.toml"), &config).unwrap();
+    std::fs::remove_file(dir.join("resume.bin")).unwrap();
+    check(&dir, "has no resume.bin");
+    // Resume flags do not mix with a new config.
+    let out = bin()
+        .arg("--resume")
+        .arg(&dir)
+        .args(["--seed", "4"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    std::fs::remove_dir_all(&d).unwrap();
+}
