@@ -57,7 +57,7 @@ impl<'a> Reader<'a> {
         let got = String::load(self)?;
         if got != name {
             return Err(SnapshotError::Invalid(format!(
-                "expected section `{name}` after {}, found `{}`",
+                "expected section `{name}` after {}, found {:?}",
                 self.at,
                 got.chars().take(40).collect::<String>()
             )));

@@ -4,7 +4,7 @@
 //! gradient-norm clipping.
 //!
 //! Critic target (one step):  y = r + γ · (1 − terminated) · Q'(s', μ'(s'))
-//! Critic loss:               mean (Q(s, a) − y)²
+//! Critic loss:               mean (Q(s, a) − y)²  (or Huber with `critic_huber_delta` > 0)
 //! Actor loss:                −mean Q(s, μ(s))   (the critic's parameters held fixed)
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
 //!
@@ -77,6 +77,9 @@ pub struct DdpgConfig {
     /// Decoupled weight decay of the critic's Adam (AdamW; the original DDPG regularised the
     /// critic with L2 weight decay). 0 = plain Adam.
     pub critic_weight_decay: f64,
+    /// δ of a Huber critic loss (quadratic within ±δ of the target, linear beyond: one large TD
+    /// error moves the critic no more than δ allows). 0 = the squared error of the original DDPG.
+    pub critic_huber_delta: f64,
 }
 
 impl Default for DdpgConfig {
@@ -106,6 +109,7 @@ impl Default for DdpgConfig {
             candidate_sigma: 0.3,
             adam_eps: 1e-8,
             critic_weight_decay: 0.0,
+            critic_huber_delta: 0.0,
         }
     }
 }
@@ -188,6 +192,12 @@ impl DdpgConfig {
             return Err(format!(
                 "ddpg.candidates = {} is outside 1..=256",
                 self.candidates
+            ));
+        }
+        if !(self.critic_huber_delta >= 0.0 && self.critic_huber_delta.is_finite()) {
+            return Err(format!(
+                "ddpg.critic_huber_delta = {} must be ≥ 0 (0 = squared error)",
+                self.critic_huber_delta
             ));
         }
         if !(self.critic_weight_decay >= 0.0 && self.critic_weight_decay.is_finite()) {
@@ -465,7 +475,11 @@ impl DdpgLearner {
         let q_next = critic_forward(&cshape, &self.critic.target, &next_obs, &a_next)?;
         let y = (rewards + (not_term * q_next)?.affine(self.cfg.gamma as f64, 0.0)?)?.detach();
         let q = critic_forward(&cshape, self.critic.net.params.as_tensor(), &obs, &actions)?;
-        let critic_loss = (&q - &y)?.sqr()?.mean_all()?;
+        let critic_loss = if self.cfg.critic_huber_delta > 0.0 {
+            candle_nn::loss::huber(&q, &y, self.cfg.critic_huber_delta)?
+        } else {
+            (&q - &y)?.sqr()?.mean_all()?
+        };
         let critic_loss_v = self
             .critic
             .step(&critic_loss, self.cfg.max_grad_norm, step)?;
