@@ -14,20 +14,32 @@ pub struct BenchArgs {
     /// cpu, wgpu, or auto (wgpu if an adapter exists, else cpu).
     #[arg(long, default_value = "cpu")]
     pub backend: String,
-    /// Number of parallel instances N.
-    #[arg(long, default_value_t = 65536)]
+    /// Number of parallel instances N (default: 65536 for Acrobot-v1, 4096 for the landers, whose
+    /// steps cost ≈ 100× more).
+    #[arg(long = "envs", value_name = "ENVS")]
+    pub envs_flag: Option<usize>,
+    /// N in force (`--envs` or the env's default).
+    #[arg(skip)]
     pub envs: usize,
-    /// Batched steps per timed repetition (default: about 4 M env steps, at least 16).
+    /// Batched steps per timed repetition (default: as many as take `--seconds`, measured after
+    /// the warm-up).
     #[arg(long)]
     pub steps: Option<usize>,
+    /// Target seconds of one timed repetition when `--steps` is not given.
+    #[arg(long, default_value_t = 4.0)]
+    pub seconds: f64,
     /// Timed repetitions; the median is reported.
     #[arg(long, default_value_t = 5)]
     pub repeats: usize,
     /// Arithmetic of the CPU environment (Acrobot only; LunarLander is always f32).
     #[arg(long, default_value = "f32")]
     pub precision: Precision,
-    /// Steps per dispatch K of the fused backends.
-    #[arg(long, default_value_t = 128)]
+    /// Steps per dispatch K of the fused backends (default: 128 for Acrobot-v1, 16 for the
+    /// landers).
+    #[arg(long = "steps-per-dispatch", value_name = "K")]
+    pub steps_per_dispatch_flag: Option<usize>,
+    /// K in force.
+    #[arg(skip)]
     pub steps_per_dispatch: usize,
     /// random (env only) or mlp (fused act-and-step with random 2×64 networks: a Q-network and
     /// RBE-Softmax, or for a continuous env an actor and critic and RB-DDPG).
@@ -64,8 +76,15 @@ pub struct BenchResult {
     pub threads: usize,
 }
 
-pub fn run(args: BenchArgs) -> anyhow::Result<i32> {
+pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
     let env = EnvId::parse(&args.env)?;
+    let acrobot = env == EnvId::Acrobot;
+    args.envs = args
+        .envs_flag
+        .unwrap_or(if acrobot { 65_536 } else { 4096 });
+    args.steps_per_dispatch =
+        args.steps_per_dispatch_flag
+            .unwrap_or(if acrobot { 128 } else { 16 });
     anyhow::ensure!(args.envs > 0, "--envs must be at least 1 (got 0)");
     anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1 (got 0)");
     anyhow::ensure!(
@@ -73,12 +92,16 @@ pub fn run(args: BenchArgs) -> anyhow::Result<i32> {
         "unknown --policy `{}` (expected random or mlp)",
         args.policy
     );
-    let steps = args.steps.unwrap_or((4_194_304 / args.envs).max(16));
-    anyhow::ensure!(steps > 0, "--steps must be at least 1 (got 0)");
+    anyhow::ensure!(args.steps != Some(0), "--steps must be at least 1 (got 0)");
+    anyhow::ensure!(
+        args.seconds > 0.0 && args.seconds.is_finite(),
+        "--seconds must be a positive number of seconds (got {})",
+        args.seconds
+    );
     let result = if args.backend == "cpu" && args.policy == "random" {
-        bench_cpu_env(env, &args, steps)?
+        bench_cpu_env(env, &args)?
     } else {
-        bench_backend(env, &args, steps)?
+        bench_backend(env, &args)?
     };
     if args.json {
         println!("{}", serde_json::to_string(&result)?);
@@ -105,6 +128,29 @@ pub fn run(args: BenchArgs) -> anyhow::Result<i32> {
         );
     }
     Ok(0)
+}
+
+/// Warm up with `run(units)` and size a timed repetition: `--steps` (in batched steps, `per`
+/// of them per unit) if given, else the units that take `--seconds` at the rate of the last
+/// warm-up round (rounds double from one unit until one takes 0.25 s).
+fn size_repetition(
+    args: &BenchArgs,
+    per: usize,
+    mut run: impl FnMut(usize) -> anyhow::Result<()>,
+) -> anyhow::Result<usize> {
+    let mut units = 1usize;
+    loop {
+        let start = Instant::now();
+        run(units)?;
+        let dt = start.elapsed().as_secs_f64();
+        if let Some(steps) = args.steps {
+            return Ok(steps.div_ceil(per).max(1));
+        }
+        if dt >= 0.25 || units >= 1 << 30 {
+            return Ok(((units as f64 * args.seconds / dt.max(1e-9)).round() as usize).max(1));
+        }
+        units *= 2;
+    }
 }
 
 /// Median of a non-empty sample.
@@ -174,7 +220,7 @@ impl RandomActions {
 }
 
 /// Env-only throughput of the CPU `VecEnv` (actions drawn inside the timed loop).
-fn bench_cpu_env(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<BenchResult> {
+fn bench_cpu_env(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
     let mut options = EnvOptions {
         precision: args.precision,
         ..EnvOptions::default()
@@ -192,7 +238,7 @@ fn bench_cpu_env(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<B
         }
         Ok(())
     };
-    run_steps(venv.as_mut(), steps.div_ceil(4).max(1))?; // warm-up
+    let steps = size_repetition(args, 1, |n| run_steps(venv.as_mut(), n))?;
     let mut samples = Vec::with_capacity(args.repeats);
     for _ in 0..args.repeats {
         let start = Instant::now();
@@ -220,7 +266,7 @@ fn bench_cpu_env(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<B
 /// fused act-and-step with a randomly initialised obs→64→64→|A| Q-network and RBE-Softmax, or
 /// for a continuous env a 64→64 actor and critic with RB-DDPG (16 critic-scored candidates)
 /// (`collect`: the whole K × N rollout is read back, as the trainer does).
-fn bench_backend(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<BenchResult> {
+fn bench_backend(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
     use crate::backend::{create, BackendChoice, BackendConfig, MlpShape, Policy};
     use crate::explore::{RbeParams, StrategyConfig};
     let choice: BackendChoice = args.backend.parse().map_err(anyhow::Error::msg)?;
@@ -262,7 +308,6 @@ fn bench_backend(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<B
     };
     let mut backend = create(&config, choice)?;
     let fused = args.policy == "mlp";
-    let calls = steps.div_ceil(k).max(1);
     let run = |b: &mut dyn crate::backend::Backend, count: usize| -> anyhow::Result<()> {
         for _ in 0..count {
             if fused {
@@ -273,7 +318,8 @@ fn bench_backend(env: EnvId, args: &BenchArgs, steps: usize) -> anyhow::Result<B
         }
         Ok(())
     };
-    run(backend.as_mut(), 1)?; // warm-up (pipeline compile, buffer allocation)
+    run(backend.as_mut(), 1)?; // pipeline compile, buffer allocation: not part of the sizing
+    let calls = size_repetition(args, k, |n| run(backend.as_mut(), n))?;
     let mut samples = Vec::with_capacity(args.repeats);
     for _ in 0..args.repeats {
         let start = Instant::now();
