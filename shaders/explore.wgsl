@@ -46,16 +46,16 @@ fn explore_softmax_sample(n: u32, inv_tau: f32, u: f32) -> u32 {
 // (`strategy` as `params.strategy`).
 fn explore_select(strategy: u32, eps: f32, xi: f32, u: f32, n: u32) -> u32 {
     switch strategy {
-        case 0u: {
+        case STRATEGY_GREEDY: {
             return explore_argmax(n);
         }
-        case 1u: {
+        case STRATEGY_EPSILON_GREEDY: {
             if (xi < eps) {
                 return explore_uniform_action(u, n);
             }
             return explore_argmax(n);
         }
-        case 2u: {
+        case STRATEGY_SOFTMAX: {
             return explore_softmax_sample(n, params.inv_tau, u);
         }
         default: {

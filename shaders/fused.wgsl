@@ -11,16 +11,8 @@ override RECORD: u32 = 0u;
 override STRATEGY: u32 = 0u;
 override REWARD_KIND: u32 = 0u;
 
-// Field offsets (in rows) of the structure-of-arrays rollout buffer.
-const RO_OBS: u32 = 0u;
-const RO_NEXT_OBS: u32 = 6u;
-const RO_ACTION: u32 = 12u;
-const RO_REWARD: u32 = 13u;
-const RO_TERMINATED: u32 = 14u;
-const RO_TRUNCATED: u32 = 15u;
-const RO_EP_RETURN: u32 = 16u;
-const RO_EP_LENGTH: u32 = 17u;
-const RO_EPSILON: u32 = 18u;
+// Field offsets (in rows) of the structure-of-arrays rollout buffer: the RO_* constants,
+// generated from `ROLLOUT_FIELDS` (src/backend/wgpu/layout.rs).
 
 // The §A.2 observation of state `s` (with its `trig`) into rollout field `field`, row `row`.
 fn write_obs_row(field: u32, row: u32, s: vec4<f32>, trig: vec4<f32>) {
@@ -212,18 +204,18 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let done = terminated || truncated;
         // Exploration update of this instance's ε (method.md §1).
         switch STRATEGY {
-            case 1u: {
+            case STRATEGY_EPSILON_GREEDY: {
                 if (params.eg_has_decay == 1u) {
                     st.eps = epsilon_schedule(total0 + f32(t + 1u) * f32(params.n));
                 }
             }
-            case 3u: {
+            case STRATEGY_RBE_SOFTMAX: {
                 let s3 = rbe_update(vec3<f32>(st.r_mt, st.r_lt, st.eps), r, done, st.ep_ret);
                 st.r_mt = s3.x;
                 st.r_lt = s3.y;
                 st.eps = s3.z;
             }
-            case 4u: {
+            case STRATEGY_VDBE_SOFTMAX: {
                 // TD error δ = r + γ(1 − term)·max_a Q(s', a) − Q(s, a) from the acting net.
                 acrobot_observe_into_input(ns, trig_ns);
                 // @mlp-forward

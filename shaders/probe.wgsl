@@ -112,9 +112,9 @@ fn probe_explore(@builtin(global_invocation_id) gid: vec3<u32>) {
         let ep_ret = bitcast<f32>(aux[base + 4u * rows + row]);
         let td = bitcast<f32>(aux[base + 5u * rows + row]);
         rollout[row] = explore_select(params.strategy, st.z, xi, u, na);
-        if (params.strategy == 3u) {
+        if (params.strategy == STRATEGY_RBE_SOFTMAX) {
             st = rbe_update(st, r, done, ep_ret);
-        } else if (params.strategy == 4u) {
+        } else if (params.strategy == STRATEGY_VDBE_SOFTMAX) {
             st.z = vdbe_update(st.z, td);
         }
         rollout[rows + row] = bitcast<u32>(st.z);

@@ -7,10 +7,9 @@ const PHILOX_M1: u32 = 0xCD9E8D57u;
 const PHILOX_W0: u32 = 0x9E3779B9u;
 const PHILOX_W1: u32 = 0xBB67AE85u;
 
-const PURPOSE_RESET: u32 = 1u;
-const PURPOSE_RANDOM_ACTION: u32 = 2u;
-// ξ (word 0) and u (word 1) of a step's exploring action.
-const PURPOSE_EXPLORE_TEST: u32 = 3u;
+// The PURPOSE_* constants (the third counter word) are generated from `rng::Purpose` by
+// `backend::wgpu::layout::shared_constants`; PURPOSE_EXPLORE_TEST gives ξ (word 0) and u (word 1)
+// of a step's exploring action.
 
 // (hi, lo) of the 64-bit product a·b.
 fn mul_hi_lo(a: u32, b: u32) -> vec2<u32> {

@@ -38,6 +38,32 @@ pub enum Purpose {
     Init = 8,
 }
 
+impl Purpose {
+    /// Every purpose, for the constants the shaders are given (`backend::wgpu::layout`).
+    pub const ALL: [Purpose; 8] = [
+        Purpose::Reset,
+        Purpose::RandomAction,
+        Purpose::ExploreTest,
+        Purpose::ActionNoise,
+        Purpose::Dispersion,
+        Purpose::CandidateNoise,
+        Purpose::Replay,
+        Purpose::Init,
+    ];
+
+    /// The name of the shader's constant, e.g. `PURPOSE_RANDOM_ACTION`.
+    pub fn wgsl_name(self) -> String {
+        let mut out = String::from("PURPOSE");
+        for c in format!("{self:?}").chars() {
+            if c.is_uppercase() {
+                out.push('_');
+            }
+            out.push(c.to_ascii_uppercase());
+        }
+        out
+    }
+}
+
 /// One Philox4x32 round: two 32×32→64 multiplies, then the word permutation of Random123.
 #[inline(always)]
 fn philox_round(c: [u32; 4], k: [u32; 2]) -> [u32; 4] {

@@ -5,9 +5,9 @@
 
 mod common;
 
-use vec_train::envs::lunar_lander::replay::replay_episode;
 use vec_train::envs::lunar_lander::LunarOptions;
 use vec_train::envs::EnvId;
+use vec_train::replay::lunar::replay_episode;
 use vec_train::trace::Trace;
 
 fn replay_file(name: &str, continuous: bool) {

@@ -1,8 +1,10 @@
 //! Open-loop replay of recorded Gymnasium episodes through the project's environments
 //! (`vec-train replay`): the reset state (and for LunarLander the terrain, force and dispersion
 //! draws) comes from the trace, the actions are fed as recorded, and every step is compared.
+//! `acrobot` and `lunar` hold the per-env replayers (CPU and, for Acrobot, WGSL).
 
 pub mod acrobot;
+pub mod lunar;
 
 use crate::envs::{EnvId, Precision};
 use crate::trace::{EpisodeReport, Trace, TraceError};
@@ -59,14 +61,12 @@ pub fn replay_cpu(
     for (i, ep) in trace.episodes.iter().enumerate() {
         let rep = match trace.env {
             EnvId::Acrobot => acrobot::replay_episode(i, ep, precision, tol),
-            EnvId::LunarLander | EnvId::LunarLanderContinuous => {
-                crate::envs::lunar_lander::replay::replay_episode(
-                    trace.env == EnvId::LunarLanderContinuous,
-                    i,
-                    ep,
-                    &crate::envs::lunar_lander::LunarOptions::default(),
-                )
-            }
+            EnvId::LunarLander | EnvId::LunarLanderContinuous => lunar::replay_episode(
+                trace.env == EnvId::LunarLanderContinuous,
+                i,
+                ep,
+                &crate::envs::lunar_lander::LunarOptions::default(),
+            ),
         }
         .map_err(|why| trace.episode_error(i, why))?;
         episodes.push(rep);

@@ -2,7 +2,7 @@
 //! staging buffer → `map_async` + `poll`). Every wgpu failure comes back as a [`DeviceError`].
 
 use super::device::{DeviceError, GpuContext};
-use super::layout::{Inst, Params, Program, ROLLOUT_WORDS};
+use super::layout::{rollout_offset, Inst, Params, Program, ROLLOUT_WORDS};
 use super::WORKGROUP;
 use crate::backend::Rollout;
 use ::wgpu::util::DeviceExt;
@@ -255,15 +255,22 @@ impl Buffers {
         let od = 6;
         read_with(ctx, enc, &self.staging, bytes, |b| {
             let (r0, r1) = (row0, row0 + rows);
-            field(b, rows, 0, od, &mut out.obs[r0 * od..r1 * od]);
-            field(b, rows, 6, od, &mut out.next_obs[r0 * od..r1 * od]);
-            field(b, rows, 12, 1, &mut out.actions[r0..r1]);
-            field(b, rows, 13, 1, &mut out.rewards[r0..r1]);
-            field(b, rows, 14, 1, &mut out.terminated[r0..r1]);
-            field(b, rows, 15, 1, &mut out.truncated[r0..r1]);
-            field(b, rows, 16, 1, &mut out.episode_return[r0..r1]);
-            field(b, rows, 17, 1, &mut out.episode_length[r0..r1]);
-            field(b, rows, 18, 1, &mut out.epsilon[r0..r1]);
+            let at = rollout_offset;
+            field(b, rows, at("OBS"), od, &mut out.obs[r0 * od..r1 * od]);
+            field(
+                b,
+                rows,
+                at("NEXT_OBS"),
+                od,
+                &mut out.next_obs[r0 * od..r1 * od],
+            );
+            field(b, rows, at("ACTION"), 1, &mut out.actions[r0..r1]);
+            field(b, rows, at("REWARD"), 1, &mut out.rewards[r0..r1]);
+            field(b, rows, at("TERMINATED"), 1, &mut out.terminated[r0..r1]);
+            field(b, rows, at("TRUNCATED"), 1, &mut out.truncated[r0..r1]);
+            field(b, rows, at("EP_RETURN"), 1, &mut out.episode_return[r0..r1]);
+            field(b, rows, at("EP_LENGTH"), 1, &mut out.episode_length[r0..r1]);
+            field(b, rows, at("EPSILON"), 1, &mut out.epsilon[r0..r1]);
         })
     }
 

@@ -4,15 +4,15 @@
 //!   iterative solve in f32 lanes over several worlds in lock step;
 //! - [`lander`]: one episode's env logic (engines, dispersion, observation, reward, termination);
 //! - [`env`]: the batched [`LunarLanderVec`] (Philox draws, auto-reset, TimeLimit 1000);
-//! - [`heuristic`]: Gymnasium's heuristic controller (§B.12);
-//! - [`replay`]: replays of recorded Gymnasium traces.
+//! - [`heuristic`]: Gymnasium's heuristic controller (§B.12).
+//!
+//! Replays of recorded Gymnasium traces are `crate::replay::lunar`.
 
 pub mod consts;
 pub mod env;
 pub mod heuristic;
 pub mod lander;
 pub mod physics;
-pub mod replay;
 
 pub use env::LunarLanderVec;
 

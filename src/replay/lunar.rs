@@ -11,11 +11,11 @@
 //! controller sees this env's observations), because contact phases only agree statistically
 //! (envs.md §C.11, §D), so its end step is not compared.
 
-use super::consts::{CHUNKS, OBS_DIM};
-use super::heuristic;
-use super::lander::{Action, Lander};
-use super::physics::{Model, Terrain};
-use super::LunarOptions;
+use crate::envs::lunar_lander::consts::{CHUNKS, OBS_DIM};
+use crate::envs::lunar_lander::heuristic;
+use crate::envs::lunar_lander::lander::{Action, Lander};
+use crate::envs::lunar_lander::physics::{Model, Terrain};
+use crate::envs::lunar_lander::LunarOptions;
 use crate::rng::{u32_to_unit_f32, Philox, Purpose};
 use crate::trace::json::{bool_vec, f64_rows, f64_vec, field};
 use crate::trace::EpisodeReport;
@@ -219,7 +219,7 @@ pub fn replay_episode(
     // Beyond the trace: heuristic episodes run on (Philox dispersion keyed by the seed) until
     // they end; other policies need only END_STEP_TOLERANCE more steps to be judged.
     let limit = if heuristic_policy {
-        super::consts::MAX_EPISODE_STEPS as usize
+        crate::envs::lunar_lander::consts::MAX_EPISODE_STEPS as usize
     } else {
         n + END_STEP_TOLERANCE
     };
@@ -250,7 +250,8 @@ pub fn replay_episode(
         let res = lander.step(&model, options, action, d);
         steps += 1;
         ret += res.reward;
-        let truncated = !res.terminated && steps >= super::consts::MAX_EPISODE_STEPS as usize;
+        let truncated = !res.terminated
+            && steps >= crate::envs::lunar_lander::consts::MAX_EPISODE_STEPS as usize;
         if t < window {
             for (a, b) in res.obs.iter().zip(r.obs[t].iter()) {
                 max_obs = max_obs.max((*a as f64 - b).abs());
