@@ -30,6 +30,13 @@ impl Writer {
     pub fn put<T: Snapshot>(&mut self, v: &T) {
         v.save(self);
     }
+    /// A slice, in the form of a `Vec<T>` (read back with [`Reader::get`] or [`Reader::fill`]).
+    pub fn put_slice<T: Snapshot>(&mut self, v: &[T]) {
+        v.len().save(self);
+        for x in v {
+            x.save(self);
+        }
+    }
     fn bytes(&mut self, b: &[u8]) {
         self.buf.extend_from_slice(b);
     }
@@ -218,10 +225,7 @@ impl<T: Snapshot, const N: usize> Snapshot for [T; N] {
 
 impl<T: Snapshot> Snapshot for Vec<T> {
     fn save(&self, w: &mut Writer) {
-        self.len().save(w);
-        for v in self {
-            v.save(w);
-        }
+        w.put_slice(self);
     }
     fn load(r: &mut Reader<'_>) -> Result<Self, SnapshotError> {
         // At least one byte per element is left in the file; memory grows as values arrive.

@@ -334,3 +334,53 @@ fn resume_refuses_what_it_cannot_continue_with_one_line_and_exit_2() {
     assert_eq!(out.status.code(), Some(2));
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn an_interrupted_sweep_continues_when_rerun() {
+    let d = tmp("sweep");
+    let cfg = write_config(&d, ACROBOT);
+    let out = d.join("sweep");
+    let sweep = || {
+        let mut c = bin();
+        c.arg("sweep")
+            .arg("--configs")
+            .arg(&cfg)
+            .args(["--seeds", "2", "--out"])
+            .arg(&out);
+        c
+    };
+    let mut child = sweep()
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let state = out.join("run-s0").join("resume.bin");
+    let t0 = Instant::now();
+    while !state.is_file() {
+        assert!(child.try_wait().unwrap().is_none(), "the sweep ended first");
+        assert!(t0.elapsed() < Duration::from_secs(120));
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    signal(&child, "-INT");
+    let got = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&got.stderr);
+    assert_eq!(got.status.code(), Some(130), "{err}");
+    assert!(err.contains("the same `vec-train sweep` command"), "{err}");
+    let again = sweep().output().unwrap();
+    common::assert_success(&again);
+    let text = String::from_utf8_lossy(&again.stdout);
+    assert!(text.contains("run-s0: resuming"), "{text}");
+    for s in ["run-s0", "run-s1"] {
+        assert_eq!(summary(&out.join(s))["status"], "completed");
+    }
+    // The resumed run is the run it would have been.
+    common::assert_success(
+        &train(&cfg, &d, "alone")
+            .arg("--seed")
+            .arg("0")
+            .output()
+            .unwrap(),
+    );
+    assert_same_csvs(&d.join("alone"), &out.join("run-s0"));
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -84,15 +84,15 @@ impl ReplayBuffer {
         w.put(&self.draws);
         let (d, a) = (self.obs_dim, self.action_dim);
         let l = self.len;
-        w.put(&self.obs[..l * d].to_vec());
-        w.put(&self.next_obs[..l * d].to_vec());
+        w.put_slice(&self.obs[..l * d]);
+        w.put_slice(&self.next_obs[..l * d]);
         if a == 0 {
-            w.put(&self.actions[..l].to_vec());
+            w.put_slice(&self.actions[..l]);
         } else {
-            w.put(&self.actions_f32[..l * a].to_vec());
+            w.put_slice(&self.actions_f32[..l * a]);
         }
-        w.put(&self.rewards[..l].to_vec());
-        w.put(&self.terminated[..l].to_vec());
+        w.put_slice(&self.rewards[..l]);
+        w.put_slice(&self.terminated[..l]);
     }
 
     /// Restore what `save_state` wrote into a buffer of the same capacity and widths.

@@ -7,7 +7,7 @@
 use crate::cli::train::{resolve, TrainArgs};
 use crate::report::runs;
 use crate::train::resume::STATE_FILE;
-use crate::train::{train, Progress, RunOptions};
+use crate::train::{train, Interrupted, Progress, RunOptions};
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug, Clone)]
@@ -120,7 +120,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             .is_ok_and(|t| cfg.to_toml().is_ok_and(|c| c == t));
         let s = if !args.force && same_config && dir.join(STATE_FILE).is_file() {
             println!("[{}/{total}] {name}: resuming", i + 1);
-            crate::train::resume(&dir, Progress::Quiet)?
+            crate::train::resume(&dir, Progress::Quiet).map_err(sweep_hint)?
         } else {
             let opts = RunOptions {
                 out: args.out.clone(),
@@ -129,7 +129,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
                 progress: Progress::Quiet,
                 config_path: path,
             };
-            train(&cfg, &opts)?
+            train(&cfg, &opts).map_err(sweep_hint)?
         };
         let f = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.1}"));
         println!(
@@ -158,4 +158,18 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     )?;
     print!("{md}");
     Ok(0)
+}
+
+/// An interrupted run of a sweep is continued by rerunning the sweep (it resumes that run and
+/// goes on with the plan), not by resuming the one run.
+fn sweep_hint(e: anyhow::Error) -> anyhow::Error {
+    match e.downcast::<Interrupted>() {
+        Ok(mut i) => {
+            if i.continue_with.is_some() {
+                i.continue_with = Some("the same `vec-train sweep` command".into());
+            }
+            i.into()
+        }
+        Err(e) => e,
+    }
 }

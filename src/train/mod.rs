@@ -200,8 +200,13 @@ fn run(
         policy: policy.clone(),
         gamma: lp.gamma,
     };
-    // The backend first: a missing adapter is bad input and must leave nothing behind.
-    let (mut backend, line) = make_backend(&bcfg, cfg.backend)?;
+    // The backend first: a missing adapter is bad input and must leave nothing behind. A resume
+    // state comes from the CPU backend (the only one that saves it), so `auto` resumes there.
+    let choice = match (&start_how, cfg.backend) {
+        (Start::Resume, BackendChoice::Auto) => BackendChoice::Cpu,
+        (_, c) => c,
+    };
+    let (mut backend, line) = make_backend(&bcfg, choice)?;
     let root = Philox::new(cfg.seed);
     let mut learner = build_learner(cfg, &root.derive(INIT_TAG))?;
     let action_dim = env.action_space().as_box().map_or(0, |b| b.dim);
@@ -269,6 +274,8 @@ fn run(
     let mut reporter = Reporter::new(progress, cfg.total_steps);
     let mut failure: Option<String> = None;
     let mut interrupted: Option<i32> = None;
+    // Wall time of the last resume state written (the first evaluation always writes one).
+    let mut last_state: Option<f64> = None;
     let wall_before = st.wall;
     let wall_now = || wall_before + start.elapsed().as_secs_f64();
 
@@ -289,16 +296,17 @@ fn run(
         Ok(())
     };
     // The checkpoint always holds parameters that passed a finite loss: the last good ones.
-    // The resume state is written beside it, for the same moment of the run.
+    // The resume state (`with_state`) is written beside it, for the same moment of the run.
     let save = |learner: &mut dyn Learner,
                 rec: &mut Record,
                 st: &mut resume::LoopState,
                 replay: &mut ReplayBuffer,
-                backend: &mut dyn Backend|
+                backend: &mut dyn Backend,
+                with_state: bool|
      -> anyhow::Result<()> {
         learner.save_checkpoint(&rec.dir.join("checkpoint.safetensors"))?;
         rec.flush()?;
-        if backend.can_save_state() {
+        if with_state && backend.can_save_state() {
             st.wall = wall_now();
             let dir = rec.dir.clone();
             resume::save(
@@ -407,13 +415,19 @@ fn run(
         }
         interrupted = interrupt::requested();
         if evaluated || interrupted.is_some() {
+            let with_state = interrupted.is_some()
+                || last_state.is_none_or(|t| wall_now() - t >= resume::STATE_EVERY_S);
             save(
                 learner.as_mut(),
                 &mut rec,
                 &mut st,
                 &mut replay,
                 backend.as_mut(),
+                with_state,
             )?;
+            if with_state {
+                last_state = Some(wall_now());
+            }
         }
         let status = format!(
             "ep {} eval {} ε {mean_eps:.3} upd {}",
@@ -493,7 +507,7 @@ fn run(
             signal,
             env_steps: st.env_steps,
             dir: dir.display().to_string(),
-            resumable,
+            continue_with: resumable.then(|| format!("vec-train --resume {}", dir.display())),
         }
         .into());
     }

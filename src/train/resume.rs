@@ -1,5 +1,6 @@
 //! The resume state of a run (docs/design.md §S): `resume.bin` in the run folder, written with
-//! the checkpoint at every evaluation and when a signal stops the run, removed when it completes.
+//! the checkpoint at an evaluation at most every [`STATE_EVERY_S`] seconds and whenever a signal
+//! stops the run, removed when it completes.
 //! It holds everything the loop needs to continue as if it had never stopped: the loop's
 //! counters, the CSV text so far, the learner (networks, targets, Adam moments), the replay
 //! buffer and its sampling counter, and every instance's env and exploration state.
@@ -15,6 +16,10 @@ use std::path::Path;
 
 /// The state file's name in the run folder.
 pub const STATE_FILE: &str = "resume.bin";
+/// Seconds between two resume states written at evaluations (a signal always writes one): a
+/// lander run's state holds its whole replay buffer (≈ 80 MB), too much to write at every
+/// evaluation. A run killed without a signal resumes from the last one written.
+pub const STATE_EVERY_S: f64 = 60.0;
 /// First section of the file: names the format and its version.
 const MAGIC: &str = "vec-train-resume/1";
 

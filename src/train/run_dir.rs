@@ -26,13 +26,14 @@ pub struct RunFailure(pub String);
 #[error(
     "interrupted by {} at env step {env_steps}; checkpoint, CSVs and summary.json are in {dir}{}",
     super::interrupt::signal_name(*signal),
-    if *resumable { format!("; continue with: vec-train --resume {dir}") } else { String::new() }
+    continue_with.as_ref().map_or(String::new(), |c| format!("; continue with: {c}"))
 )]
 pub struct Interrupted {
     pub signal: i32,
     pub env_steps: u64,
     pub dir: String,
-    pub resumable: bool,
+    /// The command that continues the work (None: the run cannot be resumed).
+    pub continue_with: Option<String>,
 }
 
 /// Errors before anything is written (bad input: exit code 2).
