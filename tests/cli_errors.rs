@@ -249,7 +249,10 @@ fn toml_syntax_error_is_one_line_with_line_and_column() {
     let p = temp_file("syntax.toml", "env = \"Acrobot-v1\"\nnum_envs = [\n");
     // toml 1 points at the unclosed array, just after its `[`.
     let out = vec_train(&["--config", p.to_str().unwrap()]);
-    assert_bad_input(&out, &[p.to_str().unwrap(), "line 2, column 13", "unclosed array"]);
+    assert_bad_input(
+        &out,
+        &[p.to_str().unwrap(), "line 2, column 13", "unclosed array"],
+    );
     // `env` is the one key without a default.
     let p = temp_file("missing.toml", "seed = 1\nnum_envs = 8\n");
     let out = vec_train(&["--config", p.to_str().unwrap()]);
