@@ -50,18 +50,6 @@ impl Purpose {
         Purpose::Replay,
         Purpose::Init,
     ];
-
-    /// The name of the shader's constant, e.g. `PURPOSE_RANDOM_ACTION`.
-    pub fn wgsl_name(self) -> String {
-        let mut out = String::from("PURPOSE");
-        for c in format!("{self:?}").chars() {
-            if c.is_uppercase() {
-                out.push('_');
-            }
-            out.push(c.to_ascii_uppercase());
-        }
-        out
-    }
 }
 
 /// One Philox4x32 round: two 32×32→64 multiplies, then the word permutation of Random123.

@@ -6,17 +6,11 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_vec-train"))
-}
+use common::bin;
 
 fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("vt-ddpg-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("vt-ddpg", tag)
 }
 
 /// configs/lunar-rb-ddpg.toml with small sizes and `edits` applied (`key = value` lines).

@@ -290,12 +290,6 @@ proptest! {
     }
 }
 
-fn scratch(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("vt-fuzz-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 fn mutate_bytes(base: &[u8], g: &mut Gen) -> Vec<u8> {
     let mut b = base.to_vec();
     for _ in 0..1 + g.below(4) {
@@ -318,7 +312,7 @@ proptest! {
     #[test]
     fn checkpoints_load_or_fail_in_one_line(seed in any::<u64>()) {
         thread_local!(static CASE: (PathBuf, Vec<u8>) = {
-            let d = scratch("ckpt");
+            let d = common::tmp_dir("vt-fuzz", "ckpt");
             let shape = vec_train::backend::MlpShape::new(vec![6, 8, 3]);
             let w: Vec<f32> = (0..shape.num_params()).map(|i| i as f32 * 0.01).collect();
             let p = d.join("base.safetensors");
@@ -482,10 +476,7 @@ fn bad_command_lines_exit_2_with_one_line() {
         &["sweep", "--seeds", "0"],
     ];
     for args in bad {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_vec-train"))
-            .args(*args)
-            .output()
-            .unwrap();
+        let out = common::bin().args(*args).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();

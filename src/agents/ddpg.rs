@@ -13,7 +13,9 @@
 //! followed by the critic's (the critic scores the Softmax candidates, docs/method.md §2).
 
 use super::dqn::{clip_grad_norm, UpdateError, UpdateStats};
-use super::nets::{forward_flat, polyak, target_copy, NetError, QNetwork};
+use super::nets::{
+    forward_flat, load_network_state, polyak, save_network_state, target_copy, NetError, QNetwork,
+};
 use super::replay_buffer::Batch;
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
@@ -303,22 +305,11 @@ impl Trained {
     }
 
     fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
-        w.put(&self.net.to_flat()?);
-        w.put(&self.target.to_vec1::<f32>()?);
-        self.opt.save(w)
+        save_network_state(w, &self.net, &self.target, &self.opt)
     }
 
     fn load_state(&mut self, r: &mut Reader<'_>, what: &str) -> Result<(), SnapshotError> {
-        let n = self.net.shape.num_params();
-        let (mut online, mut target) = (vec![0f32; n], vec![0f32; n]);
-        r.fill(&mut online, what)?;
-        r.fill(&mut target, what)?;
-        self.net
-            .load_flat(&online)
-            .map_err(|e| r.invalid(format!("{what}: {e}")))?;
-        self.target = Tensor::from_slice(&target, n, &Device::Cpu)
-            .map_err(|e| r.invalid(format!("{what}'s target: {e}")))?;
-        self.opt.load(r)
+        load_network_state(r, &self.net, &mut self.target, &mut self.opt, what)
     }
 
     fn polyak(&mut self, tau: f64) -> candle_core::Result<()> {

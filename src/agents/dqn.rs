@@ -7,7 +7,9 @@
 //!   a* = argmax_a Q_online(s', a)            (Double DQN)
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
 
-use super::nets::{forward_flat, polyak, target_copy, NetError, QNetwork};
+use super::nets::{
+    forward_flat, load_network_state, polyak, save_network_state, target_copy, NetError, QNetwork,
+};
 use super::replay_buffer::Batch;
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
@@ -279,25 +281,20 @@ impl DqnLearner {
     pub fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
         w.section("dqn learner");
         w.put(&self.updates);
-        w.put(&self.acting_weights()?);
-        w.put(&self.target_weights()?);
-        self.opt.save(w)
+        save_network_state(w, &self.online, &self.target, &self.opt)
     }
 
     /// Restore what `save_state` wrote into a learner of the same shape.
     pub fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
         r.section("dqn learner")?;
         let updates: u64 = r.get()?;
-        let n = self.online.shape.num_params();
-        let (mut online, mut target) = (vec![0f32; n], vec![0f32; n]);
-        r.fill(&mut online, "the Q-network")?;
-        r.fill(&mut target, "the target network")?;
-        self.online
-            .load_flat(&online)
-            .map_err(|e| r.invalid(format!("the Q-network: {e}")))?;
-        self.set_target(&target)
-            .map_err(|e| r.invalid(format!("the target network: {e}")))?;
-        self.opt.load(r)?;
+        load_network_state(
+            r,
+            &self.online,
+            &mut self.target,
+            &mut self.opt,
+            "the Q-network",
+        )?;
         self.updates = updates;
         Ok(())
     }

@@ -125,6 +125,39 @@ impl QNetwork {
     }
 }
 
+/// Write a trained network's resume state: online and target parameters, then its optimiser
+/// (`--resume`, docs/design.md §S). DQN's Q-network and each of DDPG's two networks use it.
+pub fn save_network_state(
+    w: &mut crate::snapshot::Writer,
+    net: &QNetwork,
+    target: &Tensor,
+    opt: &crate::agents::adam::Adam,
+) -> candle_core::Result<()> {
+    w.put(&net.to_flat()?);
+    w.put(&target.to_vec1::<f32>()?);
+    opt.save(w)
+}
+
+/// Restore what [`save_network_state`] wrote into a network of the same shape; `what` names it
+/// in errors.
+pub fn load_network_state(
+    r: &mut crate::snapshot::Reader<'_>,
+    net: &QNetwork,
+    target: &mut Tensor,
+    opt: &mut crate::agents::adam::Adam,
+    what: &str,
+) -> Result<(), crate::snapshot::SnapshotError> {
+    let n = net.shape.num_params();
+    let (mut online, mut tgt) = (vec![0f32; n], vec![0f32; n]);
+    r.fill(&mut online, what)?;
+    r.fill(&mut tgt, &format!("{what}'s target"))?;
+    net.load_flat(&online)
+        .map_err(|e| r.invalid(format!("{what}: {e}")))?;
+    *target = Tensor::from_slice(&tgt, n, &Device::Cpu)
+        .map_err(|e| r.invalid(format!("{what}'s target: {e}")))?;
+    opt.load(r)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

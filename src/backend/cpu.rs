@@ -276,6 +276,14 @@ impl Shard {
     }
 }
 
+/// One per-instance field of every shard, in instance order.
+fn concat<T: Copy>(shards: &[Shard], field: fn(&Shard) -> &Vec<T>) -> Vec<T> {
+    shards
+        .iter()
+        .flat_map(|s| field(s).iter().copied())
+        .collect()
+}
+
 /// The generic path: any [`VecEnv`], batched over all instances per step.
 struct Generic {
     env: Box<dyn VecEnv>,
@@ -628,19 +636,13 @@ impl Backend for CpuBackend {
         match &self.engine {
             Engine::Fused(shards) => {
                 w.section("fused acrobot");
-                let cat = |f: fn(&Shard) -> &Vec<f32>| -> Vec<f32> {
-                    shards.iter().flat_map(|s| f(s).iter().copied()).collect()
-                };
-                let cat_u = |f: fn(&Shard) -> &Vec<u32>| -> Vec<u32> {
-                    shards.iter().flat_map(|s| f(s).iter().copied()).collect()
-                };
-                w.put(&cat(|s| &s.th1));
-                w.put(&cat(|s| &s.th2));
-                w.put(&cat(|s| &s.dth1));
-                w.put(&cat(|s| &s.dth2));
-                w.put(&cat_u(|s| &s.global_step));
-                w.put(&cat_u(|s| &s.ep_step));
-                w.put(&cat(|s| &s.ep_return));
+                w.put(&concat(shards, |s| &s.th1));
+                w.put(&concat(shards, |s| &s.th2));
+                w.put(&concat(shards, |s| &s.dth1));
+                w.put(&concat(shards, |s| &s.dth2));
+                w.put(&concat(shards, |s| &s.global_step));
+                w.put(&concat(shards, |s| &s.ep_step));
+                w.put(&concat(shards, |s| &s.ep_return));
                 for sh in shards {
                     if let Some(e) = &sh.explorer {
                         e.append_state(&mut ex);

@@ -107,6 +107,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     std::fs::create_dir_all(&args.out)
         .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", args.out.display()))?;
     let total = plan.len();
+    super::train::install_signal_handlers()?;
     for (i, (cfg, path, name)) in plan.into_iter().enumerate() {
         let dir = args.out.join(&name);
         if !args.force && completed(&dir) {
@@ -114,13 +115,13 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             continue;
         }
         crate::train::set_learner_threads(cfg.learner_threads);
-        super::train::install_signal_handlers()?;
         // An interrupted run of the same config continues where it stopped.
         let same_config = std::fs::read_to_string(dir.join("config.toml"))
             .is_ok_and(|t| cfg.to_toml().is_ok_and(|c| c == t));
         let s = if !args.force && same_config && dir.join(STATE_FILE).is_file() {
             println!("[{}/{total}] {name}: resuming", i + 1);
-            crate::train::resume(&dir, Progress::Quiet).map_err(sweep_hint)?
+            let saved = crate::train::resumable_config(&dir)?;
+            crate::train::resume(&dir, &saved, Progress::Quiet).map_err(sweep_hint)?
         } else {
             let opts = RunOptions {
                 out: args.out.clone(),

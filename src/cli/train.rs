@@ -81,7 +81,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<i32> {
         let cfg = crate::train::resumable_config(dir)?;
         crate::train::set_learner_threads(cfg.learner_threads);
         install_signal_handlers()?;
-        crate::train::resume(dir, progress)?
+        crate::train::resume(dir, &cfg, progress)?
     } else {
         let (cfg, path) = resolve(&args)?;
         crate::train::set_learner_threads(cfg.learner_threads);

@@ -451,11 +451,15 @@ impl VecEnv for AcrobotVec {
         match &self.state {
             AcrobotState::F64(soa) => {
                 w.put(&64u32);
-                w.put(&[&soa.th1, &soa.th2, &soa.dth1, &soa.dth2].map(|v| v.to_vec()));
+                for v in [&soa.th1, &soa.th2, &soa.dth1, &soa.dth2] {
+                    w.put_slice(v);
+                }
             }
             AcrobotState::F32(soa) => {
                 w.put(&32u32);
-                w.put(&[&soa.th1, &soa.th2, &soa.dth1, &soa.dth2].map(|v| v.to_vec()));
+                for v in [&soa.th1, &soa.th2, &soa.dth1, &soa.dth2] {
+                    w.put_slice(v);
+                }
             }
         }
         w.put(&self.global_step);

@@ -169,11 +169,14 @@ pub fn resumable_config(dir: &std::path::Path) -> anyhow::Result<TrainConfig> {
     Ok(cfg)
 }
 
-/// Continue the run in `dir` from its `resume.bin` (docs/design.md §S): with the config the run
-/// was started with, exactly where its last checkpoint or interruption left it.
-pub fn resume(dir: &std::path::Path, progress: Progress) -> anyhow::Result<Summary> {
-    let cfg = resumable_config(dir)?;
-    run(&cfg, dir, progress, Start::Resume)
+/// Continue the run in `dir` from its `resume.bin` (docs/design.md §S) with `cfg`, the config
+/// [`resumable_config`] read from it, exactly where its last state left it.
+pub fn resume(
+    dir: &std::path::Path,
+    cfg: &TrainConfig,
+    progress: Progress,
+) -> anyhow::Result<Summary> {
+    run(cfg, dir, progress, Start::Resume)
 }
 
 /// How [`run`] begins.
@@ -360,7 +363,6 @@ fn run(
         }
         let r = collected?;
         replay.insert(r);
-        st.iteration += 1;
         st.env_steps += rows as u64;
         st.steps_since_eval += rows as u64;
         for row in 0..r.rows() {
@@ -399,7 +401,8 @@ fn run(
         let wall = wall_now();
         let sps = st.env_steps as f64 / wall.max(1e-9);
         let (mean_eps, mean_dr) = backend.exploration_stats()?;
-        if evaluated || st.iteration.is_multiple_of(metric_every) {
+        let iteration = st.env_steps / rows as u64;
+        if evaluated || iteration.is_multiple_of(metric_every) {
             rec.metric(&MetricRow {
                 env_steps: st.env_steps,
                 episodes: st.episodes,

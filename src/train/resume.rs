@@ -26,7 +26,7 @@ const MAGIC: &str = "vec-train-resume/1";
 /// The loop's own counters between two iterations.
 #[derive(Default)]
 pub(crate) struct LoopState {
-    pub iteration: u64,
+    /// Env steps of all instances together (K·N per iteration).
     pub env_steps: u64,
     pub episodes: u64,
     pub eps_since_eval: u64,
@@ -43,7 +43,6 @@ pub(crate) struct LoopState {
 }
 
 crate::snapshot_struct!(LoopState {
-    iteration,
     env_steps,
     episodes,
     eps_since_eval,
