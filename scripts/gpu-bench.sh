@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The bench table (issue 3) on a machine with a real GPU, in well under 5 minutes:
 # backend {wgpu, cpu} × policy {random (env-only), mlp (fused act-and-step, 6→64→64→3 + RBE-Softmax)}
-# × N ∈ {1024, 4096, 65536} × K ∈ {1, 32, 128}, Acrobot-v1, median of 3 repetitions each.
+# × N ∈ {1024, 4096, 65536} × K ∈ {1, 32, 128}, Acrobot-v1, median of 3 repetitions each; then the
+# landers env-only (random actions; the WGSL lander program, shaders/lunar_lander/) on both
+# backends at N ∈ {4096, 65536, 262144}.
 #
 # Usage: scripts/gpu-bench.sh [VEC_TRAIN_BINARY] [OUT_DIR]
 #   VEC_TRAIN_BINARY  a release build (default target/release/vec-train)
@@ -36,12 +38,20 @@ mkdir -p "$XDG_RUNTIME_DIR"
 
 "$BIN" envs || true
 
-run() { # backend policy N K
+run() { # backend policy N K [env]
     local steps=$(( 2097152 / $3 ))
     (( steps < $4 )) && steps=$4
-    if ! timeout 60 "$BIN" bench --backend "$1" --policy "$2" --envs "$3" \
+    local env=${5:-Acrobot-v1}
+    if ! timeout 60 "$BIN" bench --env "$env" --backend "$1" --policy "$2" --envs "$3" \
         --steps-per-dispatch "$4" --steps "$steps" --repeats 3 --json >>"$JSONL"; then
-        echo "bench --backend $1 --policy $2 --envs $3 --steps-per-dispatch $4 failed or timed out" >&2
+        echo "bench --env $env --backend $1 --policy $2 --envs $3 --steps-per-dispatch $4 failed or timed out" >&2
+    fi
+}
+
+run_lander() { # backend env N: env-only, a few steps (a lander step costs ~100 Acrobot steps)
+    if ! timeout 120 "$BIN" bench --env "$2" --backend "$1" --policy random --envs "$3" \
+        --steps 16 --repeats 3 --json >>"$JSONL"; then
+        echo "bench --env $2 --backend $1 --envs $3 failed or timed out" >&2
     fi
 }
 
@@ -58,13 +68,23 @@ for backend in wgpu cpu; do
     done
 done
 
+for env in LunarLanderContinuous-v3 LunarLander-v3; do
+    for backend in wgpu cpu; do
+        for n in 4096 65536 262144; do
+            # The CPU lander at 262144 takes minutes per repetition: skip it.
+            [[ $backend == cpu && $n == 262144 ]] && continue
+            run_lander "$backend" "$env" "$n"
+        done
+    done
+done
+
 python3 - "$JSONL" >"$MD" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
-print("| backend | adapter | policy | N | K | M env steps/s |")
-print("|---|---|---|---|---|---|")
+print("| env | backend | adapter | policy | N | K | M env steps/s |")
+print("|---|---|---|---|---|---|---|")
 for r in rows:
-    print(f"| {r['backend']} | {r['adapter']} | {r['policy']} | {r['envs']} | "
+    print(f"| {r.get('env', 'Acrobot-v1')} | {r['backend']} | {r['adapter']} | {r['policy']} | {r['envs']} | "
           f"{r.get('steps_per_dispatch') or '-'} | {r['steps_per_sec'] / 1e6:.2f} |")
 PY
 cat "$MD"

@@ -2,6 +2,7 @@
 //! one start-up line naming the device, or saying why `auto` fell back to the CPU.
 
 use super::cpu::CpuBackend;
+use super::wgpu::lunar::{LunarActions, WgpuLunar};
 use super::wgpu::{device::GpuContext, WgpuBackend};
 use super::{Backend, BackendChoice, BackendConfig};
 use crate::envs::{EnvId, Precision};
@@ -11,16 +12,34 @@ pub fn wgpu_unsupported(config: &BackendConfig) -> Option<String> {
     if matches!(config.policy, super::Policy::ActorCritic(_)) {
         return Some("the WGSL backend does not run DDPG's actor and critic yet".into());
     }
-    if config.env != EnvId::Acrobot {
-        return Some(format!(
-            "the WGSL backend implements Acrobot-v1 only, not {}",
-            config.env
-        ));
+    if matches!(
+        config.env,
+        EnvId::LunarLander | EnvId::LunarLanderContinuous
+    ) {
+        if !matches!(config.policy, super::Policy::Random) {
+            return Some(format!(
+                "the WGSL {} runs random actions only so far (benchmarks, `heuristic`); its \
+                 fused Q-network and actor kernels are not written yet",
+                config.env
+            ));
+        }
+        return None;
     }
     if config.env_options.precision != Precision::F32 {
         return Some("the WGSL backend computes in f32 (precision = \"f64\" was asked for)".into());
     }
     None
+}
+
+/// The WGSL program for `config.env` on `ctx`: the lander program for both landers, the
+/// Acrobot one otherwise.
+fn build_wgpu(ctx: GpuContext, config: &BackendConfig) -> anyhow::Result<Box<dyn Backend>> {
+    Ok(match config.env {
+        EnvId::LunarLander | EnvId::LunarLanderContinuous => {
+            Box::new(WgpuLunar::new(ctx, config, LunarActions::Random)?)
+        }
+        _ => Box::new(WgpuBackend::new(ctx, config)?),
+    })
 }
 
 /// Build the backend `choice` names and print its start-up line on stderr.
@@ -47,8 +66,7 @@ pub fn create_quiet(
             }
             let ctx = GpuContext::open().map_err(|e| anyhow::anyhow!("--backend wgpu: {e}"))?;
             let line = format!("backend: wgpu, adapter {}", ctx.describe());
-            let b = WgpuBackend::new(ctx, config)?;
-            Ok((Box::new(b), line))
+            Ok((build_wgpu(ctx, config)?, line))
         }
         BackendChoice::Auto => {
             let why = match wgpu_unsupported(config) {
@@ -65,8 +83,7 @@ pub fn create_quiet(
                     ),
                     Ok(ctx) => {
                         let line = format!("backend: wgpu (auto), adapter {}", ctx.describe());
-                        let b = WgpuBackend::new(ctx, config)?;
-                        return Ok((Box::new(b), line));
+                        return Ok((build_wgpu(ctx, config)?, line));
                     }
                     Err(e) => e.to_string(),
                 },

@@ -22,6 +22,10 @@ pub struct HeuristicArgs {
     #[arg(long, default_value_t = 60)]
     pub position_iterations: u32,
     /// Print one JSON object instead of text.
+    /// cpu (the default), or wgpu: the WGSL lander (shaders/lunar_lander/) with the heuristic
+    /// in the kernel.
+    #[arg(long, default_value = "cpu")]
+    pub backend: String,
     #[arg(long)]
     pub json: bool,
 }
@@ -40,30 +44,110 @@ pub struct HeuristicStats {
 }
 
 /// Run `episodes` heuristic episodes (the first episode of each of `episodes` instances).
+/// The first episode of every instance, as the steps report them.
+struct Tally {
+    finished: Vec<bool>,
+    returns: Vec<f64>,
+    lengths: Vec<f64>,
+    landed: usize,
+    crashed: usize,
+    truncated: usize,
+}
+
+impl Tally {
+    fn new(episodes: usize) -> Self {
+        Tally {
+            finished: vec![false; episodes],
+            returns: Vec::new(),
+            lengths: Vec::new(),
+            landed: 0,
+            crashed: 0,
+            truncated: 0,
+        }
+    }
+
+    fn complete(&self) -> bool {
+        self.returns.len() == self.finished.len()
+    }
+
+    /// Instance i's step: done flags, and the episode's return and length where done. A
+    /// terminal reward of +100 is a landing (§B.10).
+    fn add(
+        &mut self,
+        i: usize,
+        terminated: bool,
+        truncated: bool,
+        reward: f32,
+        ret: f32,
+        len: u32,
+    ) {
+        if !(terminated || truncated) || self.finished[i] {
+            return;
+        }
+        self.finished[i] = true;
+        self.returns.push(ret as f64);
+        self.lengths.push(len as f64);
+        if truncated {
+            self.truncated += 1;
+        } else if reward == 100.0 {
+            self.landed += 1;
+        } else {
+            self.crashed += 1;
+        }
+    }
+
+    fn stats(&self, id: EnvId) -> HeuristicStats {
+        let episodes = self.finished.len();
+        let n = episodes as f64;
+        let mean = self.returns.iter().sum::<f64>() / n;
+        let var = if episodes > 1 {
+            self.returns
+                .iter()
+                .map(|r| (r - mean) * (r - mean))
+                .sum::<f64>()
+                / (n - 1.0)
+        } else {
+            0.0
+        };
+        HeuristicStats {
+            env: id.as_str().to_string(),
+            episodes,
+            return_mean: mean,
+            return_std: var.sqrt(),
+            landed_fraction: self.landed as f64 / n,
+            crashed_fraction: self.crashed as f64 / n,
+            truncated_fraction: self.truncated as f64 / n,
+            length_mean: self.lengths.iter().sum::<f64>() / n,
+        }
+    }
+}
+
+fn is_continuous(id: EnvId) -> anyhow::Result<bool> {
+    match id {
+        EnvId::LunarLander => Ok(false),
+        EnvId::LunarLanderContinuous => Ok(true),
+        other => anyhow::bail!(
+            "the heuristic controller is for LunarLander-v3 and LunarLanderContinuous-v3, not {other}"
+        ),
+    }
+}
+
 pub fn run_heuristic(
     id: EnvId,
     episodes: usize,
     seed: u64,
     options: LunarOptions,
 ) -> anyhow::Result<HeuristicStats> {
-    let continuous = match id {
-        EnvId::LunarLander => false,
-        EnvId::LunarLanderContinuous => true,
-        other => anyhow::bail!(
-            "the heuristic controller is for LunarLander-v3 and LunarLanderContinuous-v3, not {other}"
-        ),
-    };
+    let continuous = is_continuous(id)?;
     if episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }
     let mut env = LunarLanderVec::new(continuous, episodes, seed, options)?;
     let mut obs = env.reset().to_vec();
-    let mut finished = vec![false; episodes];
-    let (mut returns, mut lengths) = (Vec::new(), Vec::new());
-    let (mut landed, mut crashed, mut truncated) = (0usize, 0usize, 0usize);
+    let mut tally = Tally::new(episodes);
     let mut dact = vec![0u32; episodes];
     let mut cact = vec![0f32; 2 * episodes];
-    while returns.len() < episodes {
+    while !tally.complete() {
         let out = if continuous {
             for i in 0..episodes {
                 let a = heuristic::continuous(&obs[i * 8..i * 8 + 8]);
@@ -76,39 +160,64 @@ pub fn run_heuristic(
             }
             env.step(Actions::Discrete(&dact))?
         };
-        for (i, fin) in finished.iter_mut().enumerate() {
-            if out.done(i) && !*fin {
-                *fin = true;
-                returns.push(out.episode_return[i] as f64);
-                lengths.push(out.episode_length[i] as f64);
-                if out.truncated[i] != 0 {
-                    truncated += 1;
-                } else if out.reward[i] == 100.0 {
-                    landed += 1;
-                } else {
-                    crashed += 1;
-                }
-            }
+        for i in 0..episodes {
+            tally.add(
+                i,
+                out.terminated[i] != 0,
+                out.truncated[i] != 0,
+                out.reward[i],
+                out.episode_return[i],
+                out.episode_length[i],
+            );
         }
         obs.copy_from_slice(&out.obs);
     }
-    let n = episodes as f64;
-    let mean = returns.iter().sum::<f64>() / n;
-    let var = if episodes > 1 {
-        returns.iter().map(|r| (r - mean) * (r - mean)).sum::<f64>() / (n - 1.0)
-    } else {
-        0.0
+    Ok(tally.stats(id))
+}
+
+/// The same on the WGSL lander: the heuristic runs in the kernel, the host reads rollouts.
+pub fn run_heuristic_wgpu(
+    id: EnvId,
+    episodes: usize,
+    seed: u64,
+    options: LunarOptions,
+) -> anyhow::Result<HeuristicStats> {
+    use crate::backend::wgpu::device::GpuContext;
+    use crate::backend::wgpu::lunar::{LunarActions, WgpuLunar};
+    use crate::backend::{Backend, BackendConfig, Policy};
+    is_continuous(id)?;
+    if episodes == 0 {
+        anyhow::bail!("--episodes must be at least 1");
+    }
+    let ctx = GpuContext::open().map_err(|e| anyhow::anyhow!("--backend wgpu: {e}"))?;
+    eprintln!("backend: wgpu, adapter {}", ctx.describe());
+    let config = BackendConfig {
+        env: id,
+        env_options: crate::envs::EnvOptions {
+            lunar: options,
+            ..crate::envs::EnvOptions::default()
+        },
+        num_envs: episodes,
+        seed,
+        policy: Policy::Random,
+        gamma: 0.99,
     };
-    Ok(HeuristicStats {
-        env: id.as_str().to_string(),
-        episodes,
-        return_mean: mean,
-        return_std: var.sqrt(),
-        landed_fraction: landed as f64 / n,
-        crashed_fraction: crashed as f64 / n,
-        truncated_fraction: truncated as f64 / n,
-        length_mean: lengths.iter().sum::<f64>() / n,
-    })
+    let mut gpu = WgpuLunar::new(ctx, &config, LunarActions::Heuristic)?;
+    let mut tally = Tally::new(episodes);
+    while !tally.complete() {
+        let r = gpu.collect(100)?;
+        for row in 0..r.rows() {
+            tally.add(
+                row % episodes,
+                r.terminated[row] != 0,
+                r.truncated[row] != 0,
+                r.rewards[row],
+                r.episode_return[row],
+                r.episode_length[row],
+            );
+        }
+    }
+    Ok(tally.stats(id))
 }
 
 pub fn run(args: HeuristicArgs) -> anyhow::Result<i32> {
@@ -118,7 +227,11 @@ pub fn run(args: HeuristicArgs) -> anyhow::Result<i32> {
         position_iterations: args.position_iterations,
         ..LunarOptions::default()
     };
-    let s = run_heuristic(id, args.episodes, args.seed, options)?;
+    let s = match args.backend.as_str() {
+        "cpu" => run_heuristic(id, args.episodes, args.seed, options)?,
+        "wgpu" => run_heuristic_wgpu(id, args.episodes, args.seed, options)?,
+        other => anyhow::bail!("unknown --backend `{other}` for heuristic (expected cpu or wgpu)"),
+    };
     if args.json {
         println!("{}", serde_json::to_string(&s)?);
     } else {

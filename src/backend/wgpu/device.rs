@@ -26,6 +26,10 @@ pub struct GpuContext {
     pub queue: ::wgpu::Queue,
     pub info: ::wgpu::AdapterInfo,
     pub limits: ::wgpu::Limits,
+    /// Optional features the device was opened with, where the adapter has them: `SHADER_F64`
+    /// (the lander's env level computes in f64, as Gymnasium does) and `PASSTHROUGH_SHADERS`
+    /// (SPIR-V with `NoContraction`, docs/design.md §L).
+    pub features: ::wgpu::Features,
     errors: Arc<Mutex<Vec<String>>>,
     _instance: ::wgpu::Instance,
 }
@@ -79,10 +83,12 @@ impl GpuContext {
         let adapter = adapters.swap_remove(0);
         let info = adapter.get_info();
         let limits = adapter.limits();
+        let features = adapter.features()
+            & (::wgpu::Features::SHADER_F64 | ::wgpu::Features::PASSTHROUGH_SHADERS);
         let (device, queue) = adapter
             .request_device(&::wgpu::DeviceDescriptor {
                 label: Some("vec-train"),
-                required_features: ::wgpu::Features::empty(),
+                required_features: features,
                 required_limits: limits.clone(),
                 experimental_features: ::wgpu::ExperimentalFeatures::disabled(),
                 memory_hints: ::wgpu::MemoryHints::Performance,
@@ -111,9 +117,19 @@ impl GpuContext {
             queue,
             info,
             limits,
+            features,
             errors,
             _instance: instance,
         })
+    }
+
+    /// Whether shaders can be given as SPIR-V with `NoContraction` decorations
+    /// ([`super::layout::Program::from_source_exact`]): a Vulkan device with passthrough shaders.
+    pub fn exact_spirv(&self) -> bool {
+        self.info.backend == ::wgpu::Backend::Vulkan
+            && self
+                .features
+                .contains(::wgpu::Features::PASSTHROUGH_SHADERS)
     }
 
     /// The adapter line printed at start-up.

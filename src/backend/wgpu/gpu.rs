@@ -7,14 +7,14 @@ use super::WORKGROUP;
 use crate::backend::Rollout;
 use ::wgpu::util::DeviceExt;
 
-fn gpu_err(ctx: &GpuContext, message: String) -> DeviceError {
+pub(super) fn gpu_err(ctx: &GpuContext, message: String) -> DeviceError {
     DeviceError::Gpu {
         adapter: ctx.describe(),
         message,
     }
 }
 
-fn storage(
+pub(super) fn storage(
     ctx: &GpuContext,
     label: &str,
     bytes: &[u8],
@@ -31,7 +31,12 @@ fn storage(
         })
 }
 
-fn plain(ctx: &GpuContext, label: &str, size: u64, usage: ::wgpu::BufferUsages) -> ::wgpu::Buffer {
+pub(super) fn plain(
+    ctx: &GpuContext,
+    label: &str,
+    size: u64,
+    usage: ::wgpu::BufferUsages,
+) -> ::wgpu::Buffer {
     ctx.device.create_buffer(&::wgpu::BufferDescriptor {
         label: Some(label),
         size: size.max(16),
@@ -41,7 +46,7 @@ fn plain(ctx: &GpuContext, label: &str, size: u64, usage: ::wgpu::BufferUsages) 
 }
 
 /// Copy `bytes` of `src` into `staging`, map it, and hand the bytes to `f`.
-fn read_with<R>(
+pub(super) fn read_with<R>(
     ctx: &GpuContext,
     encoder: ::wgpu::CommandEncoder,
     staging: &::wgpu::Buffer,
@@ -71,12 +76,18 @@ fn read_with<R>(
 }
 
 /// `&[u8]` → `Vec<T>` (a copy: the mapped range need not be aligned for `T`).
-fn words<T: bytemuck::Pod>(b: &[u8]) -> Vec<T> {
+pub(super) fn words<T: bytemuck::Pod>(b: &[u8]) -> Vec<T> {
     bytemuck::pod_collect_to_vec(b)
 }
 
 /// Copy field `f` (`width` words per row, `rows` rows) of a SoA rollout into `dst`.
-fn field<T: bytemuck::Pod>(b: &[u8], rows: usize, f: usize, width: usize, dst: &mut [T]) {
+pub(super) fn field<T: bytemuck::Pod>(
+    b: &[u8],
+    rows: usize,
+    f: usize,
+    width: usize,
+    dst: &mut [T],
+) {
     let start = rows * f * 4;
     let len = rows * width * 4;
     let src = &b[start..start + len];
@@ -286,7 +297,7 @@ impl Buffers {
     }
 }
 
-fn bind(
+pub(super) fn bind(
     ctx: &GpuContext,
     program: &Program,
     params: &::wgpu::Buffer,
@@ -373,7 +384,7 @@ pub fn run_probe(
     })
 }
 
-fn storage_uniform(ctx: &GpuContext, p: &Params) -> ::wgpu::Buffer {
+pub(super) fn storage_uniform(ctx: &GpuContext, p: &Params) -> ::wgpu::Buffer {
     ctx.device
         .create_buffer_init(&::wgpu::util::BufferInitDescriptor {
             label: Some("params"),

@@ -6,7 +6,7 @@ use crate::backend::{MlpShape, Policy};
 use crate::explore::{Explorer, Granularity, StrategyConfig};
 use std::collections::HashMap;
 
-/// `struct Params` of shaders/common.wgsl, field for field.
+/// `struct Params` of shaders/params.wgsl, field for field.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct Params {
@@ -43,6 +43,17 @@ pub struct Params {
     pub rows: u32,
     pub reset_counters: u32,
     pub t_base: u32,
+    /// LunarLander only (shaders/lunar_lander/): 1 for the continuous env, solver iterations,
+    /// wind, and the global index of the dispatch's first instance.
+    pub continuous: u32,
+    pub velocity_iterations: u32,
+    pub position_iterations: u32,
+    pub enable_wind: u32,
+    pub wind_power: f32,
+    pub turbulence_power: f32,
+    pub first: u32,
+    /// The lander kernel's operation (step, reset, counters).
+    pub op: u32,
     pub pad: [u32; 3],
     pub sizes: [[u32; 4]; 4],
 }
@@ -256,6 +267,7 @@ pub fn shader_source(max_w: u32, max_a: u32, fixed: Option<&MlpShape>) -> String
     let mut s = format!("const MAX_W: u32 = {max_w}u;\nconst MAX_A: u32 = {max_a}u;\n");
     s.push_str(&shared_constants());
     for part in [
+        include_str!("../../../shaders/params.wgsl"),
         include_str!("../../../shaders/common.wgsl"),
         include_str!("../../../shaders/rng.wgsl"),
         include_str!("../../../shaders/math.wgsl"),
@@ -269,6 +281,49 @@ pub fn shader_source(max_w: u32, max_a: u32, fixed: Option<&MlpShape>) -> String
         s.push('\n');
     }
     super::mlp_fixed::splice(&s, fixed)
+}
+
+/// SPIR-V opcodes: `OpDecorate`, the arithmetic whose results get `NoContraction`, and the
+/// instructions the annotation section must precede (types, constants, module variables).
+const OP_DECORATE: u32 = 71;
+const DECORATION_NO_CONTRACTION: u32 = 42;
+const OP_FADD: u32 = 129;
+const OP_FSUB: u32 = 131;
+const OP_FMUL: u32 = 133;
+const OP_FDIV: u32 = 136;
+const OP_VECTOR_TIMES_SCALAR: u32 = 142;
+
+/// Mark the result of every float add/sub/mul/div (`OpFAdd`, `OpFSub`, `OpFMul`, `OpFDiv`,
+/// `OpVectorTimesScalar`) `NoContraction`, inserting the decorations with the module's others.
+pub fn spirv_no_contraction(words: &mut Vec<u32>) {
+    const HEADER: usize = 5;
+    let mut ids = Vec::new();
+    // The first instruction after the annotation section: a type, constant or global.
+    let mut insert_at = None;
+    let mut i = HEADER;
+    while i < words.len() {
+        let count = (words[i] >> 16) as usize;
+        let op = words[i] & 0xFFFF;
+        if count == 0 {
+            break;
+        }
+        if insert_at.is_none() && (19..=59).contains(&op) {
+            insert_at = Some(i);
+        }
+        if matches!(
+            op,
+            OP_FADD | OP_FSUB | OP_FMUL | OP_FDIV | OP_VECTOR_TIMES_SCALAR
+        ) {
+            ids.push(words[i + 2]);
+        }
+        i += count;
+    }
+    let Some(at) = insert_at else { return };
+    let mut decorations = Vec::with_capacity(ids.len() * 3);
+    for id in ids {
+        decorations.extend_from_slice(&[(3 << 16) | OP_DECORATE, id, DECORATION_NO_CONTRACTION]);
+    }
+    words.splice(at..at, decorations);
 }
 
 /// A pipeline to build: its name, its entry point, and its `override` constants.
@@ -320,12 +375,93 @@ impl Program {
         entries: &[Pipeline],
         fixed: Option<&MlpShape>,
     ) -> Result<Program, DeviceError> {
+        Self::from_source(ctx, shader_source(max_w, max_a, fixed), entries)
+    }
+
+    /// Compile `source` (a whole program over the shared bindings of shaders/params.wgsl) and
+    /// build the pipelines of `entries`.
+    pub fn from_source(
+        ctx: &GpuContext,
+        source: String,
+        entries: &[Pipeline],
+    ) -> Result<Program, DeviceError> {
         let dev = &ctx.device;
         let scope = dev.push_error_scope(::wgpu::ErrorFilter::Validation);
         let module = dev.create_shader_module(::wgpu::ShaderModuleDescriptor {
             label: Some("vec-train shaders"),
-            source: ::wgpu::ShaderSource::Wgsl(shader_source(max_w, max_a, fixed).into()),
+            source: ::wgpu::ShaderSource::Wgsl(source.into()),
         });
+        Self::with_module(ctx, scope, module, entries)
+    }
+
+    /// [`Program::from_source`] with every floating-point add, subtract, multiply and divide
+    /// marked `NoContraction`, so the driver rounds each one as the Rust twin does instead of
+    /// fusing `a·b + c` (docs/design.md §L). Needs a Vulkan device opened with
+    /// `PASSTHROUGH_SHADERS` ([`GpuContext::exact_spirv`]); the WGSL is translated and validated
+    /// by naga here, as wgpu would.
+    pub fn from_source_exact(
+        ctx: &GpuContext,
+        source: String,
+        entries: &[Pipeline],
+    ) -> Result<Program, DeviceError> {
+        let err = |m: String| DeviceError::Gpu {
+            adapter: ctx.describe(),
+            message: m,
+        };
+        let module = naga::front::wgsl::parse_str(&source).map_err(|e| {
+            err(format!(
+                "parsing the shaders: {}",
+                e.emit_to_string(&source)
+            ))
+        })?;
+        let info = naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::FLOAT64,
+        )
+        .validate(&module)
+        .map_err(|e| {
+            err(format!(
+                "validating the shaders: {}",
+                e.emit_to_string(&source)
+            ))
+        })?;
+        let options = naga::back::spv::Options {
+            lang_version: (1, 3),
+            flags: naga::back::spv::WriterFlags::empty(),
+            ..Default::default()
+        };
+        let mut words = naga::back::spv::write_vec(&module, &info, &options, None)
+            .map_err(|e| err(format!("writing SPIR-V: {e}")))?;
+        spirv_no_contraction(&mut words);
+        let points: Vec<::wgpu::PassthroughShaderEntryPoint> = entries
+            .iter()
+            .map(|(_, entry, _)| ::wgpu::PassthroughShaderEntryPoint {
+                name: (*entry).into(),
+                workgroup_size: (super::WORKGROUP, 1, 1),
+            })
+            .collect();
+        let dev = &ctx.device;
+        let scope = dev.push_error_scope(::wgpu::ErrorFilter::Validation);
+        // SAFETY: the SPIR-V is naga's own translation of WGSL it has just validated, plus
+        // NoContraction decorations (which only forbid fusing).
+        let module = unsafe {
+            dev.create_shader_module_passthrough(::wgpu::ShaderModuleDescriptorPassthrough {
+                label: Some("vec-train shaders (exact)"),
+                entry_points: points.into(),
+                spirv: Some(words.into()),
+                ..Default::default()
+            })
+        };
+        Self::with_module(ctx, scope, module, entries)
+    }
+
+    fn with_module(
+        ctx: &GpuContext,
+        scope: ::wgpu::ErrorScopeGuard,
+        module: ::wgpu::ShaderModule,
+        entries: &[Pipeline],
+    ) -> Result<Program, DeviceError> {
+        let dev = &ctx.device;
         let layout = dev.create_bind_group_layout(&::wgpu::BindGroupLayoutDescriptor {
             label: Some("vec-train bindings"),
             entries: &[

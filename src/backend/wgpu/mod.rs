@@ -7,6 +7,8 @@
 pub mod device;
 pub mod gpu;
 pub mod layout;
+pub mod lunar;
+pub mod lunar_layout;
 pub mod mlp_fixed;
 pub mod probe;
 
@@ -81,6 +83,13 @@ impl WgpuBackend {
     pub fn new(ctx: GpuContext, config: &BackendConfig) -> anyhow::Result<Self> {
         if let Some(why) = super::select::wgpu_unsupported(config) {
             bail!("{why}");
+        }
+        if config.env != EnvId::Acrobot {
+            bail!(
+                "the Acrobot WGSL program runs Acrobot-v1 only, not {} (the landers have their \
+                 own: backend::wgpu::lunar)",
+                config.env
+            );
         }
         let n = config.num_envs;
         if n == 0 {

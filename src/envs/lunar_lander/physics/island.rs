@@ -15,10 +15,10 @@ use super::world::{Model, World, DT, HULL, NUM_BODIES, NUM_EDGES};
 /// Touching contacts solved per body; a body can straddle at most two terrain edges and the
 /// bottom edge.
 pub const SLOTS_PER_BODY: usize = 3;
-const NUM_SLOTS: usize = NUM_BODIES * SLOTS_PER_BODY;
-const CONTACT_BODY_ORDER: [usize; NUM_BODIES] = [2, HULL, 1];
-const JOINT_ORDER: [usize; 2] = [1, 0];
-const NO_EDGE: u8 = u8::MAX;
+pub const NUM_SLOTS: usize = NUM_BODIES * SLOTS_PER_BODY;
+pub const CONTACT_BODY_ORDER: [usize; NUM_BODIES] = [2, HULL, 1];
+pub const JOINT_ORDER: [usize; 2] = [1, 0];
+pub const NO_EDGE: u8 = u8::MAX;
 
 /// Solver iteration counts (Gymnasium: 6·30 velocity, 2·30 position).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -20,18 +20,18 @@ use super::shapes::{
 use super::world::{Model, World, DT, HULL, NUM_BODIES, NUM_EDGES};
 
 /// `b2TimeOfImpact`'s target core distance and tolerance.
-const TARGET: f32 = if LINEAR_SLOP > 2.0 * POLYGON_RADIUS - 3.0 * LINEAR_SLOP {
+pub const TARGET: f32 = if LINEAR_SLOP > 2.0 * POLYGON_RADIUS - 3.0 * LINEAR_SLOP {
     LINEAR_SLOP
 } else {
     2.0 * POLYGON_RADIUS - 3.0 * LINEAR_SLOP
 };
-const TOLERANCE: f32 = 0.25 * LINEAR_SLOP;
+pub const TOLERANCE: f32 = 0.25 * LINEAR_SLOP;
 /// Brackets searched along the sweep before bisecting.
-const SAMPLES: u32 = 32;
+pub const SAMPLES: u32 = 32;
 /// Position iterations of the TOI sub-step (Box2D: 20).
-const TOI_POSITION_ITERATIONS: u32 = 20;
+pub const TOI_POSITION_ITERATIONS: u32 = 20;
 /// Touching contacts of one body in a TOI island.
-const MAX_TOI_CONTACTS: usize = 3;
+pub const MAX_TOI_CONTACTS: usize = 3;
 
 /// `b2Sweep`: pose at `alpha0` (c0, a0) and at the end of the step (c, a).
 #[derive(Clone, Copy, Debug)]

@@ -1,0 +1,563 @@
+//! LunarLander-v3 and LunarLanderContinuous-v3 in WGSL (shaders/lunar_lander/): the Box2D-free
+//! solver, the env level and the act-and-step loop, one invocation per instance, the instances'
+//! worlds resident on the device between dispatches (design.md §B, §D).
+//!
+//! One instance's state is 3.6 kB, so at large N the instances are split over several state
+//! buffers ("chunks"), each within the adapter's largest storage binding, each with its own
+//! bind group and dispatch; `params.first` gives a chunk's first global instance index, so the
+//! RNG streams are those of the CPU backend whatever the split.
+
+use super::device::{DeviceError, GpuContext};
+use super::gpu::{bind, gpu_err, plain, read_with, storage, words};
+use super::layout::{Params, Pipeline, Program};
+use super::lunar_layout::{
+    lunar_rollout_offset, lunar_shader_source, meta, INST_WORDS, LUNAR_ROLLOUT_WORDS,
+};
+use super::WORKGROUP;
+use crate::backend::{Backend, BackendConfig, Policy, Rollout, StepStats};
+use crate::envs::lunar_lander::consts::{ACTION_DIM, OBS_DIM};
+use crate::envs::EnvId;
+use crate::rng::Philox;
+use anyhow::bail;
+
+/// Where the kernel's actions come from (the shader's `LUNAR_MODE`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LunarActions {
+    /// Uniform random actions from Philox, as the CPU backend's random policy draws them.
+    Random = 0,
+    /// Gymnasium's heuristic controller (`vec-train heuristic`).
+    Heuristic = 2,
+    /// Actions written by the host before each collect ([`WgpuLunar::set_actions`]; tests).
+    Host = 3,
+}
+
+/// One state buffer and its dispatch.
+struct Chunk {
+    first: usize,
+    n: usize,
+    params: ::wgpu::Buffer,
+    weights: ::wgpu::Buffer,
+    state: ::wgpu::Buffer,
+    aux: ::wgpu::Buffer,
+    rollout: ::wgpu::Buffer,
+    staging: ::wgpu::Buffer,
+    bind: ::wgpu::BindGroup,
+}
+
+/// N landers on the device.
+pub struct WgpuLunar {
+    ctx: GpuContext,
+    program: Program,
+    config: BackendConfig,
+    actions: LunarActions,
+    base: Params,
+    chunks: Vec<Chunk>,
+    rollout: Rollout,
+    landed: Vec<u32>,
+    /// Host actions for the next collect (`LunarActions::Host`), `[k × N]` or `[k × N × 2]`.
+    host_actions: Vec<u32>,
+}
+
+/// The three passes of one env step (shaders/lunar_lander/kernel.wgsl); what varies between
+/// dispatches (the operation, the action source, recording) is uniform, since on llvmpipe each
+/// pipeline of this program takes tens of seconds to compile.
+const SOLVE: &str = "lunar_solve";
+const TOI: &str = "lunar_toi";
+const FINISH: &str = "lunar_finish";
+/// `params.op` values (`LUNAR_OP_*` of the kernel).
+const OP_AGENT: u32 = 0;
+const OP_RESET: u32 = 1;
+const OP_INIT: u32 = 2;
+const OP_COUNTERS: u32 = 3;
+
+impl WgpuLunar {
+    /// Build and reset N landers of `config.env` on `ctx`.
+    pub fn new(
+        ctx: GpuContext,
+        config: &BackendConfig,
+        actions: LunarActions,
+    ) -> anyhow::Result<Self> {
+        let continuous = match config.env {
+            EnvId::LunarLander => false,
+            EnvId::LunarLanderContinuous => true,
+            other => bail!("the WGSL lander program runs LunarLander only, not {other}"),
+        };
+        if !ctx.features.contains(::wgpu::Features::SHADER_F64) {
+            bail!(
+                "{} has no 64-bit shader floats (SHADER_F64), which the WGSL LunarLander needs \
+                 (its env level computes in f64 as Gymnasium does); use --backend cpu",
+                ctx.describe()
+            );
+        }
+        if !matches!(config.policy, Policy::Random) {
+            bail!("the WGSL lander runs the random policy only so far; train with --backend cpu");
+        }
+        let n = config.num_envs;
+        if n == 0 {
+            bail!(crate::envs::EnvError::ZeroEnvs(0));
+        }
+        config.env_options.validate()?;
+        let lo = &config.env_options.lunar;
+        let rng = Philox::new(config.seed);
+        let base = Params {
+            key0: rng.key[0],
+            key1: rng.key[1],
+            n_actions: 4,
+            max_steps: config.env_options.time_limit(config.env),
+            continuous: continuous as u32,
+            velocity_iterations: lo.velocity_iterations,
+            position_iterations: lo.position_iterations,
+            enable_wind: lo.enable_wind as u32,
+            wind_power: lo.wind_power,
+            turbulence_power: lo.turbulence_power,
+            ..Params::default()
+        };
+        let base = Params {
+            mode: actions as u32,
+            ..base
+        };
+        let entries: Vec<Pipeline> = vec![
+            (SOLVE, SOLVE, vec![]),
+            (TOI, TOI, vec![]),
+            (FINISH, FINISH, vec![]),
+        ];
+        let program = if ctx.exact_spirv() {
+            Program::from_source_exact(&ctx, lunar_shader_source(), &entries)?
+        } else {
+            Program::from_source(&ctx, lunar_shader_source(), &entries)?
+        };
+        let mut me = Self {
+            ctx,
+            program,
+            config: config.clone(),
+            actions,
+            base,
+            chunks: Vec::new(),
+            rollout: Rollout {
+                n,
+                obs_dim: OBS_DIM,
+                action_dim: if continuous { ACTION_DIM } else { 0 },
+                ..Rollout::default()
+            },
+            landed: Vec::new(),
+            host_actions: Vec::new(),
+        };
+        me.build_chunks()?;
+        for c in 0..me.chunks.len() {
+            let p = me.chunk_params(c, OP_INIT, false, 0, 0);
+            me.dispatch(FINISH, c, &p)?;
+            let p = me.chunk_params(c, OP_RESET, false, 0, 0);
+            me.dispatch(SOLVE, c, &p)?;
+            me.dispatch(TOI, c, &p)?;
+            me.dispatch(FINISH, c, &p)?;
+        }
+        me.ctx.wait()?;
+        Ok(me)
+    }
+
+    /// The largest number of instances one state buffer may hold on this adapter.
+    pub fn instances_per_binding(limits: &::wgpu::Limits) -> usize {
+        let cap = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size);
+        (cap / (INST_WORDS as u64 * 4)) as usize
+    }
+
+    fn build_chunks(&mut self) -> anyhow::Result<()> {
+        let n = self.config.num_envs;
+        let limits = &self.ctx.limits;
+        let per_binding = Self::instances_per_binding(limits);
+        let per_dispatch =
+            limits.max_compute_workgroups_per_dimension as usize * WORKGROUP as usize;
+        let per = per_binding.min(per_dispatch);
+        if per == 0 {
+            bail!(
+                "{}: one lander's state ({} bytes) exceeds the largest storage binding ({} bytes)",
+                self.ctx.describe(),
+                INST_WORDS * 4,
+                limits.max_storage_buffer_binding_size
+            );
+        }
+        let mut first = 0;
+        while first < n {
+            let cn = per.min(n - first);
+            let bytes = vec![0u8; cn * INST_WORDS * 4];
+            let state = storage(
+                &self.ctx,
+                "lunar state",
+                &bytes,
+                ::wgpu::BufferUsages::COPY_SRC,
+            );
+            let params = plain(
+                &self.ctx,
+                "lunar params",
+                std::mem::size_of::<Params>() as u64,
+                ::wgpu::BufferUsages::UNIFORM | ::wgpu::BufferUsages::COPY_DST,
+            );
+            let weights = storage(&self.ctx, "weights", &[], ::wgpu::BufferUsages::empty());
+            let aux = storage(&self.ctx, "aux", &[], ::wgpu::BufferUsages::empty());
+            let rollout = plain(
+                &self.ctx,
+                "lunar rollout",
+                16,
+                ::wgpu::BufferUsages::STORAGE | ::wgpu::BufferUsages::COPY_SRC,
+            );
+            let staging = plain(
+                &self.ctx,
+                "lunar staging",
+                16,
+                ::wgpu::BufferUsages::MAP_READ | ::wgpu::BufferUsages::COPY_DST,
+            );
+            let bind = bind(
+                &self.ctx,
+                &self.program,
+                &params,
+                &weights,
+                &state,
+                &rollout,
+                &aux,
+            );
+            self.chunks.push(Chunk {
+                first,
+                n: cn,
+                params,
+                weights,
+                state,
+                aux,
+                rollout,
+                staging,
+                bind,
+            });
+            first += cn;
+        }
+        self.ctx.check()?;
+        Ok(())
+    }
+
+    fn rebind(&mut self, c: usize) {
+        let ch = &mut self.chunks[c];
+        ch.bind = bind(
+            &self.ctx,
+            &self.program,
+            &ch.params,
+            &ch.weights,
+            &ch.state,
+            &ch.rollout,
+            &ch.aux,
+        );
+    }
+
+    /// Grow chunk `c`'s rollout and staging buffers to `bytes`.
+    fn ensure_rollout(&mut self, c: usize, bytes: u64) {
+        let ch = &mut self.chunks[c];
+        let mut changed = false;
+        if ch.rollout.size() < bytes {
+            ch.rollout = plain(
+                &self.ctx,
+                "lunar rollout",
+                bytes,
+                ::wgpu::BufferUsages::STORAGE | ::wgpu::BufferUsages::COPY_SRC,
+            );
+            changed = true;
+        }
+        if ch.staging.size() < bytes {
+            ch.staging = plain(
+                &self.ctx,
+                "lunar staging",
+                bytes,
+                ::wgpu::BufferUsages::MAP_READ | ::wgpu::BufferUsages::COPY_DST,
+            );
+        }
+        if changed {
+            self.rebind(c);
+        }
+    }
+
+    fn chunk_params(&self, c: usize, op: u32, record: bool, rows: usize, t_base: usize) -> Params {
+        let ch = &self.chunks[c];
+        Params {
+            op,
+            n: ch.n as u32,
+            k: 1,
+            record: record as u32,
+            rows: rows as u32,
+            t_base: t_base as u32,
+            first: ch.first as u32,
+            ..self.base
+        }
+    }
+
+    fn dispatch(&mut self, name: &str, c: usize, p: &Params) -> Result<(), DeviceError> {
+        let ch = &self.chunks[c];
+        let pipeline = self
+            .program
+            .pipeline(name)
+            .ok_or_else(|| gpu_err(&self.ctx, format!("{name} pipeline missing")))?;
+        self.ctx
+            .queue
+            .write_buffer(&ch.params, 0, bytemuck::bytes_of(p));
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&::wgpu::CommandEncoderDescriptor { label: Some(name) });
+        {
+            let mut pass = enc.begin_compute_pass(&::wgpu::ComputePassDescriptor {
+                label: Some(name),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &ch.bind, &[]);
+            pass.dispatch_workgroups((ch.n as u32).div_ceil(WORKGROUP), 1, 1);
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        self.ctx.check()
+    }
+
+    /// One env step of chunk `c`: the agent step's three passes, then the three passes of the hidden
+    /// reset step of the instances whose episode ended (kernel.wgsl).
+    fn step(
+        &mut self,
+        c: usize,
+        record: bool,
+        rows: usize,
+        t: usize,
+        reset_counters: bool,
+    ) -> Result<(), DeviceError> {
+        let mut p = self.chunk_params(c, OP_AGENT, record, rows, t);
+        p.reset_counters = reset_counters as u32;
+        self.dispatch(SOLVE, c, &p)?;
+        self.dispatch(TOI, c, &p)?;
+        self.dispatch(FINISH, c, &p)?;
+        let p = self.chunk_params(c, OP_RESET, false, 0, 0);
+        self.dispatch(SOLVE, c, &p)?;
+        self.dispatch(TOI, c, &p)?;
+        self.dispatch(FINISH, c, &p)
+    }
+
+    /// Rows of one chunk that fit its rollout binding: steps per readback.
+    fn steps_per_read(&self, k: usize) -> usize {
+        let limits = &self.ctx.limits;
+        let cap = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size);
+        let largest = self.chunks.iter().map(|c| c.n).max().unwrap_or(1) as u64;
+        let rows = (cap / (LUNAR_ROLLOUT_WORDS as u64 * 4)).min(u32::MAX as u64 / 32);
+        ((rows / largest).max(1) as usize).min(k)
+    }
+
+    /// The actions of the next collect of `k` steps (`LunarActions::Host`): `[k × N]` discrete
+    /// actions, or `[k × N × 2]` continuous ones as f32 bits.
+    pub fn set_actions(&mut self, actions: &[u32]) {
+        self.host_actions = actions.to_vec();
+    }
+
+    /// 1 where row `t·N + i`'s episode ended by landing (valid on done rows of the last collect).
+    pub fn landed(&self) -> &[u32] {
+        &self.landed
+    }
+
+    /// The adapter this runs on.
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    fn upload_host_actions(&mut self, k: usize, t0: usize, kc: usize) -> anyhow::Result<()> {
+        let n = self.config.num_envs;
+        let width = if self.rollout.action_dim > 0 {
+            ACTION_DIM
+        } else {
+            1
+        };
+        if self.host_actions.len() != k * n * width {
+            bail!(
+                "host actions: expected {} words for {k} steps of {n} instances, got {}",
+                k * n * width,
+                self.host_actions.len()
+            );
+        }
+        for c in 0..self.chunks.len() {
+            let (first, cn) = (self.chunks[c].first, self.chunks[c].n);
+            let mut words = Vec::with_capacity(kc * cn * width);
+            for t in t0..t0 + kc {
+                let row = (t * n + first) * width;
+                words.extend_from_slice(&self.host_actions[row..row + cn * width]);
+            }
+            self.chunks[c].aux = storage(
+                &self.ctx,
+                "aux",
+                bytemuck::cast_slice(&words),
+                ::wgpu::BufferUsages::empty(),
+            );
+            self.rebind(c);
+        }
+        Ok(())
+    }
+
+    /// Copy chunk `c`'s `kc` steps of rows (its local layout `t·cn + li`) into rows
+    /// `(t0 + t)·N + first + li` of the rollout.
+    fn read_chunk(&mut self, c: usize, t0: usize, kc: usize) -> Result<(), DeviceError> {
+        let n = self.config.num_envs;
+        let (first, cn) = (self.chunks[c].first, self.chunks[c].n);
+        let rows = kc * cn;
+        let bytes = (rows * LUNAR_ROLLOUT_WORDS * 4) as u64;
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
+                label: Some("lunar readback"),
+            });
+        let ch = &self.chunks[c];
+        enc.copy_buffer_to_buffer(&ch.rollout, 0, &ch.staging, 0, bytes);
+        let r = &mut self.rollout;
+        let landed = &mut self.landed;
+        read_with(&self.ctx, enc, &ch.staging, bytes, |b| {
+            let w: Vec<u32> = words(b);
+            let at = |f: &str| lunar_rollout_offset(f) * rows;
+            for t in 0..kc {
+                for li in 0..cn {
+                    let src = t * cn + li;
+                    let dst = (t0 + t) * n + first + li;
+                    for d in 0..OBS_DIM {
+                        r.obs[dst * OBS_DIM + d] = f32::from_bits(w[at("OBS") + src * OBS_DIM + d]);
+                        r.next_obs[dst * OBS_DIM + d] =
+                            f32::from_bits(w[at("NEXT_OBS") + src * OBS_DIM + d]);
+                    }
+                    if r.action_dim > 0 {
+                        for d in 0..ACTION_DIM {
+                            r.actions_f32[dst * ACTION_DIM + d] =
+                                f32::from_bits(w[at("ACTION_F32") + src * ACTION_DIM + d]);
+                        }
+                    } else {
+                        r.actions[dst] = w[at("ACTION") + src];
+                    }
+                    r.rewards[dst] = f32::from_bits(w[at("REWARD") + src]);
+                    r.terminated[dst] = w[at("TERMINATED") + src];
+                    r.truncated[dst] = w[at("TRUNCATED") + src];
+                    r.episode_return[dst] = f32::from_bits(w[at("EP_RETURN") + src]);
+                    r.episode_length[dst] = w[at("EP_LENGTH") + src];
+                    r.epsilon[dst] = f32::from_bits(w[at("EPSILON") + src]);
+                    landed[dst] = w[at("LANDED") + src];
+                }
+            }
+        })
+    }
+
+    /// Every instance's state words (`LunarInst`, [`INST_WORDS`] each), in instance order.
+    pub fn read_state_words(&mut self) -> Result<Vec<u32>, DeviceError> {
+        let mut out = Vec::with_capacity(self.config.num_envs * INST_WORDS);
+        for c in 0..self.chunks.len() {
+            let bytes = (self.chunks[c].n * INST_WORDS * 4) as u64;
+            self.ensure_rollout(c, bytes);
+            let ch = &self.chunks[c];
+            let mut enc =
+                self.ctx
+                    .device
+                    .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
+                        label: Some("lunar state"),
+                    });
+            enc.copy_buffer_to_buffer(&ch.state, 0, &ch.staging, 0, bytes);
+            out.extend(read_with(&self.ctx, enc, &ch.staging, bytes, words::<u32>)?);
+        }
+        Ok(out)
+    }
+
+    /// The per-instance episode counters since the last `run_steps` started: (count, summed
+    /// lengths, summed returns), gathered on the device into a small buffer.
+    fn read_counters(&mut self) -> anyhow::Result<StepStats> {
+        let mut out = StepStats::default();
+        for c in 0..self.chunks.len() {
+            let cn = self.chunks[c].n;
+            let bytes = (cn * 4 * 4) as u64;
+            self.ensure_rollout(c, bytes);
+            let p = self.chunk_params(c, OP_COUNTERS, false, 0, 0);
+            self.dispatch(FINISH, c, &p)?;
+            let ch = &self.chunks[c];
+            let mut enc =
+                self.ctx
+                    .device
+                    .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
+                        label: Some("lunar counters"),
+                    });
+            enc.copy_buffer_to_buffer(&ch.rollout, 0, &ch.staging, 0, bytes);
+            let w = read_with(&self.ctx, enc, &ch.staging, bytes, words::<u32>)?;
+            for li in 0..cn {
+                out.episodes += w[li * 4] as u64;
+                out.length_sum += w[li * 4 + 1] as u64;
+                out.return_sum += f32::from_bits(w[li * 4 + 2]) as f64;
+            }
+        }
+        Ok(out)
+    }
+}
+
+impl Backend for WgpuLunar {
+    fn name(&self) -> &'static str {
+        "wgpu"
+    }
+    fn adapter(&self) -> String {
+        self.ctx.describe()
+    }
+    fn env_id(&self) -> EnvId {
+        self.config.env
+    }
+    fn num_envs(&self) -> usize {
+        self.config.num_envs
+    }
+    fn set_weights(&mut self, _flat: &[f32]) -> anyhow::Result<()> {
+        bail!("set_weights: the WGSL lander runs the random policy, which has no network")
+    }
+    fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
+        if k == 0 {
+            bail!("steps per collect must be at least 1");
+        }
+        let n = self.config.num_envs;
+        self.rollout.k = k;
+        self.rollout.resize(k * n);
+        self.landed.resize(k * n, 0);
+        let per_read = self.steps_per_read(k);
+        let mut t0 = 0;
+        while t0 < k {
+            let kc = per_read.min(k - t0);
+            if self.actions == LunarActions::Host {
+                self.upload_host_actions(k, t0, kc)?;
+            }
+            for c in 0..self.chunks.len() {
+                let rows = kc * self.chunks[c].n;
+                self.ensure_rollout(c, (rows * LUNAR_ROLLOUT_WORDS * 4) as u64);
+                for t in 0..kc {
+                    self.step(c, true, rows, t, false)?;
+                }
+            }
+            for c in 0..self.chunks.len() {
+                self.read_chunk(c, t0, kc)?;
+            }
+            t0 += kc;
+        }
+        Ok(&self.rollout)
+    }
+    fn run_steps(&mut self, k: usize) -> anyhow::Result<StepStats> {
+        if k == 0 {
+            bail!("steps per run must be at least 1");
+        }
+        if self.actions == LunarActions::Host {
+            bail!("run_steps needs kernel-drawn actions (random or heuristic)");
+        }
+        for c in 0..self.chunks.len() {
+            for t in 0..k {
+                self.step(c, false, 0, 0, t == 0)?;
+            }
+        }
+        let mut out = self.read_counters()?;
+        out.steps = (k * self.config.num_envs) as u64;
+        Ok(out)
+    }
+    fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
+        Ok((1.0, 0.0))
+    }
+}
+
+/// The observation and gstep of instance `i` in `state` words (tests).
+pub fn inst_obs(state: &[u32], i: usize) -> [f32; OBS_DIM] {
+    let base = i * INST_WORDS + meta::OBS;
+    std::array::from_fn(|d| f32::from_bits(state[base + d]))
+}

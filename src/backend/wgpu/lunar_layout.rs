@@ -1,0 +1,322 @@
+//! The lander program's host side of the shader layout (shaders/lunar_lander/): the constants the
+//! WGSL solver shares with the Rust one (generated here from the Rust definitions, so the two
+//! backends use the same f32 and f64 values), the rollout fields, and the word layout of one
+//! instance's state (`LunarInst` of shaders/lunar_lander/common.wgsl).
+
+use crate::envs::lunar_lander::consts as c;
+use crate::envs::lunar_lander::physics::{island, shapes, toi, world, Model};
+
+/// Rollout fields of the lander program in buffer order, with their widths in words; the kernel
+/// gets their `LRO_*` offsets (in rows) from this table.
+pub const LUNAR_ROLLOUT_FIELDS: [(&str, usize); 11] = [
+    ("OBS", c::OBS_DIM),
+    ("NEXT_OBS", c::OBS_DIM),
+    ("ACTION", 1),
+    ("ACTION_F32", c::ACTION_DIM),
+    ("REWARD", 1),
+    ("TERMINATED", 1),
+    ("TRUNCATED", 1),
+    ("EP_RETURN", 1),
+    ("EP_LENGTH", 1),
+    ("EPSILON", 1),
+    ("LANDED", 1),
+];
+
+/// Words per lander rollout row.
+pub const LUNAR_ROLLOUT_WORDS: usize = {
+    let mut n = 0;
+    let mut i = 0;
+    while i < LUNAR_ROLLOUT_FIELDS.len() {
+        n += LUNAR_ROLLOUT_FIELDS[i].1;
+        i += 1;
+    }
+    n
+};
+
+/// Offset (in rows) of lander rollout field `name`.
+pub fn lunar_rollout_offset(name: &str) -> usize {
+    let mut off = 0;
+    for (f, w) in LUNAR_ROLLOUT_FIELDS {
+        if f == name {
+            return off;
+        }
+        off += w;
+    }
+    panic!("no lander rollout field {name}")
+}
+
+/// Words of the WGSL `World` (shaders/lunar_lander/physics/world.wgsl): bodies 3 × 14, joints
+/// 2 × 6, contacts 33 × 22, terrain 100, then force, torque, inv_dt0, awake, steps, game_over,
+/// ground_contact and a pad.
+pub const WORLD_WORDS: usize = 3 * 14 + 2 * 6 + 33 * 22 + 100 + 10;
+/// Words of `LunarMeta` (shaders/lunar_lander/common.wgsl).
+pub const META_WORDS: usize = 8 + 8 + 2 + 14;
+/// Words of one `LunarInst`.
+pub const INST_WORDS: usize = WORLD_WORDS + META_WORDS;
+
+/// Word offsets of `LunarMeta`'s fields within a `LunarInst`.
+pub mod meta {
+    use super::WORLD_WORDS;
+    pub const PREV_SHAPING: usize = WORLD_WORDS;
+    pub const EP_RETURN: usize = WORLD_WORDS + 2;
+    pub const OBS: usize = WORLD_WORDS + 8;
+    pub const PHASE: usize = WORLD_WORDS + 19;
+    pub const GSTEP: usize = WORLD_WORDS + 23;
+    pub const EP_STEP: usize = WORLD_WORDS + 24;
+    pub const EPS: usize = WORLD_WORDS + 27;
+    pub const DONE_COUNT: usize = WORLD_WORDS + 28;
+    pub const LANDED: usize = WORLD_WORDS + 31;
+}
+
+fn f32_lit(x: f32) -> String {
+    // Debug prints the shortest decimal that reads back as the same f32.
+    format!("{x:?}f")
+}
+
+fn f64_lit(x: f64) -> String {
+    format!("{x:?}lf")
+}
+
+fn vec2_lit(v: [f32; 2]) -> String {
+    format!("vec2<f32>({}, {})", f32_lit(v[0]), f32_lit(v[1]))
+}
+
+fn vec2_array(vs: &[[f32; 2]]) -> String {
+    let items: Vec<String> = vs.iter().map(|v| vec2_lit(*v)).collect();
+    format!("array<vec2<f32>, {}>({})", vs.len(), items.join(", "))
+}
+
+fn f32_array(xs: &[f32]) -> String {
+    let items: Vec<String> = xs.iter().map(|x| f32_lit(*x)).collect();
+    format!("array<f32, {}>({})", xs.len(), items.join(", "))
+}
+
+/// WGSL `const` declarations of every value the lander shaders share with the Rust solver and
+/// env: Box2D's settings (shapes.rs), the scene's sizes and orders (world.rs, island.rs, toi.rs),
+/// the shapes and mass data and joints of [`Model::new`], and Gymnasium's constants (consts.rs).
+pub fn lunar_constants() -> String {
+    let mut s = String::new();
+    let mut f32c =
+        |name: &str, v: f32| s.push_str(&format!("const {name}: f32 = {};\n", f32_lit(v)));
+    f32c("F32_EPSILON", f32::EPSILON);
+    f32c("F32_MAX", f32::MAX);
+    f32c("LINEAR_SLOP", shapes::LINEAR_SLOP);
+    f32c("POLYGON_RADIUS", shapes::POLYGON_RADIUS);
+    f32c("ANGULAR_SLOP", shapes::ANGULAR_SLOP);
+    f32c("MAX_LINEAR_CORRECTION", shapes::MAX_LINEAR_CORRECTION);
+    f32c("MAX_ANGULAR_CORRECTION", shapes::MAX_ANGULAR_CORRECTION);
+    f32c("MAX_TRANSLATION", shapes::MAX_TRANSLATION);
+    f32c("MAX_ROTATION", shapes::MAX_ROTATION);
+    f32c("BAUMGARTE", shapes::BAUMGARTE);
+    f32c("TOI_BAUMGARTE", shapes::TOI_BAUMGARTE);
+    f32c("TIME_TO_SLEEP", shapes::TIME_TO_SLEEP);
+    f32c("LINEAR_SLEEP_TOLERANCE", shapes::LINEAR_SLEEP_TOLERANCE);
+    f32c("ANGULAR_SLEEP_TOLERANCE", shapes::ANGULAR_SLEEP_TOLERANCE);
+    f32c("AABB_EXTENSION", shapes::AABB_EXTENSION);
+    f32c("AABB_MULTIPLIER", shapes::AABB_MULTIPLIER);
+    f32c("DT", world::DT);
+    f32c("GRAVITY", c::GRAVITY);
+    f32c("TOI_TARGET", toi::TARGET);
+    f32c("TOI_TOLERANCE", toi::TOLERANCE);
+    // `W as f32` (naga does not fold an f64 constant into f32).
+    f32c("LUNAR_W_F32", c::W as f32);
+    let mut u32c = |name: &str, v: usize| s.push_str(&format!("const {name}: u32 = {v}u;\n"));
+    u32c("MAX_SUB_STEPS", shapes::MAX_SUB_STEPS as usize);
+    u32c("HULL", world::HULL);
+    u32c("NUM_BODIES", world::NUM_BODIES);
+    u32c("NUM_EDGES", world::NUM_EDGES);
+    u32c("SLOTS_PER_BODY", island::SLOTS_PER_BODY);
+    u32c("NUM_SLOTS", island::NUM_SLOTS);
+    u32c("NO_EDGE", island::NO_EDGE as usize);
+    u32c("TOI_SAMPLES", toi::SAMPLES as usize);
+    u32c(
+        "TOI_POSITION_ITERATIONS",
+        toi::TOI_POSITION_ITERATIONS as usize,
+    );
+    u32c("MAX_TOI_CONTACTS", toi::MAX_TOI_CONTACTS);
+    u32c("CHUNKS", c::CHUNKS);
+    let order = |xs: &[usize]| {
+        let items: Vec<String> = xs.iter().map(|x| format!("{x}u")).collect();
+        format!("array<u32, {}>({})", xs.len(), items.join(", "))
+    };
+    s.push_str(&format!(
+        "const CONTACT_BODY_ORDER = {};\n",
+        order(&island::CONTACT_BODY_ORDER)
+    ));
+    s.push_str(&format!(
+        "const JOINT_ORDER = {};\n",
+        order(&island::JOINT_ORDER)
+    ));
+    for (name, v) in [
+        ("LUNAR_W", c::W),
+        ("LUNAR_H", c::H),
+        ("FPS", c::FPS),
+        ("SCALE", c::SCALE),
+        ("HELIPAD_Y", c::HELIPAD_Y),
+        ("LEG_DOWN", c::LEG_DOWN),
+        ("MAIN_ENGINE_Y_LOCATION", c::MAIN_ENGINE_Y_LOCATION),
+        ("MAIN_ENGINE_POWER", c::MAIN_ENGINE_POWER),
+        ("SIDE_ENGINE_POWER", c::SIDE_ENGINE_POWER),
+        ("SIDE_ENGINE_AWAY", c::SIDE_ENGINE_AWAY),
+        ("SIDE_ENGINE_HEIGHT", c::SIDE_ENGINE_HEIGHT),
+        ("INITIAL_RANDOM", c::INITIAL_RANDOM),
+        ("PI_F64", std::f64::consts::PI),
+    ] {
+        s.push_str(&format!("const {name}: f64 = {};\n", f64_lit(v)));
+    }
+    let model = Model::new();
+    let sh = &model.shapes;
+    s.push_str(&format!(
+        "const HULL_VERTICES = {};\n",
+        vec2_array(&sh.hull.vertices)
+    ));
+    s.push_str(&format!(
+        "const HULL_NORMALS = {};\n",
+        vec2_array(&sh.hull.normals)
+    ));
+    s.push_str(&format!(
+        "const HULL_CENTROID: vec2<f32> = {};\n",
+        vec2_lit(sh.hull.centroid)
+    ));
+    s.push_str(&format!(
+        "const LEG_VERTICES = {};\n",
+        vec2_array(&sh.leg.vertices)
+    ));
+    s.push_str(&format!(
+        "const LEG_NORMALS = {};\n",
+        vec2_array(&sh.leg.normals)
+    ));
+    s.push_str(&format!(
+        "const LEG_CENTROID: vec2<f32> = {};\n",
+        vec2_lit(sh.leg.centroid)
+    ));
+    let per_body = |f: &dyn Fn(usize) -> f32| f32_array(&[f(0), f(1), f(2)]);
+    s.push_str(&format!(
+        "const MASS_INV_MASS = {};\n",
+        per_body(&|b| sh.mass[b].inv_mass)
+    ));
+    s.push_str(&format!(
+        "const MASS_INV_INERTIA = {};\n",
+        per_body(&|b| sh.mass[b].inv_inertia)
+    ));
+    let centers: Vec<[f32; 2]> = sh.mass.iter().map(|m| m.local_center).collect();
+    s.push_str(&format!(
+        "const MASS_LOCAL_CENTER = {};\n",
+        vec2_array(&centers)
+    ));
+    s.push_str(&format!(
+        "const MAX_RADIUS = {};\n",
+        f32_array(&sh.max_radius)
+    ));
+    s.push_str(&format!(
+        "const BODY_FRICTION = {};\n",
+        f32_array(&model.body_friction)
+    ));
+    let joints: Vec<String> = model
+        .joints
+        .iter()
+        .map(|j| {
+            format!(
+                "JointDef({}, {}, {})",
+                vec2_lit(j.anchor_a),
+                vec2_lit(j.anchor_b),
+                [
+                    j.reference_angle,
+                    j.lower,
+                    j.upper,
+                    j.motor_speed,
+                    j.max_motor_impulse,
+                    j.m_a,
+                    j.i_a,
+                    j.m_b,
+                    j.i_b
+                ]
+                .map(f32_lit)
+                .join(", ")
+            )
+        })
+        .collect();
+    s.push_str(&format!(
+        "const JOINT_DEFS = array<JointDef, 2>({});\n",
+        joints.join(", ")
+    ));
+    for (f, _) in LUNAR_ROLLOUT_FIELDS {
+        s.push_str(&format!(
+            "const LRO_{f}: u32 = {}u;\n",
+            lunar_rollout_offset(f)
+        ));
+    }
+    s
+}
+
+/// The lander program: the shared constants, these, then the WGSL files in dependency order.
+pub fn lunar_shader_source() -> String {
+    let mut s = super::layout::shared_constants();
+    s.push_str(&lunar_constants());
+    for part in [
+        include_str!("../../../shaders/params.wgsl"),
+        include_str!("../../../shaders/rng.wgsl"),
+        include_str!("../../../shaders/math.wgsl"),
+        include_str!("../../../shaders/lunar_lander/math64.wgsl"),
+        include_str!("../../../shaders/lunar_lander/physics/b2.wgsl"),
+        include_str!("../../../shaders/lunar_lander/physics/shapes.wgsl"),
+        include_str!("../../../shaders/lunar_lander/physics/collide.wgsl"),
+        include_str!("../../../shaders/lunar_lander/physics/contact_solver.wgsl"),
+        include_str!("../../../shaders/lunar_lander/physics/joint.wgsl"),
+        include_str!("../../../shaders/lunar_lander/physics/world.wgsl"),
+        include_str!("../../../shaders/lunar_lander/physics/island.wgsl"),
+        include_str!("../../../shaders/lunar_lander/physics/toi.wgsl"),
+        include_str!("../../../shaders/lunar_lander/physics/mod.wgsl"),
+        include_str!("../../../shaders/lunar_lander/terrain.wgsl"),
+        include_str!("../../../shaders/lunar_lander/common.wgsl"),
+        include_str!("../../../shaders/lunar_lander/lander.wgsl"),
+        include_str!("../../../shaders/lunar_lander/env.wgsl"),
+        include_str!("../../../shaders/lunar_lander/heuristic.wgsl"),
+        include_str!("../../../shaders/lunar_lander/kernel.wgsl"),
+    ] {
+        s.push_str(part);
+        s.push('\n');
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn generated_constants_read_back_as_the_rust_values() {
+        let s = lunar_constants();
+        let line = |name: &str| {
+            s.lines()
+                .find(|l| l.starts_with(&format!("const {name}:")))
+                .unwrap_or_else(|| panic!("{name} missing in\n{s}"))
+                .to_string()
+        };
+        let value = |name: &str| -> String {
+            let l = line(name);
+            l.split('=')
+                .nth(1)
+                .unwrap()
+                .trim()
+                .trim_end_matches(';')
+                .to_string()
+        };
+        let f = value("ANGULAR_SLOP");
+        assert_eq!(
+            f.trim_end_matches('f').parse::<f32>().unwrap(),
+            shapes::ANGULAR_SLOP
+        );
+        let h = value("HELIPAD_Y");
+        assert_eq!(
+            h.trim_end_matches("lf").parse::<f64>().unwrap(),
+            c::HELIPAD_Y
+        );
+        assert!(
+            s.contains("const JOINT_DEFS = array<JointDef, 2>(JointDef("),
+            "{s}"
+        );
+        assert_eq!(value("LRO_NEXT_OBS"), "8u");
+        assert_eq!(LUNAR_ROLLOUT_WORDS, 26);
+    }
+}
