@@ -3,26 +3,15 @@
 //! MLP + RBE-Softmax decisions and ε agree except for rare f32 ties. Skips without an adapter
 //! unless VEC_TRAIN_REQUIRE_GPU=1.
 
+mod common;
+
+use common::gpu;
 use vec_train::backend::cpu::CpuBackend;
 use vec_train::backend::mlp::init_weights;
-use vec_train::backend::wgpu::device::GpuContext;
 use vec_train::backend::wgpu::WgpuBackend;
 use vec_train::backend::{Backend, BackendConfig, MlpShape, Policy, Rollout, StepStats};
 use vec_train::envs::{EnvId, EnvOptions};
 use vec_train::explore::{RbeParams, StrategyConfig, VdbeParams};
-
-fn gpu() -> Option<GpuContext> {
-    match GpuContext::open() {
-        Ok(c) => Some(c),
-        Err(e) => {
-            if std::env::var("VEC_TRAIN_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("VEC_TRAIN_REQUIRE_GPU=1 but no GPU device: {e}");
-            }
-            eprintln!("skipping: {e}");
-            None
-        }
-    }
-}
 
 fn config(n: usize, policy: Policy) -> BackendConfig {
     BackendConfig {

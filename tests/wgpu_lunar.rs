@@ -36,16 +36,7 @@ fn context() -> Option<GpuContext> {
             std::env::set_var("GALLIVM_PERF", "nopt");
         }
     });
-    match GpuContext::open() {
-        Ok(c) => Some(c),
-        Err(e) => {
-            if std::env::var("VEC_TRAIN_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("VEC_TRAIN_REQUIRE_GPU=1 but no GPU device: {e}");
-            }
-            eprintln!("skipping: {e}");
-            None
-        }
-    }
+    common::gpu()
 }
 
 fn config(env: EnvId, n: usize, seed: u64) -> BackendConfig {

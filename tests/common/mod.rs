@@ -56,3 +56,18 @@ pub fn tmp_dir(prefix: &str, tag: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// The wgpu device, or `None` with the reason printed; with VEC_TRAIN_REQUIRE_GPU=1 (CI) a
+/// missing adapter fails the test instead.
+pub fn gpu() -> Option<vec_train::backend::wgpu::device::GpuContext> {
+    match vec_train::backend::wgpu::device::GpuContext::open() {
+        Ok(c) => Some(c),
+        Err(e) => {
+            if std::env::var("VEC_TRAIN_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("VEC_TRAIN_REQUIRE_GPU=1 but no GPU device: {e}");
+            }
+            eprintln!("skipping: {e}");
+            None
+        }
+    }
+}

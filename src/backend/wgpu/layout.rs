@@ -93,27 +93,35 @@ pub const ROLLOUT_FIELDS: [(&str, usize); 9] = [
     ("EPSILON", 1),
 ];
 
-/// Words per rollout row.
-pub const ROLLOUT_WORDS: usize = {
+/// Words per row of a rollout laid out as `fields` (name, width in words).
+pub const fn fields_words(fields: &[(&str, usize)]) -> usize {
     let mut n = 0;
     let mut i = 0;
-    while i < ROLLOUT_FIELDS.len() {
-        n += ROLLOUT_FIELDS[i].1;
+    while i < fields.len() {
+        n += fields[i].1;
         i += 1;
     }
     n
-};
+}
 
-/// Offset (in rows) of rollout field `name`.
-pub fn rollout_offset(name: &str) -> usize {
+/// Offset (in rows) of field `name` in a rollout laid out as `fields`.
+pub fn field_offset(fields: &[(&str, usize)], name: &str) -> usize {
     let mut off = 0;
-    for (f, w) in ROLLOUT_FIELDS {
+    for &(f, w) in fields {
         if f == name {
             return off;
         }
         off += w;
     }
     unreachable!("no rollout field {name}")
+}
+
+/// Words per rollout row.
+pub const ROLLOUT_WORDS: usize = fields_words(&ROLLOUT_FIELDS);
+
+/// Offset (in rows) of rollout field `name`.
+pub fn rollout_offset(name: &str) -> usize {
+    field_offset(&ROLLOUT_FIELDS, name)
 }
 
 /// The shader's strategy codes (`params.strategy`, the `STRATEGY` override).

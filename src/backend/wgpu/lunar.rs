@@ -11,7 +11,7 @@ use super::device::{DeviceError, GpuContext};
 use super::gpu::{bind, gpu_err, plain, read_with, storage, words};
 use super::layout::{Params, Pipeline, Program};
 use super::lunar_layout::{
-    lunar_rollout_offset, lunar_shader_source, meta, INST_WORDS, LUNAR_ROLLOUT_WORDS,
+    lunar_rollout_offset, lunar_shader_source, INST_WORDS, LUNAR_ROLLOUT_WORDS,
 };
 use super::WORKGROUP;
 use crate::backend::{Backend, BackendConfig, Policy, Rollout, StepStats};
@@ -412,53 +412,44 @@ impl WgpuLunar {
         let landed = &mut self.landed;
         read_with(&self.ctx, enc, &ch.staging, bytes, |b| {
             let w: Vec<u32> = words(b);
+            // Field offsets in words, once per readback (not per row).
             let at = |f: &str| lunar_rollout_offset(f) * rows;
+            let (obs, next_obs, act, act_f32) =
+                (at("OBS"), at("NEXT_OBS"), at("ACTION"), at("ACTION_F32"));
+            let (rew, term, trunc) = (at("REWARD"), at("TERMINATED"), at("TRUNCATED"));
+            let (ret, len, eps, land) = (
+                at("EP_RETURN"),
+                at("EP_LENGTH"),
+                at("EPSILON"),
+                at("LANDED"),
+            );
             for t in 0..kc {
                 for li in 0..cn {
                     let src = t * cn + li;
                     let dst = (t0 + t) * n + first + li;
                     for d in 0..OBS_DIM {
-                        r.obs[dst * OBS_DIM + d] = f32::from_bits(w[at("OBS") + src * OBS_DIM + d]);
+                        r.obs[dst * OBS_DIM + d] = f32::from_bits(w[obs + src * OBS_DIM + d]);
                         r.next_obs[dst * OBS_DIM + d] =
-                            f32::from_bits(w[at("NEXT_OBS") + src * OBS_DIM + d]);
+                            f32::from_bits(w[next_obs + src * OBS_DIM + d]);
                     }
                     if r.action_dim > 0 {
                         for d in 0..ACTION_DIM {
                             r.actions_f32[dst * ACTION_DIM + d] =
-                                f32::from_bits(w[at("ACTION_F32") + src * ACTION_DIM + d]);
+                                f32::from_bits(w[act_f32 + src * ACTION_DIM + d]);
                         }
                     } else {
-                        r.actions[dst] = w[at("ACTION") + src];
+                        r.actions[dst] = w[act + src];
                     }
-                    r.rewards[dst] = f32::from_bits(w[at("REWARD") + src]);
-                    r.terminated[dst] = w[at("TERMINATED") + src];
-                    r.truncated[dst] = w[at("TRUNCATED") + src];
-                    r.episode_return[dst] = f32::from_bits(w[at("EP_RETURN") + src]);
-                    r.episode_length[dst] = w[at("EP_LENGTH") + src];
-                    r.epsilon[dst] = f32::from_bits(w[at("EPSILON") + src]);
-                    landed[dst] = w[at("LANDED") + src];
+                    r.rewards[dst] = f32::from_bits(w[rew + src]);
+                    r.terminated[dst] = w[term + src];
+                    r.truncated[dst] = w[trunc + src];
+                    r.episode_return[dst] = f32::from_bits(w[ret + src]);
+                    r.episode_length[dst] = w[len + src];
+                    r.epsilon[dst] = f32::from_bits(w[eps + src]);
+                    landed[dst] = w[land + src];
                 }
             }
         })
-    }
-
-    /// Every instance's state words (`LunarInst`, [`INST_WORDS`] each), in instance order.
-    pub fn read_state_words(&mut self) -> Result<Vec<u32>, DeviceError> {
-        let mut out = Vec::with_capacity(self.config.num_envs * INST_WORDS);
-        for c in 0..self.chunks.len() {
-            let bytes = (self.chunks[c].n * INST_WORDS * 4) as u64;
-            self.ensure_rollout(c, bytes);
-            let ch = &self.chunks[c];
-            let mut enc =
-                self.ctx
-                    .device
-                    .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
-                        label: Some("lunar state"),
-                    });
-            enc.copy_buffer_to_buffer(&ch.state, 0, &ch.staging, 0, bytes);
-            out.extend(read_with(&self.ctx, enc, &ch.staging, bytes, words::<u32>)?);
-        }
-        Ok(out)
     }
 
     /// The per-instance episode counters since the last `run_steps` started: (count, summed
@@ -554,10 +545,4 @@ impl Backend for WgpuLunar {
     fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
         Ok((1.0, 0.0))
     }
-}
-
-/// The observation and gstep of instance `i` in `state` words (tests).
-pub fn inst_obs(state: &[u32], i: usize) -> [f32; OBS_DIM] {
-    let base = i * INST_WORDS + meta::OBS;
-    std::array::from_fn(|d| f32::from_bits(state[base + d]))
 }

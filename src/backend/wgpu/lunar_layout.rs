@@ -3,6 +3,7 @@
 //! backends use the same f32 and f64 values), the rollout fields, and the word layout of one
 //! instance's state (`LunarInst` of shaders/lunar_lander/common.wgsl).
 
+use super::layout::{field_offset, fields_words};
 use crate::envs::lunar_lander::consts as c;
 use crate::envs::lunar_lander::physics::{island, shapes, toi, world, Model};
 
@@ -23,26 +24,11 @@ pub const LUNAR_ROLLOUT_FIELDS: [(&str, usize); 11] = [
 ];
 
 /// Words per lander rollout row.
-pub const LUNAR_ROLLOUT_WORDS: usize = {
-    let mut n = 0;
-    let mut i = 0;
-    while i < LUNAR_ROLLOUT_FIELDS.len() {
-        n += LUNAR_ROLLOUT_FIELDS[i].1;
-        i += 1;
-    }
-    n
-};
+pub const LUNAR_ROLLOUT_WORDS: usize = fields_words(&LUNAR_ROLLOUT_FIELDS);
 
 /// Offset (in rows) of lander rollout field `name`.
 pub fn lunar_rollout_offset(name: &str) -> usize {
-    let mut off = 0;
-    for (f, w) in LUNAR_ROLLOUT_FIELDS {
-        if f == name {
-            return off;
-        }
-        off += w;
-    }
-    panic!("no lander rollout field {name}")
+    field_offset(&LUNAR_ROLLOUT_FIELDS, name)
 }
 
 /// Words of the WGSL `World` (shaders/lunar_lander/physics/world.wgsl): bodies 3 × 14, joints
@@ -53,20 +39,6 @@ pub const WORLD_WORDS: usize = 3 * 14 + 2 * 6 + 33 * 22 + 100 + 10;
 pub const META_WORDS: usize = 8 + 8 + 2 + 14;
 /// Words of one `LunarInst`.
 pub const INST_WORDS: usize = WORLD_WORDS + META_WORDS;
-
-/// Word offsets of `LunarMeta`'s fields within a `LunarInst`.
-pub mod meta {
-    use super::WORLD_WORDS;
-    pub const PREV_SHAPING: usize = WORLD_WORDS;
-    pub const EP_RETURN: usize = WORLD_WORDS + 2;
-    pub const OBS: usize = WORLD_WORDS + 8;
-    pub const PHASE: usize = WORLD_WORDS + 19;
-    pub const GSTEP: usize = WORLD_WORDS + 23;
-    pub const EP_STEP: usize = WORLD_WORDS + 24;
-    pub const EPS: usize = WORLD_WORDS + 27;
-    pub const DONE_COUNT: usize = WORLD_WORDS + 28;
-    pub const LANDED: usize = WORLD_WORDS + 31;
-}
 
 fn f32_lit(x: f32) -> String {
     // Debug prints the shortest decimal that reads back as the same f32.
