@@ -78,13 +78,20 @@ fn mlp_layer(src: ptr<private, array<vec4<f32>, MAX_W4>>, dst: ptr<private, arra
     }
 }
 
-// The forward pass: act_a holds the input; the output ends in q_cur[0..out].
+// The forward pass of the network in `params.sizes[0..]`: act_a holds the input; the output
+// ends in q_cur[0..out].
 fn mlp_forward() {
-    let nl = params.num_layers;
-    var w_off = 0u;
+    mlp_forward_net(0u, params.num_layers, 0u);
+}
+
+// The forward pass of the network whose layer sizes start at `params.sizes` entry `size_base`
+// and whose weights start at weight `w_base` (the lander's actor and critic share the buffer,
+// shaders/lunar_lander/act.wgsl): act_a holds the input; the output ends in q_cur[0..out].
+fn mlp_forward_net(size_base: u32, nl: u32, w_base: u32) {
+    var w_off = w_base;
     for (var l = 0u; l < nl; l += 1u) {
-        let inp = mlp_size(l);
-        let out = mlp_size(l + 1u);
+        let inp = mlp_size(size_base + l);
+        let out = mlp_size(size_base + l + 1u);
         let relu = l + 1u < nl;
         if ((l & 1u) == 0u) {
             mlp_layer(&act_a, &act_b, inp, out, w_off, relu);
@@ -93,7 +100,7 @@ fn mlp_forward() {
         }
         w_off += inp * out + out;
     }
-    let n_out = mlp_size(nl);
+    let n_out = mlp_size(size_base + nl);
     for (var a = 0u; a < n_out; a += 1u) {
         if ((nl & 1u) == 1u) {
             q_cur[a] = act_b[a >> 2u][a & 3u];

@@ -60,9 +60,16 @@ struct Params {
     first: u32,
     // The lander kernel's operation (shaders/lunar_lander/kernel.wgsl).
     op: u32,
-    pad_a: u32,
-    pad_b: u32,
-    pad_c: u32,
+    // DDPG's acting side on the lander (shaders/lunar_lander/act.wgsl): |C(s)|, σ_c, the
+    // action-noise σ, the critic's layer count, its first entry in `sizes`, its first weight.
+    candidates: u32,
+    candidate_sigma: f32,
+    action_noise: f32,
+    critic_num_layers: u32,
+    critic_sizes_at: u32,
+    critic_w_off: u32,
+    // The ε-greedy schedule's ε after this step, computed on the host as src/explore does.
+    eg_now: f32,
     sizes: array<vec4<u32>, 4>,
 }
 

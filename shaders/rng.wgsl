@@ -54,3 +54,21 @@ fn u32_to_unit_f32(x: u32) -> f32 {
 fn rng_u32x4(instance: u32, step: u32, purpose: u32, block: u32) -> vec4<u32> {
     return philox4x32_10(vec4<u32>(instance, step, purpose, block), vec2<u32>(params.key0, params.key1));
 }
+
+// Standard normals from two uniforms (Box–Muller, `rng::box_muller`); u1 ∈ [0, 1) is mapped to
+// (0, 1]. The driver's log, cos and sin round differently from Rust's, so the two backends'
+// normals agree to f32 rounding, not to the bit.
+fn box_muller(u1: f32, u2: f32) -> vec2<f32> {
+    let r = sqrt(-2.0 * log(1.0 - u1));
+    let a = 6.28318530717958647692 * u2;
+    return vec2<f32>(r * cos(a), r * sin(a));
+}
+
+// Four standard normals for (instance, step, purpose, block) (`Philox::normals4`): words 0, 1 →
+// normals 0, 1; words 2, 3 → normals 2, 3.
+fn normals4(instance: u32, step: u32, purpose: u32, block: u32) -> vec4<f32> {
+    let x = rng_u32x4(instance, step, purpose, block);
+    let a = box_muller(u32_to_unit_f32(x.x), u32_to_unit_f32(x.y));
+    let b = box_muller(u32_to_unit_f32(x.z), u32_to_unit_f32(x.w));
+    return vec4<f32>(a, b);
+}

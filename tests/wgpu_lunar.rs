@@ -8,16 +8,21 @@
 //! the f64 sin/cos/tanh round alike. What is checked is what issue 12 asks: the same seed and
 //! actions give observations within 1e-4 until the first contact in every episode, and the same
 //! episode ends (step, terminated / truncated) in at least 99 % of 1000 random and of 1000
-//! heuristic episodes (500 per lander each).
+//! heuristic episodes (500 per lander each); and the fused kernels (the acting pass with the
+//! Q-network and the four strategies, or the actor with the critic-scored candidates and the
+//! three DDPG strategies, then the step and the exploration update) give the CPU backend's
+//! transitions for the same weights and draws in at least 99 % of the rows, to f32 rounding
+//! (the driver's tanh, exp, log, sin and cos round differently from Rust's).
 
 mod common;
 
 use vec_train::backend::cpu::CpuBackend;
 use vec_train::backend::wgpu::device::GpuContext;
 use vec_train::backend::wgpu::lunar::{LunarActions, WgpuLunar};
-use vec_train::backend::{Backend, BackendConfig, Policy};
+use vec_train::backend::{ActorCritic, Backend, BackendConfig, MlpShape, Policy, Rollout};
 use vec_train::envs::lunar_lander::{heuristic, LunarLanderVec, LunarOptions};
 use vec_train::envs::{Actions, EnvId, EnvOptions, VecEnv};
+use vec_train::explore::StrategyConfig;
 
 const OBS: usize = 8;
 /// Episodes per env and kind: 1000 random and 1000 heuristic episodes over the two landers.
@@ -25,18 +30,34 @@ const EPISODES: usize = 500;
 /// Steps per collect, and the most steps run while waiting for every first episode to end.
 const CHUNK: usize = 100;
 const MAX_STEPS: usize = 1000;
+/// Instances of the fused-kernel comparisons (two collects of 32 steps each).
+const FUSED_ENVS: usize = 128;
 
+/// One test at a time: on a cold cache llvmpipe compiles the lander program for minutes, and two
+/// tests compiling it at once would both miss Mesa's shader cache; one after the other, every
+/// test after the first finds its pipelines there.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The device every test here uses, opened once: the lander program it builds stays with it
+/// (`GpuContext::program`), so only the first test pays for the compile.
 fn context() -> Option<GpuContext> {
-    // On llvmpipe the lander program's first (cold-cache) compile takes about five minutes with
-    // LLVM's optimisation passes and two without; the operations, and so the results, are the
-    // same (every float operation is NoContraction, docs/design.md §L). Only this test process.
-    static QUICK_COMPILE: std::sync::Once = std::sync::Once::new();
-    QUICK_COMPILE.call_once(|| {
-        if std::env::var_os("GALLIVM_PERF").is_none() {
-            std::env::set_var("GALLIVM_PERF", "nopt");
-        }
-    });
-    common::gpu()
+    static CONTEXT: std::sync::OnceLock<Option<GpuContext>> = std::sync::OnceLock::new();
+    CONTEXT
+        .get_or_init(|| {
+            // On llvmpipe the lander program's first (cold-cache) compile takes minutes with
+            // LLVM's optimisation passes and far less without; the operations, and so the
+            // results, are the same (every float operation is NoContraction, docs/design.md
+            // §L). Only this test process.
+            if std::env::var_os("GALLIVM_PERF").is_none() {
+                std::env::set_var("GALLIVM_PERF", "nopt");
+            }
+            common::gpu()
+        })
+        .clone()
 }
 
 fn config(env: EnvId, n: usize, seed: u64) -> BackendConfig {
@@ -236,11 +257,11 @@ fn run_cpu_heuristic(continuous: bool, n: usize, seed: u64, steps: usize) -> Tra
 
 #[test]
 fn random_episodes_end_as_on_the_cpu() {
+    let _one = serial();
     let Some(ctx) = context() else { return };
-    let mut ctx = Some(ctx);
     for env in [EnvId::LunarLander, EnvId::LunarLanderContinuous] {
         let cfg = config(env, EPISODES, 11);
-        let c = ctx.take().unwrap_or_else(|| GpuContext::open().unwrap());
+        let c = ctx.clone();
         let mut gpu = WgpuLunar::new(c, &cfg, LunarActions::Random).unwrap();
         let mut cpu = CpuBackend::new(&cfg).unwrap();
         let tc = run_backend(&mut cpu);
@@ -257,11 +278,11 @@ fn random_episodes_end_as_on_the_cpu() {
 
 #[test]
 fn heuristic_episodes_end_as_on_the_cpu() {
+    let _one = serial();
     let Some(ctx) = context() else { return };
-    let mut ctx = Some(ctx);
     for env in [EnvId::LunarLander, EnvId::LunarLanderContinuous] {
         let cfg = config(env, EPISODES, 12);
-        let c = ctx.take().unwrap_or_else(|| GpuContext::open().unwrap());
+        let c = ctx.clone();
         let mut gpu = WgpuLunar::new(c, &cfg, LunarActions::Heuristic).unwrap();
         let tg = run_backend(&mut gpu);
         let continuous = env == EnvId::LunarLanderContinuous;
@@ -272,5 +293,174 @@ fn heuristic_episodes_end_as_on_the_cpu() {
             tg.steps()
         );
         check(env, "heuristic", &tc, &tg);
+    }
+}
+
+/// The acting networks' weights both backends get: the seed's initial ones, scaled so the
+/// Q-values and actions spread (the initial ones sit near 0).
+fn weights(policy: &Policy, seed: u64) -> Vec<f32> {
+    let n = policy.num_params();
+    (0..n)
+        .map(|j| {
+            let x = ((j as u64 * 2654435761 + seed * 97) % 20011) as f32 / 20011.0;
+            (2.0 * x - 1.0) * 0.3
+        })
+        .collect()
+}
+
+/// Row-by-row agreement of two rollouts of the same collect.
+struct RowAgreement {
+    rows: usize,
+    /// Rows with the same discrete action (or continuous actions within 1e-4), observations
+    /// within 1e-4, the same flags, reward within 1e-3 and ε within 1e-5.
+    same: usize,
+    worst_obs: f32,
+    worst_action: f32,
+    worst_eps: f32,
+}
+
+fn compare_rows(cpu: &Rollout, gpu: &Rollout) -> RowAgreement {
+    let rows = cpu.rows();
+    let ad = cpu.action_dim;
+    let mut a = RowAgreement {
+        rows,
+        same: 0,
+        worst_obs: 0.0,
+        worst_action: 0.0,
+        worst_eps: 0.0,
+    };
+    for row in 0..rows {
+        let obs = (row * OBS..(row + 1) * OBS)
+            .map(|k| {
+                (cpu.obs[k] - gpu.obs[k])
+                    .abs()
+                    .max((cpu.next_obs[k] - gpu.next_obs[k]).abs())
+            })
+            .fold(0.0f32, f32::max);
+        let action = if ad == 0 {
+            if cpu.actions[row] == gpu.actions[row] {
+                0.0
+            } else {
+                f32::INFINITY
+            }
+        } else {
+            (row * ad..(row + 1) * ad)
+                .map(|k| (cpu.actions_f32[k] - gpu.actions_f32[k]).abs())
+                .fold(0.0f32, f32::max)
+        };
+        let eps = (cpu.epsilon[row] - gpu.epsilon[row]).abs();
+        a.worst_obs = a.worst_obs.max(obs);
+        a.worst_action = a.worst_action.max(action);
+        a.worst_eps = a.worst_eps.max(eps);
+        if obs <= 1e-4
+            && action <= 1e-4
+            && eps <= 1e-5
+            && (cpu.rewards[row] - gpu.rewards[row]).abs() <= 1e-3
+            && cpu.terminated[row] == gpu.terminated[row]
+            && cpu.truncated[row] == gpu.truncated[row]
+        {
+            a.same += 1;
+        }
+    }
+    a
+}
+
+/// The fused kernels (acting pass + the lander's step + exploration update) against the CPU
+/// backend with the same weights and draws: `collects` collects of `k` steps, new weights pushed
+/// before each, every transition compared row by row.
+fn check_fused(what: &str, cfg: &BackendConfig, ctx: GpuContext, collects: usize, k: usize) {
+    let start = std::time::Instant::now();
+    let mut gpu = WgpuLunar::new(ctx, cfg, LunarActions::Policy).unwrap();
+    let built = start.elapsed();
+    let mut cpu = CpuBackend::new(cfg).unwrap();
+    let mut gpu_time = std::time::Duration::ZERO;
+    let (mut rows, mut same) = (0, 0);
+    let (mut wo, mut wa, mut we) = (0.0f32, 0.0f32, 0.0f32);
+    for c in 0..collects {
+        let w = weights(&cfg.policy, c as u64);
+        cpu.set_weights(&w).unwrap();
+        gpu.set_weights(&w).unwrap();
+        let rc = cpu.collect(k).unwrap().clone();
+        let t = std::time::Instant::now();
+        let rg = gpu.collect(k).unwrap();
+        gpu_time += t.elapsed();
+        let a = compare_rows(&rc, rg);
+        rows += a.rows;
+        same += a.same;
+        wo = wo.max(a.worst_obs);
+        wa = wa.max(a.worst_action);
+        we = we.max(a.worst_eps);
+    }
+    let (ec, dc) = cpu.exploration_stats().unwrap();
+    let (eg, dg) = gpu.exploration_stats().unwrap();
+    eprintln!(
+        "{} {what}: {same}/{rows} transitions agree (largest differences: obs {wo:e}, action \
+         {wa:e}, ε {we:e}); mean ε {ec} / {eg}, mean Δr {dc} / {dg}; wgpu built in {:.1} s, \
+         collected in {:.1} s",
+        cfg.env,
+        built.as_secs_f64(),
+        gpu_time.as_secs_f64()
+    );
+    assert!(
+        same * 100 >= rows * 99,
+        "{} {what}: only {same}/{rows} transitions agree",
+        cfg.env
+    );
+    assert!((ec - eg).abs() <= 1e-4 && (dc - dg).abs() <= 1e-3 * dc.abs().max(1.0));
+}
+
+fn strategy(toml: &str) -> StrategyConfig {
+    toml::from_str(toml).unwrap()
+}
+
+#[test]
+fn fused_q_network_steps_as_on_the_cpu() {
+    let _one = serial();
+    let Some(ctx) = context() else { return };
+    for (what, s) in [
+        (
+            "epsilon-greedy",
+            "strategy = \"epsilon-greedy\"\nepsilon = 0.2",
+        ),
+        ("softmax", "strategy = \"softmax\"\ntau = 0.5"),
+        ("rbe-softmax", "strategy = \"rbe-softmax\"\ntau = 0.5"),
+        ("vdbe-softmax", "strategy = \"vdbe-softmax\"\ntau = 0.5"),
+    ] {
+        let mut cfg = config(EnvId::LunarLander, FUSED_ENVS, 21);
+        cfg.policy = Policy::Mlp {
+            shape: MlpShape::new(vec![8, 64, 64, 4]),
+            strategy: strategy(s),
+        };
+        let c = ctx.clone();
+        check_fused(what, &cfg, c, 2, 32);
+    }
+}
+
+#[test]
+fn fused_actor_critic_steps_as_on_the_cpu() {
+    let _one = serial();
+    let Some(ctx) = context() else { return };
+    for (what, s) in [
+        (
+            "epsilon-greedy",
+            "strategy = \"epsilon-greedy\"\nepsilon = 0.1",
+        ),
+        ("softmax", "strategy = \"softmax\"\ntau = 5.0"),
+        (
+            "rb-ddpg",
+            "strategy = \"rbe-softmax\"\ntau = 5.0\ntau_mt = 2.0\ntau_lt = 2.0",
+        ),
+    ] {
+        let mut cfg = config(EnvId::LunarLanderContinuous, FUSED_ENVS, 22);
+        cfg.policy = Policy::ActorCritic(ActorCritic {
+            actor: MlpShape::new(vec![8, 64, 64, 2]),
+            critic: MlpShape::new(vec![10, 64, 64, 1]),
+            strategy: strategy(s),
+            candidates: 16,
+            candidate_sigma: 0.3,
+            action_noise: 0.0,
+        });
+        let c = ctx.clone();
+        check_fused(what, &cfg, c, 2, 32);
     }
 }

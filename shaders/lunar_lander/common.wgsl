@@ -33,7 +33,20 @@ struct LunarMeta {
     done_ret: f32,
     // 1 where the last finished episode ended by landing (sleep).
     landed: u32,
+    // What the exploration update after an agent step reads (act.wgsl, `lunar_explore`): the
+    // observation the step produced (before any reset), the ε and Q(s, a) the action was chosen
+    // with, the step's reward, the finished episode's return, and STEP_TERMINATED | STEP_DONE.
+    next_obs: array<f32, 8>,
+    eps_used: f32,
+    q_taken: f32,
+    step_reward: f32,
+    step_return: f32,
+    step_flags: u32,
+    pad: u32,
 }
+
+const STEP_TERMINATED: u32 = 1u;
+const STEP_DONE: u32 = 2u;
 
 struct LunarInst {
     world: World,

@@ -12,14 +12,19 @@
 // passes with `params.op` = LUNAR_OP_AGENT (every instance), then again with LUNAR_OP_RESET (only
 // instances whose episode just ended; the others return at once). What varies otherwise is uniform too:
 // `params.mode` (where actions come from: LUNAR_ACTIONS_RANDOM uniform random actions, the `bench`
-// path; LUNAR_ACTIONS_HEURISTIC Gymnasium's heuristic; LUNAR_ACTIONS_HOST actions from the host in
-// `aux`, tests), `params.record` (1 writes the rollout row of step `params.t_base`).
+// path; LUNAR_ACTIONS_NET the acting networks and the strategy, chosen by the `lunar_act` pass of
+// act.wgsl before `lunar_solve`; LUNAR_ACTIONS_HEURISTIC Gymnasium's heuristic;
+// LUNAR_ACTIONS_HOST actions from the host in `aux`, tests), `params.record` (1 writes the
+// rollout row of step `params.t_base`).
 const LUNAR_OP_AGENT: u32 = 0u;
 const LUNAR_OP_RESET: u32 = 1u;
 // `lunar_finish` only: begin every instance's first reset (construction); gather the counters.
 const LUNAR_OP_INIT: u32 = 2u;
 const LUNAR_OP_COUNTERS: u32 = 3u;
+// `lunar_act` only (act.wgsl): the exploration update after an agent step.
+const LUNAR_OP_EXPLORE: u32 = 4u;
 const LUNAR_ACTIONS_RANDOM: u32 = 0u;
+const LUNAR_ACTIONS_NET: u32 = 1u;
 const LUNAR_ACTIONS_HEURISTIC: u32 = 2u;
 const LUNAR_ACTIONS_HOST: u32 = 3u;
 const PHASE_AGENT: u32 = 0u;
@@ -41,9 +46,7 @@ fn lunar_action(i: u32, li: u32, m: LunarMeta) -> Action {
     var a = Action(0u, vec2<f32>(0.0, 0.0));
     if (params.mode == LUNAR_ACTIONS_RANDOM) {
         if (continuous) {
-            // `uniform_box_action` on the box [−1, 1]²: low + (high − low)·u.
-            let x = rng_u32x4(i, m.gstep, PURPOSE_RANDOM_ACTION, 0u);
-            a.cont = vec2<f32>(-1.0 + 2.0 * u32_to_unit_f32(x.x), -1.0 + 2.0 * u32_to_unit_f32(x.y));
+            a.cont = uniform_box_action(i, m.gstep);
         } else {
             // `Philox::random_discrete_action`: half g & 1 of word (g >> 1) & 3 of call g >> 3.
             let g = m.gstep;
@@ -51,6 +54,9 @@ fn lunar_action(i: u32, li: u32, m: LunarMeta) -> Action {
             let h = (x[(g >> 1u) & 3u] >> (16u * (g & 1u))) & 0xFFFFu;
             a.discrete = (h * 4u) >> 16u;
         }
+    } else if (params.mode == LUNAR_ACTIONS_NET) {
+        a.discrete = m.act_discrete;
+        a.cont = m.act_cont;
     } else if (params.mode == LUNAR_ACTIONS_HEURISTIC) {
         if (continuous) {
             a.cont = heuristic_continuous(m.obs);
@@ -96,6 +102,10 @@ fn lunar_solve(@builtin(global_invocation_id) gid: vec3<u32>) {
         let a = lunar_action(i, li, m);
         m.act_discrete = a.discrete;
         m.act_cont = a.cont;
+        if (params.mode != LUNAR_ACTIONS_NET) {
+            // A policy without exploration state explores fully (the rollout's ε column).
+            m.eps_used = 1.0;
+        }
         let d = step_dispersion(i, m.gstep);
         let powers = pre_step(&m, params.continuous == 1u, a, d);
         m.powers_main = powers.main;
@@ -135,6 +145,7 @@ fn lunar_finish(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     if (params.op == LUNAR_OP_INIT) {
+        m.eps = params.eps_init;
         begin_reset(params.first + li, &m);
         lunar_state[li].world = w;
         lunar_state[li].info = m;
@@ -153,6 +164,11 @@ fn lunar_finish(@builtin(global_invocation_id) gid: vec3<u32>) {
         m.ep_return += r.reward;
         let truncated = !r.terminated && m.ep_step >= params.max_steps;
         let done = r.terminated || truncated;
+        // What the exploration update (act.wgsl, LUNAR_OP_EXPLORE) reads.
+        m.next_obs = r.obs;
+        m.step_reward = f32(r.reward);
+        m.step_return = select(0.0, f32(m.ep_return), done);
+        m.step_flags = select(0u, STEP_TERMINATED, r.terminated) | select(0u, STEP_DONE, done);
         if (params.record == 1u) {
             let row = params.t_base * params.n + li;
             lunar_write_obs(LRO_OBS, row, m.obs);
@@ -165,7 +181,7 @@ fn lunar_finish(@builtin(global_invocation_id) gid: vec3<u32>) {
             rollout[params.rows * LRO_TRUNCATED + row] = select(0u, 1u, truncated);
             rollout[params.rows * LRO_EP_RETURN + row] = bitcast<u32>(select(0.0, f32(m.ep_return), done));
             rollout[params.rows * LRO_EP_LENGTH + row] = select(0u, m.ep_step, done);
-            rollout[params.rows * LRO_EPSILON + row] = bitcast<u32>(1.0);
+            rollout[params.rows * LRO_EPSILON + row] = bitcast<u32>(m.eps_used);
             rollout[params.rows * LRO_LANDED + row] = select(0u, 1u, r.landed);
         }
         if (done) {
@@ -183,11 +199,15 @@ fn lunar_finish(@builtin(global_invocation_id) gid: vec3<u32>) {
     lunar_state[li].info = m;
 }
 
-// The episode counters of instance `li`, four words (count, summed lengths, summed returns,
-// last landed), so `run_steps` reads 16 bytes per instance, not 3.6 kB.
+// The episode counters and exploration state of instance `li`, LUNAR_COUNTER_WORDS words
+// (count, summed lengths, summed returns, last landed, ε, Δr = |r_LT − r_MT|), so `run_steps`
+// and `exploration_stats` read 24 bytes per instance, not 3.7 kB.
 fn lunar_counters(li: u32, m: LunarMeta) {
-    rollout[li * 4u] = m.done_count;
-    rollout[li * 4u + 1u] = m.done_len;
-    rollout[li * 4u + 2u] = bitcast<u32>(m.done_ret);
-    rollout[li * 4u + 3u] = m.landed;
+    let at = li * LUNAR_COUNTER_WORDS;
+    rollout[at] = m.done_count;
+    rollout[at + 1u] = m.done_len;
+    rollout[at + 2u] = bitcast<u32>(m.done_ret);
+    rollout[at + 3u] = m.landed;
+    rollout[at + 4u] = bitcast<u32>(m.eps);
+    rollout[at + 5u] = bitcast<u32>(abs(m.r_lt - m.r_mt));
 }

@@ -37,32 +37,8 @@ impl ActorCriticCpu {
         bounds: ActionBox,
         seed: u64,
     ) -> anyhow::Result<Self> {
-        let ad = bounds.dim;
-        ensure!(
-            spec.actor.input() == obs_dim && spec.actor.output() == ad,
-            "actor shape {:?} does not fit the env (obs {obs_dim}, action {ad})",
-            spec.actor.sizes
-        );
-        ensure!(
-            spec.critic.input() == obs_dim + ad && spec.critic.output() == 1,
-            "critic shape {:?} does not fit the env (input obs {obs_dim} + action {ad}, output 1)",
-            spec.critic.sizes
-        );
-        ensure!(
-            (1..=256).contains(&spec.candidates),
-            "candidates = {} is outside 1..=256",
-            spec.candidates
-        );
-        ensure!(
-            ad <= 4,
-            "continuous actions of more than 4 dimensions are not supported"
-        );
-        if matches!(spec.strategy, StrategyConfig::VdbeSoftmax(_)) {
-            bail!("vdbe-softmax adapts ε from the TD error of discrete Q-values; DDPG takes epsilon-greedy, softmax or rbe-softmax");
-        }
-        spec.strategy.validate().map_err(anyhow::Error::msg)?;
-        let mut w = init_weights(&spec.actor, &Philox::new(seed));
-        w.extend(init_weights(&spec.critic, &Philox::new(seed)));
+        validate(spec, obs_dim, bounds)?;
+        let w = initial_weights(spec, seed);
         let (actor, critic) = Self::nets(spec, &w)?;
         Ok(Self {
             spec: spec.clone(),
@@ -199,4 +175,41 @@ impl ActorCriticCpu {
         }
         self.z = z;
     }
+}
+
+/// Check an actor-critic spec against the env (shapes, candidate count, strategy): what every
+/// backend that acts with it checks first.
+pub fn validate(spec: &ActorCritic, obs_dim: usize, bounds: ActionBox) -> anyhow::Result<()> {
+    let ad = bounds.dim;
+    ensure!(
+        spec.actor.input() == obs_dim && spec.actor.output() == ad,
+        "actor shape {:?} does not fit the env (obs {obs_dim}, action {ad})",
+        spec.actor.sizes
+    );
+    ensure!(
+        spec.critic.input() == obs_dim + ad && spec.critic.output() == 1,
+        "critic shape {:?} does not fit the env (input obs {obs_dim} + action {ad}, output 1)",
+        spec.critic.sizes
+    );
+    ensure!(
+        (1..=256).contains(&spec.candidates),
+        "candidates = {} is outside 1..=256",
+        spec.candidates
+    );
+    ensure!(
+        ad <= 4,
+        "continuous actions of more than 4 dimensions are not supported"
+    );
+    if matches!(spec.strategy, StrategyConfig::VdbeSoftmax(_)) {
+        bail!("vdbe-softmax adapts ε from the TD error of discrete Q-values; DDPG takes epsilon-greedy, softmax or rbe-softmax");
+    }
+    spec.strategy.validate().map_err(anyhow::Error::msg)?;
+    Ok(())
+}
+
+/// The seed's initial acting weights, actor ++ critic (until the learner's first push).
+pub fn initial_weights(spec: &ActorCritic, seed: u64) -> Vec<f32> {
+    let mut w = init_weights(&spec.actor, &Philox::new(seed));
+    w.extend(init_weights(&spec.critic, &Philox::new(seed)));
+    w
 }

@@ -9,21 +9,20 @@ use crate::envs::{EnvId, Precision};
 
 /// Why the WGSL backend cannot run this configuration, if it cannot.
 pub fn wgpu_unsupported(config: &BackendConfig) -> Option<String> {
-    if matches!(config.policy, super::Policy::ActorCritic(_)) {
-        return Some("the WGSL backend does not run DDPG's actor and critic yet".into());
-    }
-    if matches!(
+    let lander = matches!(
         config.env,
         EnvId::LunarLander | EnvId::LunarLanderContinuous
-    ) {
-        if !matches!(config.policy, super::Policy::Random) {
-            return Some(format!(
-                "the WGSL {} runs random actions only so far (benchmarks, `heuristic`); its \
-                 fused Q-network and actor kernels are not written yet",
-                config.env
-            ));
-        }
+    );
+    if lander {
+        // The lander program runs every policy (random, Q-network, actor-critic); what does not
+        // fit an env is reported when it is built, as on the CPU.
         return None;
+    }
+    if matches!(config.policy, super::Policy::ActorCritic(_)) {
+        return Some(format!(
+            "DDPG's actor and critic act on continuous actions; {} has discrete ones",
+            config.env
+        ));
     }
     if config.env_options.precision != Precision::F32 {
         return Some("the WGSL backend computes in f32 (precision = \"f64\" was asked for)".into());
@@ -36,7 +35,7 @@ pub fn wgpu_unsupported(config: &BackendConfig) -> Option<String> {
 fn build_wgpu(ctx: GpuContext, config: &BackendConfig) -> anyhow::Result<Box<dyn Backend>> {
     Ok(match config.env {
         EnvId::LunarLander | EnvId::LunarLanderContinuous => {
-            Box::new(WgpuLunar::new(ctx, config, LunarActions::Random)?)
+            Box::new(WgpuLunar::new(ctx, config, LunarActions::Policy)?)
         }
         _ => Box::new(WgpuBackend::new(ctx, config)?),
     })

@@ -258,8 +258,8 @@ impl Explorer {
                 ..
             } => {
                 if *decay_steps > 0 {
-                    let frac = (total_steps as f64 / *decay_steps as f64).min(1.0) as f32;
-                    self.epsilon[i] = epsilon_start + (epsilon_end - epsilon_start) * frac;
+                    self.epsilon[i] =
+                        epsilon_schedule(*epsilon_start, *epsilon_end, *decay_steps, total_steps);
                 }
             }
             StrategyConfig::RbeSoftmax(p) => {
@@ -298,6 +298,13 @@ impl Explorer {
             .sum::<f32>()
             / n
     }
+}
+
+/// The linear ε-greedy schedule (Eq. 1 with decay) after `total_steps` env steps of all
+/// instances: `start` to `end` over `decay_steps`, then `end`.
+pub fn epsilon_schedule(start: f32, end: f32, decay_steps: u64, total_steps: u64) -> f32 {
+    let frac = (total_steps as f64 / decay_steps as f64).min(1.0) as f32;
+    start + (end - start) * frac
 }
 
 fn mean(x: &[f32]) -> f32 {

@@ -4,6 +4,8 @@
 //! [`DeviceError`] naming its cause; wgpu's default "panic on uncaptured error" handler is replaced
 //! by one that records the error for the next [`GpuContext::check`].
 
+use super::layout::Program;
+use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
 /// Why no usable GPU device could be opened.
@@ -20,7 +22,9 @@ pub enum DeviceError {
     Gpu { adapter: String, message: String },
 }
 
-/// An open device with its queue and a description of the adapter.
+/// An open device with its queue and a description of the adapter. Clones share the device,
+/// its error log and its programs.
+#[derive(Clone)]
 pub struct GpuContext {
     pub device: ::wgpu::Device,
     pub queue: ::wgpu::Queue,
@@ -31,6 +35,8 @@ pub struct GpuContext {
     /// (SPIR-V with `NoContraction`, docs/design.md §L).
     pub features: ::wgpu::Features,
     errors: Arc<Mutex<Vec<String>>>,
+    /// Programs built on this device, by their sources ([`GpuContext::program`]).
+    programs: Arc<Mutex<HashMap<u64, Arc<Program>>>>,
     _instance: ::wgpu::Instance,
 }
 
@@ -119,7 +125,34 @@ impl GpuContext {
             limits,
             features,
             errors,
+            programs: Arc::default(),
             _instance: instance,
+        })
+    }
+
+    /// The program `key` names (a hash of its sources and how they are compiled), built by
+    /// `build` the first time this device is asked for it. llvmpipe takes tens of seconds to
+    /// build the lander program even from Mesa's shader cache, and one process may build several
+    /// backends on one device (tests; evaluation beside training).
+    pub fn program(
+        &self,
+        key: u64,
+        build: impl FnOnce() -> Result<Program, DeviceError>,
+    ) -> Result<Arc<Program>, DeviceError> {
+        if let Some(p) = self.lock_programs()?.get(&key) {
+            return Ok(p.clone());
+        }
+        let p = Arc::new(build()?);
+        self.lock_programs()?.insert(key, p.clone());
+        Ok(p)
+    }
+
+    fn lock_programs(
+        &self,
+    ) -> Result<std::sync::MutexGuard<'_, HashMap<u64, Arc<Program>>>, DeviceError> {
+        self.programs.lock().map_err(|_| DeviceError::Gpu {
+            adapter: self.describe(),
+            message: "program cache poisoned".into(),
         })
     }
 

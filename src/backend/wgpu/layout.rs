@@ -52,11 +52,24 @@ pub struct Params {
     pub wind_power: f32,
     pub turbulence_power: f32,
     pub first: u32,
-    /// The lander kernel's operation (step, reset, counters).
+    /// The lander kernel's operation (act, step, explore, reset, counters).
     pub op: u32,
-    pub pad: [u32; 3],
+    /// DDPG's acting side on the lander (shaders/lunar_lander/act.wgsl): |C(s)|, σ_c, the
+    /// action-noise σ, the critic's layer count, its first entry in `sizes` and its first weight.
+    pub candidates: u32,
+    pub candidate_sigma: f32,
+    pub action_noise: f32,
+    pub critic_num_layers: u32,
+    pub critic_sizes_at: u32,
+    pub critic_w_off: u32,
+    /// The ε-greedy schedule's ε after this step, computed on the host as src/explore does
+    /// (the lander's exploration update).
+    pub eg_now: f32,
     pub sizes: [[u32; 4]; 4],
 }
+
+// The uniform's size: a multiple of 16 bytes with `sizes` 16-aligned, as WGSL lays it out.
+const _: () = assert!(std::mem::size_of::<Params>() == 256);
 
 /// Most layer sizes (input and output included) the uniform holds.
 pub const MAX_SIZES: usize = 16;
@@ -393,13 +406,22 @@ impl Program {
         source: String,
         entries: &[Pipeline],
     ) -> Result<Program, DeviceError> {
+        let (scope, module) = Self::wgsl_module(ctx, source);
+        Self::with_module(ctx, scope, module, entries)
+    }
+
+    /// The shader module of `source` as wgpu translates it, inside a validation error scope.
+    fn wgsl_module(
+        ctx: &GpuContext,
+        source: String,
+    ) -> (::wgpu::ErrorScopeGuard, ::wgpu::ShaderModule) {
         let dev = &ctx.device;
         let scope = dev.push_error_scope(::wgpu::ErrorFilter::Validation);
         let module = dev.create_shader_module(::wgpu::ShaderModuleDescriptor {
             label: Some("vec-train shaders"),
             source: ::wgpu::ShaderSource::Wgsl(source.into()),
         });
-        Self::with_module(ctx, scope, module, entries)
+        (scope, module)
     }
 
     /// [`Program::from_source`] with every floating-point add, subtract, multiply and divide
@@ -412,6 +434,17 @@ impl Program {
         source: String,
         entries: &[Pipeline],
     ) -> Result<Program, DeviceError> {
+        let (scope, module) = Self::exact_module(ctx, source, entries)?;
+        Self::with_module(ctx, scope, module, entries)
+    }
+
+    /// The shader module of [`Program::from_source_exact`] (the entry points of `entries`
+    /// declared, as passthrough modules need) inside a validation error scope.
+    fn exact_module(
+        ctx: &GpuContext,
+        source: String,
+        entries: &[Pipeline],
+    ) -> Result<(::wgpu::ErrorScopeGuard, ::wgpu::ShaderModule), DeviceError> {
         let err = |m: String| DeviceError::Gpu {
             adapter: ctx.describe(),
             message: m,
@@ -460,7 +493,7 @@ impl Program {
                 ..Default::default()
             })
         };
-        Self::with_module(ctx, scope, module, entries)
+        Ok((scope, module))
     }
 
     fn with_module(
@@ -494,12 +527,7 @@ impl Program {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        if let Some(err) = pollster::block_on(scope.pop()) {
-            return Err(DeviceError::Gpu {
-                adapter: ctx.describe(),
-                message: format!("compiling the shaders: {err}"),
-            });
-        }
+        Self::pop_scope(ctx, scope, "compiling the shaders")?;
         let mut program = Program {
             module,
             layout,
@@ -512,6 +540,44 @@ impl Program {
         }
         ctx.check()?;
         Ok(program)
+    }
+
+    /// Build the pipelines of `entries` from another program over the same bindings (compiled
+    /// exactly as [`Program::from_source_exact`] when `exact`): the lander's acting pass is a
+    /// module of its own, so the solver's pipelines stay the same whatever the networks' sizes
+    /// (on llvmpipe they take minutes to compile on a cold cache).
+    pub fn add_module(
+        &mut self,
+        ctx: &GpuContext,
+        source: String,
+        entries: &[Pipeline],
+        exact: bool,
+    ) -> Result<(), DeviceError> {
+        let (scope, module) = if exact {
+            Self::exact_module(ctx, source, entries)?
+        } else {
+            Self::wgsl_module(ctx, source)
+        };
+        Self::pop_scope(ctx, scope, "compiling the shaders")?;
+        for spec in entries {
+            self.compile_in(ctx, &module, spec)?;
+        }
+        ctx.check()
+    }
+
+    /// The validation error of `scope`, if any, as a [`DeviceError`] saying what was being done.
+    fn pop_scope(
+        ctx: &GpuContext,
+        scope: ::wgpu::ErrorScopeGuard,
+        doing: &str,
+    ) -> Result<(), DeviceError> {
+        match pollster::block_on(scope.pop()) {
+            Some(err) => Err(DeviceError::Gpu {
+                adapter: ctx.describe(),
+                message: format!("{doing}: {err}"),
+            }),
+            None => Ok(()),
+        }
     }
 
     /// Register a pipeline to be compiled by the first [`Program::ensure`] of its name.
@@ -528,6 +594,16 @@ impl Program {
     }
 
     fn compile(&mut self, ctx: &GpuContext, spec: &Pipeline) -> Result<(), DeviceError> {
+        let module = self.module.clone();
+        self.compile_in(ctx, &module, spec)
+    }
+
+    fn compile_in(
+        &mut self,
+        ctx: &GpuContext,
+        module: &::wgpu::ShaderModule,
+        spec: &Pipeline,
+    ) -> Result<(), DeviceError> {
         let (name, entry, constants) = spec;
         let scope = ctx.device.push_error_scope(::wgpu::ErrorFilter::Validation);
         let p = ctx
@@ -535,7 +611,7 @@ impl Program {
             .create_compute_pipeline(&::wgpu::ComputePipelineDescriptor {
                 label: Some(name),
                 layout: Some(&self.pipeline_layout),
-                module: &self.module,
+                module,
                 entry_point: Some(entry),
                 compilation_options: ::wgpu::PipelineCompilationOptions {
                     constants,
@@ -543,12 +619,7 @@ impl Program {
                 },
                 cache: None,
             });
-        if let Some(err) = pollster::block_on(scope.pop()) {
-            return Err(DeviceError::Gpu {
-                adapter: ctx.describe(),
-                message: format!("building the compute pipeline {name}: {err}"),
-            });
-        }
+        Self::pop_scope(ctx, scope, &format!("building the compute pipeline {name}"))?;
         self.pipelines.insert(*name, p);
         Ok(())
     }

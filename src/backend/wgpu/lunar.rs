@@ -9,22 +9,28 @@
 
 use super::device::{DeviceError, GpuContext};
 use super::gpu::{bind, gpu_err, plain, read_with, storage, words};
-use super::layout::{Params, Pipeline, Program};
+use super::layout::{array_sizes, Params, Pipeline, Program};
 use super::lunar_layout::{
-    lunar_rollout_offset, lunar_shader_source, INST_WORDS, LUNAR_ROLLOUT_WORDS,
+    lunar_act_source, lunar_rollout_offset, lunar_shader_source, COUNTER_WORDS, INST_WORDS,
+    LUNAR_ROLLOUT_WORDS,
 };
 use super::WORKGROUP;
-use crate::backend::{Backend, BackendConfig, Policy, Rollout, StepStats};
+use crate::backend::actor_critic;
+use crate::backend::mlp::{check_shape, check_weights, init_weights};
+use crate::backend::{Backend, BackendConfig, MlpShape, Policy, Rollout, StepStats};
 use crate::envs::lunar_lander::consts::{ACTION_DIM, OBS_DIM};
 use crate::envs::EnvId;
+use crate::explore::{epsilon_schedule, StrategyConfig};
 use crate::rng::Philox;
-use anyhow::bail;
+use anyhow::{bail, ensure};
 
-/// Where the kernel's actions come from (the shader's `LUNAR_MODE`).
+/// Where the kernel's actions come from (the shader's `params.mode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LunarActions {
     /// Uniform random actions from Philox, as the CPU backend's random policy draws them.
     Random = 0,
+    /// The config's policy: its networks and strategy, in the acting pass (act.wgsl).
+    Policy = 1,
     /// Gymnasium's heuristic controller (`vec-train heuristic`).
     Heuristic = 2,
     /// Actions written by the host before each collect ([`WgpuLunar::set_actions`]; tests).
@@ -47,11 +53,15 @@ struct Chunk {
 /// N landers on the device.
 pub struct WgpuLunar {
     ctx: GpuContext,
-    program: Program,
+    program: std::sync::Arc<Program>,
     config: BackendConfig,
     actions: LunarActions,
     base: Params,
     chunks: Vec<Chunk>,
+    /// The acting weights every chunk binds (binding 1), in the device layout of [`device_weights`].
+    weights: ::wgpu::Buffer,
+    /// Env steps taken by all instances together (the ε-greedy schedule).
+    total_steps: u64,
     rollout: Rollout,
     landed: Vec<u32>,
     /// Host actions for the next collect (`LunarActions::Host`), `[k × N]` or `[k × N × 2]`.
@@ -64,11 +74,96 @@ pub struct WgpuLunar {
 const SOLVE: &str = "lunar_solve";
 const TOI: &str = "lunar_toi";
 const FINISH: &str = "lunar_finish";
+/// The acting and exploring pass of the policies with networks (shaders/lunar_lander/act.wgsl).
+const ACT: &str = "lunar_act";
 /// `params.op` values (`LUNAR_OP_*` of the kernel).
 const OP_AGENT: u32 = 0;
 const OP_RESET: u32 = 1;
 const OP_INIT: u32 = 2;
 const OP_COUNTERS: u32 = 3;
+const OP_EXPLORE: u32 = 4;
+/// Layer sizes of each network in `params.sizes`: the actor's (or Q-network's) from entry 0, the
+/// critic's from this one.
+const CRITIC_SIZES_AT: usize = 8;
+
+/// The flat weights as the device reads them: the Q-network's as they are, or the actor's
+/// padded to a multiple of 4 followed by the critic's (so the critic's rows start on a vec4
+/// boundary, `critic_w_off`).
+fn device_weights(policy: &Policy, flat: &[f32]) -> Vec<f32> {
+    match policy {
+        Policy::ActorCritic(ac) => {
+            let na = ac.actor.num_params();
+            let mut w = flat[..na].to_vec();
+            w.resize(na.next_multiple_of(4), 0.0);
+            w.extend_from_slice(&flat[na..]);
+            w
+        }
+        _ => flat.to_vec(),
+    }
+}
+
+/// Check a network's shape for the WGSL forward: at most [`CRITIC_SIZES_AT`] sizes.
+fn check_wgsl_shape(what: &str, shape: &MlpShape) -> anyhow::Result<()> {
+    check_shape(shape)?;
+    ensure!(
+        shape.sizes.len() <= CRITIC_SIZES_AT,
+        "the WGSL lander's {what} takes at most {} layers (shape {:?})",
+        CRITIC_SIZES_AT - 1,
+        shape.sizes
+    );
+    Ok(())
+}
+
+/// The policy's parameters in `base` and its initial flat weights (empty for random actions).
+fn set_policy(
+    base: &mut Params,
+    config: &BackendConfig,
+    continuous: bool,
+) -> anyhow::Result<Vec<f32>> {
+    let env = config.env;
+    match &config.policy {
+        Policy::Random => Ok(Vec::new()),
+        Policy::Mlp { shape, strategy } => {
+            ensure!(
+                !continuous,
+                "policy `mlp` picks discrete actions; {env} has continuous actions"
+            );
+            check_wgsl_shape("Q-network", shape)?;
+            ensure!(
+                shape.input() == OBS_DIM && shape.output() == 4,
+                "MLP shape {:?} does not fit {env} (obs {OBS_DIM}, 4 actions)",
+                shape.sizes
+            );
+            strategy.validate().map_err(anyhow::Error::msg)?;
+            base.set_shape(shape);
+            base.set_strategy(strategy, 4);
+            Ok(init_weights(shape, &Philox::new(config.seed)))
+        }
+        Policy::ActorCritic(ac) => {
+            let Some(bounds) = env.action_space().as_box() else {
+                bail!(
+                    "an actor-critic policy picks continuous actions; {env} has discrete actions"
+                );
+            };
+            actor_critic::validate(ac, OBS_DIM, bounds)?;
+            check_wgsl_shape("actor", &ac.actor)?;
+            check_wgsl_shape("critic", &ac.critic)?;
+            base.set_shape(&ac.actor);
+            for (j, &s) in ac.critic.sizes.iter().enumerate() {
+                let at = CRITIC_SIZES_AT + j;
+                base.sizes[at / 4][at % 4] = s as u32;
+            }
+            base.critic_num_layers = ac.critic.num_layers() as u32;
+            base.critic_sizes_at = CRITIC_SIZES_AT as u32;
+            base.critic_w_off = ac.actor.num_params().next_multiple_of(4) as u32;
+            base.set_strategy(&ac.strategy, bounds.dim);
+            base.candidates = ac.candidates as u32;
+            base.candidate_sigma = ac.candidate_sigma;
+            base.action_noise = ac.action_noise;
+            Ok(actor_critic::initial_weights(ac, config.seed))
+        }
+    }
+}
 
 impl WgpuLunar {
     /// Build and reset N landers of `config.env` on `ctx`.
@@ -89,9 +184,14 @@ impl WgpuLunar {
                 ctx.describe()
             );
         }
-        if !matches!(config.policy, Policy::Random) {
-            bail!("the WGSL lander runs the random policy only so far; train with --backend cpu");
-        }
+        // A policy with networks acts in the acting pass; the random policy can be replaced by the
+        // kernel's heuristic or host actions (tests, `vec-train heuristic`).
+        let nets = !matches!(config.policy, Policy::Random);
+        let actions = match (nets, actions) {
+            (true, _) => LunarActions::Policy,
+            (false, LunarActions::Policy) => LunarActions::Random,
+            (false, a) => a,
+        };
         let n = config.num_envs;
         if n == 0 {
             bail!(crate::envs::EnvError::ZeroEnvs(0));
@@ -104,6 +204,7 @@ impl WgpuLunar {
             key1: rng.key[1],
             n_actions: 4,
             max_steps: config.env_options.time_limit(config.env),
+            gamma: config.gamma,
             continuous: continuous as u32,
             velocity_iterations: lo.velocity_iterations,
             position_iterations: lo.position_iterations,
@@ -112,20 +213,49 @@ impl WgpuLunar {
             turbulence_power: lo.turbulence_power,
             ..Params::default()
         };
-        let base = Params {
+        let mut base = Params {
             mode: actions as u32,
             ..base
         };
+        let init = set_policy(&mut base, config, continuous)?;
         let entries: Vec<Pipeline> = vec![
             (SOLVE, SOLVE, vec![]),
             (TOI, TOI, vec![]),
             (FINISH, FINISH, vec![]),
         ];
-        let program = if ctx.exact_spirv() {
-            Program::from_source_exact(&ctx, lunar_shader_source(), &entries)?
-        } else {
-            Program::from_source(&ctx, lunar_shader_source(), &entries)?
+        let exact = ctx.exact_spirv();
+        let act_source = nets.then(|| {
+            let (max_w, _) = array_sizes(&config.policy, 4);
+            let candidates = match &config.policy {
+                Policy::ActorCritic(ac) => ac.candidates,
+                _ => 0,
+            };
+            lunar_act_source(max_w, candidates.max(4) as u32)
+        });
+        let source = lunar_shader_source();
+        let key = {
+            use std::hash::{Hash, Hasher};
+            let mut h = std::collections::hash_map::DefaultHasher::new();
+            (&source, &act_source, exact).hash(&mut h);
+            h.finish()
         };
+        let program = ctx.program(key, || {
+            let mut program = if exact {
+                Program::from_source_exact(&ctx, source, &entries)?
+            } else {
+                Program::from_source(&ctx, source, &entries)?
+            };
+            if let Some(act) = act_source {
+                program.add_module(&ctx, act, &[(ACT, ACT, vec![])], exact)?;
+            }
+            Ok(program)
+        })?;
+        let weights = storage(
+            &ctx,
+            "lunar weights",
+            bytemuck::cast_slice(&device_weights(&config.policy, &init)),
+            ::wgpu::BufferUsages::COPY_DST,
+        );
         let mut me = Self {
             ctx,
             program,
@@ -133,6 +263,8 @@ impl WgpuLunar {
             actions,
             base,
             chunks: Vec::new(),
+            weights,
+            total_steps: 0,
             rollout: Rollout {
                 n,
                 obs_dim: OBS_DIM,
@@ -194,7 +326,7 @@ impl WgpuLunar {
                 std::mem::size_of::<Params>() as u64,
                 ::wgpu::BufferUsages::UNIFORM | ::wgpu::BufferUsages::COPY_DST,
             );
-            let weights = storage(&self.ctx, "weights", &[], ::wgpu::BufferUsages::empty());
+            let weights = self.weights.clone();
             let aux = storage(&self.ctx, "aux", &[], ::wgpu::BufferUsages::empty());
             let rollout = plain(
                 &self.ctx,
@@ -313,21 +445,44 @@ impl WgpuLunar {
         self.ctx.check()
     }
 
-    /// One env step of chunk `c`: the agent step's three passes, then the three passes of the hidden
-    /// reset step of the instances whose episode ended (kernel.wgsl).
+    /// One env step of chunk `c`: with networks the acting pass first; the agent step's three
+    /// passes; with networks the exploration update; then the three passes of the hidden reset
+    /// step of the instances whose episode ended (kernel.wgsl, act.wgsl). `t` is the step's index
+    /// in this collect, `t_row` its row block in the chunk's rollout.
     fn step(
         &mut self,
         c: usize,
         record: bool,
         rows: usize,
-        t: usize,
+        (t, t_row): (usize, usize),
         reset_counters: bool,
     ) -> Result<(), DeviceError> {
-        let mut p = self.chunk_params(c, OP_AGENT, record, rows, t);
+        let nets = self.actions == LunarActions::Policy;
+        let mut p = self.chunk_params(c, OP_AGENT, record, rows, t_row);
         p.reset_counters = reset_counters as u32;
+        if nets {
+            self.dispatch(ACT, c, &p)?;
+        }
         self.dispatch(SOLVE, c, &p)?;
         self.dispatch(TOI, c, &p)?;
         self.dispatch(FINISH, c, &p)?;
+        if nets {
+            let mut p = self.chunk_params(c, OP_EXPLORE, false, 0, 0);
+            // ε-greedy's schedule after this step of all instances, as `Explorer::update_one`.
+            if let Some(StrategyConfig::EpsilonGreedy {
+                epsilon_start,
+                epsilon_end,
+                decay_steps,
+                ..
+            }) = self.config.policy.strategy()
+            {
+                if *decay_steps > 0 {
+                    let total = self.total_steps + ((t + 1) * self.config.num_envs) as u64;
+                    p.eg_now = epsilon_schedule(*epsilon_start, *epsilon_end, *decay_steps, total);
+                }
+            }
+            self.dispatch(ACT, c, &p)?;
+        }
         let p = self.chunk_params(c, OP_RESET, false, 0, 0);
         self.dispatch(SOLVE, c, &p)?;
         self.dispatch(TOI, c, &p)?;
@@ -452,13 +607,13 @@ impl WgpuLunar {
         })
     }
 
-    /// The per-instance episode counters since the last `run_steps` started: (count, summed
-    /// lengths, summed returns), gathered on the device into a small buffer.
-    fn read_counters(&mut self) -> anyhow::Result<StepStats> {
-        let mut out = StepStats::default();
+    /// The per-instance episode counters since the last `run_steps` started and the
+    /// exploration state, gathered on the device into a small buffer.
+    fn read_counters(&mut self) -> anyhow::Result<Counters> {
+        let mut out = Counters::default();
         for c in 0..self.chunks.len() {
             let cn = self.chunks[c].n;
-            let bytes = (cn * 4 * 4) as u64;
+            let bytes = (cn * COUNTER_WORDS * 4) as u64;
             self.ensure_rollout(c, bytes);
             let p = self.chunk_params(c, OP_COUNTERS, false, 0, 0);
             self.dispatch(FINISH, c, &p)?;
@@ -471,14 +626,24 @@ impl WgpuLunar {
                     });
             enc.copy_buffer_to_buffer(&ch.rollout, 0, &ch.staging, 0, bytes);
             let w = read_with(&self.ctx, enc, &ch.staging, bytes, words::<u32>)?;
-            for li in 0..cn {
-                out.episodes += w[li * 4] as u64;
-                out.length_sum += w[li * 4 + 1] as u64;
-                out.return_sum += f32::from_bits(w[li * 4 + 2]) as f64;
+            for row in w.chunks_exact(COUNTER_WORDS) {
+                out.stats.episodes += row[0] as u64;
+                out.stats.length_sum += row[1] as u64;
+                out.stats.return_sum += f32::from_bits(row[2]) as f64;
+                out.eps_sum += f32::from_bits(row[4]) as f64;
+                out.delta_r_sum += f32::from_bits(row[5]) as f64;
             }
         }
         Ok(out)
     }
+}
+
+/// What the counters readback sums over instances.
+#[derive(Default)]
+struct Counters {
+    stats: StepStats,
+    eps_sum: f64,
+    delta_r_sum: f64,
 }
 
 impl Backend for WgpuLunar {
@@ -494,8 +659,32 @@ impl Backend for WgpuLunar {
     fn num_envs(&self) -> usize {
         self.config.num_envs
     }
-    fn set_weights(&mut self, _flat: &[f32]) -> anyhow::Result<()> {
-        bail!("set_weights: the WGSL lander runs the random policy, which has no network")
+    fn set_weights(&mut self, flat: &[f32]) -> anyhow::Result<()> {
+        match &self.config.policy {
+            Policy::Random => {
+                bail!("set_weights: this backend runs the random policy, which has no network")
+            }
+            Policy::Mlp { shape, .. } => check_weights(shape, flat)?,
+            Policy::ActorCritic(ac) => {
+                let na = ac.actor.num_params();
+                let want = na + ac.critic.num_params();
+                ensure!(
+                    flat.len() == want,
+                    "weight vector has {} values but actor {:?} + critic {:?} need {want}",
+                    flat.len(),
+                    ac.actor.sizes,
+                    ac.critic.sizes
+                );
+                check_weights(&ac.actor, &flat[..na])?;
+                check_weights(&ac.critic, &flat[na..])?;
+            }
+        }
+        let w = device_weights(&self.config.policy, flat);
+        self.ctx
+            .queue
+            .write_buffer(&self.weights, 0, bytemuck::cast_slice(&w));
+        self.ctx.check()?;
+        Ok(())
     }
     fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
         if k == 0 {
@@ -516,7 +705,7 @@ impl Backend for WgpuLunar {
                 let rows = kc * self.chunks[c].n;
                 self.ensure_rollout(c, (rows * LUNAR_ROLLOUT_WORDS * 4) as u64);
                 for t in 0..kc {
-                    self.step(c, true, rows, t, false)?;
+                    self.step(c, true, rows, (t0 + t, t), false)?;
                 }
             }
             for c in 0..self.chunks.len() {
@@ -524,6 +713,7 @@ impl Backend for WgpuLunar {
             }
             t0 += kc;
         }
+        self.total_steps += (k * n) as u64;
         Ok(&self.rollout)
     }
     fn run_steps(&mut self, k: usize) -> anyhow::Result<StepStats> {
@@ -535,14 +725,21 @@ impl Backend for WgpuLunar {
         }
         for c in 0..self.chunks.len() {
             for t in 0..k {
-                self.step(c, false, 0, 0, t == 0)?;
+                self.step(c, false, 0, (t, 0), t == 0)?;
             }
         }
-        let mut out = self.read_counters()?;
+        self.total_steps += (k * self.config.num_envs) as u64;
+        let mut out = self.read_counters()?.stats;
         out.steps = (k * self.config.num_envs) as u64;
         Ok(out)
     }
     fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
-        Ok((1.0, 0.0))
+        if self.actions != LunarActions::Policy {
+            // A policy without networks explores fully.
+            return Ok((1.0, 0.0));
+        }
+        let c = self.read_counters()?;
+        let n = self.config.num_envs as f64;
+        Ok(((c.eps_sum / n) as f32, (c.delta_r_sum / n) as f32))
     }
 }

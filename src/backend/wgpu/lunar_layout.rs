@@ -35,8 +35,13 @@ pub fn lunar_rollout_offset(name: &str) -> usize {
 /// 2 × 6, contacts 33 × 22, terrain 100, then force, torque, inv_dt0, awake, steps, game_over,
 /// ground_contact and a pad.
 pub const WORLD_WORDS: usize = 3 * 14 + 2 * 6 + 33 * 22 + 100 + 10;
-/// Words of `LunarMeta` (shaders/lunar_lander/common.wgsl).
-pub const META_WORDS: usize = 8 + 8 + 2 + 14;
+/// Words of `LunarMeta` (shaders/lunar_lander/common.wgsl): four f64, the observation, the
+/// continuous action, 14 words of state and counters, then the step's results for the
+/// exploration update (next observation, 6 words).
+pub const META_WORDS: usize = 8 + 8 + 2 + 14 + 8 + 6;
+/// Words per instance of the counters readback (`lunar_counters` of kernel.wgsl): episodes,
+/// summed lengths, summed returns, last landed, ε, Δr.
+pub const COUNTER_WORDS: usize = 6;
 /// Words of one `LunarInst`.
 pub const INST_WORDS: usize = WORLD_WORDS + META_WORDS;
 
@@ -92,6 +97,13 @@ pub fn lunar_constants() -> String {
     f32c("TOI_TOLERANCE", toi::TOLERANCE);
     // `W as f32` (naga does not fold an f64 constant into f32).
     f32c("LUNAR_W_F32", c::W as f32);
+    // The continuous lander's action box (shaders/explore_continuous.wgsl).
+    let bounds = crate::envs::EnvId::LunarLanderContinuous
+        .action_space()
+        .as_box()
+        .expect("LunarLanderContinuous-v3 has a box action space");
+    f32c("BOX_LOW", bounds.low);
+    f32c("BOX_HIGH", bounds.high);
     let mut u32c = |name: &str, v: usize| s.push_str(&format!("const {name}: u32 = {v}u;\n"));
     u32c("MAX_SUB_STEPS", shapes::MAX_SUB_STEPS as usize);
     u32c("HULL", world::HULL);
@@ -107,6 +119,7 @@ pub fn lunar_constants() -> String {
     );
     u32c("MAX_TOI_CONTACTS", toi::MAX_TOI_CONTACTS);
     u32c("CHUNKS", c::CHUNKS);
+    u32c("LUNAR_COUNTER_WORDS", COUNTER_WORDS);
     let order = |xs: &[usize]| {
         let items: Vec<String> = xs.iter().map(|x| format!("{x}u")).collect();
         format!("array<u32, {}>({})", xs.len(), items.join(", "))
@@ -244,7 +257,26 @@ pub fn lunar_shader_source() -> String {
         include_str!("../../../shaders/lunar_lander/lander.wgsl"),
         include_str!("../../../shaders/lunar_lander/env.wgsl"),
         include_str!("../../../shaders/lunar_lander/heuristic.wgsl"),
+        include_str!("../../../shaders/explore_continuous.wgsl"),
         include_str!("../../../shaders/lunar_lander/kernel.wgsl"),
+    ] {
+        s.push_str(part);
+        s.push('\n');
+    }
+    s
+}
+
+/// The lander's acting program (shaders/lunar_lander/act.wgsl): the lander program with the
+/// MLP forward and the strategies, its private arrays sized for layers up to `max_w` wide and
+/// `max_a` Q-values or candidates. A module of its own, so the solver's pipelines do not depend
+/// on the networks' sizes.
+pub fn lunar_act_source(max_w: u32, max_a: u32) -> String {
+    let mut s = format!("const MAX_W: u32 = {max_w}u;\nconst MAX_A: u32 = {max_a}u;\n");
+    s.push_str(&lunar_shader_source());
+    for part in [
+        include_str!("../../../shaders/mlp.wgsl"),
+        include_str!("../../../shaders/explore.wgsl"),
+        include_str!("../../../shaders/lunar_lander/act.wgsl"),
     ] {
         s.push_str(part);
         s.push('\n');
@@ -290,5 +322,49 @@ mod tests {
         );
         assert_eq!(value("LRO_NEXT_OBS"), "8u");
         assert_eq!(LUNAR_ROLLOUT_WORDS, 26);
+    }
+
+    /// Both lander programs parse and validate as naga (and so wgpu) would take them, and
+    /// `LunarInst` is as long as the host's word count: without an adapter, so a broken shader
+    /// fails here too and not only where a GPU runs the tests.
+    #[test]
+    fn the_lander_programs_validate_and_the_instance_layout_matches() {
+        for (what, src) in [
+            ("lander", lunar_shader_source()),
+            ("acting", lunar_act_source(64, 16)),
+        ] {
+            let module = naga::front::wgsl::parse_str(&src)
+                .unwrap_or_else(|e| panic!("{what}: {}", e.emit_to_string(&src)));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::FLOAT64,
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{what}: {}", e.emit_to_string(&src)));
+            let inst = module
+                .types
+                .iter()
+                .find(|(_, t)| t.name.as_deref() == Some("LunarInst"))
+                .map(|(h, _)| h)
+                .expect("LunarInst");
+            let mut layouter = naga::proc::Layouter::default();
+            layouter.update(module.to_ctx()).unwrap();
+            assert_eq!(
+                layouter[inst].size as usize,
+                INST_WORDS * 4,
+                "{what}: LunarInst"
+            );
+            let params = module
+                .types
+                .iter()
+                .find(|(_, t)| t.name.as_deref() == Some("Params"))
+                .map(|(h, _)| h)
+                .expect("Params");
+            assert_eq!(
+                layouter[params].size as usize,
+                std::mem::size_of::<super::super::layout::Params>(),
+                "{what}: Params"
+            );
+        }
     }
 }
