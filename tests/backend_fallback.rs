@@ -66,8 +66,11 @@ fn explicit_wgpu_without_adapter_is_an_error_naming_the_cause() {
 
 #[test]
 fn explicit_wgpu_names_the_adapter_when_there_is_one() {
+    // The random-action kernel: the start-up line is the same for every policy, and on
+    // llvmpipe the unrolled Q-network's pipeline alone takes minutes to compile on a cold cache
+    // (wgpu_backend.rs builds that one).
     let out = bench("wgpu")
-        .args(["--policy", "mlp"])
+        .args(["--policy", "random"])
         .output()
         .expect("run vec-train");
     let err = String::from_utf8_lossy(&out.stderr);

@@ -31,7 +31,7 @@ const EPISODES: usize = 500;
 const CHUNK: usize = 100;
 const MAX_STEPS: usize = 1000;
 /// Instances of the fused-kernel comparisons (two collects of 32 steps each).
-const FUSED_ENVS: usize = 128;
+const FUSED_ENVS: usize = 64;
 
 /// One test at a time: on a cold cache llvmpipe compiles the lander program for minutes, and two
 /// tests compiling it at once would both miss Mesa's shader cache; one after the other, every

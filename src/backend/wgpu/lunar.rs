@@ -230,7 +230,9 @@ impl WgpuLunar {
                 Policy::ActorCritic(ac) => ac.candidates,
                 _ => 0,
             };
-            lunar_act_source(max_w, candidates.max(4) as u32)
+            // One size for the Q-values (4) and the default candidate count (16), so the
+            // discrete and continuous landers share one acting program.
+            lunar_act_source(max_w, candidates.max(16) as u32)
         });
         let source = lunar_shader_source();
         let key = {
