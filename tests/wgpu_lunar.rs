@@ -374,6 +374,16 @@ fn check_fused(what: &str, cfg: &BackendConfig, ctx: GpuContext, collects: usize
     let built = start.elapsed();
     let mut cpu = CpuBackend::new(cfg).unwrap();
     let mut gpu_time = std::time::Duration::ZERO;
+    // Weights of the wrong length or not finite: one clear error, nothing uploaded.
+    let mut bad = weights(&cfg.policy, 0);
+    let short = gpu
+        .set_weights(&bad[..bad.len() - 1])
+        .unwrap_err()
+        .to_string();
+    assert!(short.contains("values"), "{short}");
+    bad[3] = f32::NAN;
+    let nan = gpu.set_weights(&bad).unwrap_err().to_string();
+    assert!(nan.contains("not finite"), "{nan}");
     let (mut rows, mut same) = (0, 0);
     let (mut wo, mut wa, mut we) = (0.0f32, 0.0f32, 0.0f32);
     for c in 0..collects {

@@ -57,18 +57,10 @@ impl ActorCriticCpu {
     }
 
     fn nets(spec: &ActorCritic, flat: &[f32]) -> anyhow::Result<(MlpCpu, MlpCpu)> {
-        let na = spec.actor.num_params();
-        let want = na + spec.critic.num_params();
-        ensure!(
-            flat.len() == want,
-            "weight vector has {} values but actor {:?} + critic {:?} need {want}",
-            flat.len(),
-            spec.actor.sizes,
-            spec.critic.sizes
-        );
+        let (actor, critic) = split_weights(spec, flat)?;
         Ok((
-            MlpCpu::new(&spec.actor, &flat[..na])?,
-            MlpCpu::new(&spec.critic, &flat[na..])?,
+            MlpCpu::new(&spec.actor, actor)?,
+            MlpCpu::new(&spec.critic, critic)?,
         ))
     }
 
@@ -212,4 +204,21 @@ pub fn initial_weights(spec: &ActorCritic, seed: u64) -> Vec<f32> {
     let mut w = init_weights(&spec.actor, &Philox::new(seed));
     w.extend(init_weights(&spec.critic, &Philox::new(seed)));
     w
+}
+
+/// The actor's and the critic's parts of a flat actor ++ critic vector, its length checked.
+pub fn split_weights<'a>(
+    spec: &ActorCritic,
+    flat: &'a [f32],
+) -> anyhow::Result<(&'a [f32], &'a [f32])> {
+    let na = spec.actor.num_params();
+    let want = na + spec.critic.num_params();
+    ensure!(
+        flat.len() == want,
+        "weight vector has {} values but actor {:?} + critic {:?} need {want}",
+        flat.len(),
+        spec.actor.sizes,
+        spec.critic.sizes
+    );
+    Ok(flat.split_at(na))
 }

@@ -267,7 +267,7 @@ pub fn array_sizes(policy: &Policy, n_actions: usize) -> (u32, u32) {
             shape.sizes.iter().copied().max().unwrap_or(8).max(8) as u32,
             shape.output().max(n_actions) as u32,
         ),
-        // Not run in WGSL (`select::wgpu_unsupported`); sized like the networks for completeness.
+        // The WGSL lander's actor and critic (lunar_lander/act.wgsl): the widest layer of either.
         Policy::ActorCritic(ac) => (
             ac.actor
                 .sizes

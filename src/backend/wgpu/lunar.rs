@@ -668,17 +668,9 @@ impl Backend for WgpuLunar {
             }
             Policy::Mlp { shape, .. } => check_weights(shape, flat)?,
             Policy::ActorCritic(ac) => {
-                let na = ac.actor.num_params();
-                let want = na + ac.critic.num_params();
-                ensure!(
-                    flat.len() == want,
-                    "weight vector has {} values but actor {:?} + critic {:?} need {want}",
-                    flat.len(),
-                    ac.actor.sizes,
-                    ac.critic.sizes
-                );
-                check_weights(&ac.actor, &flat[..na])?;
-                check_weights(&ac.critic, &flat[na..])?;
+                let (actor, critic) = actor_critic::split_weights(ac, flat)?;
+                check_weights(&ac.actor, actor)?;
+                check_weights(&ac.critic, critic)?;
             }
         }
         let w = device_weights(&self.config.policy, flat);
