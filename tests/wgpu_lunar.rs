@@ -8,7 +8,8 @@
 //! the f64 sin/cos/tanh round alike. What is checked is what issue 12 asks: the same seed and
 //! actions give observations within 1e-4 until the first contact in every episode, and the same
 //! episode ends (step, terminated / truncated) in at least 99 % of 1000 random and of 1000
-//! heuristic episodes (500 per lander each); and the fused kernels (the acting pass with the
+//! heuristic episodes (500 per lander each), and in 100 random episodes per lander with wind and
+//! turbulence on; and the fused kernels (the acting pass with the
 //! Q-network and the four strategies, or the actor with the critic-scored candidates and the
 //! three DDPG strategies, then the step and the exploration update) give the CPU backend's
 //! transitions for the same weights and draws in at least 99 % of the rows, to f32 rounding
@@ -30,6 +31,8 @@ const EPISODES: usize = 500;
 /// Steps per collect, and the most steps run while waiting for every first episode to end.
 const CHUNK: usize = 100;
 const MAX_STEPS: usize = 1000;
+/// Episodes per lander of the wind comparison.
+const WIND_EPISODES: usize = 100;
 /// Instances of the fused-kernel comparisons (two collects of 32 steps each).
 const FUSED_ENVS: usize = 64;
 
@@ -472,5 +475,41 @@ fn fused_actor_critic_steps_as_on_the_cpu() {
         });
         let c = ctx.clone();
         check_fused(what, &cfg, c, 2, 32);
+    }
+}
+
+/// Wind and turbulence (Gymnasium's `enable_wind`, §B.4 step 6): the WGSL lander's f64 tanh and
+/// sin (math64.wgsl) against the C library's, on random episodes of both landers.
+#[test]
+fn windy_random_episodes_end_as_on_the_cpu() {
+    let _one = serial();
+    let Some(ctx) = context() else { return };
+    for env in [EnvId::LunarLander, EnvId::LunarLanderContinuous] {
+        let mut cfg = config(env, WIND_EPISODES, 13);
+        cfg.env_options.lunar = LunarOptions {
+            enable_wind: true,
+            wind_power: 15.0,
+            turbulence_power: 1.5,
+            ..LunarOptions::default()
+        };
+        let mut gpu = WgpuLunar::new(ctx.clone(), &cfg, LunarActions::Random).unwrap();
+        let mut cpu = CpuBackend::new(&cfg).unwrap();
+        let tc = run_backend(&mut cpu);
+        // The wind is on: the same seed without it flies otherwise.
+        let mut calm = CpuBackend::new(&config(env, WIND_EPISODES, 13)).unwrap();
+        let rc = calm.collect(CHUNK).unwrap();
+        assert_ne!(
+            rc.next_obs[..],
+            tc.next_obs[..rc.next_obs.len()],
+            "{env}: wind changed nothing"
+        );
+        let mut tg = Trace {
+            n: WIND_EPISODES,
+            ..Trace::default()
+        };
+        while tg.steps() < tc.steps() {
+            tg.push_rollout(gpu.collect(CHUNK).unwrap());
+        }
+        check(env, "random with wind", &tc, &tg);
     }
 }
