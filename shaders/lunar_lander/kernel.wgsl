@@ -16,17 +16,10 @@
 // act.wgsl before `lunar_solve`; LUNAR_ACTIONS_HEURISTIC Gymnasium's heuristic;
 // LUNAR_ACTIONS_HOST actions from the host in `aux`, tests), `params.record` (1 writes the
 // rollout row of step `params.t_base`).
-const LUNAR_OP_AGENT: u32 = 0u;
-const LUNAR_OP_RESET: u32 = 1u;
-// `lunar_finish` only: begin every instance's first reset (construction); gather the counters.
-const LUNAR_OP_INIT: u32 = 2u;
-const LUNAR_OP_COUNTERS: u32 = 3u;
-// `lunar_act` only (act.wgsl): the exploration update after an agent step.
-const LUNAR_OP_EXPLORE: u32 = 4u;
-const LUNAR_ACTIONS_RANDOM: u32 = 0u;
-const LUNAR_ACTIONS_NET: u32 = 1u;
-const LUNAR_ACTIONS_HEURISTIC: u32 = 2u;
-const LUNAR_ACTIONS_HOST: u32 = 3u;
+// The LUNAR_OP_* and LUNAR_ACTIONS_* values are generated from the host's (`lunar_layout.rs`):
+// LUNAR_OP_INIT and LUNAR_OP_COUNTERS are `lunar_finish` only (every instance's first reset;
+// gathering the counters), LUNAR_OP_EXPLORE is `lunar_act` only (act.wgsl: the exploration update
+// after an agent step).
 const PHASE_AGENT: u32 = 0u;
 const PHASE_RESET: u32 = 1u;
 

@@ -12,7 +12,7 @@ use super::gpu::{bind, gpu_err, plain, read_with, storage, words};
 use super::layout::{array_sizes, Params, Pipeline, Program};
 use super::lunar_layout::{
     lunar_act_source, lunar_rollout_offset, lunar_shader_source, COUNTER_WORDS, INST_WORDS,
-    LUNAR_ROLLOUT_WORDS,
+    LUNAR_ROLLOUT_WORDS, OP_AGENT, OP_COUNTERS, OP_EXPLORE, OP_INIT, OP_RESET,
 };
 use super::WORKGROUP;
 use crate::backend::actor_critic;
@@ -76,12 +76,6 @@ const TOI: &str = "lunar_toi";
 const FINISH: &str = "lunar_finish";
 /// The acting and exploring pass of the policies with networks (shaders/lunar_lander/act.wgsl).
 const ACT: &str = "lunar_act";
-/// `params.op` values (`LUNAR_OP_*` of the kernel).
-const OP_AGENT: u32 = 0;
-const OP_RESET: u32 = 1;
-const OP_INIT: u32 = 2;
-const OP_COUNTERS: u32 = 3;
-const OP_EXPLORE: u32 = 4;
 /// Layer sizes of each network in `params.sizes`: the actor's (or Q-network's) from entry 0, the
 /// critic's from this one.
 const CRITIC_SIZES_AT: usize = 8;

@@ -4,6 +4,7 @@
 //! instance's state (`LunarInst` of shaders/lunar_lander/common.wgsl).
 
 use super::layout::{field_offset, fields_words};
+use super::lunar::LunarActions;
 use crate::envs::lunar_lander::consts as c;
 use crate::envs::lunar_lander::physics::{island, shapes, toi, world, Model};
 
@@ -42,6 +43,14 @@ pub const META_WORDS: usize = 8 + 8 + 2 + 14 + 8 + 6;
 /// Words per instance of the counters readback (`lunar_counters` of kernel.wgsl): episodes,
 /// summed lengths, summed returns, last landed, ε, Δr.
 pub const COUNTER_WORDS: usize = 6;
+/// `params.op` of the lander kernel (shaders/lunar_lander/kernel.wgsl, act.wgsl), emitted as
+/// `LUNAR_OP_*`: an agent step, the hidden reset step, the first reset, the counters readback,
+/// the exploration update.
+pub const OP_AGENT: u32 = 0;
+pub const OP_RESET: u32 = 1;
+pub const OP_INIT: u32 = 2;
+pub const OP_COUNTERS: u32 = 3;
+pub const OP_EXPLORE: u32 = 4;
 /// Words of one `LunarInst`.
 pub const INST_WORDS: usize = WORLD_WORDS + META_WORDS;
 
@@ -120,6 +129,24 @@ pub fn lunar_constants() -> String {
     u32c("MAX_TOI_CONTACTS", toi::MAX_TOI_CONTACTS);
     u32c("CHUNKS", c::CHUNKS);
     u32c("LUNAR_COUNTER_WORDS", COUNTER_WORDS);
+    for (name, v) in [
+        ("AGENT", OP_AGENT),
+        ("RESET", OP_RESET),
+        ("INIT", OP_INIT),
+        ("COUNTERS", OP_COUNTERS),
+        ("EXPLORE", OP_EXPLORE),
+    ] {
+        u32c(&format!("LUNAR_OP_{name}"), v as usize);
+    }
+    // Where `params.mode` says an agent step's actions come from (`LunarActions`).
+    for (name, a) in [
+        ("RANDOM", LunarActions::Random),
+        ("NET", LunarActions::Policy),
+        ("HEURISTIC", LunarActions::Heuristic),
+        ("HOST", LunarActions::Host),
+    ] {
+        u32c(&format!("LUNAR_ACTIONS_{name}"), a as usize);
+    }
     let order = |xs: &[usize]| {
         let items: Vec<String> = xs.iter().map(|x| format!("{x}u")).collect();
         format!("array<u32, {}>({})", xs.len(), items.join(", "))
