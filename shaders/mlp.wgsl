@@ -1,6 +1,6 @@
 // The acting MLP's forward pass, the twin of src/backend/mlp.rs: weights and biases in one storage
 // buffer in the flat layout of `MlpShape` (per layer l: W_l [out][in] row-major, then b_l [out]),
-// layer sizes from the uniform, ReLU on hidden layers, linear output.
+// layer sizes from `params`, ReLU on hidden layers, linear output.
 // The input is act_a[0..in]; the output ends in q_cur[0..out].
 
 // Activations four to a vec4: whole-vector reads and writes instead of per-lane dynamic

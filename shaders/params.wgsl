@@ -73,7 +73,9 @@ struct Params {
     sizes: array<vec4<u32>, 4>,
 }
 
-@group(0) @binding(0) var<uniform> params: Params;
+// One slot of the host's params buffer per dispatch (dynamic offset; read-only storage rather
+// than uniform, see `ParamsSlots` in src/backend/wgpu/gpu.rs).
+@group(0) @binding(0) var<storage, read> params: Params;
 // The acting MLP in the flat layout of `MlpShape` (per layer W [out][in], then b), read as
 // vec4 so aligned rows load four weights at once (the host pads the buffer to a multiple of 4).
 @group(0) @binding(1) var<storage, read> weights: array<vec4<f32>>;

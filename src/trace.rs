@@ -106,7 +106,9 @@ pub struct EpisodeReport {
     /// Steps compared (the tolerance window may be shorter than the episode).
     pub steps_compared: usize,
     pub max_obs_error: f64,
-    pub max_state_error: f64,
+    /// `None` where the env's internal state is not read back (the WGSL lander keeps its hull
+    /// on the device).
+    pub max_state_error: Option<f64>,
     pub max_reward_error: f64,
     /// Steps where terminated/truncated differ from the trace.
     pub flag_mismatches: usize,

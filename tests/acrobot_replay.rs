@@ -32,8 +32,8 @@ fn f64_matches_gymnasium_within_1e9_over_whole_episodes() {
             e.max_obs_error
         );
         assert!(
-            e.max_state_error <= 1e-9,
-            "episode {}: state {}",
+            e.max_state_error.is_some_and(|x| x <= 1e-9),
+            "episode {}: state {:?}",
             e.index,
             e.max_state_error
         );
@@ -58,13 +58,13 @@ fn f32_within_1e4_over_first_100_steps() {
         assert_eq!(e.steps_compared, 100);
         assert!(
             e.max_obs_error <= 1e-4,
-            "episode {}: {}",
+            "episode {}: {:?}",
             e.index,
             e.max_obs_error
         );
         assert!(
-            e.max_state_error <= 1e-4,
-            "episode {}: {}",
+            e.max_state_error.is_some_and(|x| x <= 1e-4),
+            "episode {}: {:?}",
             e.index,
             e.max_state_error
         );

@@ -24,7 +24,7 @@ fn replay_file(name: &str, continuous: bool) {
     for (i, ep) in trace.episodes.iter().enumerate() {
         let r = replay_episode(continuous, i, ep, &opts).unwrap_or_else(|e| panic!("{e}"));
         println!(
-            "{name} #{i} seed {} {:9}: obs err {:.2e} over {} steps, state err {:.2e}, \
+            "{name} #{i} seed {} {:9}: obs err {:.2e} over {} steps, state err {:?}, \
              reward err {:.2e}, {}",
             r.seed,
             r.policy,

@@ -13,7 +13,8 @@
 //! Q-network and the four strategies, or the actor with the critic-scored candidates and the
 //! three DDPG strategies, then the step and the exploration update) give the CPU backend's
 //! transitions for the same weights and draws in at least 99 % of the rows, to f32 rounding
-//! (the driver's tanh, exp, log, sin and cos round differently from Rust's).
+//! (the driver's tanh, exp, log, sin and cos round differently from Rust's); and the recorded
+//! Gymnasium traces replay on the device (`vec-train replay --backend wgpu`) as on the CPU.
 
 mod common;
 
@@ -511,5 +512,50 @@ fn windy_random_episodes_end_as_on_the_cpu() {
             tg.push_rollout(gpu.collect(CHUNK).unwrap());
         }
         check(env, "random with wind", &tc, &tg);
+    }
+}
+
+/// `vec-train replay --backend wgpu` on the recorded Gymnasium lander traces
+/// (`tests/data/traces/`): every episode's reset draws, actions and dispersion go to the device
+/// (`LunarActions::Replay`), and each episode must pass the CPU replay's criteria against the
+/// trace (obs within 1e-3 until first contact, the trace's own ending; src/replay/lunar.rs).
+#[test]
+fn recorded_gymnasium_traces_replay_on_the_device() {
+    let _one = serial();
+    let Some(ctx) = context() else { return };
+    for (name, continuous) in [
+        ("lunar-lander-v3.json", false),
+        ("lunar-lander-continuous-v3.json", true),
+    ] {
+        let path = common::reference("traces").join(name);
+        let trace = vec_train::trace::Trace::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        let eps = trace
+            .episodes
+            .iter()
+            .map(|ep| vec_train::replay::lunar::EpisodeReplay::new(continuous, ep).unwrap())
+            .collect();
+        let reports = vec_train::replay::lunar::replay_wgpu(ctx.clone(), continuous, eps).unwrap();
+        assert_eq!(reports.len(), trace.episodes.len());
+        let mut failures = Vec::new();
+        for r in &reports {
+            println!(
+                "wgpu {name} #{} seed {} {:9}: obs err {:.2e} over {} steps, reward err {:.2e}, {}",
+                r.index,
+                r.seed,
+                r.policy,
+                r.max_obs_error,
+                r.steps_compared,
+                r.max_reward_error,
+                r.note.as_deref().unwrap_or("")
+            );
+            assert!(r.steps_compared > 0);
+            if !r.pass {
+                failures.push(format!("#{} ({} seed {})", r.index, r.policy, r.seed));
+            }
+        }
+        assert!(
+            failures.is_empty(),
+            "{name} on the device: failing {failures:?}"
+        );
     }
 }

@@ -50,12 +50,52 @@ fn step_dispersion(instance: u32, step: u32) -> vec2<f64> {
     return vec2<f64>(-1.0lf + 2.0lf * unit_f64(x.x), -1.0lf + 2.0lf * unit_f64(x.y));
 }
 
+// LUNAR_ACTIONS_REPLAY (`vec-train replay --backend wgpu`, src/replay/lunar.rs): the host gives
+// what Gymnasium drew for a recorded episode instead of Philox's draws, as the CPU replay hands
+// them to `Lander::new` and `Lander::step`. `aux` holds, per local instance, REPLAY_RESET_WORDS
+// words of reset draws (12 terrain heights, the initial force, the hidden step's dispersion),
+// then per (step of this readback, local instance) REPLAY_STEP_WORDS words: the action (a
+// discrete one in the first word, or two f32) and the step's dispersion. An f64 travels as two
+// f32 words, hi + lo (the host's split; 48 bits of the value, far below the replay's tolerance).
+fn replay_f64(j: u32) -> f64 {
+    return f64(bitcast<f32>(aux[j])) + f64(bitcast<f32>(aux[j + 1u]));
+}
+
+// The first word of local instance `li`'s row of the agent step `params.t_base`.
+fn replay_step_word(li: u32) -> u32 {
+    return REPLAY_RESET_WORDS * params.n + (params.t_base * params.n + li) * REPLAY_STEP_WORDS;
+}
+
+// The dispersion of an agent step: Philox's, or the host's in a replay.
+fn lunar_dispersion(instance: u32, li: u32, step: u32) -> vec2<f64> {
+    if (params.mode == LUNAR_ACTIONS_REPLAY) {
+        let j = replay_step_word(li) + 2u;
+        return vec2<f64>(replay_f64(j), replay_f64(j + 2u));
+    }
+    return step_dispersion(instance, step);
+}
+
+// A reset's draws: Philox's, or in a replay the host's heights, force and dispersion (the wind
+// indices stay Philox's; a replay runs without wind).
+fn lunar_reset_draws(instance: u32, step: u32) -> ResetDraws {
+    var d = reset_draws(instance, step);
+    if (params.mode == LUNAR_ACTIONS_REPLAY) {
+        let j = (instance - params.first) * REPLAY_RESET_WORDS;
+        for (var k = 0u; k < 12u; k += 1u) {
+            d.heights[k] = replay_f64(j + 2u * k);
+        }
+        d.force = vec2<f64>(replay_f64(j + 24u), replay_f64(j + 26u));
+        d.dispersion = vec2<f64>(replay_f64(j + 28u), replay_f64(j + 30u));
+    }
+    return d;
+}
+
 // `reset_one` of env.rs, over the kernel's passes: here the draws, the new world and the hidden
 // no-op step's engines (§B.4 steps 1–8); the instance enters PHASE_RESET, the passes then step its
 // world once, and `end_reset` takes the first observation. The RNG step counter is the
 // instance's current `gstep`.
 fn begin_reset(instance: u32, m: ptr<function, LunarMeta>) {
-    let d = reset_draws(instance, (*m).gstep);
+    let d = lunar_reset_draws(instance, (*m).gstep);
     world_new(terrain_from_heights(d.heights), vec2<f32>(f32(d.force.x), f32(d.force.y)));
     (*m).has_prev = 0u;
     (*m).wind_idx = d.wind_idx;

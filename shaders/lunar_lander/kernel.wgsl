@@ -14,7 +14,7 @@
 // `params.mode` (where actions come from: LUNAR_ACTIONS_RANDOM uniform random actions, the `bench`
 // path; LUNAR_ACTIONS_NET the acting networks and the strategy, chosen by the `lunar_act` pass of
 // act.wgsl before `lunar_solve`; LUNAR_ACTIONS_HEURISTIC Gymnasium's heuristic;
-// LUNAR_ACTIONS_HOST actions from the host in `aux`, tests), `params.record` (1 writes the
+// LUNAR_ACTIONS_REPLAY every draw from the host in `aux`, env.wgsl: a recorded episode's replay), `params.record` (1 writes the
 // rollout row of step `params.t_base`).
 // The LUNAR_OP_* and LUNAR_ACTIONS_* values are generated from the host's (`lunar_layout.rs`):
 // LUNAR_OP_INIT and LUNAR_OP_COUNTERS are `lunar_finish` only (every instance's first reset;
@@ -56,12 +56,12 @@ fn lunar_action(i: u32, li: u32, m: LunarMeta) -> Action {
         } else {
             a.discrete = heuristic_discrete(m.obs);
         }
-    } else if (params.mode == LUNAR_ACTIONS_HOST) {
-        let row = params.t_base * params.n + li;
+    } else if (params.mode == LUNAR_ACTIONS_REPLAY) {
+        let j = replay_step_word(li);
         if (continuous) {
-            a.cont = vec2<f32>(bitcast<f32>(aux[row * 2u]), bitcast<f32>(aux[row * 2u + 1u]));
+            a.cont = vec2<f32>(bitcast<f32>(aux[j]), bitcast<f32>(aux[j + 1u]));
         } else {
-            a.discrete = aux[row];
+            a.discrete = aux[j];
         }
     }
     return a;
@@ -99,7 +99,7 @@ fn lunar_solve(@builtin(global_invocation_id) gid: vec3<u32>) {
             // A policy without exploration state explores fully (the rollout's ε column).
             m.eps_used = 1.0;
         }
-        let d = step_dispersion(i, m.gstep);
+        let d = lunar_dispersion(i, li, m.gstep);
         let powers = pre_step(&m, params.continuous == 1u, a, d);
         m.powers_main = powers.main;
         m.powers_side = powers.side;

@@ -89,14 +89,15 @@ fn print_table(r: &ReplayReport) {
     );
     for e in &r.episodes {
         println!(
-            "{:>3} {:>5} {:>10} {:>6} {:>8} {:>12.3e} {:>12.3e} {:>12.3e} {:>6}  {}{}",
+            "{:>3} {:>5} {:>10} {:>6} {:>8} {:>12.3e} {:>12} {:>12.3e} {:>6}  {}{}",
             e.index,
             e.seed,
             e.policy,
             e.length,
             e.steps_compared,
             e.max_obs_error,
-            e.max_state_error,
+            e.max_state_error
+                .map_or("not read".to_string(), |x| format!("{x:.3e}")),
             e.max_reward_error,
             e.flag_mismatches,
             if e.pass { "ok" } else { "FAIL" },

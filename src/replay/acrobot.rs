@@ -206,7 +206,7 @@ impl Accumulator {
             length: e.actions.len(),
             steps_compared: window,
             max_obs_error: self.obs,
-            max_state_error: self.state,
+            max_state_error: Some(self.state),
             max_reward_error: self.reward,
             flag_mismatches: self.mismatches,
             pass: self.obs <= tol.max_error

@@ -11,7 +11,7 @@
 //! controller sees this env's observations), because contact phases only agree statistically
 //! (envs.md §C.11, §D), so its end step is not compared.
 
-use crate::envs::lunar_lander::consts::{CHUNKS, OBS_DIM};
+use crate::envs::lunar_lander::consts::{CHUNKS, MAX_EPISODE_STEPS, OBS_DIM};
 use crate::envs::lunar_lander::heuristic;
 use crate::envs::lunar_lander::lander::{Action, Lander};
 use crate::envs::lunar_lander::physics::{Model, Terrain};
@@ -189,6 +189,187 @@ fn first_contact(r: &Recorded) -> usize {
         .unwrap_or(r.obs.len())
 }
 
+/// One recorded episode being replayed: what to feed the env at each step, and the running
+/// errors against the trace. The CPU replay (`replay_episode`) and the WGSL one
+/// (`replay_wgpu`, all episodes as instances of one batch) both drive it.
+pub struct EpisodeReplay {
+    continuous: bool,
+    r: Recorded,
+    window: usize,
+    heuristic_policy: bool,
+    limit: usize,
+    extra: Philox,
+    obs: [f32; OBS_DIM],
+    steps: usize,
+    ret: f64,
+    max_obs: f64,
+    max_state: Option<f64>,
+    max_reward: f64,
+    flag_mismatches: usize,
+    last: (f64, bool, bool, f64),
+    ended: bool,
+}
+
+impl EpisodeReplay {
+    /// Parse episode `episode` of a trace (LunarLanderContinuous-v3 when `continuous`).
+    pub fn new(continuous: bool, episode: &Value) -> Result<Self, String> {
+        let r = parse(continuous, episode)?;
+        let window = first_contact(&r);
+        let n = r.actions.len();
+        let heuristic_policy = r.policy == "heuristic";
+        // Beyond the trace: heuristic episodes run on (Philox dispersion keyed by the seed) until
+        // they end; other policies need only END_STEP_TOLERANCE more steps to be judged.
+        let limit = if heuristic_policy {
+            MAX_EPISODE_STEPS as usize
+        } else {
+            n + END_STEP_TOLERANCE
+        };
+        let extra = Philox::new(r.seed as u64).derive(0x4C4E_4452);
+        Ok(EpisodeReplay {
+            continuous,
+            r,
+            window,
+            heuristic_policy,
+            limit,
+            extra,
+            obs: [0.0; OBS_DIM],
+            steps: 0,
+            ret: 0.0,
+            max_obs: 0.0,
+            max_state: None,
+            max_reward: 0.0,
+            flag_mismatches: 0,
+            last: (0.0, false, false, 0.0),
+            ended: false,
+        })
+    }
+
+    /// The recorded reset: terrain heights, initial force, the hidden step's dispersion.
+    pub fn reset_draws(&self) -> ([f64; CHUNKS + 1], [f64; 2], [f64; 2]) {
+        (self.r.heights, self.r.force, self.r.reset_dispersion)
+    }
+
+    /// The env's first observation, compared with the trace's.
+    pub fn start(&mut self, obs0: [f32; OBS_DIM]) {
+        self.max_obs = obs0
+            .iter()
+            .zip(self.r.reset_obs.iter())
+            .map(|(a, b)| (*a as f64 - b).abs())
+            .fold(0.0f64, f64::max);
+        self.obs = obs0;
+    }
+
+    /// The next step's action and dispersion draws, or `None` when the replay of this episode
+    /// is over: the trace's until first contact; then a heuristic episode's controller on this
+    /// env's observation; past the trace's end, its last action and Philox dispersion.
+    pub fn next_input(&self) -> Option<(Action, [f64; 2])> {
+        if self.ended || self.steps >= self.limit {
+            return None;
+        }
+        let (t, n) = (self.steps, self.r.actions.len());
+        let action = if self.heuristic_policy && t >= self.window {
+            if self.continuous {
+                let a = heuristic::continuous(&self.obs);
+                Action::Continuous([a[0] as f64, a[1] as f64])
+            } else {
+                Action::Discrete(heuristic::discrete(&self.obs))
+            }
+        } else if t < n {
+            self.r.actions[t]
+        } else {
+            self.r.actions[n - 1]
+        };
+        let d = if t < n {
+            self.r.dispersion[t]
+        } else {
+            let u = self.extra.u32x4(0, t as u32, Purpose::Dispersion, 0);
+            [
+                -1.0 + 2.0 * u32_to_unit_f32(u[0]) as f64,
+                -1.0 + 2.0 * u32_to_unit_f32(u[1]) as f64,
+            ]
+        };
+        Some((action, d))
+    }
+
+    /// The result of the step `next_input` gave: its observation, reward and termination, and
+    /// where the env can tell, the hull's [x, y, angle, vx, vy, ω] (the trace's `lander`).
+    pub fn record(
+        &mut self,
+        obs: [f32; OBS_DIM],
+        reward: f64,
+        terminated: bool,
+        hull: Option<[f64; 6]>,
+    ) {
+        let t = self.steps;
+        let n = self.r.actions.len();
+        self.steps += 1;
+        self.ret += reward;
+        let truncated = !terminated && self.steps >= MAX_EPISODE_STEPS as usize;
+        if t < self.window {
+            for (a, b) in obs.iter().zip(self.r.obs[t].iter()) {
+                self.max_obs = self.max_obs.max((*a as f64 - b).abs());
+            }
+            self.max_reward = self.max_reward.max((reward - self.r.reward[t]).abs());
+            if let (Some(l), Some(mine)) = (&self.r.lander, hull) {
+                let worst = mine.iter().zip(l[t].iter()).map(|(a, b)| (a - b).abs());
+                let prev = self.max_state.unwrap_or(0.0);
+                self.max_state = Some(worst.fold(prev, f64::max));
+            }
+        }
+        if t < n && (terminated != self.r.terminated[t] || truncated != self.r.truncated[t]) {
+            self.flag_mismatches += 1;
+        }
+        self.obs = obs;
+        self.last = (reward, terminated, truncated, obs[0] as f64);
+        self.ended = terminated || truncated;
+    }
+
+    /// The verdict (see the module docs) as episode `index` of the report.
+    pub fn report(self, index: usize) -> EpisodeReport {
+        let r = &self.r;
+        let n = r.actions.len();
+        let mine = Ending::of(self.last.0, self.last.1, self.last.2, self.last.3);
+        let t_last = n - 1;
+        let theirs = Ending::of(
+            r.reward[t_last],
+            r.terminated[t_last],
+            r.truncated[t_last],
+            r.obs[t_last][0],
+        );
+        let obs_ok = self.max_obs <= OBS_TOLERANCE;
+        let end_ok = mine == theirs
+            && if self.heuristic_policy {
+                (self.ret - r.ret).abs() <= HEURISTIC_RETURN_TOLERANCE
+            } else {
+                self.steps.abs_diff(n) <= END_STEP_TOLERANCE
+            };
+        let note = format!(
+            "{} after {} steps, return {:.2}; trace {} after {n} steps, return {:.2}; \
+             obs compared over {} steps (first contact at step {})",
+            mine.name(),
+            self.steps,
+            self.ret,
+            theirs.name(),
+            r.ret,
+            self.window.min(n) + 1,
+            self.window
+        );
+        EpisodeReport {
+            index,
+            seed: r.seed,
+            policy: r.policy.clone(),
+            length: n,
+            steps_compared: self.window.min(n),
+            max_obs_error: self.max_obs,
+            max_state_error: self.max_state,
+            max_reward_error: self.max_reward,
+            flag_mismatches: self.flag_mismatches,
+            pass: obs_ok && end_ok,
+            note: Some(note),
+        }
+    }
+}
+
 /// Replay episode `index` of a LunarLander trace through this env (see the module docs).
 pub fn replay_episode(
     continuous: bool,
@@ -196,119 +377,114 @@ pub fn replay_episode(
     episode: &Value,
     options: &LunarOptions,
 ) -> Result<EpisodeReport, String> {
-    let r = parse(continuous, episode)?;
+    let mut ep = EpisodeReplay::new(continuous, episode)?;
+    let (heights, force, dispersion) = ep.reset_draws();
     let model = Model::new();
-    let terrain = Terrain::from_heights(&r.heights).map_err(|e| e.to_string())?;
-    let mut lander = Lander::new(&model, terrain, r.force, None);
-    let obs0 = lander.reset_step(&model, options, continuous, r.reset_dispersion);
-    let window = first_contact(&r);
-    let n = r.actions.len();
-    let heuristic_policy = r.policy == "heuristic";
-
-    let mut max_obs = obs0
-        .iter()
-        .zip(r.reset_obs.iter())
-        .map(|(a, b)| (*a as f64 - b).abs())
-        .fold(0.0f64, f64::max);
-    let (mut max_state, mut max_reward) = (0.0f64, 0.0f64);
-    let mut flag_mismatches = 0;
-    let mut ret = 0.0f64;
-    let mut obs = obs0;
-    let mut steps = 0usize;
-    let mut last = (0.0f64, false, false, 0.0f64);
-    // Beyond the trace: heuristic episodes run on (Philox dispersion keyed by the seed) until
-    // they end; other policies need only END_STEP_TOLERANCE more steps to be judged.
-    let limit = if heuristic_policy {
-        crate::envs::lunar_lander::consts::MAX_EPISODE_STEPS as usize
-    } else {
-        n + END_STEP_TOLERANCE
-    };
-    let extra = Philox::new(r.seed as u64).derive(0x4C4E_4452);
-    while steps < limit {
-        let t = steps;
-        let action = if heuristic_policy && t >= window {
-            if continuous {
-                let a = heuristic::continuous(&obs);
-                Action::Continuous([a[0] as f64, a[1] as f64])
-            } else {
-                Action::Discrete(heuristic::discrete(&obs))
-            }
-        } else if t < n {
-            r.actions[t]
-        } else {
-            r.actions[n - 1]
-        };
-        let d = if t < n {
-            r.dispersion[t]
-        } else {
-            let u = extra.u32x4(0, t as u32, Purpose::Dispersion, 0);
-            [
-                -1.0 + 2.0 * u32_to_unit_f32(u[0]) as f64,
-                -1.0 + 2.0 * u32_to_unit_f32(u[1]) as f64,
-            ]
-        };
+    let terrain = Terrain::from_heights(&heights).map_err(|e| e.to_string())?;
+    let mut lander = Lander::new(&model, terrain, force, None);
+    ep.start(lander.reset_step(&model, options, continuous, dispersion));
+    while let Some((action, d)) = ep.next_input() {
         let res = lander.step(&model, options, action, d);
-        steps += 1;
-        ret += res.reward;
-        let truncated = !res.terminated
-            && steps >= crate::envs::lunar_lander::consts::MAX_EPISODE_STEPS as usize;
-        if t < window {
-            for (a, b) in res.obs.iter().zip(r.obs[t].iter()) {
-                max_obs = max_obs.max((*a as f64 - b).abs());
+        let (p, angle) = lander.world.hull_origin(&model);
+        let h = &lander.world.bodies[0];
+        let hull = [p[0], p[1], angle, h.v[0], h.v[1], h.w].map(|x| x as f64);
+        ep.record(res.obs, res.reward, res.terminated, Some(hull));
+    }
+    Ok(ep.report(index))
+}
+
+/// Replay the episodes `eps` at once on the WGSL lander: episode i is instance i, fed the trace's
+/// reset draws, actions and dispersion (`LunarActions::Replay`), one step per collect, so that
+/// after first contact a heuristic episode's controller sees the device's observation, as the
+/// CPU replay's sees the CPU's. The device keeps the hull's state to itself, so the state
+/// error is not compared here (`None`), and its rewards come back as f32.
+pub fn replay_wgpu(
+    ctx: crate::backend::wgpu::device::GpuContext,
+    continuous: bool,
+    mut eps: Vec<EpisodeReplay>,
+) -> anyhow::Result<Vec<EpisodeReport>> {
+    use crate::backend::wgpu::lunar::{ReplayReset, ReplayStep, WgpuLunar};
+    use crate::backend::{Backend, BackendConfig, Policy};
+    use crate::envs::{EnvId, EnvOptions};
+    // The first step's action is chosen before the first observation is back; only a heuristic
+    // episode in contact at its first step would need it, which a lander dropped from the top of
+    // the screen cannot be.
+    if let Some(i) = eps.iter().position(|e| e.heuristic_policy && e.window == 0) {
+        anyhow::bail!("episode {i}: a heuristic episode in contact at its first step cannot be replayed on the wgpu backend");
+    }
+    let n = eps.len();
+    anyhow::ensure!(n > 0, "the trace has no episodes");
+    let config = BackendConfig {
+        env: if continuous {
+            EnvId::LunarLanderContinuous
+        } else {
+            EnvId::LunarLander
+        },
+        env_options: EnvOptions::default(),
+        num_envs: n,
+        seed: 0,
+        policy: Policy::Random,
+        gamma: 0.99,
+    };
+    let resets: Vec<ReplayReset> = eps
+        .iter()
+        .map(|e| {
+            let (heights, force, dispersion) = e.reset_draws();
+            ReplayReset {
+                heights,
+                force,
+                dispersion,
             }
-            max_reward = max_reward.max((res.reward - r.reward[t]).abs());
-            if let Some(l) = &r.lander {
-                let (p, angle) = lander.world.hull_origin(&model);
-                let h = &lander.world.bodies[0];
-                let mine = [p[0], p[1], angle, h.v[0], h.v[1], h.w];
-                for (a, b) in mine.iter().zip(l[t].iter()) {
-                    max_state = max_state.max((*a as f64 - b).abs());
-                }
-            }
-        }
-        if t < n && (res.terminated != r.terminated[t] || truncated != r.truncated[t]) {
-            flag_mismatches += 1;
-        }
-        obs = res.obs;
-        last = (res.reward, res.terminated, truncated, res.obs[0] as f64);
-        if res.terminated || truncated {
+        })
+        .collect();
+    let mut gpu = WgpuLunar::replay(ctx, &config, &resets)?;
+    // What an instance whose episode is over takes while the others go on.
+    let idle = ReplayStep {
+        action: if continuous {
+            Action::Continuous([0.0, 0.0])
+        } else {
+            Action::Discrete(0)
+        },
+        dispersion: [0.0, 0.0],
+    };
+    let mut first = true;
+    loop {
+        let inputs: Vec<Option<(Action, [f64; 2])>> =
+            eps.iter().map(EpisodeReplay::next_input).collect();
+        if inputs.iter().all(Option::is_none) {
             break;
         }
-    }
-    let mine = Ending::of(last.0, last.1, last.2, last.3);
-    let t_last = n - 1;
-    let theirs = Ending::of(
-        r.reward[t_last],
-        r.terminated[t_last],
-        r.truncated[t_last],
-        r.obs[t_last][0],
-    );
-    let obs_ok = max_obs <= OBS_TOLERANCE;
-    let end_ok = mine == theirs
-        && if heuristic_policy {
-            (ret - r.ret).abs() <= HEURISTIC_RETURN_TOLERANCE
-        } else {
-            steps.abs_diff(n) <= END_STEP_TOLERANCE
+        let steps: Vec<ReplayStep> = inputs
+            .iter()
+            .map(|x| match x {
+                Some((action, dispersion)) => ReplayStep {
+                    action: *action,
+                    dispersion: *dispersion,
+                },
+                None => idle,
+            })
+            .collect();
+        gpu.set_replay_steps(&steps);
+        let r = gpu.collect(1)?;
+        let row = |v: &[f32], i: usize| -> [f32; OBS_DIM] {
+            let mut o = [0.0; OBS_DIM];
+            o.copy_from_slice(&v[i * OBS_DIM..(i + 1) * OBS_DIM]);
+            o
         };
-    let note = format!(
-        "{} after {steps} steps, return {ret:.2}; trace {} after {n} steps, return {:.2}; \
-         obs compared over {} steps (first contact at step {window})",
-        mine.name(),
-        theirs.name(),
-        r.ret,
-        window.min(n) + 1
-    );
-    Ok(EpisodeReport {
-        index,
-        seed: r.seed,
-        policy: r.policy,
-        length: n,
-        steps_compared: window.min(n),
-        max_obs_error: max_obs,
-        max_state_error: max_state,
-        max_reward_error: max_reward,
-        flag_mismatches,
-        pass: obs_ok && end_ok,
-        note: Some(note),
-    })
+        for (i, ep) in eps.iter_mut().enumerate() {
+            if first {
+                ep.start(row(&r.obs, i));
+            }
+            if inputs[i].is_some() {
+                let terminated = r.terminated[i] != 0;
+                ep.record(row(&r.next_obs, i), r.rewards[i] as f64, terminated, None);
+            }
+        }
+        first = false;
+    }
+    Ok(eps
+        .into_iter()
+        .enumerate()
+        .map(|(i, e)| e.report(i))
+        .collect())
 }

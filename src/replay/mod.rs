@@ -81,22 +81,36 @@ pub fn replay_cpu(
     })
 }
 
-/// Replay an Acrobot trace through the WGSL kernels (f32).
+/// Replay a trace through the WGSL kernels (f32): Acrobot's through its probe kernel, the
+/// landers' through the lander program with the trace's draws (`lunar::replay_wgpu`).
 pub fn replay_wgpu(trace: &Trace, tol: Tolerance) -> anyhow::Result<ReplayReport> {
-    anyhow::ensure!(
-        trace.env == EnvId::Acrobot,
-        "replay on the wgpu backend supports Acrobot-v1 only (got {})",
-        trace.env
-    );
-    let parsed = trace
-        .episodes
-        .iter()
-        .enumerate()
-        .map(|(i, ep)| {
-            acrobot::AcrobotEpisode::parse(ep).map_err(|why| trace.episode_error(i, why))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let episodes = acrobot::replay_wgpu(&parsed, tol)?;
+    let episodes = match trace.env {
+        EnvId::Acrobot => {
+            let parsed = trace
+                .episodes
+                .iter()
+                .enumerate()
+                .map(|(i, ep)| {
+                    acrobot::AcrobotEpisode::parse(ep).map_err(|why| trace.episode_error(i, why))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            acrobot::replay_wgpu(&parsed, tol)?
+        }
+        EnvId::LunarLander | EnvId::LunarLanderContinuous => {
+            let continuous = trace.env == EnvId::LunarLanderContinuous;
+            let parsed = trace
+                .episodes
+                .iter()
+                .enumerate()
+                .map(|(i, ep)| {
+                    lunar::EpisodeReplay::new(continuous, ep)
+                        .map_err(|why| trace.episode_error(i, why))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let ctx = crate::backend::wgpu::device::GpuContext::open()?;
+            lunar::replay_wgpu(ctx, continuous, parsed)?
+        }
+    };
     Ok(ReplayReport {
         env: trace.env.to_string(),
         precision: "f32".into(),

@@ -97,9 +97,109 @@ pub(super) fn field<T: bytemuck::Pod>(
     }
 }
 
+/// Bytes between two dispatches' `Params` in a params buffer: the size of `Params`, 256, which
+/// is also the largest storage offset alignment WebGPU lets an adapter ask for, so every adapter
+/// accepts these offsets.
+pub(super) const PARAMS_STRIDE: u64 = std::mem::size_of::<Params>() as u64;
+
+/// A buffer of `Params` slots, one per dispatch of a submission, bound with a dynamic offset:
+/// the dispatches of many env steps, each with its own parameters, go to the device in one
+/// submission (docs/design.md §L "Submissions"). A read-only storage binding, not a uniform one:
+/// on lavapipe the lander's steps bound as a uniform ran two orders of magnitude slower, and its
+/// memory grew by megabytes per step (§L).
+pub(super) struct ParamsSlots {
+    buf: ::wgpu::Buffer,
+    slots: usize,
+}
+
+impl ParamsSlots {
+    pub fn new(ctx: &GpuContext, slots: usize) -> Self {
+        let slots = slots.max(1);
+        ParamsSlots {
+            buf: plain(
+                ctx,
+                "params",
+                slots as u64 * PARAMS_STRIDE,
+                ::wgpu::BufferUsages::STORAGE | ::wgpu::BufferUsages::COPY_DST,
+            ),
+            slots,
+        }
+    }
+
+    pub fn buffer(&self) -> &::wgpu::Buffer {
+        &self.buf
+    }
+
+    /// Make room for `slots` dispatches; true when the buffer was replaced, so the bind group
+    /// that names it must be rebuilt.
+    pub fn reserve(&mut self, ctx: &GpuContext, slots: usize) -> bool {
+        if slots <= self.slots {
+            return false;
+        }
+        *self = ParamsSlots::new(ctx, slots.next_power_of_two());
+        true
+    }
+}
+
+/// One dispatch of a submission: the entry point and its parameters.
+pub(super) type Pass = (&'static str, Params);
+
+/// Write the parameters of `passes` into `slots`, encode the passes in order in one compute pass
+/// of `n` invocations each (every dispatch bound at its own params slot; WebGPU orders the
+/// storage writes of one dispatch before the next's reads), and submit them at once. `slots`
+/// must hold `passes.len()` entries (`ParamsSlots::reserve`).
+pub(super) fn submit_passes(
+    ctx: &GpuContext,
+    program: &Program,
+    slots: &ParamsSlots,
+    bind_group: &::wgpu::BindGroup,
+    n: usize,
+    passes: &[Pass],
+) -> Result<(), DeviceError> {
+    if passes.is_empty() {
+        return Ok(());
+    }
+    if passes.len() > slots.slots {
+        return Err(gpu_err(
+            ctx,
+            format!(
+                "{} dispatches for {} params slots",
+                passes.len(),
+                slots.slots
+            ),
+        ));
+    }
+    let mut bytes = Vec::with_capacity(passes.len() * PARAMS_STRIDE as usize);
+    for (_, p) in passes {
+        bytes.extend_from_slice(bytemuck::bytes_of(p));
+    }
+    ctx.queue.write_buffer(&slots.buf, 0, &bytes);
+    let mut enc = ctx
+        .device
+        .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
+            label: Some(passes[0].0),
+        });
+    {
+        let mut pass = enc.begin_compute_pass(&::wgpu::ComputePassDescriptor {
+            label: Some(passes[0].0),
+            timestamp_writes: None,
+        });
+        for (j, (name, _)) in passes.iter().enumerate() {
+            let pipeline = program
+                .pipeline(name)
+                .ok_or_else(|| gpu_err(ctx, format!("{name} pipeline missing")))?;
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, bind_group, &[(j as u64 * PARAMS_STRIDE) as u32]);
+            pass.dispatch_workgroups((n as u32).div_ceil(WORKGROUP), 1, 1);
+        }
+    }
+    ctx.queue.submit([enc.finish()]);
+    ctx.check()
+}
+
 /// The persistent buffers of a [`super::WgpuBackend`].
 pub struct Buffers {
-    params: ::wgpu::Buffer,
+    params: ParamsSlots,
     weights: ::wgpu::Buffer,
     state: ::wgpu::Buffer,
     aux: ::wgpu::Buffer,
@@ -117,12 +217,7 @@ impl Buffers {
         weights: &[f32],
     ) -> Result<Self, DeviceError> {
         let n = init.len();
-        let params = plain(
-            ctx,
-            "params",
-            std::mem::size_of::<Params>() as u64,
-            ::wgpu::BufferUsages::UNIFORM | ::wgpu::BufferUsages::COPY_DST,
-        );
+        let params = ParamsSlots::new(ctx, 1);
         let weights = storage(
             ctx,
             "weights",
@@ -148,7 +243,15 @@ impl Buffers {
             std::mem::size_of_val(init) as u64,
             ::wgpu::BufferUsages::MAP_READ | ::wgpu::BufferUsages::COPY_DST,
         );
-        let bind_group = bind(ctx, program, &params, &weights, &state, &rollout, &aux);
+        let bind_group = bind(
+            ctx,
+            program,
+            params.buffer(),
+            &weights,
+            &state,
+            &rollout,
+            &aux,
+        );
         ctx.check()?;
         Ok(Self {
             params,
@@ -168,6 +271,18 @@ impl Buffers {
         ctx.check()
     }
 
+    fn rebind(&mut self, ctx: &GpuContext, program: &Program) {
+        self.bind_group = bind(
+            ctx,
+            program,
+            self.params.buffer(),
+            &self.weights,
+            &self.state,
+            &self.rollout,
+            &self.aux,
+        );
+    }
+
     /// Grow the rollout and staging buffers to `bytes` (and rebind).
     fn ensure(&mut self, ctx: &GpuContext, program: &Program, bytes: u64) {
         if self.rollout.size() < bytes {
@@ -177,15 +292,7 @@ impl Buffers {
                 bytes,
                 ::wgpu::BufferUsages::STORAGE | ::wgpu::BufferUsages::COPY_SRC,
             );
-            self.bind_group = bind(
-                ctx,
-                program,
-                &self.params,
-                &self.weights,
-                &self.state,
-                &self.rollout,
-                &self.aux,
-            );
+            self.rebind(ctx, program);
         }
         if self.staging.size() < bytes {
             self.staging = plain(
@@ -197,50 +304,36 @@ impl Buffers {
         }
     }
 
-    fn encode(
-        &self,
-        ctx: &GpuContext,
-        program: &Program,
-        p: &Params,
-    ) -> Result<::wgpu::CommandEncoder, DeviceError> {
-        let name = if p.record == 1 {
-            super::FUSED_RECORD
-        } else {
-            super::FUSED_STATS
-        };
-        let pipeline = program
-            .pipeline(name)
-            .ok_or_else(|| gpu_err(ctx, format!("{name} pipeline missing")))?;
-        ctx.queue
-            .write_buffer(&self.params, 0, bytemuck::bytes_of(p));
-        let mut enc = ctx
-            .device
-            .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
-                label: Some("fused"),
-            });
-        {
-            let mut pass = enc.begin_compute_pass(&::wgpu::ComputePassDescriptor {
-                label: Some("fused"),
-                timestamp_writes: None,
-            });
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, &self.bind_group, &[]);
-            pass.dispatch_workgroups((self.n as u32).div_ceil(WORKGROUP), 1, 1);
-        }
-        Ok(enc)
-    }
-
-    /// Submit one dispatch of the fused kernel with parameters `p` (no wait: submissions run in
-    /// order, each with its own `params`, since `write_buffer` lands before the next submit).
+    /// Submit the dispatches of the fused kernel with parameters `ps`, in order, at once (no
+    /// wait; `submit_passes`).
     pub fn submit(
         &mut self,
         ctx: &GpuContext,
         program: &Program,
-        p: &Params,
+        ps: &[Params],
     ) -> Result<(), DeviceError> {
-        let enc = self.encode(ctx, program, p)?;
-        ctx.queue.submit([enc.finish()]);
-        ctx.check()
+        if self.params.reserve(ctx, ps.len()) {
+            self.rebind(ctx, program);
+        }
+        let passes: Vec<Pass> = ps
+            .iter()
+            .map(|p| {
+                let name = if p.record == 1 {
+                    super::FUSED_RECORD
+                } else {
+                    super::FUSED_STATS
+                };
+                (name, *p)
+            })
+            .collect();
+        submit_passes(
+            ctx,
+            program,
+            &self.params,
+            &self.bind_group,
+            self.n,
+            &passes,
+        )
     }
 
     /// Make room for a rollout of `rows` rows (before the dispatches that write it).
@@ -306,13 +399,25 @@ pub(super) fn bind(
     rollout: &::wgpu::Buffer,
     aux: &::wgpu::Buffer,
 ) -> ::wgpu::BindGroup {
-    let entries = [params, weights, state, rollout, aux]
-        .iter()
-        .enumerate()
-        .map(|(j, b)| ::wgpu::BindGroupEntry {
-            binding: j as u32,
-            resource: b.as_entire_binding(),
-        })
+    // `params` is one slot of a `ParamsSlots` buffer, picked by the dispatch's dynamic offset.
+    let params = ::wgpu::BindGroupEntry {
+        binding: 0,
+        resource: ::wgpu::BindingResource::Buffer(::wgpu::BufferBinding {
+            buffer: params,
+            offset: 0,
+            size: ::wgpu::BufferSize::new(PARAMS_STRIDE),
+        }),
+    };
+    let entries = std::iter::once(params)
+        .chain(
+            [weights, state, rollout, aux]
+                .iter()
+                .enumerate()
+                .map(|(j, b)| ::wgpu::BindGroupEntry {
+                    binding: j as u32 + 1,
+                    resource: b.as_entire_binding(),
+                }),
+        )
         .collect::<Vec<_>>();
     ctx.device.create_bind_group(&::wgpu::BindGroupDescriptor {
         label: Some("vec-train bind group"),
@@ -336,7 +441,7 @@ pub fn run_probe(
     let pipeline = program
         .pipeline(entry)
         .ok_or_else(|| gpu_err(ctx, format!("entry point {entry} not built")))?;
-    let params = storage_uniform(ctx, p);
+    let params = params_buffer(ctx, p);
     let w = storage(
         ctx,
         "weights",
@@ -373,7 +478,7 @@ pub fn run_probe(
             timestamp_writes: None,
         });
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, &bg, &[]);
+        pass.set_bind_group(0, &bg, &[0]);
         pass.dispatch_workgroups(invocations.div_ceil(WORKGROUP), 1, 1);
     }
     enc.copy_buffer_to_buffer(&out, 0, &staging, 0, bytes.max(16));
@@ -384,11 +489,11 @@ pub fn run_probe(
     })
 }
 
-pub(super) fn storage_uniform(ctx: &GpuContext, p: &Params) -> ::wgpu::Buffer {
+pub(super) fn params_buffer(ctx: &GpuContext, p: &Params) -> ::wgpu::Buffer {
     ctx.device
         .create_buffer_init(&::wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::bytes_of(p),
-            usage: ::wgpu::BufferUsages::UNIFORM,
+            usage: ::wgpu::BufferUsages::STORAGE,
         })
 }

@@ -68,7 +68,8 @@ pub struct Params {
     pub sizes: [[u32; 4]; 4],
 }
 
-// The uniform's size: a multiple of 16 bytes with `sizes` 16-aligned, as WGSL lays it out.
+// `Params`' size: a multiple of 16 bytes with `sizes` 16-aligned, as WGSL lays it out, and one
+// params slot (`gpu.rs: PARAMS_STRIDE`).
 const _: () = assert!(std::mem::size_of::<Params>() == 256);
 
 /// Most layer sizes (input and output included) the uniform holds.
@@ -510,8 +511,10 @@ impl Program {
                     binding: 0,
                     visibility: ::wgpu::ShaderStages::COMPUTE,
                     ty: ::wgpu::BindingType::Buffer {
-                        ty: ::wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
+                        // One slot of a `ParamsSlots` buffer per dispatch (gpu.rs); storage,
+                        // not uniform, for lavapipe's sake (gpu.rs `ParamsSlots`).
+                        ty: ::wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: true,
                         min_binding_size: None,
                     },
                     count: None,

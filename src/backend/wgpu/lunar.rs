@@ -8,17 +8,19 @@
 //! RNG streams are those of the CPU backend whatever the split.
 
 use super::device::{DeviceError, GpuContext};
-use super::gpu::{bind, gpu_err, plain, read_with, storage, words};
+use super::gpu::{bind, plain, read_with, storage, submit_passes, words, ParamsSlots, Pass};
 use super::layout::{array_sizes, Params, Pipeline, Program};
 use super::lunar_layout::{
     lunar_act_source, lunar_rollout_offset, lunar_shader_source, COUNTER_WORDS, INST_WORDS,
-    LUNAR_ROLLOUT_WORDS, OP_AGENT, OP_COUNTERS, OP_EXPLORE, OP_INIT, OP_RESET,
+    LUNAR_ROLLOUT_WORDS, OP_AGENT, OP_COUNTERS, OP_EXPLORE, OP_INIT, OP_RESET, REPLAY_RESET_WORDS,
+    REPLAY_STEP_WORDS,
 };
 use super::WORKGROUP;
 use crate::backend::actor_critic;
 use crate::backend::mlp::{check_shape, check_weights, init_weights};
 use crate::backend::{Backend, BackendConfig, MlpShape, Policy, Rollout, StepStats};
-use crate::envs::lunar_lander::consts::{ACTION_DIM, OBS_DIM};
+use crate::envs::lunar_lander::consts::{ACTION_DIM, CHUNKS, OBS_DIM};
+use crate::envs::lunar_lander::lander::Action;
 use crate::envs::EnvId;
 use crate::explore::{epsilon_schedule, StrategyConfig};
 use crate::rng::Philox;
@@ -33,15 +35,38 @@ pub enum LunarActions {
     Policy = 1,
     /// Gymnasium's heuristic controller (`vec-train heuristic`).
     Heuristic = 2,
-    /// Actions written by the host before each collect ([`WgpuLunar::set_actions`]; tests).
-    Host = 3,
+    /// Every draw from the host: a recorded episode's reset draws, actions and dispersion
+    /// (`vec-train replay --backend wgpu`; [`WgpuLunar::replay`]).
+    Replay = 3,
+}
+
+/// What one instance's reset draws in a replay: Gymnasium's recorded terrain heights, initial
+/// force and the hidden step's dispersion (the reference traces' `reset` block).
+#[derive(Clone, Copy, Debug)]
+pub struct ReplayReset {
+    pub heights: [f64; CHUNKS + 1],
+    pub force: [f64; 2],
+    pub dispersion: [f64; 2],
+}
+
+/// One agent step of one instance in a replay: the action and the step's dispersion draws.
+#[derive(Clone, Copy, Debug)]
+pub struct ReplayStep {
+    pub action: Action,
+    pub dispersion: [f64; 2],
+}
+
+/// An f64 as the two f32 words hi + lo that `replay_f64` of env.wgsl adds back.
+fn split_f64(x: f64) -> [u32; 2] {
+    let hi = x as f32;
+    [hi.to_bits(), ((x - hi as f64) as f32).to_bits()]
 }
 
 /// One state buffer and its dispatch.
 struct Chunk {
     first: usize,
     n: usize,
-    params: ::wgpu::Buffer,
+    params: ParamsSlots,
     weights: ::wgpu::Buffer,
     state: ::wgpu::Buffer,
     aux: ::wgpu::Buffer,
@@ -64,8 +89,10 @@ pub struct WgpuLunar {
     total_steps: u64,
     rollout: Rollout,
     landed: Vec<u32>,
-    /// Host actions for the next collect (`LunarActions::Host`), `[k × N]` or `[k × N × 2]`.
-    host_actions: Vec<u32>,
+    /// A replay's reset draws, REPLAY_RESET_WORDS per instance (`LunarActions::Replay`).
+    replay_resets: Vec<u32>,
+    /// A replay's next collect, REPLAY_STEP_WORDS per (step, instance) row.
+    replay_steps: Vec<u32>,
 }
 
 /// The three passes of one env step (shaders/lunar_lander/kernel.wgsl); what varies between
@@ -76,6 +103,8 @@ const TOI: &str = "lunar_toi";
 const FINISH: &str = "lunar_finish";
 /// The acting and exploring pass of the policies with networks (shaders/lunar_lander/act.wgsl).
 const ACT: &str = "lunar_act";
+/// The most passes one env step takes (act, solve, TOI, finish, explore, the reset's three).
+const PASSES_PER_STEP: usize = 8;
 /// Layer sizes of each network in `params.sizes`: the actor's (or Q-network's) from entry 0, the
 /// critic's from this one.
 const CRITIC_SIZES_AT: usize = 8;
@@ -166,6 +195,46 @@ impl WgpuLunar {
         config: &BackendConfig,
         actions: LunarActions,
     ) -> anyhow::Result<Self> {
+        ensure!(
+            actions != LunarActions::Replay,
+            "a replay's landers are built by WgpuLunar::replay, which takes their reset draws"
+        );
+        Self::build(ctx, config, actions, Vec::new())
+    }
+
+    /// N = `resets.len()` landers of `config.env` (random policy) that replay recorded episodes:
+    /// every reset takes instance i's `resets[i]`, and every collect the steps given to
+    /// [`WgpuLunar::set_replay_steps`].
+    pub fn replay(
+        ctx: GpuContext,
+        config: &BackendConfig,
+        resets: &[ReplayReset],
+    ) -> anyhow::Result<Self> {
+        ensure!(
+            resets.len() == config.num_envs,
+            "{} reset records for {} instances",
+            resets.len(),
+            config.num_envs
+        );
+        ensure!(
+            matches!(config.policy, Policy::Random),
+            "a replay takes its actions from the trace, not a policy"
+        );
+        let mut words = Vec::with_capacity(resets.len() * REPLAY_RESET_WORDS);
+        for r in resets {
+            let values = r.heights.iter().chain(&r.force).chain(&r.dispersion);
+            words.extend(values.flat_map(|&x| split_f64(x)));
+        }
+        debug_assert_eq!(words.len(), resets.len() * REPLAY_RESET_WORDS);
+        Self::build(ctx, config, LunarActions::Replay, words)
+    }
+
+    fn build(
+        ctx: GpuContext,
+        config: &BackendConfig,
+        actions: LunarActions,
+        replay_resets: Vec<u32>,
+    ) -> anyhow::Result<Self> {
         let continuous = match config.env {
             EnvId::LunarLander => false,
             EnvId::LunarLanderContinuous => true,
@@ -179,7 +248,7 @@ impl WgpuLunar {
             );
         }
         // A policy with networks acts in the acting pass; the random policy can be replaced by the
-        // kernel's heuristic or host actions (tests, `vec-train heuristic`).
+        // kernel's heuristic (`vec-train heuristic`) or a replay's draws (`vec-train replay`).
         let nets = !matches!(config.policy, Policy::Random);
         let actions = match (nets, actions) {
             (true, _) => LunarActions::Policy,
@@ -268,16 +337,23 @@ impl WgpuLunar {
                 ..Rollout::default()
             },
             landed: Vec::new(),
-            host_actions: Vec::new(),
+            replay_resets,
+            replay_steps: Vec::new(),
         };
         me.build_chunks()?;
+        if me.actions == LunarActions::Replay {
+            me.upload_replay(0, 0)?;
+        }
         for c in 0..me.chunks.len() {
-            let p = me.chunk_params(c, OP_INIT, false, 0, 0);
-            me.dispatch(FINISH, c, &p)?;
-            let p = me.chunk_params(c, OP_RESET, false, 0, 0);
-            me.dispatch(SOLVE, c, &p)?;
-            me.dispatch(TOI, c, &p)?;
-            me.dispatch(FINISH, c, &p)?;
+            let init = me.chunk_params(c, OP_INIT, false, 0, 0);
+            let reset = me.chunk_params(c, OP_RESET, false, 0, 0);
+            let passes = [
+                (FINISH, init),
+                (SOLVE, reset),
+                (TOI, reset),
+                (FINISH, reset),
+            ];
+            me.submit(c, &passes)?;
         }
         me.ctx.wait()?;
         Ok(me)
@@ -316,12 +392,7 @@ impl WgpuLunar {
                 &bytes,
                 ::wgpu::BufferUsages::COPY_SRC,
             );
-            let params = plain(
-                &self.ctx,
-                "lunar params",
-                std::mem::size_of::<Params>() as u64,
-                ::wgpu::BufferUsages::UNIFORM | ::wgpu::BufferUsages::COPY_DST,
-            );
+            let params = ParamsSlots::new(&self.ctx, PASSES_PER_STEP);
             let weights = self.weights.clone();
             let aux = storage(&self.ctx, "aux", &[], ::wgpu::BufferUsages::empty());
             let rollout = plain(
@@ -339,7 +410,7 @@ impl WgpuLunar {
             let bind = bind(
                 &self.ctx,
                 &self.program,
-                &params,
+                params.buffer(),
                 &weights,
                 &state,
                 &rollout,
@@ -367,7 +438,7 @@ impl WgpuLunar {
         ch.bind = bind(
             &self.ctx,
             &self.program,
-            &ch.params,
+            ch.params.buffer(),
             &ch.weights,
             &ch.state,
             &ch.rollout,
@@ -415,53 +486,36 @@ impl WgpuLunar {
         }
     }
 
-    fn dispatch(&mut self, name: &str, c: usize, p: &Params) -> Result<(), DeviceError> {
-        let ch = &self.chunks[c];
-        let pipeline = self
-            .program
-            .pipeline(name)
-            .ok_or_else(|| gpu_err(&self.ctx, format!("{name} pipeline missing")))?;
-        self.ctx
-            .queue
-            .write_buffer(&ch.params, 0, bytemuck::bytes_of(p));
-        let mut enc = self
-            .ctx
-            .device
-            .create_command_encoder(&::wgpu::CommandEncoderDescriptor { label: Some(name) });
-        {
-            let mut pass = enc.begin_compute_pass(&::wgpu::ComputePassDescriptor {
-                label: Some(name),
-                timestamp_writes: None,
-            });
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, &ch.bind, &[]);
-            pass.dispatch_workgroups((ch.n as u32).div_ceil(WORKGROUP), 1, 1);
+    /// Submit `passes` over chunk `c`'s instances at once (`submit_passes`).
+    fn submit(&mut self, c: usize, passes: &[Pass]) -> Result<(), DeviceError> {
+        if self.chunks[c].params.reserve(&self.ctx, passes.len()) {
+            self.rebind(c);
         }
-        self.ctx.queue.submit([enc.finish()]);
-        self.ctx.check()
+        let ch = &self.chunks[c];
+        submit_passes(&self.ctx, &self.program, &ch.params, &ch.bind, ch.n, passes)
     }
 
-    /// One env step of chunk `c`: with networks the acting pass first; the agent step's three
-    /// passes; with networks the exploration update; then the three passes of the hidden reset
-    /// step of the instances whose episode ended (kernel.wgsl, act.wgsl). `t` is the step's index
-    /// in this collect, `t_row` its row block in the chunk's rollout.
-    fn step(
-        &mut self,
+    /// The passes of one env step of chunk `c`, appended to `out`: with networks the acting pass
+    /// first; the agent step's three passes; with networks the exploration update; then the three
+    /// passes of the hidden reset step of the instances whose episode ended (kernel.wgsl,
+    /// act.wgsl; the others return at once, so the host need not know which). `t` is the step's
+    /// index in this collect, `t_row` its row block in the chunk's rollout.
+    fn step_passes(
+        &self,
         c: usize,
         record: bool,
         rows: usize,
         (t, t_row): (usize, usize),
         reset_counters: bool,
-    ) -> Result<(), DeviceError> {
+        out: &mut Vec<Pass>,
+    ) {
         let nets = self.actions == LunarActions::Policy;
         let mut p = self.chunk_params(c, OP_AGENT, record, rows, t_row);
         p.reset_counters = reset_counters as u32;
         if nets {
-            self.dispatch(ACT, c, &p)?;
+            out.push((ACT, p));
         }
-        self.dispatch(SOLVE, c, &p)?;
-        self.dispatch(TOI, c, &p)?;
-        self.dispatch(FINISH, c, &p)?;
+        out.extend([(SOLVE, p), (TOI, p), (FINISH, p)]);
         if nets {
             let mut p = self.chunk_params(c, OP_EXPLORE, false, 0, 0);
             // ε-greedy's schedule after this step of all instances, as `Explorer::update_one`.
@@ -477,12 +531,10 @@ impl WgpuLunar {
                     p.eg_now = epsilon_schedule(*epsilon_start, *epsilon_end, *decay_steps, total);
                 }
             }
-            self.dispatch(ACT, c, &p)?;
+            out.push((ACT, p));
         }
         let p = self.chunk_params(c, OP_RESET, false, 0, 0);
-        self.dispatch(SOLVE, c, &p)?;
-        self.dispatch(TOI, c, &p)?;
-        self.dispatch(FINISH, c, &p)
+        out.extend([(SOLVE, p), (TOI, p), (FINISH, p)]);
     }
 
     /// Rows of one chunk that fit its rollout binding: steps per readback.
@@ -496,10 +548,19 @@ impl WgpuLunar {
         ((rows / largest).max(1) as usize).min(k)
     }
 
-    /// The actions of the next collect of `k` steps (`LunarActions::Host`): `[k × N]` discrete
-    /// actions, or `[k × N × 2]` continuous ones as f32 bits.
-    pub fn set_actions(&mut self, actions: &[u32]) {
-        self.host_actions = actions.to_vec();
+    /// The steps of the next collect of `k` steps of a replay ([`WgpuLunar::replay`]): `k × N`
+    /// rows, step-major (row `t·N + i`).
+    pub fn set_replay_steps(&mut self, steps: &[ReplayStep]) {
+        self.replay_steps.clear();
+        for st in steps {
+            let action = match st.action {
+                Action::Discrete(a) => [a, 0],
+                Action::Continuous([m, l]) => [(m as f32).to_bits(), (l as f32).to_bits()],
+            };
+            self.replay_steps.extend(action);
+            self.replay_steps
+                .extend(st.dispersion.iter().flat_map(|&x| split_f64(x)));
+        }
     }
 
     /// 1 where row `t·N + i`'s episode ended by landing (valid on done rows of the last collect).
@@ -512,26 +573,26 @@ impl WgpuLunar {
         &self.ctx
     }
 
-    fn upload_host_actions(&mut self, k: usize, t0: usize, kc: usize) -> anyhow::Result<()> {
+    /// Each chunk's `aux` for steps `t0..t0 + kc` of a replay's collect: its instances' reset
+    /// draws, then their rows of those steps (the layout of env.wgsl's `replay_step_word`).
+    fn upload_replay(&mut self, t0: usize, kc: usize) -> anyhow::Result<()> {
         let n = self.config.num_envs;
-        let width = if self.rollout.action_dim > 0 {
-            ACTION_DIM
-        } else {
-            1
-        };
-        if self.host_actions.len() != k * n * width {
+        let rows = self.replay_steps.len() / REPLAY_STEP_WORDS;
+        if kc > 0 && rows < (t0 + kc) * n {
             bail!(
-                "host actions: expected {} words for {k} steps of {n} instances, got {}",
-                k * n * width,
-                self.host_actions.len()
+                "replay: {rows} step rows given for a collect that needs {} ({} instances)",
+                (t0 + kc) * n,
+                n
             );
         }
         for c in 0..self.chunks.len() {
             let (first, cn) = (self.chunks[c].first, self.chunks[c].n);
-            let mut words = Vec::with_capacity(kc * cn * width);
+            let resets =
+                &self.replay_resets[first * REPLAY_RESET_WORDS..][..cn * REPLAY_RESET_WORDS];
+            let mut words = resets.to_vec();
             for t in t0..t0 + kc {
-                let row = (t * n + first) * width;
-                words.extend_from_slice(&self.host_actions[row..row + cn * width]);
+                let row = (t * n + first) * REPLAY_STEP_WORDS;
+                words.extend_from_slice(&self.replay_steps[row..row + cn * REPLAY_STEP_WORDS]);
             }
             self.chunks[c].aux = storage(
                 &self.ctx,
@@ -612,7 +673,7 @@ impl WgpuLunar {
             let bytes = (cn * COUNTER_WORDS * 4) as u64;
             self.ensure_rollout(c, bytes);
             let p = self.chunk_params(c, OP_COUNTERS, false, 0, 0);
-            self.dispatch(FINISH, c, &p)?;
+            self.submit(c, &[(FINISH, p)])?;
             let ch = &self.chunks[c];
             let mut enc =
                 self.ctx
@@ -686,15 +747,17 @@ impl Backend for WgpuLunar {
         let mut t0 = 0;
         while t0 < k {
             let kc = per_read.min(k - t0);
-            if self.actions == LunarActions::Host {
-                self.upload_host_actions(k, t0, kc)?;
+            if self.actions == LunarActions::Replay {
+                self.upload_replay(t0, kc)?;
             }
             for c in 0..self.chunks.len() {
                 let rows = kc * self.chunks[c].n;
                 self.ensure_rollout(c, (rows * LUNAR_ROLLOUT_WORDS * 4) as u64);
+                let mut passes = Vec::with_capacity(kc * PASSES_PER_STEP);
                 for t in 0..kc {
-                    self.step(c, true, rows, (t0 + t, t), false)?;
+                    self.step_passes(c, true, rows, (t0 + t, t), false, &mut passes);
                 }
+                self.submit(c, &passes)?;
             }
             for c in 0..self.chunks.len() {
                 self.read_chunk(c, t0, kc)?;
@@ -708,13 +771,15 @@ impl Backend for WgpuLunar {
         if k == 0 {
             bail!("steps per run must be at least 1");
         }
-        if self.actions == LunarActions::Host {
+        if self.actions == LunarActions::Replay {
             bail!("run_steps needs kernel-drawn actions (random or heuristic)");
         }
         for c in 0..self.chunks.len() {
+            let mut passes = Vec::with_capacity(k * PASSES_PER_STEP);
             for t in 0..k {
-                self.step(c, false, 0, (t, 0), t == 0)?;
+                self.step_passes(c, false, 0, (t, 0), t == 0, &mut passes);
             }
+            self.submit(c, &passes)?;
         }
         self.total_steps += (k * self.config.num_envs) as u64;
         let mut out = self.read_counters()?.stats;

@@ -51,6 +51,11 @@ pub const OP_RESET: u32 = 1;
 pub const OP_INIT: u32 = 2;
 pub const OP_COUNTERS: u32 = 3;
 pub const OP_EXPLORE: u32 = 4;
+/// A replay's `aux` words (env.wgsl, `LunarActions::Replay`): per instance 12 heights, the
+/// initial force and the reset's dispersion, each f64 as two words; per (step, instance) row the
+/// action (two words) and the dispersion (two f64).
+pub const REPLAY_RESET_WORDS: usize = (c::CHUNKS + 1 + 2 + 2) * 2;
+pub const REPLAY_STEP_WORDS: usize = 2 + 2 * 2;
 /// Words of one `LunarInst`.
 pub const INST_WORDS: usize = WORLD_WORDS + META_WORDS;
 
@@ -129,6 +134,8 @@ pub fn lunar_constants() -> String {
     u32c("MAX_TOI_CONTACTS", toi::MAX_TOI_CONTACTS);
     u32c("CHUNKS", c::CHUNKS);
     u32c("LUNAR_COUNTER_WORDS", COUNTER_WORDS);
+    u32c("REPLAY_RESET_WORDS", REPLAY_RESET_WORDS);
+    u32c("REPLAY_STEP_WORDS", REPLAY_STEP_WORDS);
     for (name, v) in [
         ("AGENT", OP_AGENT),
         ("RESET", OP_RESET),
@@ -143,7 +150,7 @@ pub fn lunar_constants() -> String {
         ("RANDOM", LunarActions::Random),
         ("NET", LunarActions::Policy),
         ("HEURISTIC", LunarActions::Heuristic),
-        ("HOST", LunarActions::Host),
+        ("REPLAY", LunarActions::Replay),
     ] {
         u32c(&format!("LUNAR_ACTIONS_{name}"), a as usize);
     }

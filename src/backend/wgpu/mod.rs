@@ -275,6 +275,7 @@ impl Backend for WgpuBackend {
         while t0 < k {
             let kc = per_read.min(k - t0);
             self.bufs.ensure_rollout(&self.ctx, &self.program, kc * n);
+            let mut ps = Vec::new();
             let mut s = 0;
             while s < kc {
                 let ks = per_dispatch.min(kc - s);
@@ -282,9 +283,10 @@ impl Backend for WgpuBackend {
                 let mut p = self.params(ks, true, total, false);
                 p.rows = (kc * n) as u32;
                 p.t_base = s as u32;
-                self.bufs.submit(&self.ctx, &self.program, &p)?;
+                ps.push(p);
                 s += ks;
             }
+            self.bufs.submit(&self.ctx, &self.program, &ps)?;
             self.bufs
                 .read_rollout(&self.ctx, kc * n, &mut self.rollout, t0 * n)?;
             t0 += kc;
@@ -298,13 +300,14 @@ impl Backend for WgpuBackend {
         }
         let n = self.config.num_envs;
         self.program.ensure(&self.ctx, FUSED_STATS)?;
+        let mut ps = Vec::new();
         let mut s = 0;
         while s < k {
             let ks = self.loop_cap.min(k - s);
-            let p = self.params(ks, false, self.total_steps + (s * n) as u64, s == 0);
-            self.bufs.submit(&self.ctx, &self.program, &p)?;
+            ps.push(self.params(ks, false, self.total_steps + (s * n) as u64, s == 0));
             s += ks;
         }
+        self.bufs.submit(&self.ctx, &self.program, &ps)?;
         let st = self.bufs.read_state(&self.ctx)?;
         self.total_steps += (k * n) as u64;
         let mut out = StepStats {
