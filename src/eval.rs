@@ -113,7 +113,10 @@ impl Evaluator {
             policy: policy.greedy(),
             gamma: 0.0,
         })?;
-        actor.set_weights(weights)?;
+        // The random policy has no network (the report's random baseline).
+        if !matches!(policy, Policy::Random) {
+            actor.set_weights(weights)?;
+        }
         let mut returns = vec![f32::NAN; n];
         let mut lengths = vec![0u32; n];
         let mut left = n;

@@ -56,6 +56,19 @@ fn sweep_trains_reports_and_resumes() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(json["runs"].as_array().unwrap().len(), 4);
+    check_figures(&out, &report);
+    // `vec-train report --out` draws the same figures beside the file it writes.
+    let other = out.join("again");
+    let md = other.join("report.md");
+    let r = vec_train(&["report", o, "--out", md.to_str().unwrap()]);
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    check_figures(&other, &std::fs::read_to_string(&md).unwrap());
+    std::fs::remove_dir_all(&other).unwrap();
     // Second invocation: nothing is retrained.
     let r = vec_train(&args);
     assert_eq!(r.status.code(), Some(0));
@@ -66,6 +79,47 @@ fn sweep_trains_reports_and_resumes() {
         "{stdout}"
     );
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The report's figures: every PNG and SVG written and linked, the PNGs at their size, the
+/// learning curves with one legend entry per variant naming its runs.
+fn check_figures(dir: &std::path::Path, report: &str) {
+    for fig in [
+        "eval-vs-steps",
+        "eval-vs-wall",
+        "epsilon",
+        "delta-r",
+        "converged",
+    ] {
+        for ext in ["png", "svg"] {
+            let rel = format!("figures/acrobot-v1-{fig}.{ext}");
+            assert!(
+                report.contains(&format!("({rel})")),
+                "{rel} not linked:\n{report}"
+            );
+            let bytes = std::fs::read(dir.join(&rel)).unwrap_or_else(|e| panic!("{rel}: {e}"));
+            if ext == "png" {
+                assert_eq!(&bytes[1..4], b"PNG", "{rel}");
+                // IHDR: width and height, big-endian, at bytes 16..24.
+                let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+                let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+                assert_eq!((w, h), (1000, 620), "{rel}");
+                assert!(
+                    bytes.len() > 20_000,
+                    "{rel}: {} bytes, nearly blank",
+                    bytes.len()
+                );
+            } else {
+                let svg = String::from_utf8(bytes).unwrap();
+                assert!(svg.starts_with("<svg"), "{rel}");
+                if fig != "converged" {
+                    for label in ["rbe-softmax (2 runs)", "softmax (2 runs)"] {
+                        assert!(svg.contains(label), "{rel} has no legend entry {label}");
+                    }
+                }
+            }
+        }
+    }
 }
 
 #[test]

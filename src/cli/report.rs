@@ -1,6 +1,7 @@
 //! `vec-train report RUN...`: the paper's tables from finished runs (mean and std over runs of
 //! the converged score; RBE-Softmax vs each baseline: % improvement, % std reduction, one-sided
-//! Welch t-test and Mann–Whitney U at α).
+//! Welch t-test and Mann–Whitney U at α), and with `--out` the figures beside the tables
+//! (`report::figures`).
 
 use crate::report::runs;
 use std::path::PathBuf;
@@ -16,9 +17,13 @@ pub struct ReportArgs {
     /// Significance level of the one-sided tests.
     #[arg(long, default_value_t = 0.05)]
     pub alpha: f64,
-    /// Also write the Markdown tables to this file.
+    /// Also write the Markdown tables to this file, and the figures (PNG and SVG) into a
+    /// `figures/` folder beside it, linked from it.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// With --out: write the tables only, no figures.
+    #[arg(long)]
+    pub no_figures: bool,
     /// Print one JSON object instead of Markdown.
     #[arg(long)]
     pub json: bool,
@@ -32,7 +37,12 @@ pub fn run(args: ReportArgs) -> anyhow::Result<i32> {
     );
     let records = runs::collect(&args.runs)?;
     let report = runs::build(&records, &args.ours, args.alpha);
-    let md = runs::to_markdown(&report);
+    let figures_in = args.out.as_ref().filter(|_| !args.no_figures).map(|out| {
+        out.parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."))
+    });
+    let md = crate::report::document(&report, &records, figures_in)?;
     if let Some(out) = &args.out {
         crate::train::write_atomic(out, md.as_bytes())
             .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", out.display()))?;

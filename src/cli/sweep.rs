@@ -145,7 +145,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     }
     let records = runs::collect(std::slice::from_ref(&args.out))?;
     let report = runs::build(&records, &args.ours, 0.05);
-    let md = runs::to_markdown(&report);
+    let md = crate::report::document(&report, &records, Some(&args.out))?;
     let write = |file: &str, bytes: &[u8]| {
         let p = args.out.join(file);
         crate::train::write_atomic(&p, bytes)

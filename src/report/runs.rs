@@ -195,9 +195,20 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
     })
 }
 
-/// Build the tables; `ours` is the strategy compared against every variant whose config differs
-/// from one of its variants in the `[strategy]` table alone.
-pub fn build(runs: &[RunRecord], ours: &str, alpha: f64) -> Report {
+/// The runs of one variant (one config identity), as the tables and figures show it.
+#[derive(Clone, Debug)]
+pub struct Variant<'a> {
+    pub env: String,
+    pub strategy: String,
+    /// The strategy, and the keys that set this variant apart (`StrategyRow::variant`).
+    pub label: String,
+    id: Vec<(String, String)>,
+    pub runs: Vec<&'a RunRecord>,
+}
+
+/// Group `runs` by config identity: the config keys outside `[strategy]` whose values differ
+/// between the groups, and the groups in a fixed order (by identity).
+pub fn variants(runs: &[RunRecord]) -> (Vec<String>, Vec<Variant<'_>>) {
     let mut groups: BTreeMap<Vec<(String, String)>, Vec<&RunRecord>> = BTreeMap::new();
     for r in runs {
         groups.entry(identity(r)).or_default().push(r);
@@ -239,15 +250,33 @@ pub fn build(runs: &[RunRecord], ours: &str, alpha: f64) -> Report {
             format!("{strategy} [{}]", parts.join(", "))
         }
     };
+    let variants = groups
+        .into_iter()
+        .map(|(id, g)| Variant {
+            env: g[0].env.clone(),
+            strategy: g[0].strategy.clone(),
+            label: label(&id, &g[0].strategy),
+            id,
+            runs: g,
+        })
+        .collect();
+    (differing, variants)
+}
+
+/// Build the tables; `ours` is the strategy compared against every variant whose config differs
+/// from one of its variants in the `[strategy]` table alone.
+pub fn build(runs: &[RunRecord], ours: &str, alpha: f64) -> Report {
+    let (differing, variants) = variants(runs);
     let scores = |g: &[&RunRecord]| g.iter().map(|r| r.score).collect::<Vec<_>>();
-    let rows: Vec<StrategyRow> = groups
+    let rows: Vec<StrategyRow> = variants
         .iter()
-        .map(|(id, g)| {
+        .map(|v| {
+            let g = &v.runs;
             let (m, s) = stats::mean_std(&scores(g));
             StrategyRow {
-                env: g[0].env.clone(),
-                strategy: g[0].strategy.clone(),
-                variant: label(id, &g[0].strategy),
+                env: v.env.clone(),
+                strategy: v.strategy.clone(),
+                variant: v.label.clone(),
                 runs: g.len(),
                 score_mean: m,
                 score_std: s,
@@ -267,25 +296,22 @@ pub fn build(runs: &[RunRecord], ours: &str, alpha: f64) -> Report {
         })
         .collect();
     let mut comparisons = Vec::new();
-    for (id, ours_runs) in &groups {
-        if ours_runs[0].strategy != ours {
+    for ov in &variants {
+        if ov.strategy != ours {
             continue;
         }
-        let a = scores(ours_runs);
+        let a = scores(&ov.runs);
         let (ma, sa) = stats::mean_std(&a);
-        for (id_b, base_runs) in &groups {
-            if base_runs[0].strategy == ours
-                || base_runs[0].env != ours_runs[0].env
-                || setting(id_b) != setting(id)
-            {
+        for bv in &variants {
+            if bv.strategy == ours || bv.env != ov.env || setting(&bv.id) != setting(&ov.id) {
                 continue;
             }
-            let b = scores(base_runs);
+            let b = scores(&bv.runs);
             let (mb, sb) = stats::mean_std(&b);
             comparisons.push(Comparison {
-                env: ours_runs[0].env.clone(),
-                ours: label(id, ours),
-                baseline: label(id_b, &base_runs[0].strategy),
+                env: ov.env.clone(),
+                ours: ov.label.clone(),
+                baseline: bv.label.clone(),
                 percent_improvement: stats::percent_improvement(ma, mb),
                 percent_std_reduction: stats::percent_std_reduction(sa, sb),
                 welch: stats::welch_t_test_greater(&a, &b, alpha),
