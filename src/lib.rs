@@ -11,6 +11,7 @@ pub mod eval;
 pub mod explore;
 pub mod math;
 pub mod parallel;
+pub mod render;
 pub mod replay;
 pub mod report;
 pub mod rng;

@@ -203,6 +203,45 @@ fn a_short_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
         err.contains("does not match the network [6, 32, 32, 3]"),
         "{err}"
     );
+
+    // render: the checkpoint's greedy policy as a GIF of its env; asking for another env is a
+    // clear error that writes nothing.
+    let gif = d.join("greedy.gif");
+    let out = bin()
+        .args([
+            "render",
+            "--checkpoint",
+            ck.to_str().unwrap(),
+            "--max-steps",
+            "12",
+        ])
+        .args(["--every", "3", "--out"])
+        .arg(&gif)
+        .output()
+        .unwrap();
+    common::assert_success(&out);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("(4 frames)"));
+    assert_eq!(common::gif_size(&gif), (500, 500));
+    let other_gif = d.join("other.gif");
+    let out = bin()
+        .args([
+            "render",
+            "--checkpoint",
+            ck.to_str().unwrap(),
+            "--env",
+            "LunarLander-v3",
+        ])
+        .arg("--out")
+        .arg(&other_gif)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("is a Acrobot-v1 policy; it cannot render LunarLander-v3"),
+        "{err}"
+    );
+    assert!(!other_gif.exists());
     std::fs::remove_dir_all(&d).unwrap();
 }
 

@@ -28,37 +28,46 @@ pub struct EvalArgs {
     pub json: bool,
 }
 
-pub fn run(args: EvalArgs) -> anyhow::Result<i32> {
-    anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1 (got 0)");
-    let cfg_path = match &args.config {
-        Some(p) => p.clone(),
+/// The config of a checkpoint (`config` or the `config.toml` beside it), its policy and the
+/// flat weights the backends take (DQN's `q`; DDPG's `actor` ++ `critic`).
+pub fn load_policy(
+    checkpoint: &std::path::Path,
+    config: Option<&std::path::Path>,
+) -> anyhow::Result<(TrainConfig, Policy, Vec<f32>)> {
+    let cfg_path = match config {
+        Some(p) => p.to_path_buf(),
         None => {
-            let p = args
-                .checkpoint
+            let p = checkpoint
                 .parent()
                 .map(|d| d.join("config.toml"))
                 .unwrap_or_else(|| PathBuf::from("config.toml"));
             anyhow::ensure!(
                 p.exists(),
                 "no config.toml beside `{}`; pass --config with the run's config",
-                args.checkpoint.display()
+                checkpoint.display()
             );
             p
         }
     };
     let cfg = TrainConfig::load(&cfg_path)?;
     cfg.validate(&cfg_path.display().to_string())?;
-    let env = cfg.env_id();
     let policy = policy_of(&cfg)?;
     let weights = match &policy {
-        Policy::Mlp { shape, .. } => load_checkpoint(&args.checkpoint, shape, "q")?,
+        Policy::Mlp { shape, .. } => load_checkpoint(checkpoint, shape, "q")?,
         Policy::ActorCritic(ac) => {
-            let mut w = load_checkpoint(&args.checkpoint, &ac.actor, "actor")?;
-            w.extend(load_checkpoint(&args.checkpoint, &ac.critic, "critic")?);
+            let mut w = load_checkpoint(checkpoint, &ac.actor, "actor")?;
+            w.extend(load_checkpoint(checkpoint, &ac.critic, "critic")?);
             w
         }
         Policy::Random => anyhow::bail!("a config without networks has no checkpoint to score"),
     };
+    Ok((cfg, policy, weights))
+}
+
+pub fn run(args: EvalArgs) -> anyhow::Result<i32> {
+    anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1 (got 0)");
+    let (cfg, policy, weights) = load_policy(&args.checkpoint, args.config.as_deref())?;
+    let env = cfg.env_id();
     let seed = args.seed.unwrap_or(cfg.seed);
     let ev = Evaluator::new(env, cfg.env_options(), args.episodes, seed);
     // Round u32::MAX: a stream no training-time evaluation (rounds 0, 1, …) uses.

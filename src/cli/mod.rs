@@ -5,6 +5,7 @@ pub mod bench;
 pub mod envs;
 pub mod eval;
 pub mod heuristic;
+pub mod render;
 pub mod replay;
 pub mod report;
 pub mod sweep;
@@ -47,6 +48,8 @@ pub enum Command {
     Envs(envs::EnvsArgs),
     /// Run Gymnasium's LunarLander heuristic controller and print return statistics.
     Heuristic(heuristic::HeuristicArgs),
+    /// Draw a few episodes of a checkpoint's policy (or random / heuristic) as a GIF.
+    Render(render::RenderArgs),
     /// Build the paper's tables (mean, std, % improvement, Welch / Mann–Whitney) from runs.
     Report(report::ReportArgs),
     /// Train every (strategy, seed) of an experiment, then report (the paper's tables).
@@ -71,6 +74,7 @@ pub fn main() -> i32 {
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Envs(a)) => envs::run(a),
         Some(Command::Heuristic(a)) => heuristic::run(a),
+        Some(Command::Render(a)) => render::run(a),
         Some(Command::Report(a)) => report::run(a),
         Some(Command::Sweep(a)) => sweep::run(a),
     };

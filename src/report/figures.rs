@@ -176,7 +176,8 @@ pub struct Figure {
     pub svg: String,
 }
 
-fn font_once() -> anyhow::Result<()> {
+/// Register the embedded font with plotters (once per process).
+pub(crate) fn font_once() -> anyhow::Result<()> {
     static DONE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = *DONE
         .get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
@@ -442,7 +443,6 @@ pub fn write_all(dir: &Path, rel: &str, variants: &[Variant<'_>]) -> anyhow::Res
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", dir.display()))?;
     let mut envs: Vec<&str> = variants.iter().map(|v| v.env.as_str()).collect();
-    envs.dedup();
     envs.sort();
     envs.dedup();
     let mut out = Vec::new();
@@ -467,46 +467,53 @@ pub fn write_all(dir: &Path, rel: &str, variants: &[Variant<'_>]) -> anyhow::Res
                 .collect()
         };
         let e = slug(env);
-        let plots = [
+        const STEPS: &str = "env steps (all instances)";
+        const EVAL: &str = "greedy eval return (mean over episodes)";
+        type Pick = fn(&RunCurves) -> &Series;
+        let specs: [(&str, String, &str, &str, Pick); 4] = [
             (
-                format!("{e}-eval-vs-steps"),
-                LinePlot {
-                    title: format!("{env}: greedy evaluation, mean ± std over runs"),
-                    x_label: "env steps (all instances)",
-                    y_label: "greedy eval return (mean over episodes)",
-                    lines: lines(|c| &c.eval_vs_steps),
-                },
+                "eval-vs-steps",
+                format!("{env}: greedy evaluation, mean ± std over runs"),
+                STEPS,
+                EVAL,
+                |c| &c.eval_vs_steps,
             ),
             (
-                format!("{e}-eval-vs-wall"),
-                LinePlot {
-                    title: format!("{env}: greedy evaluation against wall time"),
-                    x_label: "wall time (s)",
-                    y_label: "greedy eval return (mean over episodes)",
-                    lines: lines(|c| &c.eval_vs_wall),
-                },
+                "eval-vs-wall",
+                format!("{env}: greedy evaluation against wall time"),
+                "wall time (s)",
+                EVAL,
+                |c| &c.eval_vs_wall,
             ),
             (
-                format!("{e}-epsilon"),
-                LinePlot {
-                    title: format!("{env}: mean ε over the instances"),
-                    x_label: "env steps (all instances)",
-                    y_label: "mean ε",
-                    lines: lines(|c| &c.epsilon),
-                },
+                "epsilon",
+                format!("{env}: mean ε over the instances"),
+                STEPS,
+                "mean ε",
+                |c| &c.epsilon,
             ),
             (
-                format!("{e}-delta-r"),
-                LinePlot {
-                    title: format!("{env}: mean Δr = |r_LT − r_MT| over the instances"),
-                    x_label: "env steps (all instances)",
-                    y_label: "mean Δr (reward units)",
-                    lines: lines(|c| &c.delta_r),
-                },
+                "delta-r",
+                format!("{env}: mean Δr = |r_LT − r_MT| over the instances"),
+                STEPS,
+                "mean Δr (reward units)",
+                |c| &c.delta_r,
             ),
         ];
-        for (stem, plot) in &plots {
-            render(dir, stem, |r| draw_lines(r, plot), |r| draw_lines(r, plot))?;
+        for (suffix, title, x_label, y_label, pick) in specs {
+            let stem = format!("{e}-{suffix}");
+            let plot = LinePlot {
+                title,
+                x_label,
+                y_label,
+                lines: lines(pick),
+            };
+            render(
+                dir,
+                &stem,
+                |r| draw_lines(r, &plot),
+                |r| draw_lines(r, &plot),
+            )?;
             out.push(Figure {
                 title: plot.title.clone(),
                 png: format!("{rel}/{stem}.png"),

@@ -71,3 +71,14 @@ pub fn gpu() -> Option<vec_train::backend::wgpu::device::GpuContext> {
         }
     }
 }
+
+/// The logical screen size of a GIF file (its header: "GIF89a", then width and height as
+/// little-endian u16).
+pub fn gif_size(path: &std::path::Path) -> (u16, u16) {
+    let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(&b[..6], b"GIF89a", "{} is not a GIF", path.display());
+    (
+        u16::from_le_bytes([b[6], b[7]]),
+        u16::from_le_bytes([b[8], b[9]]),
+    )
+}

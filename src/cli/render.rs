@@ -1,0 +1,127 @@
+//! `vec-train render`: a GIF of a few episodes of a checkpoint's greedy policy, or of
+//! `--policy random|heuristic`, drawn as Gymnasium draws the env (`crate::render`).
+
+use crate::backend::Policy;
+use crate::envs::{EnvId, EnvOptions};
+use crate::render::{render_gif, Actor, RenderOptions};
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// A checkpoint whose greedy policy plays (`runs/<name>/checkpoint.safetensors`; its env and
+    /// network come from the `config.toml` beside it, or `--config`).
+    #[arg(long, conflicts_with = "policy")]
+    pub checkpoint: Option<PathBuf>,
+    /// Config of the checkpoint's run (default: config.toml beside the checkpoint).
+    #[arg(long, requires = "checkpoint")]
+    pub config: Option<PathBuf>,
+    /// Without a checkpoint: `random` (uniform random actions) or `heuristic` (Gymnasium's
+    /// lander controller; landers only).
+    #[arg(long)]
+    pub policy: Option<String>,
+    /// Env id (required with --policy; with --checkpoint it must be the run's env if given).
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Episodes to play.
+    #[arg(long, default_value_t = 1)]
+    pub episodes: usize,
+    /// Seed of the env (and of the random policy).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Draw every K-th step (the GIF's frame delay grows with it, so it still plays in real time).
+    #[arg(long, default_value_t = 2)]
+    pub every: usize,
+    /// Stop each episode after this many steps (default: the env's time limit).
+    #[arg(long)]
+    pub max_steps: Option<u32>,
+    /// The GIF to write (default: render-<env>.gif). An existing file is kept unless --force.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+pub fn run(args: RenderArgs) -> anyhow::Result<i32> {
+    let asked_env = args.env.as_deref().map(EnvId::parse).transpose()?;
+    let (env, env_options, policy, weights) = match (&args.checkpoint, &args.policy) {
+        (Some(ck), _) => {
+            let (cfg, policy, weights) = crate::cli::eval::load_policy(ck, args.config.as_deref())?;
+            let env = cfg.env_id();
+            if let Some(a) = asked_env {
+                anyhow::ensure!(
+                    a == env,
+                    "checkpoint `{}` is a {env} policy; it cannot render {a}",
+                    ck.display()
+                );
+            }
+            (env, cfg.env_options(), policy, weights)
+        }
+        (None, Some(p)) => {
+            let env = asked_env.ok_or_else(|| {
+                anyhow::anyhow!("--policy {p} needs --env (e.g. --env Acrobot-v1)")
+            })?;
+            match p.as_str() {
+                "random" | "heuristic" => {}
+                other => anyhow::bail!(
+                    "unknown --policy `{other}` (expected random or heuristic; or pass --checkpoint)"
+                ),
+            }
+            if p == "heuristic" {
+                anyhow::ensure!(
+                    env != EnvId::Acrobot,
+                    "--policy heuristic is Gymnasium's lander controller; {env} has none"
+                );
+            }
+            (env, EnvOptions::default(), Policy::Random, Vec::new())
+        }
+        (None, None) => {
+            anyhow::bail!(
+                "render needs --checkpoint RUN/checkpoint.safetensors or --policy random|heuristic"
+            )
+        }
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("render-{}.gif", env.as_str())));
+    anyhow::ensure!(
+        args.force || !out.exists(),
+        "`{}` exists; pass --force to overwrite it, or --out another file",
+        out.display()
+    );
+    let mut actor = if args.policy.as_deref() == Some("heuristic") {
+        Actor::Heuristic
+    } else {
+        Actor::from_policy(env, &policy, &weights, args.seed)?
+    };
+    let opts = RenderOptions {
+        env,
+        env_options,
+        episodes: args.episodes,
+        seed: args.seed,
+        every: args.every,
+        max_steps: args.max_steps,
+    };
+    // Drawn into a temporary file and renamed, so a failure leaves no half-written GIF.
+    let tmp = out.with_extension("gif.tmp");
+    let summary = match render_gif(&tmp, &opts, &mut actor) {
+        Ok(s) => s,
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+    };
+    std::fs::rename(&tmp, &out)
+        .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", out.display()))?;
+    let returns: Vec<String> = summary.returns.iter().map(|r| format!("{r:.1}")).collect();
+    println!(
+        "wrote {} ({} frames): {} episode(s) of {env}, returns [{}], lengths {:?}",
+        out.display(),
+        summary.frames,
+        summary.returns.len(),
+        returns.join(", "),
+        summary.lengths
+    );
+    Ok(0)
+}

@@ -1,0 +1,93 @@
+//! `vec-train render`: GIFs of the random policy on Acrobot-v1 and of Gymnasium's heuristic on
+//! both landers at Gymnasium's screen sizes, and the bad inputs (one line, exit 2, nothing
+//! written or overwritten). A checkpoint's greedy render is tested with the short training run
+//! in `cli_train.rs`.
+
+mod common;
+
+use common::bin;
+
+#[test]
+fn policies_render_at_gymnasiums_screen_sizes() {
+    let d = common::tmp_dir("vt-render", "ok");
+    for (env, policy, size) in [
+        ("Acrobot-v1", "random", (500, 500)),
+        ("LunarLander-v3", "heuristic", (600, 400)),
+        ("LunarLanderContinuous-v3", "heuristic", (600, 400)),
+    ] {
+        let gif = d.join(format!("{env}.gif"));
+        let out = bin()
+            .args([
+                "render",
+                "--env",
+                env,
+                "--policy",
+                policy,
+                "--episodes",
+                "2",
+            ])
+            .args(["--max-steps", "30", "--every", "5", "--out"])
+            .arg(&gif)
+            .output()
+            .unwrap();
+        common::assert_success(&out);
+        let said = String::from_utf8_lossy(&out.stdout);
+        // Two episodes of 30 steps, a frame every 5th.
+        assert!(said.contains("(12 frames): 2 episode(s)"), "{env}: {said}");
+        assert_eq!(common::gif_size(&gif), size, "{env}");
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn bad_render_input_is_one_line_and_exit_2() {
+    let d = common::tmp_dir("vt-render", "bad");
+    let kept = d.join("kept.gif");
+    std::fs::write(&kept, b"not to be overwritten").unwrap();
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &["--env", "Acrobot-v1", "--policy", "heuristic"],
+            "has none",
+        ),
+        (
+            &["--env", "Acrobot-v1", "--policy", "greedy"],
+            "unknown --policy `greedy`",
+        ),
+        (&["--policy", "random"], "needs --env"),
+        (
+            &["--env", "CartPole-v1", "--policy", "random"],
+            "unknown environment id",
+        ),
+        (&[], "render needs --checkpoint"),
+    ];
+    for (args, want) in cases {
+        let out = bin()
+            .arg("render")
+            .args(args)
+            .arg("--out")
+            .arg(d.join("new.gif"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(!d.join("new.gif").exists(), "{args:?} wrote a file");
+    }
+    let out = bin()
+        .args([
+            "render",
+            "--env",
+            "Acrobot-v1",
+            "--policy",
+            "random",
+            "--out",
+        ])
+        .arg(&kept)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("exists; pass --force"));
+    assert_eq!(std::fs::read(&kept).unwrap(), b"not to be overwritten");
+    std::fs::remove_dir_all(&d).unwrap();
+}
