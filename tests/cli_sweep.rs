@@ -202,6 +202,21 @@ fn sweep_configs_of_one_strategy_do_not_collide_or_pool() {
         report.contains("rbe-softmax [reward = \"gymnasium\"] | 1 |"),
         "{report}"
     );
+    // Beside the paper: one part per reward, each with its own random baseline and only its own
+    // variant's row.
+    let gym = report
+        .split("### Acrobot-v1, Gymnasium's reward")
+        .nth(1)
+        .expect("a Gymnasium-reward part");
+    let (gym, height) = gym
+        .split_once("### Acrobot-v1, the paper's reward")
+        .expect("a paper-reward part after it");
+    assert!(
+        gym.contains("reward = \"gymnasium\"]") && !gym.contains("paper-height\"]"),
+        "{gym}"
+    );
+    assert!(height.contains("reward = \"paper-height\"]"), "{height}");
+    assert!(!height.contains("reward = \"gymnasium\"]"), "{height}");
     // The same file twice would share folders: bad input before anything runs.
     let twice = format!(
         "{},{}",

@@ -107,14 +107,29 @@ fn reward_name(s: &Setting) -> String {
     }
 }
 
-/// The section comparing the report with the paper.
+/// The section comparing the report with the paper: one part per env and reward (a report may
+/// hold Table 1 on Gymnasium's reward and on the paper's side by side).
 pub fn to_markdown(report: &Report, runs: &[RunRecord]) -> anyhow::Result<String> {
-    let mut envs: Vec<&str> = report.rows.iter().map(|r| r.env.as_str()).collect();
-    envs.sort();
-    envs.dedup();
+    let (_, variants) = super::runs::variants(runs);
+    // (env, reward) → the labels of its variants, in report order.
+    let mut parts: Vec<((String, String), Vec<String>)> = Vec::new();
+    for v in &variants {
+        let reward = v.runs[0].config.get("reward").cloned().unwrap_or_default();
+        let key = (v.env.clone(), reward);
+        match parts.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, labels)) => labels.push(v.label.clone()),
+            None => parts.push((key, vec![v.label.clone()])),
+        }
+    }
+    parts.sort_by(|a, b| a.0.cmp(&b.0));
     let mut s = String::from("\n## Beside the paper\n");
-    for env_name in envs {
-        let Some(first) = runs.iter().find(|r| r.env == env_name) else {
+    for ((env_name, _), labels) in &parts {
+        let env_name = env_name.as_str();
+        let Some(first) = variants
+            .iter()
+            .find(|v| v.env == env_name && labels.contains(&v.label))
+            .map(|v| v.runs[0])
+        else {
             continue;
         };
         let Some(setting) = setting_of(first)? else {
@@ -132,10 +147,14 @@ pub fn to_markdown(report: &Report, runs: &[RunRecord]) -> anyhow::Result<String
             format!("every {} training episodes", c.eval_every_episodes)
         };
         s.push_str(&format!(
-            "\n### {env_name}\n\nReward: {}. Budget: {} env steps over {} instances; greedy \
+            "\n### {env_name}, {} reward\n\nReward: {}. Budget: {} env steps over {} instances; greedy \
              evaluation of {} episodes {cadence}; converged score = mean of the last {} \
              evaluations. Random policy here: {rand_mean:.1} ± {rand_std:.1} ({RANDOM_EPISODES} \
              episodes of uniform random actions).\n",
+            match setting.config.reward {
+                RewardKind::Gymnasium => "Gymnasium's",
+                RewardKind::PaperHeight => "the paper's",
+            },
             reward_name(&setting),
             c.total_steps,
             c.num_envs,
@@ -150,7 +169,11 @@ pub fn to_markdown(report: &Report, runs: &[RunRecord]) -> anyhow::Result<String
             "\n| variant | ours (mean, std) | paper, {} on {} (mean, std) |\n|---|---|---|\n| random policy | ({rand_mean:.1}, {rand_std:.1}) | ({:.1}, –) |\n",
             paper.table, paper.paper_env, paper.random
         ));
-        for row in report.rows.iter().filter(|r| r.env == env_name) {
+        for row in report
+            .rows
+            .iter()
+            .filter(|r| r.env == env_name && labels.contains(&r.variant))
+        {
             let theirs = paper
                 .scores
                 .iter()
@@ -166,7 +189,7 @@ pub fn to_markdown(report: &Report, runs: &[RunRecord]) -> anyhow::Result<String
         let ours: Vec<_> = report
             .comparisons
             .iter()
-            .filter(|c| c.env == env_name)
+            .filter(|c| c.env == env_name && labels.contains(&c.ours))
             .collect();
         if !ours.is_empty() {
             s.push_str(
