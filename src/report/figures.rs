@@ -543,10 +543,10 @@ pub fn write_all(dir: &Path, rel: &str, variants: &[Variant<'_>]) -> anyhow::Res
     Ok(out)
 }
 
-/// Draw the figures of `runs` into `<report_dir>/figures/` and give the report's figure section.
-pub fn write_section(report_dir: &Path, runs: &[RunRecord]) -> anyhow::Result<String> {
-    let (_, variants) = super::runs::variants(runs);
-    let figures = write_all(&report_dir.join("figures"), "figures", &variants)?;
+/// Draw the figures of `variants` into `<report_dir>/figures/` and give the report's figure
+/// section.
+pub fn write_section(report_dir: &Path, variants: &[Variant<'_>]) -> anyhow::Result<String> {
+    let figures = write_all(&report_dir.join("figures"), "figures", variants)?;
     Ok(to_markdown(&figures))
 }
 

@@ -13,10 +13,12 @@ pub fn document(
     records: &[runs::RunRecord],
     figures_in: Option<&std::path::Path>,
 ) -> anyhow::Result<String> {
+    // The same grouping as the tables' (`runs::build`), computed once for the other parts.
+    let (_, variants) = runs::variants(records);
     let mut md = runs::to_markdown(report);
-    md.push_str(&paper::to_markdown(report, records)?);
+    md.push_str(&paper::to_markdown(report, &variants)?);
     if let Some(dir) = figures_in {
-        md.push_str(&figures::write_section(dir, records)?);
+        md.push_str(&figures::write_section(dir, &variants)?);
     }
     Ok(md)
 }

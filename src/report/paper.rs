@@ -4,7 +4,7 @@
 //! report's runs used, and the reward, evaluation cadence and budget of those runs, since the
 //! paper's scale depends on all three (docs/method.md §4).
 
-use super::runs::{Report, RunRecord};
+use super::runs::{Report, RunRecord, Variant};
 use crate::config::TrainConfig;
 use crate::envs::acrobot::RewardKind;
 use crate::envs::EnvId;
@@ -63,23 +63,16 @@ pub fn paper_table(env: EnvId) -> Option<PaperTable> {
     }
 }
 
-/// What the runs of one env were measured with: the first run's config (the report's variants
-/// of an env differ in their strategy; where they differ in more, the tables say so).
-struct Setting {
-    env: EnvId,
-    config: TrainConfig,
-}
-
-fn setting_of(run: &RunRecord) -> anyhow::Result<Option<Setting>> {
+/// What the runs of one env and reward were measured with: the first run's config (its
+/// variants differ in their strategy; where they differ in more, the tables say so).
+fn config_of(run: &RunRecord) -> anyhow::Result<Option<TrainConfig>> {
     let path = Path::new(&run.dir).join("config.toml");
     if !path.is_file() {
         return Ok(None);
     }
-    let config = TrainConfig::load(&path).map_err(|e| anyhow::anyhow!("{e}"))?;
-    Ok(Some(Setting {
-        env: config.env_id(),
-        config,
-    }))
+    Ok(Some(
+        TrainConfig::load(&path).map_err(|e| anyhow::anyhow!("{e}"))?,
+    ))
 }
 
 /// The random baseline on `config`'s env and reward: mean and std of the returns of
@@ -95,9 +88,9 @@ pub fn random_baseline(config: &TrainConfig) -> anyhow::Result<(f64, f64)> {
     Ok((r.mean, r.std))
 }
 
-fn reward_name(s: &Setting) -> String {
-    match s.env {
-        EnvId::Acrobot => match s.config.reward {
+fn reward_name(c: &TrainConfig) -> String {
+    match c.env_id() {
+        EnvId::Acrobot => match c.reward {
             RewardKind::Gymnasium => "Gymnasium's (−1 per step, 0 at the goal)".into(),
             RewardKind::PaperHeight => {
                 "the paper's height reward (−1 − cos θ1 − cos(θ1 + θ2) per step)".into()
@@ -109,11 +102,10 @@ fn reward_name(s: &Setting) -> String {
 
 /// The section comparing the report with the paper: one part per env and reward (a report may
 /// hold Table 1 on Gymnasium's reward and on the paper's side by side).
-pub fn to_markdown(report: &Report, runs: &[RunRecord]) -> anyhow::Result<String> {
-    let (_, variants) = super::runs::variants(runs);
+pub fn to_markdown(report: &Report, variants: &[Variant<'_>]) -> anyhow::Result<String> {
     // (env, reward) → the labels of its variants, in report order.
     let mut parts: Vec<((String, String), Vec<String>)> = Vec::new();
-    for v in &variants {
+    for v in variants {
         let reward = v.runs[0].config.get("reward").cloned().unwrap_or_default();
         let key = (v.env.clone(), reward);
         match parts.iter_mut().find(|(k, _)| *k == key) {
@@ -132,14 +124,14 @@ pub fn to_markdown(report: &Report, runs: &[RunRecord]) -> anyhow::Result<String
         else {
             continue;
         };
-        let Some(setting) = setting_of(first)? else {
+        let Some(c) = config_of(first)? else {
             s.push_str(&format!(
                 "\n{env_name}: the runs have no config.toml, so the reward and budget they used \
                  are unknown; no comparison.\n"
             ));
             continue;
         };
-        let c = &setting.config;
+        let c = &c;
         let (rand_mean, rand_std) = random_baseline(c)?;
         let cadence = if c.eval_every_steps > 0 {
             format!("every {} env steps", c.eval_every_steps)
@@ -151,17 +143,17 @@ pub fn to_markdown(report: &Report, runs: &[RunRecord]) -> anyhow::Result<String
              evaluation of {} episodes {cadence}; converged score = mean of the last {} \
              evaluations. Random policy here: {rand_mean:.1} ± {rand_std:.1} ({RANDOM_EPISODES} \
              episodes of uniform random actions).\n",
-            match setting.config.reward {
+            match c.reward {
                 RewardKind::Gymnasium => "Gymnasium's",
                 RewardKind::PaperHeight => "the paper's",
             },
-            reward_name(&setting),
+            reward_name(c),
             c.total_steps,
             c.num_envs,
             c.eval_episodes,
             c.converged_evals,
         ));
-        let Some(paper) = paper_table(setting.env) else {
+        let Some(paper) = paper_table(c.env_id()) else {
             s.push_str("\nThe paper has no experiment on this env.\n");
             continue;
         };
@@ -208,22 +200,20 @@ pub fn to_markdown(report: &Report, runs: &[RunRecord]) -> anyhow::Result<String
                 ));
             }
         }
-        s.push_str(&caveat(&setting, paper.random, rand_mean));
+        s.push_str(&caveat(c, paper.random, rand_mean));
     }
     Ok(s)
 }
 
 /// Why the two columns of an env are or are not on one scale.
-fn caveat(setting: &Setting, paper_random: f64, our_random: f64) -> String {
-    match (setting.env, setting.config.reward) {
+fn caveat(c: &TrainConfig, paper_random: f64, our_random: f64) -> String {
+    match (c.env_id(), c.reward) {
         (EnvId::Acrobot, RewardKind::Gymnasium) => format!(
             "\nOn Gymnasium's reward an episode scores at least −{} (the time limit), so the \
              paper's random baseline {paper_random:.1} cannot be reached on this scale (ours: \
              {our_random:.1}); compare the differences between variants, or run the \
              `configs/acrobot-*-paper-height.toml` variants for the paper's reward.\n",
-            setting
-                .config
-                .max_episode_steps
+            c.max_episode_steps
                 .unwrap_or(EnvId::Acrobot.max_episode_steps())
         ),
         (EnvId::Acrobot, RewardKind::PaperHeight) => format!(
