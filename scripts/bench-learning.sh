@@ -88,12 +88,26 @@ def have(v, s):
 variants = [v for v in variants if any(have(v, s) for s in seeds)]
 if not variants:
     sys.exit(f"no runs in {out} for seeds {' '.join(seeds)}")
-rows, medians = [], {}
+def stays_learned(run, threshold, floor):
+    # No greedy eval below `floor` in the last half of the run (by env steps) after the first
+    # one that reached the threshold.
+    with open(os.path.join(out, run, "eval.csv")) as f:
+        ev = [(int(r["env_steps"]), float(r["mean"])) for r in csv.DictReader(f)]
+    first = next((i for i, (_, m) in enumerate(ev) if m >= threshold), None)
+    if first is None:
+        return False
+    half = ev[-1][0] / 2
+    return all(m >= floor for i, (s, m) in enumerate(ev) if i > first and s >= half)
+
+rows, medians, stays = [], {}, []
 for v in variants:
     vs = [s for s in seeds if have(v, s)]
     S = [json.load(open(os.path.join(out, f"{v}-s{s}", "summary.json"))) for s in vs]
     E = [evals(f"{v}-s{s}") for s in vs]
     solved = sum(x["first_solved_wall_seconds"] is not None for x in S)
+    if suite == "acrobot":
+        n = sum(stays_learned(f"{v}-s{s}", x["solved_threshold"], -200) for s, x in zip(vs, S))
+        stays.append(f"{v} {n}/{len(S)}")
     t = [x["first_solved_wall_seconds"] for x in S]
     medians[v] = statistics.median([x for x in t if x is not None]) if solved else None
     rows.append("| {} | {}/{} | {} | {} | {} | {} | {} | {} |".format(
@@ -129,6 +143,8 @@ evaluations.{(' ' + note) if note else ''}
 |---|---|---|---|---|---|---|---|
 """ + "\n".join(rows) + "\n"
 if suite == "acrobot":
+    body += (f"\nStays learned (no greedy eval below −200 in the last half of the run after its first "
+             f"solve): {', '.join(stays)}.\n")
     body += """
 For scale, measured on the same 2-core machine (issue 5): SB3 2.9 DQN with the rl-zoo Acrobot
 hyper-parameters (torch, 2 threads, 3 seeds) first reached eval ≥ −100 after 15k–35k env steps and

@@ -54,8 +54,32 @@ pub struct DqnConfig {
     /// Clip the global gradient L2 norm to this (SB3 DQN: 10). 0 disables clipping.
     pub max_grad_norm: f64,
     pub double_dqn: bool,
+    /// Which network acts in the envs and is evaluated greedily: `online` (classic DQN) or
+    /// `target`, the Polyak average of the online weights (docs/method.md §3, "Acting network").
+    pub acting_network: ActingNetwork,
     /// Adam ε (PyTorch default 1e-8).
     pub adam_eps: f64,
+}
+
+/// The network whose argmax acts and is evaluated (docs/method.md §3, "Acting network").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ActingNetwork {
+    #[default]
+    Online,
+    /// The Polyak-averaged target: the minibatch noise of single updates averaged out, so near-tied
+    /// actions do not flip the greedy policy from one update to the next.
+    Target,
+}
+
+impl ActingNetwork {
+    /// The checkpoint entry holding these weights (`eval.rs: save_checkpoint`).
+    pub fn checkpoint_prefix(self) -> &'static str {
+        match self {
+            ActingNetwork::Online => "q",
+            ActingNetwork::Target => "target",
+        }
+    }
 }
 
 impl Default for DqnConfig {
@@ -78,6 +102,7 @@ impl Default for DqnConfig {
             huber_delta: 1.0,
             max_grad_norm: 10.0,
             double_dqn: false,
+            acting_network: ActingNetwork::Online,
             adam_eps: 1e-8,
         }
     }
@@ -141,6 +166,13 @@ impl DqnConfig {
             if !(t > 0.0 && t <= 1.0) {
                 return Err(format!("dqn.polyak_tau = {t} is outside (0, 1]"));
             }
+        }
+        if self.acting_network == ActingNetwork::Target && self.polyak_tau.is_none() {
+            return Err(
+                "dqn.acting_network = \"target\" needs dqn.polyak_tau: a target copied every \
+                 target_update updates is only a stale copy of the online network, not an average"
+                    .into(),
+            );
         }
         if !(self.huber_delta > 0.0 && self.huber_delta.is_finite()) {
             return Err(format!(
@@ -268,8 +300,16 @@ impl DqnLearner {
         &self.online.shape
     }
 
-    /// The online parameters as the flat acting weights.
+    /// The flat weights the envs act with and the greedy evaluation scores: the online network's
+    /// or the Polyak-averaged target's (`acting_network`, docs/method.md §3).
     pub fn acting_weights(&self) -> candle_core::Result<Vec<f32>> {
+        match self.cfg.acting_network {
+            ActingNetwork::Online => self.online_weights(),
+            ActingNetwork::Target => self.target_weights(),
+        }
+    }
+
+    pub fn online_weights(&self) -> candle_core::Result<Vec<f32>> {
         self.online.to_flat()
     }
 
@@ -460,6 +500,15 @@ mod tests {
         // previous target alive (memory growing with the updates).
         l.update(&b).unwrap();
         assert!(!l.target.track_op());
+
+        // Acting with the target: the pushed weights are the Polyak average, not the online net.
+        let mut c = cfg();
+        c.polyak_tau = Some(0.25);
+        c.acting_network = ActingNetwork::Target;
+        let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(2)).unwrap();
+        l.update(&b).unwrap();
+        assert_eq!(l.acting_weights().unwrap(), l.target_weights().unwrap());
+        assert_ne!(l.acting_weights().unwrap(), l.online_weights().unwrap());
     }
 
     #[test]
@@ -548,5 +597,13 @@ mod tests {
             ..DqnConfig::default()
         };
         assert!(c.validate().unwrap_err().contains("exclusive"));
+        let c = DqnConfig {
+            acting_network: ActingNetwork::Target,
+            ..DqnConfig::default()
+        };
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .contains("dqn.acting_network = \"target\" needs dqn.polyak_tau"));
     }
 }

@@ -53,7 +53,11 @@ pub fn load_policy(
     cfg.validate(&cfg_path.display().to_string())?;
     let policy = policy_of(&cfg)?;
     let weights = match &policy {
-        Policy::Mlp { shape, .. } => load_checkpoint(checkpoint, shape, "q")?,
+        Policy::Mlp { shape, .. } => load_checkpoint(
+            checkpoint,
+            shape,
+            cfg.dqn().acting_network.checkpoint_prefix(),
+        )?,
         Policy::ActorCritic(ac) => {
             let mut w = load_checkpoint(checkpoint, &ac.actor, "actor")?;
             w.extend(load_checkpoint(checkpoint, &ac.critic, "critic")?);

@@ -63,7 +63,7 @@ impl Learner for DqnLearner {
         save_checkpoint(
             path,
             &[
-                ("q", shape, &self.acting_weights()?),
+                ("q", shape, &self.online_weights()?),
                 ("target", shape, &self.target_weights()?),
             ],
         )
