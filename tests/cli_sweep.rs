@@ -236,3 +236,111 @@ fn sweep_configs_of_one_strategy_do_not_collide_or_pool() {
     assert!(String::from_utf8_lossy(&r.stderr).contains("share the run folders"));
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// `--emit slurm DIR` writes the job array (one task per variant and seed) and trains nothing;
+/// each task's `--task I` trains its one run and no report; the folder is never overwritten.
+/// (The same files against a running Slurm: scripts/slurm-e2e.sh.)
+#[test]
+fn sweep_emits_a_slurm_job_array_whose_tasks_train_one_run_each() {
+    let root = std::env::temp_dir().join(format!("vec-train-slurm-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let (out, jobs) = (root.join("out"), root.join("jobs"));
+    let (o, j) = (out.to_str().unwrap(), jobs.to_str().unwrap());
+    let plan = [
+        "sweep",
+        "--strategies",
+        "rbe-softmax,epsilon-greedy",
+        "--seeds",
+        "2",
+        "--envs",
+        "256",
+        "--total-steps",
+        "40000",
+        "--backend",
+        "cpu",
+        "--out",
+        o,
+    ];
+    let emit: Vec<&str> = plan
+        .iter()
+        .copied()
+        .chain([
+            "--emit",
+            "slurm",
+            j,
+            "--slurm-cpus",
+            "3",
+            "--slurm-mem",
+            "2G",
+        ])
+        .collect();
+    let r = vec_train(&emit);
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    assert!(!out.exists(), "emitting trains nothing");
+    let array = std::fs::read_to_string(jobs.join("sweep.sbatch")).unwrap();
+    for line in [
+        "#SBATCH --array=0-3",
+        "#SBATCH --cpus-per-task=3",
+        "#SBATCH --mem=2G",
+    ] {
+        assert!(array.lines().any(|l| l == line), "{line} not in\n{array}");
+    }
+    assert!(array.contains(&format!("--out {o} ")), "{array}");
+    assert!(array.contains("--task \"$SLURM_ARRAY_TASK_ID\""), "{array}");
+    let tsv = std::fs::read_to_string(jobs.join("plan.tsv")).unwrap();
+    let task2 = tsv.lines().find(|l| l.starts_with("2\t")).unwrap();
+    assert!(task2.ends_with("epsilon-greedy-s0"), "{tsv}");
+    assert!(jobs.join("submit.sh").is_file() && jobs.join("report.sbatch").is_file());
+
+    // Again into the same folder: refused, nothing changed.
+    let r = vec_train(&emit);
+    assert_eq!(r.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("is not empty"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(jobs.join("sweep.sbatch")).unwrap(),
+        array
+    );
+
+    // Task 2 of the plan, as its array task runs it: one run, no report.
+    let task: Vec<&str> = plan.iter().copied().chain(["--task", "2"]).collect();
+    let r = vec_train(&task);
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    let made: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(made, ["epsilon-greedy-s0"]);
+    assert!(out.join("epsilon-greedy-s0/summary.json").is_file());
+    let r = vec_train(&task);
+    assert!(String::from_utf8_lossy(&r.stdout).contains("completed earlier, kept"));
+
+    for (bad, why) in [
+        (
+            vec!["--task", "4"],
+            "--task 4 is past the plan's last entry 3",
+        ),
+        (vec!["--slurm-cpus", "2"], "--emit"),
+        (
+            vec!["--emit", "pbs", "/tmp/x"],
+            "the engine must be `slurm`",
+        ),
+    ] {
+        let args: Vec<&str> = plan.iter().copied().chain(bad.iter().copied()).collect();
+        let r = vec_train(&args);
+        assert_eq!(r.status.code(), Some(2), "{bad:?}");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.contains(why), "{bad:?}: {err}");
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -8,6 +8,7 @@ pub mod heuristic;
 pub mod render;
 pub mod replay;
 pub mod report;
+pub mod slurm;
 pub mod sweep;
 pub mod train;
 

@@ -2,9 +2,13 @@
 //! trained one after another into `<out>/<variant>-s<seed>/` (the variant is the config file's
 //! stem with `--configs`, the strategy with `--strategies`), then `vec-train report`'s tables
 //! over them. A sweep that is interrupted resumes: runs whose `summary.json` says `completed`
-//! are kept, not trained again.
+//! are kept, not trained again. `--task I` trains plan entry I alone (a Slurm array task);
+//! `--emit slurm DIR` writes the sweep as a Slurm job array instead (`cli::slurm`).
 
+use crate::backend::BackendChoice;
+use crate::cli::slurm::{self, JobSpec, SlurmArgs};
 use crate::cli::train::{resolve, TrainArgs};
+use crate::config::TrainConfig;
 use crate::report::runs;
 use crate::train::resume::STATE_FILE;
 use crate::train::{train, Interrupted, Progress, RunOptions};
@@ -45,6 +49,60 @@ pub struct SweepArgs {
     /// The strategy compared against the others in the report.
     #[arg(long, default_value = "rbe-softmax")]
     pub ours: String,
+    /// Train only entry I of the plan (0-based: the variants in the order given, each with its
+    /// seeds in turn), and write no report: what one Slurm array task runs.
+    #[arg(long, value_name = "I", conflicts_with = "emit")]
+    pub task: Option<usize>,
+    /// `--emit slurm DIR`: write the sweep as a Slurm job array into DIR (new or empty) instead
+    /// of training here — one task per (variant, seed) into --out, then a report job
+    /// (docs/design.md §T). Resources from the --slurm-* flags.
+    #[arg(long, num_args = 2, value_names = ["ENGINE", "DIR"])]
+    pub emit: Vec<String>,
+    #[command(flatten)]
+    pub slurm: SlurmArgs,
+}
+
+/// The flags that make an array task's `vec-train sweep` plan this same sweep: paths absolute,
+/// `--task` / `--emit` / `--force` / the Slurm resources left out.
+fn task_flags(args: &SweepArgs, cwd: &Path) -> Vec<String> {
+    let abs = |p: &Path| cwd.join(p).to_string_lossy().into_owned();
+    let mut f = Vec::new();
+    if !args.configs.is_empty() {
+        let c: Vec<String> = args.configs.iter().map(|c| abs(c)).collect();
+        f.extend(["--configs".to_string(), c.join(",")]);
+    } else {
+        f.extend(["--strategies".to_string(), args.strategies.join(",")]);
+        if let Some(c) = &args.config {
+            f.extend(["--config".to_string(), abs(c)]);
+        }
+    }
+    f.extend([
+        "--seeds".to_string(),
+        args.seeds.to_string(),
+        "--seed-start".to_string(),
+        args.seed_start.to_string(),
+    ]);
+    if let Some(n) = args.envs {
+        f.extend(["--envs".to_string(), n.to_string()]);
+    }
+    if let Some(t) = args.total_steps {
+        f.extend(["--total-steps".to_string(), t.to_string()]);
+    }
+    if let Some(b) = args.backend {
+        let b = match b {
+            BackendChoice::Auto => "auto",
+            BackendChoice::Wgpu => "wgpu",
+            BackendChoice::Cpu => "cpu",
+        };
+        f.extend(["--backend".to_string(), b.to_string()]);
+    }
+    f.extend([
+        "--out".to_string(),
+        abs(&args.out),
+        "--ours".to_string(),
+        args.ours.clone(),
+    ]);
+    f
 }
 
 /// Whether `dir` holds a completed run.
@@ -104,11 +162,26 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             plan.push((cfg, path.clone(), format!("{variant}-s{seed}")));
         }
     }
+    if !args.emit.is_empty() {
+        return emit(&args, &plan);
+    }
+    if let Some(t) = args.task {
+        anyhow::ensure!(
+            t < plan.len(),
+            "--task {t} is past the plan's last entry {} ({} variant(s) × {} seed(s))",
+            plan.len() - 1,
+            variants.len(),
+            args.seeds
+        );
+    }
     std::fs::create_dir_all(&args.out)
         .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", args.out.display()))?;
     let total = plan.len();
     super::train::install_signal_handlers()?;
     for (i, (cfg, path, name)) in plan.into_iter().enumerate() {
+        if args.task.is_some_and(|t| t != i) {
+            continue;
+        }
         let dir = args.out.join(&name);
         if !args.force && completed(&dir) {
             println!("[{}/{total}] {name}: completed earlier, kept", i + 1);
@@ -143,6 +216,10 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             s.wall_seconds
         );
     }
+    if args.task.is_some() {
+        // One array task: the report job reads every task's run once all have ended.
+        return Ok(0);
+    }
     let records = runs::collect(std::slice::from_ref(&args.out))?;
     let report = runs::build(&records, &args.ours, 0.05);
     let md = crate::report::document(&report, &records, Some(&args.out))?;
@@ -158,6 +235,42 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             .as_bytes(),
     )?;
     print!("{md}");
+    Ok(0)
+}
+
+/// `--emit slurm DIR`: the job files, nothing trained.
+fn emit(args: &SweepArgs, plan: &[(TrainConfig, String, String)]) -> anyhow::Result<i32> {
+    let (engine, dir) = (&args.emit[0], PathBuf::from(&args.emit[1]));
+    anyhow::ensure!(
+        engine == "slurm",
+        "--emit {engine}: the engine must be `slurm` (the only one written)"
+    );
+    slurm::validate(&args.slurm)?;
+    anyhow::ensure!(!args.force, "--force does not go with --emit (each task keeps its completed run; delete a run folder to train it again)");
+    let cwd = std::env::current_dir()
+        .map_err(|e| anyhow::anyhow!("cannot read the current folder: {e}"))?;
+    let binary = std::env::current_exe()
+        .map_err(|e| anyhow::anyhow!("cannot find the vec-train binary's path: {e}"))?;
+    let runs: Vec<String> = plan.iter().map(|(_, _, name)| name.clone()).collect();
+    let flags = task_flags(args, &cwd);
+    let out = cwd.join(&args.out);
+    let dir = cwd.join(dir);
+    let spec = JobSpec {
+        binary: &binary,
+        workdir: &cwd,
+        sweep_args: &flags,
+        out: &out,
+        runs: &runs,
+        ours: &args.ours,
+        resources: &args.slurm,
+    };
+    let submit = slurm::write(&spec, &dir)?;
+    println!(
+        "wrote a Slurm job array of {} tasks (one per variant and seed) and its report job into `{}`; submit with: {}",
+        runs.len(),
+        dir.display(),
+        submit.display()
+    );
     Ok(0)
 }
 
