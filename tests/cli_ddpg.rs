@@ -113,7 +113,8 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("q.0.weight"));
+    // default.toml acts with the target network: the entry it reads is `target`.
+    assert!(String::from_utf8_lossy(&out.stderr).contains("target.0.weight"));
     std::fs::remove_dir_all(&d).unwrap();
 }
 
