@@ -1,0 +1,388 @@
+//! `vec_train._vec_train`: the crate's batched CPU environments (`envs::VecEnv`) for Python.
+//! `vec_train/vector.py` wraps [`RawVecEnv`] in a Gymnasium `VectorEnv`; this layer checks what
+//! the Rust side needs (dtypes, lengths, ranges, NaN) so that nothing a caller passes can
+//! panic, releases the GIL while the batch steps, and hands each result back as one numpy copy.
+
+use numpy::{
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+use vec_train::envs::acrobot::{AcrobotVec, RewardKind};
+use vec_train::envs::lunar_lander::LunarOptions;
+use vec_train::envs::registry::make_cpu_env;
+use vec_train::envs::{ActionSpace, Actions, EnvId, EnvOptions, Precision, StepBatch, VecEnv};
+
+/// The batch behind the Python env. Acrobot is kept as its own type so its internal state can be
+/// read and written (the parity tests against Gymnasium's Acrobot set the same state on both).
+enum Batch {
+    Acrobot(Box<AcrobotVec>),
+    Other(Box<dyn VecEnv>),
+}
+
+impl Batch {
+    fn env(&mut self) -> &mut dyn VecEnv {
+        match self {
+            Batch::Acrobot(a) => a.as_mut(),
+            Batch::Other(e) => e.as_mut(),
+        }
+    }
+}
+
+/// N instances of one environment on the CPU backend, stepped together with same-step
+/// auto-reset, as `envs::VecEnv` steps them.
+#[pyclass(module = "vec_train._vec_train")]
+struct RawVecEnv {
+    batch: Mutex<Batch>,
+    id: EnvId,
+    num_envs: usize,
+    options: EnvOptions,
+    /// Time spent inside the batch's `step` (GIL released) and the steps taken: what the Python
+    /// layer costs on top is the caller's wall time minus this (python/bench.py).
+    step_ns: AtomicU64,
+    steps: AtomicU64,
+}
+
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn build(id: EnvId, num_envs: usize, seed: u64, options: &EnvOptions) -> PyResult<Batch> {
+    if id == EnvId::Acrobot {
+        // The same construction as `make_cpu_env`, kept concrete for `acrobot_state`.
+        if num_envs == 0 {
+            return Err(value_error("num_envs must be at least 1 (got 0)"));
+        }
+        options.validate().map_err(value_error)?;
+        let env = AcrobotVec::new(num_envs, seed, options.precision, options.acrobot_reward)
+            .with_time_limit(options.time_limit(id));
+        return Ok(Batch::Acrobot(Box::new(env)));
+    }
+    Ok(Batch::Other(
+        make_cpu_env(id, num_envs, seed, options).map_err(value_error)?,
+    ))
+}
+
+impl RawVecEnv {
+    fn lock(&self) -> PyResult<std::sync::MutexGuard<'_, Batch>> {
+        self.batch.lock().map_err(|_| {
+            PyRuntimeError::new_err("the environment batch is poisoned by an earlier failure")
+        })
+    }
+
+    fn obs_dim(&self) -> usize {
+        self.id.obs_dim()
+    }
+
+    fn count(&self, t0: Instant) {
+        let ns = t0.elapsed().as_nanos() as u64;
+        self.step_ns.fetch_add(ns, Ordering::Relaxed);
+        self.steps.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// The arrays of one step: `obs`, `reward`, `terminated`, `truncated` for every instance, and for
+/// the instances whose episode ended only (`done`, ascending): the episode's last observation,
+/// its return and length. Each is one copy of the batch's structure-of-arrays buffers.
+type StepArrays<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<u32>>,
+);
+
+fn step_arrays<'py>(
+    py: Python<'py>,
+    out: &StepBatch,
+    n: usize,
+    d: usize,
+) -> PyResult<StepArrays<'py>> {
+    let obs = PyArray1::from_slice(py, &out.obs).reshape([n, d])?;
+    let reward = PyArray1::from_iter(py, out.reward.iter().map(|&r| r as f64));
+    let terminated = PyArray1::from_iter(py, out.terminated.iter().map(|&t| t != 0));
+    let truncated = PyArray1::from_iter(py, out.truncated.iter().map(|&t| t != 0));
+    let done: Vec<usize> = (0..n).filter(|&i| out.done(i)).collect();
+    let final_obs: Vec<f32> = done
+        .iter()
+        .flat_map(|&i| out.final_obs[i * d..(i + 1) * d].iter().copied())
+        .collect();
+    let k = done.len();
+    let ep_return = PyArray1::from_iter(py, done.iter().map(|&i| out.episode_return[i] as f64));
+    let ep_length = PyArray1::from_iter(py, done.iter().map(|&i| out.episode_length[i]));
+    let done = PyArray1::from_iter(py, done.iter().map(|&i| i as i64));
+    let final_obs = PyArray1::from_vec(py, final_obs).reshape([k, d])?;
+    Ok((
+        obs, reward, terminated, truncated, done, final_obs, ep_return, ep_length,
+    ))
+}
+
+#[pymethods]
+impl RawVecEnv {
+    /// `RawVecEnv(env_id, num_envs, seed, max_episode_steps=None, precision="f32",
+    /// reward="gymnasium", enable_wind=False, wind_power=15.0, turbulence_power=1.5,
+    /// velocity_iterations=180, position_iterations=60)`
+    #[new]
+    #[pyo3(signature = (env_id, num_envs, seed, max_episode_steps=None, precision=None, reward=None,
+        enable_wind=None, wind_power=None, turbulence_power=None, velocity_iterations=None,
+        position_iterations=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        env_id: &str,
+        num_envs: usize,
+        seed: u64,
+        max_episode_steps: Option<u32>,
+        precision: Option<&str>,
+        reward: Option<&str>,
+        enable_wind: Option<bool>,
+        wind_power: Option<f32>,
+        turbulence_power: Option<f32>,
+        velocity_iterations: Option<u32>,
+        position_iterations: Option<u32>,
+    ) -> PyResult<Self> {
+        let id = EnvId::parse(env_id).map_err(value_error)?;
+        let acrobot_only = [
+            ("precision", precision.is_some()),
+            ("reward", reward.is_some()),
+        ];
+        let lunar_only = [
+            ("enable_wind", enable_wind.is_some()),
+            ("wind_power", wind_power.is_some()),
+            ("turbulence_power", turbulence_power.is_some()),
+            ("velocity_iterations", velocity_iterations.is_some()),
+            ("position_iterations", position_iterations.is_some()),
+        ];
+        let not_here = if id == EnvId::Acrobot {
+            &lunar_only[..]
+        } else {
+            &acrobot_only[..]
+        };
+        if let Some((name, _)) = not_here.iter().find(|(_, given)| *given) {
+            return Err(value_error(format!(
+                "option `{name}` does not apply to {id}"
+            )));
+        }
+        let mut options = EnvOptions {
+            max_episode_steps,
+            ..EnvOptions::default()
+        };
+        if let Some(p) = precision {
+            options.precision = p.parse::<Precision>().map_err(value_error)?;
+        }
+        if let Some(r) = reward {
+            options.acrobot_reward = r.parse::<RewardKind>().map_err(value_error)?;
+        }
+        let d = LunarOptions::default();
+        options.lunar = LunarOptions {
+            enable_wind: enable_wind.unwrap_or(d.enable_wind),
+            wind_power: wind_power.unwrap_or(d.wind_power),
+            turbulence_power: turbulence_power.unwrap_or(d.turbulence_power),
+            velocity_iterations: velocity_iterations.unwrap_or(d.velocity_iterations),
+            position_iterations: position_iterations.unwrap_or(d.position_iterations),
+            ..d
+        };
+        if id != EnvId::Acrobot {
+            options.lunar.validate().map_err(value_error)?;
+        }
+        let batch = build(id, num_envs, seed, &options)?;
+        Ok(Self {
+            batch: Mutex::new(batch),
+            id,
+            num_envs,
+            options,
+            step_ns: AtomicU64::new(0),
+            steps: AtomicU64::new(0),
+        })
+    }
+
+    #[getter]
+    fn env_id(&self) -> &'static str {
+        self.id.as_str()
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.num_envs
+    }
+
+    #[getter(obs_dim)]
+    fn get_obs_dim(&self) -> usize {
+        self.obs_dim()
+    }
+
+    /// `("discrete", n, None, None)` or `("box", dim, low, high)`.
+    #[getter]
+    fn action_space(&self) -> (&'static str, usize, Option<f32>, Option<f32>) {
+        match self.id.action_space() {
+            ActionSpace::Discrete(n) => ("discrete", n, None, None),
+            ActionSpace::Box { dim, low, high } => ("box", dim, Some(low), Some(high)),
+        }
+    }
+
+    /// The episode time limit in steps.
+    #[getter]
+    fn max_episode_steps(&self) -> u32 {
+        self.options.time_limit(self.id)
+    }
+
+    /// Reset every instance; with `seed`, rebuild the batch keyed by it first (instance i of a
+    /// seed always starts the same). Returns the observations, `(num_envs, obs_dim)` float32.
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(
+        &self,
+        py: Python<'py>,
+        seed: Option<u64>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let mut batch = self.lock()?;
+        if let Some(s) = seed {
+            *batch = build(self.id, self.num_envs, s, &self.options)?;
+        }
+        let obs = batch.env().reset().to_vec();
+        PyArray1::from_vec(py, obs).reshape([self.num_envs, self.obs_dim()])
+    }
+
+    /// One step of a discrete env; `actions` is `(num_envs,)` int64, each in `0..n` (checked here,
+    /// naming the first instance out of range).
+    fn step_discrete<'py>(
+        &self,
+        py: Python<'py>,
+        actions: PyReadonlyArray1<'py, i64>,
+    ) -> PyResult<StepArrays<'py>> {
+        let given = actions.as_slice().map_err(value_error)?;
+        let n = match self.id.action_space() {
+            ActionSpace::Discrete(n) => n as i64,
+            ActionSpace::Box { .. } => {
+                return Err(value_error(format!("{} takes continuous actions", self.id)))
+            }
+        };
+        if given.len() != self.num_envs {
+            return Err(value_error(format!(
+                "actions must have shape ({},), got ({},)",
+                self.num_envs,
+                given.len()
+            )));
+        }
+        if let Some(i) = given.iter().position(|&x| !(0..n).contains(&x)) {
+            return Err(value_error(format!(
+                "action {} of env {i} is outside 0..{}",
+                given[i],
+                n - 1
+            )));
+        }
+        // One copy of the actions, so the GIL can go while the batch steps.
+        let a: Vec<u32> = given.iter().map(|&x| x as u32).collect();
+        let mut batch = self.lock()?;
+        let env = batch.env();
+        let t0 = Instant::now();
+        let out = py
+            .detach(|| env.step(Actions::Discrete(&a)))
+            .map_err(value_error)?;
+        self.count(t0);
+        step_arrays(py, out, self.num_envs, self.obs_dim())
+    }
+
+    /// One step of a continuous env; `actions` is `(num_envs, dim)` float32 (clipped to the box).
+    fn step_continuous<'py>(
+        &self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<StepArrays<'py>> {
+        let a = actions.as_slice().map_err(value_error)?.to_vec();
+        let mut batch = self.lock()?;
+        let env = batch.env();
+        let t0 = Instant::now();
+        let out = py
+            .detach(|| env.step(Actions::Continuous(&a)))
+            .map_err(value_error)?;
+        self.count(t0);
+        step_arrays(py, out, self.num_envs, self.obs_dim())
+    }
+
+    /// Acrobot only: every instance's internal state `(θ1, θ2, dθ1, dθ2)`, `(num_envs, 4)` f64.
+    fn acrobot_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let mut batch = self.lock()?;
+        let Batch::Acrobot(a) = &mut *batch else {
+            return Err(value_error(format!(
+                "acrobot_state: the env is {}",
+                self.id
+            )));
+        };
+        let flat: Vec<f64> = (0..self.num_envs).flat_map(|i| a.state(i)).collect();
+        PyArray1::from_vec(py, flat).reshape([self.num_envs, 4])
+    }
+
+    /// Acrobot only: overwrite every instance's state (a new episode starts from it).
+    fn set_acrobot_state(&self, states: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        let shape = states.shape().to_vec();
+        if shape != [self.num_envs, 4] {
+            return Err(value_error(format!(
+                "set_acrobot_state: expected shape ({}, 4), got {shape:?}",
+                self.num_envs
+            )));
+        }
+        let s = states.as_slice().map_err(value_error)?;
+        let mut batch = self.lock()?;
+        let Batch::Acrobot(a) = &mut *batch else {
+            return Err(value_error(format!(
+                "set_acrobot_state: the env is {}",
+                self.id
+            )));
+        };
+        for (i, row) in s.chunks_exact(4).enumerate() {
+            a.set_state(i, [row[0], row[1], row[2], row[3]]);
+        }
+        Ok(())
+    }
+
+    /// `(batched steps, seconds inside the Rust step)` since construction.
+    #[getter]
+    fn step_time(&self) -> (u64, f64) {
+        (
+            self.steps.load(Ordering::Relaxed),
+            self.step_ns.load(Ordering::Relaxed) as f64 * 1e-9,
+        )
+    }
+
+    /// The options the batch was built with, as a dict.
+    fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("max_episode_steps", self.options.time_limit(self.id))?;
+        if self.id == EnvId::Acrobot {
+            let p = match self.options.precision {
+                Precision::F64 => "f64",
+                Precision::F32 => "f32",
+            };
+            d.set_item("precision", p)?;
+            let r = match self.options.acrobot_reward {
+                RewardKind::Gymnasium => "gymnasium",
+                RewardKind::PaperHeight => "paper-height",
+            };
+            d.set_item("reward", r)?;
+        } else {
+            let l = &self.options.lunar;
+            d.set_item("enable_wind", l.enable_wind)?;
+            d.set_item("wind_power", l.wind_power)?;
+            d.set_item("turbulence_power", l.turbulence_power)?;
+            d.set_item("velocity_iterations", l.velocity_iterations)?;
+            d.set_item("position_iterations", l.position_iterations)?;
+        }
+        Ok(d)
+    }
+}
+
+#[pymodule]
+fn _vec_train(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<RawVecEnv>()?;
+    m.add(
+        "KNOWN_ENVS",
+        EnvId::ALL.iter().map(|e| e.as_str()).collect::<Vec<_>>(),
+    )?;
+    Ok(())
+}

@@ -1,0 +1,206 @@
+"""vec-train's batched environments as a Gymnasium ``VectorEnv``.
+
+One Rust batch (``_vec_train.RawVecEnv``) steps every instance at once, with Gymnasium's
+same-step auto-reset: where an episode ends, ``obs`` is already the first observation of the next
+one and ``infos["final_obs"]`` holds the last observation of the one that ended, exactly as
+``gymnasium.vector.SyncVectorEnv(..., autoreset_mode=AutoresetMode.SAME_STEP)`` reports it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import gymnasium
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import _vec_train
+
+# Observation bounds as Gymnasium declares them (acrobot.py, lunar_lander.py).
+_ACROBOT_HIGH = np.array([1.0, 1.0, 1.0, 1.0, 4 * np.pi, 9 * np.pi], dtype=np.float32)
+_LUNAR_LOW = np.array([-2.5, -2.5, -10.0, -10.0, -2 * np.pi, -10.0, -0.0, -0.0], dtype=np.float32)
+_LUNAR_HIGH = np.array([2.5, 2.5, 10.0, 10.0, 2 * np.pi, 10.0, 1.0, 1.0], dtype=np.float32)
+
+BACKENDS = ("cpu", "wgpu", "auto")
+
+
+def _observation_space(env_id: str) -> spaces.Box:
+    if env_id == "Acrobot-v1":
+        return spaces.Box(low=-_ACROBOT_HIGH, high=_ACROBOT_HIGH, dtype=np.float32)
+    return spaces.Box(low=_LUNAR_LOW, high=_LUNAR_HIGH, dtype=np.float32)
+
+
+class VecTrainEnv(VectorEnv):
+    """``num_envs`` instances of ``env_id`` stepped together by vec-train's CPU backend.
+
+    Options (keyword arguments): ``max_episode_steps`` (TimeLimit; default the env's own),
+    Acrobot ``precision`` (``"f64"``: Gymnasium's arithmetic exactly; ``"f32"``: faster, the
+    default) and ``reward`` (``"gymnasium"`` or ``"paper-height"``); LunarLander
+    ``enable_wind``, ``wind_power``, ``turbulence_power``, ``velocity_iterations``,
+    ``position_iterations``.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        env_id: str,
+        num_envs: int,
+        seed: int | None = None,
+        backend: str = "cpu",
+        **options: Any,
+    ):
+        if env_id.startswith("vec_train/"):
+            env_id = env_id[len("vec_train/"):]
+        if env_id not in _vec_train.KNOWN_ENVS:
+            raise ValueError(
+                f"unknown env id {env_id!r}; known: {', '.join(_vec_train.KNOWN_ENVS)}"
+            )
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be at least 1 (got {num_envs})")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if backend == "wgpu":
+            # The WGSL kernels step with actions chosen on the device (the training loop);
+            # stepping them with actions from the host per call is not built yet.
+            raise ValueError(
+                "backend='wgpu' is not available from Python yet: the WGSL environments take "
+                "their actions on the device; use backend='cpu' (or 'auto', which is the CPU here)"
+            )
+        if seed is None:
+            seed = int(np.random.SeedSequence().entropy % (2**63))
+        known = {
+            "max_episode_steps", "precision", "reward", "enable_wind", "wind_power",
+            "turbulence_power", "velocity_iterations", "position_iterations",
+        }
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise TypeError(
+                f"unknown option(s) {', '.join(unknown)} for {env_id}; known: {', '.join(sorted(known))}"
+            )
+        self._seed = int(seed)
+        self._raw = _vec_train.RawVecEnv(env_id, int(num_envs), self._seed, **options)
+        self.env_id = env_id
+        self.backend = "cpu"
+        self.num_envs = int(num_envs)
+        self.single_observation_space = _observation_space(env_id)
+        kind, n, low, high = self._raw.action_space
+        if kind == "discrete":
+            self.single_action_space = spaces.Discrete(n)
+        else:
+            self.single_action_space = spaces.Box(low=low, high=high, shape=(n,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.options = self._raw.options()
+        self.spec = None
+        self._started = False
+
+    # -- Gymnasium API -------------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every instance. ``seed`` (an int) rebuilds the batch keyed by it, so the same
+        seed gives the same initial observations; a list of per-env seeds is not supported."""
+        if options:
+            raise ValueError(f"reset options are not supported (got {sorted(options)})")
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+                raise TypeError(
+                    f"seed must be one int for the whole batch, got {type(seed).__name__}"
+                )
+            if seed < 0:
+                raise ValueError(f"seed must be ≥ 0, got {seed}")
+            self._seed = int(seed)
+            obs = self._raw.reset(self._seed)
+        elif not self._started:
+            obs = self._raw.reset(self._seed)
+        else:
+            obs = self._raw.reset(None)
+        self._started = True
+        return obs, {}
+
+    def step(self, actions):
+        """Step every instance once; returns ``(obs, rewards, terminations, truncations, infos)``."""
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        a = self._check_actions(actions)
+        if isinstance(self.single_action_space, spaces.Discrete):
+            out = self._raw.step_discrete(a)
+        else:
+            out = self._raw.step_continuous(a)
+        obs, rewards, terminated, truncated, idx, final_obs, ep_return, ep_length = out
+        infos: dict[str, Any] = {}
+        if len(idx):
+            # As SyncVectorEnv's same-step auto-reset reports it (Gymnasium's _add_info).
+            done = terminated | truncated
+            fo = np.full(self.num_envs, None, dtype=object)
+            for j, i in enumerate(idx):
+                fo[i] = final_obs[j]
+            infos["final_obs"] = fo
+            r = np.zeros(self.num_envs, dtype=np.float64)
+            l = np.zeros(self.num_envs, dtype=np.int64)
+            r[idx] = ep_return
+            l[idx] = ep_length
+            # One mask array behind every `_key` (each is the same set of envs).
+            done.flags.writeable = False
+            infos["_final_obs"] = done
+            infos["final_info"] = {"episode": {"r": r, "l": l, "_r": done, "_l": done}, "_episode": done}
+            infos["_final_info"] = done
+        return obs, rewards, terminated, truncated, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._raw = None
+
+    def render(self):
+        raise NotImplementedError(
+            "render() is not available from Python yet; `vec-train render` draws a policy's GIF"
+        )
+
+    # -- vec-train specifics -------------------------------------------------------------------
+
+    def acrobot_state(self) -> np.ndarray:
+        """Acrobot only: the internal state (θ1, θ2, dθ1, dθ2) of every instance, (N, 4) f64."""
+        return self._raw.acrobot_state()
+
+    def set_acrobot_state(self, states) -> None:
+        """Acrobot only: start every instance's episode from ``states`` (N, 4)."""
+        s = np.ascontiguousarray(states, dtype=np.float64)
+        self._raw.set_acrobot_state(s)
+
+    def _check_actions(self, actions) -> np.ndarray:
+        if self._raw is None:
+            raise RuntimeError("the env is closed")
+        if not isinstance(actions, np.ndarray):
+            raise TypeError(
+                f"actions must be a numpy array, got {type(actions).__name__}"
+            )
+        n = self.num_envs
+        if isinstance(self.single_action_space, spaces.Discrete):
+            if actions.shape != (n,):
+                raise ValueError(
+                    f"actions must have shape ({n},) for {n} envs of {self.env_id}, got {actions.shape}"
+                )
+            if actions.dtype.kind not in "iu":
+                raise TypeError(
+                    f"discrete actions must have an integer dtype, got {actions.dtype}"
+                )
+            # The range is checked on the Rust side (ValueError naming the env).
+            if actions.dtype == np.uint64:
+                actions = np.minimum(actions, np.iinfo(np.int64).max)
+            return np.ascontiguousarray(actions, dtype=np.int64)
+        dim = self.single_action_space.shape[0]
+        if actions.shape != (n, dim):
+            raise ValueError(
+                f"actions must have shape ({n}, {dim}) for {n} envs of {self.env_id}, got {actions.shape}"
+            )
+        if actions.dtype.kind != "f":
+            raise TypeError(
+                f"continuous actions must have a float dtype, got {actions.dtype}"
+            )
+        # NaN is refused on the Rust side (ValueError naming the env); the box clips the rest.
+        return np.ascontiguousarray(actions, dtype=np.float32)
