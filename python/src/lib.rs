@@ -106,9 +106,10 @@ fn step_arrays<'py>(
     d: usize,
 ) -> PyResult<StepArrays<'py>> {
     let obs = PyArray1::from_slice(py, &out.obs).reshape([n, d])?;
-    let reward = PyArray1::from_iter(py, out.reward.iter().map(|&r| r as f64));
-    let terminated = PyArray1::from_iter(py, out.terminated.iter().map(|&t| t != 0));
-    let truncated = PyArray1::from_iter(py, out.truncated.iter().map(|&t| t != 0));
+    // Each built as a Vec first: numpy takes a Vec without a per-element call.
+    let reward = PyArray1::from_vec(py, out.reward.iter().map(|&r| r as f64).collect());
+    let terminated = PyArray1::from_vec(py, out.terminated.iter().map(|&t| t != 0).collect());
+    let truncated = PyArray1::from_vec(py, out.truncated.iter().map(|&t| t != 0).collect());
     let done: Vec<usize> = (0..n).filter(|&i| out.done(i)).collect();
     let final_obs: Vec<f32> = done
         .iter()

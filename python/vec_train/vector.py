@@ -138,7 +138,7 @@ class VecTrainEnv(VectorEnv):
         if len(idx):
             # As SyncVectorEnv's same-step auto-reset reports it (Gymnasium's _add_info).
             done = terminated | truncated
-            fo = np.full(self.num_envs, None, dtype=object)
+            fo = np.empty(self.num_envs, dtype=object)  # every entry None
             for j, i in enumerate(idx):
                 fo[i] = final_obs[j]
             infos["final_obs"] = fo
