@@ -270,15 +270,17 @@ impl RawVecEnv {
                 given.len()
             )));
         }
-        if let Some(i) = given.iter().position(|&x| !(0..n).contains(&x)) {
-            return Err(value_error(format!(
-                "action {} of env {i} is outside 0..{}",
-                given[i],
-                n - 1
-            )));
+        // One pass: the range check and the copy the GIL-free step reads.
+        let mut a = Vec::with_capacity(given.len());
+        for (i, &x) in given.iter().enumerate() {
+            if !(0..n).contains(&x) {
+                return Err(value_error(format!(
+                    "action {x} of env {i} is outside 0..{}",
+                    n - 1
+                )));
+            }
+            a.push(x as u32);
         }
-        // One copy of the actions, so the GIL can go while the batch steps.
-        let a: Vec<u32> = given.iter().map(|&x| x as u32).collect();
         let mut batch = self.lock()?;
         let env = batch.env();
         let t0 = Instant::now();

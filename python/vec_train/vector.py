@@ -89,7 +89,8 @@ class VecTrainEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.single_observation_space = _observation_space(env_id)
         kind, n, low, high = self._raw.action_space
-        if kind == "discrete":
+        self._discrete = kind == "discrete"
+        if self._discrete:
             self.single_action_space = spaces.Discrete(n)
         else:
             self.single_action_space = spaces.Box(low=low, high=high, shape=(n,), dtype=np.float32)
@@ -129,7 +130,7 @@ class VecTrainEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         a = self._check_actions(actions)
-        if isinstance(self.single_action_space, spaces.Discrete):
+        if self._discrete:
             out = self._raw.step_discrete(a)
         else:
             out = self._raw.step_continuous(a)
@@ -180,7 +181,7 @@ class VecTrainEnv(VectorEnv):
                 f"actions must be a numpy array, got {type(actions).__name__}"
             )
         n = self.num_envs
-        if isinstance(self.single_action_space, spaces.Discrete):
+        if self._discrete:
             if actions.shape != (n,):
                 raise ValueError(
                     f"actions must have shape ({n},) for {n} envs of {self.env_id}, got {actions.shape}"
