@@ -1,5 +1,5 @@
 //! `vec-train render`: a few episodes of one policy drawn as Gymnasium draws its envs, written as
-//! an animated GIF (plotters' GIF backend): Acrobot-v1's two links, joints and the target line at
+//! an animated GIF (frames drawn with plotters, encoded on a fixed palette, `GifWriter`): Acrobot-v1's two links, joints and the target line at
 //! height 1; the lander's moon (white) under a black sky, the helipad flags, the hull and legs in
 //! Gymnasium's colours, and a flame where an engine fires. The env is the project's own CPU env
 //! (one instance), so what is drawn is what trains.
@@ -10,7 +10,9 @@ use crate::backend::Policy;
 use crate::envs::acrobot::AcrobotVec;
 use crate::envs::lunar_lander::consts as lc;
 use crate::envs::lunar_lander::{heuristic, LunarLanderVec};
+use crate::envs::registry::{make_cpu_acrobot, make_cpu_lander};
 use crate::envs::{Actions, EnvId, EnvOptions, VecEnv};
+use crate::explore::sampling::argmax;
 use crate::rng::{u32_to_unit_f32, Philox, Purpose};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -88,10 +90,8 @@ impl Actor {
             Actor::Greedy(net, scratch) => {
                 let mut q = vec![0.0f32; net.shape().sizes[net.shape().sizes.len() - 1]];
                 net.forward(obs, 1, &mut q, scratch);
-                let best = (0..q.len())
-                    .max_by(|&a, &b| q[a].total_cmp(&q[b]))
-                    .unwrap_or(0);
-                Act::Discrete(best as u32)
+                // The evaluation's argmax (numpy's tie rule: the first maximal action).
+                Act::Discrete(argmax(&q))
             }
             Actor::Mu(ac) => {
                 let mut a = [0.0f32; 2];
@@ -161,26 +161,11 @@ pub fn render_gif(
     anyhow::ensure!(opts.every > 0, "--every must be at least 1 (got 0)");
     super::report::figures::font_once()?;
     let env = opts.env;
+    // The env the run trained on, with its options and time limit (`make_cpu_env`'s).
     let mut scene = match env {
-        EnvId::Acrobot => {
-            let limit = opts.env_options.time_limit(env);
-            Scene::Acrobot(
-                AcrobotVec::new(
-                    1,
-                    opts.seed,
-                    opts.env_options.precision,
-                    opts.env_options.acrobot_reward,
-                )
-                .with_time_limit(limit),
-            )
-        }
+        EnvId::Acrobot => Scene::Acrobot(make_cpu_acrobot(1, opts.seed, &opts.env_options)?),
         EnvId::LunarLander | EnvId::LunarLanderContinuous => Scene::Lander(
-            Box::new(LunarLanderVec::new(
-                env == EnvId::LunarLanderContinuous,
-                1,
-                opts.seed,
-                opts.env_options.lunar.clone(),
-            )?),
+            Box::new(make_cpu_lander(env, 1, opts.seed, &opts.env_options)?),
             crate::envs::lunar_lander::physics::Model::new(),
         ),
     };
@@ -375,8 +360,9 @@ const FLAME: RGBColor = RGBColor(255, 140, 20);
 const CAPTION_DARK: RGBColor = RGBColor(90, 90, 90);
 const CAPTION_LIGHT: RGBColor = RGBColor(220, 220, 220);
 
-fn caption_style() -> TextStyle<'static> {
-    ("sans-serif", 16).into_font().color(&CAPTION_DARK)
+/// The caption of a frame, dark on Acrobot's white, light on the lander's black sky.
+fn caption_style(colour: &RGBColor) -> TextStyle<'static> {
+    ("sans-serif", 16).into_font().color(colour)
 }
 
 /// Gymnasium's `AcrobotEnv.render`: the pivot at the centre, bound 2.2, link 1 from the pivot to
@@ -422,8 +408,12 @@ where
             )))
             .map_err(plot_err)?;
     }
-    root.draw(&Text::new(caption.to_string(), (8, 6), caption_style()))
-        .map_err(plot_err)?;
+    root.draw(&Text::new(
+        caption.to_string(),
+        (8, 6),
+        caption_style(&CAPTION_DARK),
+    ))
+    .map_err(plot_err)?;
     Ok(())
 }
 
@@ -555,7 +545,7 @@ where
     root.draw(&Text::new(
         caption.to_string(),
         (8, 6),
-        ("sans-serif", 16).into_font().color(&CAPTION_LIGHT),
+        caption_style(&CAPTION_LIGHT),
     ))
     .map_err(plot_err)?;
     Ok(())

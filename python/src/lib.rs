@@ -14,7 +14,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 use vec_train::envs::acrobot::{AcrobotVec, RewardKind};
 use vec_train::envs::lunar_lander::LunarOptions;
-use vec_train::envs::registry::make_cpu_env;
+use vec_train::envs::registry::{make_cpu_acrobot, make_cpu_env};
 use vec_train::envs::{ActionSpace, Actions, EnvId, EnvOptions, Precision, StepBatch, VecEnv};
 
 /// The batch behind the Python env. Acrobot is kept as its own type so its internal state can be
@@ -25,6 +25,14 @@ enum Batch {
 }
 
 impl Batch {
+    /// The Acrobot batch, for the state accessors; `what` names the caller in the error.
+    fn acrobot(&mut self, id: EnvId, what: &str) -> PyResult<&mut AcrobotVec> {
+        match self {
+            Batch::Acrobot(a) => Ok(a),
+            Batch::Other(_) => Err(value_error(format!("{what}: the env is {id}"))),
+        }
+    }
+
     fn env(&mut self) -> &mut dyn VecEnv {
         match self {
             Batch::Acrobot(a) => a.as_mut(),
@@ -52,19 +60,13 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
 }
 
 fn build(id: EnvId, num_envs: usize, seed: u64, options: &EnvOptions) -> PyResult<Batch> {
-    if id == EnvId::Acrobot {
-        // The same construction as `make_cpu_env`, kept concrete for `acrobot_state`.
-        if num_envs == 0 {
-            return Err(value_error("num_envs must be at least 1 (got 0)"));
-        }
-        options.validate().map_err(value_error)?;
-        let env = AcrobotVec::new(num_envs, seed, options.precision, options.acrobot_reward)
-            .with_time_limit(options.time_limit(id));
-        return Ok(Batch::Acrobot(Box::new(env)));
-    }
-    Ok(Batch::Other(
-        make_cpu_env(id, num_envs, seed, options).map_err(value_error)?,
-    ))
+    Ok(if id == EnvId::Acrobot {
+        Batch::Acrobot(Box::new(
+            make_cpu_acrobot(num_envs, seed, options).map_err(value_error)?,
+        ))
+    } else {
+        Batch::Other(make_cpu_env(id, num_envs, seed, options).map_err(value_error)?)
+    })
 }
 
 impl RawVecEnv {
@@ -311,12 +313,7 @@ impl RawVecEnv {
     /// Acrobot only: every instance's internal state `(θ1, θ2, dθ1, dθ2)`, `(num_envs, 4)` f64.
     fn acrobot_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let mut batch = self.lock()?;
-        let Batch::Acrobot(a) = &mut *batch else {
-            return Err(value_error(format!(
-                "acrobot_state: the env is {}",
-                self.id
-            )));
-        };
+        let a = batch.acrobot(self.id, "acrobot_state")?;
         let flat: Vec<f64> = (0..self.num_envs).flat_map(|i| a.state(i)).collect();
         PyArray1::from_vec(py, flat).reshape([self.num_envs, 4])
     }
@@ -332,12 +329,7 @@ impl RawVecEnv {
         }
         let s = states.as_slice().map_err(value_error)?;
         let mut batch = self.lock()?;
-        let Batch::Acrobot(a) = &mut *batch else {
-            return Err(value_error(format!(
-                "set_acrobot_state: the env is {}",
-                self.id
-            )));
-        };
+        let a = batch.acrobot(self.id, "set_acrobot_state")?;
         for (i, row) in s.chunks_exact(4).enumerate() {
             a.set_state(i, [row[0], row[1], row[2], row[3]]);
         }

@@ -150,27 +150,49 @@ pub fn make_cpu_env(
     seed: u64,
     options: &EnvOptions,
 ) -> Result<Box<dyn VecEnv>, EnvError> {
+    Ok(match id {
+        EnvId::Acrobot => Box::new(make_cpu_acrobot(num_envs, seed, options)?),
+        EnvId::LunarLander | EnvId::LunarLanderContinuous => {
+            Box::new(make_cpu_lander(id, num_envs, seed, options)?)
+        }
+    })
+}
+
+/// [`make_cpu_env`]'s Acrobot-v1 as its own type (for its state: `render`, the Python package).
+pub fn make_cpu_acrobot(
+    num_envs: usize,
+    seed: u64,
+    options: &EnvOptions,
+) -> Result<acrobot::AcrobotVec, EnvError> {
+    check_build(num_envs, options)?;
+    Ok(
+        acrobot::AcrobotVec::new(num_envs, seed, options.precision, options.acrobot_reward)
+            .with_time_limit(options.time_limit(EnvId::Acrobot)),
+    )
+}
+
+/// [`make_cpu_env`]'s lander `id` as its own type (for its world: `render`); the time limit of
+/// `options` is the episode's.
+pub fn make_cpu_lander(
+    id: EnvId,
+    num_envs: usize,
+    seed: u64,
+    options: &EnvOptions,
+) -> Result<lunar_lander::LunarLanderVec, EnvError> {
+    check_build(num_envs, options)?;
+    if id == EnvId::Acrobot {
+        return Err(EnvError::Invalid(format!("{id} is not a lander")));
+    }
+    let lunar = lunar_lander::LunarOptions {
+        max_episode_steps: options.time_limit(id),
+        ..options.lunar.clone()
+    };
+    lunar_lander::LunarLanderVec::new(id == EnvId::LunarLanderContinuous, num_envs, seed, lunar)
+}
+
+fn check_build(num_envs: usize, options: &EnvOptions) -> Result<(), EnvError> {
     if num_envs == 0 {
         return Err(EnvError::ZeroEnvs(0));
     }
-    options.validate()?;
-    let limit = options.time_limit(id);
-    Ok(match id {
-        EnvId::Acrobot => Box::new(
-            acrobot::AcrobotVec::new(num_envs, seed, options.precision, options.acrobot_reward)
-                .with_time_limit(limit),
-        ),
-        EnvId::LunarLander | EnvId::LunarLanderContinuous => {
-            let lunar = lunar_lander::LunarOptions {
-                max_episode_steps: limit,
-                ..options.lunar.clone()
-            };
-            Box::new(lunar_lander::LunarLanderVec::new(
-                id == EnvId::LunarLanderContinuous,
-                num_envs,
-                seed,
-                lunar,
-            )?)
-        }
-    })
+    options.validate()
 }
