@@ -76,8 +76,9 @@ def stat(xs, fmt):
     return f"{fmt(statistics.median(xs))} [{fmt(min(xs))}, {fmt(max(xs))}]"
 
 def evals(run):
+    """(env steps, mean return) of every evaluation of a run."""
     with open(os.path.join(out, run, "eval.csv")) as f:
-        return [float(r["mean"]) for r in csv.DictReader(f)]
+        return [(int(r["env_steps"]), float(r["mean"])) for r in csv.DictReader(f)]
 
 def secs(v):
     return f"{v:.1f} s" if v < 120 else f"{v / 60:.1f} min"
@@ -88,11 +89,9 @@ def have(v, s):
 variants = [v for v in variants if any(have(v, s) for s in seeds)]
 if not variants:
     sys.exit(f"no runs in {out} for seeds {' '.join(seeds)}")
-def stays_learned(run, threshold, floor):
+def stays_learned(ev, threshold, floor):
     # No greedy eval below `floor` in the last half of the run (by env steps) after the first
     # one that reached the threshold.
-    with open(os.path.join(out, run, "eval.csv")) as f:
-        ev = [(int(r["env_steps"]), float(r["mean"])) for r in csv.DictReader(f)]
     first = next((i for i, (_, m) in enumerate(ev) if m >= threshold), None)
     if first is None:
         return False
@@ -106,7 +105,7 @@ for v in variants:
     E = [evals(f"{v}-s{s}") for s in vs]
     solved = sum(x["first_solved_wall_seconds"] is not None for x in S)
     if suite == "acrobot":
-        n = sum(stays_learned(f"{v}-s{s}", x["solved_threshold"], -200) for s, x in zip(vs, S))
+        n = sum(stays_learned(e, x["solved_threshold"], -200) for e, x in zip(E, S))
         stays.append(f"{v} {n}/{len(S)}")
     t = [x["first_solved_wall_seconds"] for x in S]
     medians[v] = statistics.median([x for x in t if x is not None]) if solved else None
@@ -116,7 +115,7 @@ for v in variants:
         stat([x["first_solved_env_steps"] for x in S], lambda v: f"{v/1e6:.2f} M"),
         stat([x["final_eval_mean"] for x in S], lambda v: f"{v:.1f}"),
         stat([x["converged_eval_mean"] for x in S], lambda v: f"{v:.1f}"),
-        stat([min(e[-5:]) if e else None for e in E], lambda v: f"{v:.1f}"),
+        stat([min(m for _, m in e[-5:]) if e else None for e in E], lambda v: f"{v:.1f}"),
         stat([x["wall_seconds"] for x in S], secs)))
     per = ", ".join(
         f"s{x['seed']}: {secs(x['first_solved_wall_seconds']) if x['first_solved_wall_seconds'] else 'never'}"

@@ -80,12 +80,15 @@ fn lunar_dispersion(instance: u32, li: u32, step: u32) -> vec2<f64> {
 fn lunar_reset_draws(instance: u32, step: u32) -> ResetDraws {
     var d = reset_draws(instance, step);
     if (params.mode == LUNAR_ACTIONS_REPLAY) {
+        // The host's order (`WgpuLunar::replay`): the CHUNKS + 1 heights, the force, the
+        // dispersion, two words each.
         let j = (instance - params.first) * REPLAY_RESET_WORDS;
-        for (var k = 0u; k < 12u; k += 1u) {
+        for (var k = 0u; k < CHUNKS + 1u; k += 1u) {
             d.heights[k] = replay_f64(j + 2u * k);
         }
-        d.force = vec2<f64>(replay_f64(j + 24u), replay_f64(j + 26u));
-        d.dispersion = vec2<f64>(replay_f64(j + 28u), replay_f64(j + 30u));
+        let f = j + 2u * (CHUNKS + 1u);
+        d.force = vec2<f64>(replay_f64(f), replay_f64(f + 2u));
+        d.dispersion = vec2<f64>(replay_f64(f + 4u), replay_f64(f + 6u));
     }
     return d;
 }

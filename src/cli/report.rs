@@ -36,13 +36,12 @@ pub fn run(args: ReportArgs) -> anyhow::Result<i32> {
         args.alpha
     );
     let records = runs::collect(&args.runs)?;
-    let report = runs::build(&records, &args.ours, args.alpha);
     let figures_in = args.out.as_ref().filter(|_| !args.no_figures).map(|out| {
         out.parent()
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(std::path::Path::new("."))
     });
-    let md = crate::report::document(&report, &records, figures_in)?;
+    let (report, md) = crate::report::document(&records, &args.ours, args.alpha, figures_in)?;
     if let Some(out) = &args.out {
         crate::train::write_atomic(out, md.as_bytes())
             .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", out.display()))?;

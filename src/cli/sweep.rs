@@ -5,7 +5,6 @@
 //! are kept, not trained again. `--task I` trains plan entry I alone (a Slurm array task);
 //! `--emit slurm DIR` writes the sweep as a Slurm job array instead (`cli::slurm`).
 
-use crate::backend::BackendChoice;
 use crate::cli::slurm::{self, JobSpec, SlurmArgs};
 use crate::cli::train::{resolve, TrainArgs};
 use crate::config::TrainConfig;
@@ -89,12 +88,7 @@ fn task_flags(args: &SweepArgs, cwd: &Path) -> Vec<String> {
         f.extend(["--total-steps".to_string(), t.to_string()]);
     }
     if let Some(b) = args.backend {
-        let b = match b {
-            BackendChoice::Auto => "auto",
-            BackendChoice::Wgpu => "wgpu",
-            BackendChoice::Cpu => "cpu",
-        };
-        f.extend(["--backend".to_string(), b.to_string()]);
+        f.extend(["--backend".to_string(), b.as_str().to_string()]);
     }
     f.extend([
         "--out".to_string(),
@@ -221,8 +215,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
         return Ok(0);
     }
     let records = runs::collect(std::slice::from_ref(&args.out))?;
-    let report = runs::build(&records, &args.ours, 0.05);
-    let md = crate::report::document(&report, &records, Some(&args.out))?;
+    let (report, md) = crate::report::document(&records, &args.ours, 0.05, Some(&args.out))?;
     let write = |file: &str, bytes: &[u8]| {
         let p = args.out.join(file);
         crate::train::write_atomic(&p, bytes)

@@ -11,6 +11,7 @@
 //! controller sees this env's observations), because contact phases only agree statistically
 //! (envs.md §C.11, §D), so its end step is not compared.
 
+use crate::backend::wgpu::lunar::ReplayReset;
 use crate::envs::lunar_lander::consts::{CHUNKS, MAX_EPISODE_STEPS, OBS_DIM};
 use crate::envs::lunar_lander::heuristic;
 use crate::envs::lunar_lander::lander::{Action, Lander};
@@ -245,8 +246,12 @@ impl EpisodeReplay {
     }
 
     /// The recorded reset: terrain heights, initial force, the hidden step's dispersion.
-    pub fn reset_draws(&self) -> ([f64; CHUNKS + 1], [f64; 2], [f64; 2]) {
-        (self.r.heights, self.r.force, self.r.reset_dispersion)
+    pub fn reset_draws(&self) -> ReplayReset {
+        ReplayReset {
+            heights: self.r.heights,
+            force: self.r.force,
+            dispersion: self.r.reset_dispersion,
+        }
     }
 
     /// The env's first observation, compared with the trace's.
@@ -378,11 +383,11 @@ pub fn replay_episode(
     options: &LunarOptions,
 ) -> Result<EpisodeReport, String> {
     let mut ep = EpisodeReplay::new(continuous, episode)?;
-    let (heights, force, dispersion) = ep.reset_draws();
+    let draws = ep.reset_draws();
     let model = Model::new();
-    let terrain = Terrain::from_heights(&heights).map_err(|e| e.to_string())?;
-    let mut lander = Lander::new(&model, terrain, force, None);
-    ep.start(lander.reset_step(&model, options, continuous, dispersion));
+    let terrain = Terrain::from_heights(&draws.heights).map_err(|e| e.to_string())?;
+    let mut lander = Lander::new(&model, terrain, draws.force, None);
+    ep.start(lander.reset_step(&model, options, continuous, draws.dispersion));
     while let Some((action, d)) = ep.next_input() {
         let res = lander.step(&model, options, action, d);
         let (p, angle) = lander.world.hull_origin(&model);
@@ -403,7 +408,7 @@ pub fn replay_wgpu(
     continuous: bool,
     mut eps: Vec<EpisodeReplay>,
 ) -> anyhow::Result<Vec<EpisodeReport>> {
-    use crate::backend::wgpu::lunar::{ReplayReset, ReplayStep, WgpuLunar};
+    use crate::backend::wgpu::lunar::{ReplayStep, WgpuLunar};
     use crate::backend::{Backend, BackendConfig, Policy};
     use crate::envs::{EnvId, EnvOptions};
     // The first step's action is chosen before the first observation is back; only a heuristic
@@ -426,17 +431,7 @@ pub fn replay_wgpu(
         policy: Policy::Random,
         gamma: 0.99,
     };
-    let resets: Vec<ReplayReset> = eps
-        .iter()
-        .map(|e| {
-            let (heights, force, dispersion) = e.reset_draws();
-            ReplayReset {
-                heights,
-                force,
-                dispersion,
-            }
-        })
-        .collect();
+    let resets: Vec<ReplayReset> = eps.iter().map(EpisodeReplay::reset_draws).collect();
     let mut gpu = WgpuLunar::replay(ctx, &config, &resets)?;
     // What an instance whose episode is over takes while the others go on.
     let idle = ReplayStep {

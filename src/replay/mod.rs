@@ -51,6 +51,38 @@ pub struct ReplayReport {
     pub episodes: Vec<EpisodeReport>,
 }
 
+impl ReplayReport {
+    fn new(
+        trace: &Trace,
+        precision: &str,
+        backend: &str,
+        tolerance: Tolerance,
+        episodes: Vec<EpisodeReport>,
+    ) -> Self {
+        ReplayReport {
+            env: trace.env.to_string(),
+            precision: precision.into(),
+            backend: backend.into(),
+            tolerance,
+            pass: episodes.iter().all(|e| e.pass),
+            episodes,
+        }
+    }
+}
+
+/// Every episode of `trace` parsed by `parse`, an error naming the first that fails.
+fn parse_episodes<T>(
+    trace: &Trace,
+    parse: impl Fn(&serde_json::Value) -> Result<T, String>,
+) -> Result<Vec<T>, TraceError> {
+    trace
+        .episodes
+        .iter()
+        .enumerate()
+        .map(|(i, ep)| parse(ep).map_err(|why| trace.episode_error(i, why)))
+        .collect()
+}
+
 /// Replay every episode of `trace` on the CPU.
 pub fn replay_cpu(
     trace: &Trace,
@@ -71,14 +103,13 @@ pub fn replay_cpu(
         .map_err(|why| trace.episode_error(i, why))?;
         episodes.push(rep);
     }
-    Ok(ReplayReport {
-        env: trace.env.to_string(),
-        precision: format!("{precision:?}").to_lowercase(),
-        backend: "cpu".into(),
-        tolerance: tol,
-        pass: episodes.iter().all(|e| e.pass),
+    Ok(ReplayReport::new(
+        trace,
+        &format!("{precision:?}").to_lowercase(),
+        "cpu",
+        tol,
         episodes,
-    })
+    ))
 }
 
 /// Replay a trace through the WGSL kernels (f32): Acrobot's through its probe kernel, the
@@ -86,39 +117,17 @@ pub fn replay_cpu(
 pub fn replay_wgpu(trace: &Trace, tol: Tolerance) -> anyhow::Result<ReplayReport> {
     let episodes = match trace.env {
         EnvId::Acrobot => {
-            let parsed = trace
-                .episodes
-                .iter()
-                .enumerate()
-                .map(|(i, ep)| {
-                    acrobot::AcrobotEpisode::parse(ep).map_err(|why| trace.episode_error(i, why))
-                })
-                .collect::<Result<Vec<_>, _>>()?;
+            let parsed = parse_episodes(trace, acrobot::AcrobotEpisode::parse)?;
             acrobot::replay_wgpu(&parsed, tol)?
         }
         EnvId::LunarLander | EnvId::LunarLanderContinuous => {
             let continuous = trace.env == EnvId::LunarLanderContinuous;
-            let parsed = trace
-                .episodes
-                .iter()
-                .enumerate()
-                .map(|(i, ep)| {
-                    lunar::EpisodeReplay::new(continuous, ep)
-                        .map_err(|why| trace.episode_error(i, why))
-                })
-                .collect::<Result<Vec<_>, _>>()?;
+            let parsed = parse_episodes(trace, |ep| lunar::EpisodeReplay::new(continuous, ep))?;
             let ctx = crate::backend::wgpu::device::GpuContext::open()?;
             lunar::replay_wgpu(ctx, continuous, parsed)?
         }
     };
-    Ok(ReplayReport {
-        env: trace.env.to_string(),
-        precision: "f32".into(),
-        backend: "wgpu".into(),
-        tolerance: tol,
-        pass: episodes.iter().all(|e| e.pass),
-        episodes,
-    })
+    Ok(ReplayReport::new(trace, "f32", "wgpu", tol, episodes))
 }
 
 /// Largest |a − b| over two equal-length slices (NaN counts as infinitely wrong).

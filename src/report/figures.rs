@@ -446,6 +446,11 @@ pub fn write_all(dir: &Path, rel: &str, variants: &[Variant<'_>]) -> anyhow::Res
     envs.sort();
     envs.dedup();
     let mut out = Vec::new();
+    let figure = |title: &str, stem: &str| Figure {
+        title: title.to_string(),
+        png: format!("{rel}/{stem}.png"),
+        svg: format!("{rel}/{stem}.svg"),
+    };
     for env in envs {
         let vs: Vec<&Variant<'_>> = variants.iter().filter(|v| v.env == env).collect();
         let curves: Vec<Vec<RunCurves>> = vs
@@ -514,11 +519,7 @@ pub fn write_all(dir: &Path, rel: &str, variants: &[Variant<'_>]) -> anyhow::Res
                 |r| draw_lines(r, &plot),
                 |r| draw_lines(r, &plot),
             )?;
-            out.push(Figure {
-                title: plot.title.clone(),
-                png: format!("{rel}/{stem}.png"),
-                svg: format!("{rel}/{stem}.svg"),
-            });
+            out.push(figure(&plot.title, &stem));
         }
         let strip = StripPlot {
             title: format!("{env}: converged score of each run, per variant"),
@@ -534,11 +535,7 @@ pub fn write_all(dir: &Path, rel: &str, variants: &[Variant<'_>]) -> anyhow::Res
             |r| draw_strip(r, &strip),
             |r| draw_strip(r, &strip),
         )?;
-        out.push(Figure {
-            title: strip.title.clone(),
-            png: format!("{rel}/{stem}.png"),
-            svg: format!("{rel}/{stem}.svg"),
-        });
+        out.push(figure(&strip.title, &stem));
     }
     Ok(out)
 }

@@ -6,19 +6,22 @@ pub mod paper;
 pub mod runs;
 pub mod stats;
 
-/// The whole `report.md`: the tables, the paper beside them, and where `figures_in` names the
-/// report's folder, the figures drawn into its `figures/` and linked.
+/// The report over `records` (`ours` against every baseline at `alpha`, `runs::build`) and the
+/// whole `report.md`: the tables, the paper beside them, and where `figures_in` names the
+/// report's folder, the figures drawn into its `figures/` and linked. The runs are grouped into
+/// variants once, for every part.
 pub fn document(
-    report: &runs::Report,
     records: &[runs::RunRecord],
+    ours: &str,
+    alpha: f64,
     figures_in: Option<&std::path::Path>,
-) -> anyhow::Result<String> {
-    // The same grouping as the tables' (`runs::build`), computed once for the other parts.
-    let (_, variants) = runs::variants(records);
-    let mut md = runs::to_markdown(report);
-    md.push_str(&paper::to_markdown(report, &variants)?);
+) -> anyhow::Result<(runs::Report, String)> {
+    let (differing, variants) = runs::variants(records);
+    let report = runs::build(differing, &variants, ours, alpha);
+    let mut md = runs::to_markdown(&report);
+    md.push_str(&paper::to_markdown(&report, &variants)?);
     if let Some(dir) = figures_in {
         md.push_str(&figures::write_section(dir, &variants)?);
     }
-    Ok(md)
+    Ok((report, md))
 }

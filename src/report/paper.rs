@@ -103,27 +103,22 @@ fn reward_name(c: &TrainConfig) -> String {
 /// The section comparing the report with the paper: one part per env and reward (a report may
 /// hold Table 1 on Gymnasium's reward and on the paper's side by side).
 pub fn to_markdown(report: &Report, variants: &[Variant<'_>]) -> anyhow::Result<String> {
-    // (env, reward) → the labels of its variants, in report order.
-    let mut parts: Vec<((String, String), Vec<String>)> = Vec::new();
+    // (env, reward) → its variants, in report order.
+    let mut parts: Vec<((&str, String), Vec<&Variant<'_>>)> = Vec::new();
     for v in variants {
         let reward = v.runs[0].config.get("reward").cloned().unwrap_or_default();
-        let key = (v.env.clone(), reward);
+        let key = (v.env.as_str(), reward);
         match parts.iter_mut().find(|(k, _)| *k == key) {
-            Some((_, labels)) => labels.push(v.label.clone()),
-            None => parts.push((key, vec![v.label.clone()])),
+            Some((_, vs)) => vs.push(v),
+            None => parts.push((key, vec![v])),
         }
     }
     parts.sort_by(|a, b| a.0.cmp(&b.0));
     let mut s = String::from("\n## Beside the paper\n");
-    for ((env_name, _), labels) in &parts {
-        let env_name = env_name.as_str();
-        let Some(first) = variants
-            .iter()
-            .find(|v| v.env == env_name && labels.contains(&v.label))
-            .map(|v| v.runs[0])
-        else {
-            continue;
-        };
+    for ((env_name, _), vs) in &parts {
+        let env_name = *env_name;
+        let labels: Vec<&String> = vs.iter().map(|v| &v.label).collect();
+        let first = vs[0].runs[0];
         let Some(c) = config_of(first)? else {
             s.push_str(&format!(
                 "\n{env_name}: the runs have no config.toml, so the reward and budget they used \
@@ -164,7 +159,7 @@ pub fn to_markdown(report: &Report, variants: &[Variant<'_>]) -> anyhow::Result<
         for row in report
             .rows
             .iter()
-            .filter(|r| r.env == env_name && labels.contains(&r.variant))
+            .filter(|r| r.env == env_name && labels.contains(&&r.variant))
         {
             let theirs = paper
                 .scores
@@ -181,7 +176,7 @@ pub fn to_markdown(report: &Report, variants: &[Variant<'_>]) -> anyhow::Result<
         let ours: Vec<_> = report
             .comparisons
             .iter()
-            .filter(|c| c.env == env_name && labels.contains(&c.ours))
+            .filter(|c| c.env == env_name && labels.contains(&&c.ours))
             .collect();
         if !ours.is_empty() {
             s.push_str(
@@ -207,18 +202,17 @@ pub fn to_markdown(report: &Report, variants: &[Variant<'_>]) -> anyhow::Result<
 
 /// Why the two columns of an env are or are not on one scale.
 fn caveat(c: &TrainConfig, paper_random: f64, our_random: f64) -> String {
+    let limit = c.env_options().time_limit(c.env_id());
     match (c.env_id(), c.reward) {
         (EnvId::Acrobot, RewardKind::Gymnasium) => format!(
-            "\nOn Gymnasium's reward an episode scores at least −{} (the time limit), so the \
+            "\nOn Gymnasium's reward an episode scores at least −{limit} (the time limit), so the \
              paper's random baseline {paper_random:.1} cannot be reached on this scale (ours: \
              {our_random:.1}); compare the differences between variants, or run the \
-             `configs/acrobot-*-paper-height.toml` variants for the paper's reward.\n",
-            c.max_episode_steps
-                .unwrap_or(EnvId::Acrobot.max_episode_steps())
+             `configs/acrobot-*-paper-height.toml` variants for the paper's reward.\n"
         ),
         (EnvId::Acrobot, RewardKind::PaperHeight) => format!(
             "\nThe paper's height reward as it writes it, r = −1 − cos θ1 − cos(θ1 + θ2), over \
-             Gymnasium's 500-step limit: its random policy scores {our_random:.1} here against \
+             a {limit}-step limit: its random policy scores {our_random:.1} here against \
              the paper's {paper_random:.1}, so the paper's episodes or reward were not quite \
              these (docs/method.md §4); the variants' order is what carries over.\n"
         ),

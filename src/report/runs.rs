@@ -263,10 +263,10 @@ pub fn variants(runs: &[RunRecord]) -> (Vec<String>, Vec<Variant<'_>>) {
     (differing, variants)
 }
 
-/// Build the tables; `ours` is the strategy compared against every variant whose config differs
+/// Build the tables from the runs grouped by [`variants`] (`differing` and `variants` as it
+/// returns them); `ours` is the strategy compared against every variant whose config differs
 /// from one of its variants in the `[strategy]` table alone.
-pub fn build(runs: &[RunRecord], ours: &str, alpha: f64) -> Report {
-    let (differing, variants) = variants(runs);
+pub fn build(differing: Vec<String>, variants: &[Variant<'_>], ours: &str, alpha: f64) -> Report {
     let scores = |g: &[&RunRecord]| g.iter().map(|r| r.score).collect::<Vec<_>>();
     let rows: Vec<StrategyRow> = variants
         .iter()
@@ -296,13 +296,13 @@ pub fn build(runs: &[RunRecord], ours: &str, alpha: f64) -> Report {
         })
         .collect();
     let mut comparisons = Vec::new();
-    for ov in &variants {
+    for ov in variants {
         if ov.strategy != ours {
             continue;
         }
         let a = scores(&ov.runs);
         let (ma, sa) = stats::mean_std(&a);
-        for bv in &variants {
+        for bv in variants {
             if bv.strategy == ours || bv.env != ov.env || setting(&bv.id) != setting(&ov.id) {
                 continue;
             }
@@ -438,7 +438,8 @@ mod tests {
                 "\"paper-height\"",
             ));
         }
-        let r = build(&runs, "rbe-softmax", 0.05);
+        let (differing, vs) = variants(&runs);
+        let r = build(differing, &vs, "rbe-softmax", 0.05);
         assert_eq!(r.rows.len(), 3, "{:#?}", r.rows);
         assert_eq!(r.differing, vec!["reward".to_string()]);
         let labels: Vec<&str> = r.rows.iter().map(|x| x.variant.as_str()).collect();
@@ -475,7 +476,8 @@ mod tests {
             runs.push(rec("rbe-softmax", s, -80.0 - s as f64));
             runs.push(rec("epsilon-greedy", s, -120.0 - 3.0 * s as f64));
         }
-        let r = build(&runs, "rbe-softmax", 0.05);
+        let (differing, vs) = variants(&runs);
+        let r = build(differing, &vs, "rbe-softmax", 0.05);
         assert_eq!(r.rows.len(), 2);
         let rb = r.rows.iter().find(|x| x.strategy == "rbe-softmax").unwrap();
         assert_eq!((rb.runs, rb.solved_runs), (5, 5));
