@@ -40,6 +40,8 @@ fn batch(n: usize, obs_dim: usize, action_dim: usize, rng: &Philox) -> Batch {
 }
 
 fn benches(c: &mut Criterion) {
+    // As the CLI runs (`train::keep_freed_memory`).
+    vec_train::train::keep_freed_memory();
     let shape = MlpShape::new(vec![6, 64, 64, 3]);
     let rng = Philox::new(0);
     for bs in [128usize, 256, 512] {
@@ -52,6 +54,21 @@ fn benches(c: &mut Criterion) {
         c.bench_function(&format!("dqn_update_6-64-64-3_batch{bs}"), |bch| {
             bch.iter(|| l.update(&b).unwrap())
         });
+    }
+    // `sweep --batch-seeds S`: S learners stacked, one update of all S (per-seed cost = this / S).
+    for slots in [1usize, 4, 20] {
+        let rngs: Vec<Philox> = (0..slots as u64).map(Philox::new).collect();
+        let cfg = DqnConfig {
+            double_dqn: true,
+            polyak_tau: Some(0.01),
+            ..DqnConfig::default()
+        };
+        let mut l = DqnLearner::stacked(cfg, shape.clone(), &rngs).unwrap();
+        let bs: Vec<Batch> = rngs.iter().map(|r| batch(128, 6, 0, r)).collect();
+        c.bench_function(
+            &format!("dqn_update_6-64-64-3_batch128_stacked{slots}"),
+            |bch| bch.iter(|| l.update_slots(&bs).unwrap()),
+        );
     }
     let lunar = ActionBox {
         dim: 2,

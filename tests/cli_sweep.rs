@@ -344,3 +344,150 @@ fn sweep_emits_a_slurm_job_array_whose_tasks_train_one_run_each() {
     }
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// `--batch-seeds`: three seeds trained side by side (one stacked learner) write what each run
+/// writes alone — the same metrics, evaluations, checkpoint bytes and summary, wall times aside.
+#[test]
+fn batched_seeds_write_what_each_run_writes_alone() {
+    let base = std::env::temp_dir().join(format!("vec-train-batch-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).unwrap();
+    // The default config, evaluated every 32768 steps (about ten evaluations a run).
+    let default = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/default.toml"
+    ))
+    .unwrap();
+    let config = base.join("rbe.toml");
+    let text: String = default
+        .lines()
+        .map(|l| {
+            if l.starts_with("eval_every_steps") {
+                "eval_every_steps = 32768".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(&config, text).unwrap();
+    let sweep = |dir: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            "--configs",
+            config.to_str().unwrap(),
+            "--seeds",
+            "3",
+            "--envs",
+            "256",
+            "--total-steps",
+            "330000",
+            "--backend",
+            "cpu",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let r = vec_train(&args);
+        assert_eq!(
+            r.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+        String::from_utf8_lossy(&r.stdout).into_owned()
+    };
+    let (alone, batched) = (base.join("alone"), base.join("batched"));
+    sweep(&alone, &[]);
+    let out = sweep(&batched, &["--batch-seeds", "3"]);
+    assert!(out.contains("3 seeds batched"), "{out}");
+    // CSV text without the columns that hold wall-clock readings.
+    let csv = |p: std::path::PathBuf| -> Vec<Vec<String>> {
+        let text = std::fs::read_to_string(&p).unwrap();
+        let mut lines = text.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let keep: Vec<usize> = (0..head.len())
+            .filter(|&i| !head[i].contains("wall") && !head[i].contains("per_second"))
+            .collect();
+        std::iter::once(text.lines().next().unwrap())
+            .chain(lines)
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                keep.iter().map(|&i| f[i].to_string()).collect()
+            })
+            .collect()
+    };
+    let summary = |p: std::path::PathBuf| -> serde_json::Value {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        for k in ["wall_seconds", "first_solved_wall_seconds", "run_dir"] {
+            v.as_object_mut().unwrap().remove(k);
+        }
+        v
+    };
+    for run in ["rbe-s0", "rbe-s1", "rbe-s2"] {
+        let (a, b) = (alone.join(run), batched.join(run));
+        for f in ["metrics.csv", "eval.csv"] {
+            let (x, y) = (csv(a.join(f)), csv(b.join(f)));
+            assert!(x.len() > 5, "{run}/{f} has rows: {x:?}");
+            assert_eq!(x, y, "{run}/{f}");
+        }
+        assert_eq!(
+            summary(a.join("summary.json")),
+            summary(b.join("summary.json"))
+        );
+        assert_eq!(
+            std::fs::read(a.join("checkpoint.safetensors")).unwrap(),
+            std::fs::read(b.join("checkpoint.safetensors")).unwrap(),
+            "{run} checkpoint"
+        );
+        assert_eq!(
+            std::fs::read(a.join("config.toml")).unwrap(),
+            std::fs::read(b.join("config.toml")).unwrap()
+        );
+    }
+    // The seeds differ from one another (the comparison above is not of three copies).
+    assert_ne!(
+        csv(batched.join("rbe-s0/metrics.csv")),
+        csv(batched.join("rbe-s1/metrics.csv"))
+    );
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn batch_seeds_bad_input_is_one_line_and_exit_2() {
+    let dir = std::env::temp_dir().join(format!("vec-train-batch-bad-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let lunar = format!("{root}/configs/lunar-rb-ddpg.toml");
+    for (args, want) in [
+        (
+            vec!["--strategies", "rbe-softmax", "--batch-seeds", "0"],
+            "--batch-seeds must be at least 1",
+        ),
+        (
+            vec!["--configs", lunar.as_str(), "--batch-seeds", "2"],
+            "--batch-seeds batches DQN learners",
+        ),
+        (
+            vec![
+                "--strategies",
+                "rbe-softmax",
+                "--batch-seeds",
+                "2",
+                "--task",
+                "0",
+            ],
+            "cannot be used with",
+        ),
+    ] {
+        let mut a = vec!["sweep", "--seeds", "2", "--out", d];
+        a.extend(args);
+        let r = vec_train(&a);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{a:?}: {err}");
+        assert!(err.contains(want), "{a:?}: {err}");
+    }
+    assert!(!dir.join("lunar-rb-ddpg-s0").exists(), "nothing trained");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -71,11 +71,12 @@ impl Adam {
         theta.set(&next_theta)
     }
 
-    /// Moments and step count (the learning rate follows the run's schedule, not the file).
-    pub fn save(&self, w: &mut Writer) -> candle_core::Result<()> {
+    /// Moments and step count (the learning rate follows the run's schedule, not the file), of
+    /// row `slot` when the parameters are S stacked networks (0 otherwise).
+    pub fn save(&self, w: &mut Writer, slot: usize) -> candle_core::Result<()> {
         w.put(&self.step_t);
-        w.put(&self.m.as_tensor().flatten_all()?.to_vec1::<f32>()?);
-        w.put(&self.v.as_tensor().flatten_all()?.to_vec1::<f32>()?);
+        w.put(&crate::agents::nets::slot_row(self.m.as_tensor(), slot)?);
+        w.put(&crate::agents::nets::slot_row(self.v.as_tensor(), slot)?);
         Ok(())
     }
 
@@ -143,7 +144,7 @@ mod tests {
 
         // A restored optimiser continues exactly as the original does.
         let mut w = Writer::default();
-        ours.save(&mut w).unwrap();
+        ours.save(&mut w, 0).unwrap();
         let copy_p =
             Var::from_slice(&ours_p.as_tensor().to_vec1::<f32>().unwrap(), 37, &dev).unwrap();
         let mut copy = Adam::new(&copy_p, params).unwrap();

@@ -305,7 +305,7 @@ impl Trained {
     }
 
     fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
-        save_network_state(w, &self.net, &self.target, &self.opt)
+        save_network_state(w, &self.net, &self.target, &self.opt, 0)
     }
 
     fn load_state(&mut self, r: &mut Reader<'_>, what: &str) -> Result<(), SnapshotError> {
@@ -372,8 +372,8 @@ impl DdpgLearner {
 
     /// Online actor ++ online critic, flat: what the backends act with.
     pub fn acting_weights(&self) -> candle_core::Result<Vec<f32>> {
-        let mut w = self.actor.net.to_flat()?;
-        w.extend(self.critic.net.to_flat()?);
+        let mut w = self.actor.net.to_flat(0)?;
+        w.extend(self.critic.net.to_flat(0)?);
         Ok(w)
     }
 

@@ -8,7 +8,8 @@
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
 
 use super::nets::{
-    forward_flat, load_network_state, polyak, save_network_state, target_copy, NetError, QNetwork,
+    forward_stacked, load_network_state, polyak, save_network_state, slot_row, target_copy,
+    NetError, QNetwork,
 };
 use super::replay_buffer::Batch;
 use crate::agents::adam::{Adam, AdamParams};
@@ -214,12 +215,37 @@ impl DqnConfig {
 /// exceeds `max`, scale by max / (norm + 1e-6). `max = 0` disables it. Returns the gradient and
 /// its norm before clipping.
 pub fn clip_grad_norm(g: Tensor, max: f64) -> candle_core::Result<(Tensor, f32)> {
-    let norm = g.sqr()?.sum_all()?.sqrt()?.to_scalar::<f32>()?;
-    if max > 0.0 && norm.is_finite() && norm as f64 > max {
-        Ok(((g * (max / (norm as f64 + 1e-6)))?, norm))
-    } else {
-        Ok((g, norm))
+    let (g, norms) = clip_grad_norms(g, max)?;
+    Ok((g, norms[0]))
+}
+
+/// [`clip_grad_norm`] of each row of a stacked gradient `[S, P]` on its own (one network per
+/// row, `sweep --batch-seeds`), or of a flat `[P]` as one row. Returns the norms before clipping.
+pub fn clip_grad_norms(g: Tensor, max: f64) -> candle_core::Result<(Tensor, Vec<f32>)> {
+    let last = g.rank() - 1;
+    let norms = g
+        .sqr()?
+        .sum_keepdim(last)?
+        .sqrt()?
+        .flatten_all()?
+        .to_vec1::<f32>()?;
+    let scales: Vec<f32> = norms
+        .iter()
+        .map(|&n| {
+            if max > 0.0 && n.is_finite() && n as f64 > max {
+                (max / (n as f64 + 1e-6)) as f32
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    if scales.iter().all(|&s| s == 1.0) {
+        return Ok((g, norms));
     }
+    let mut dims = g.dims().to_vec();
+    dims[last] = 1;
+    let scales = Tensor::from_vec(scales, dims, g.device())?;
+    Ok((g.broadcast_mul(&scales)?, norms))
 }
 
 /// What one gradient update measured.
@@ -241,24 +267,36 @@ pub enum UpdateError {
     Candle(#[from] candle_core::Error),
 }
 
-/// The DQN learner: online network + target parameters + Adam.
+/// The DQN learner: online network + target parameters + Adam, for S runs at once.
+///
+/// The parameters of S independent learners (`sweep --batch-seeds`, docs/design.md §M; S = 1 for
+/// a run on its own) are stacked as rows of one `[S, P]` variable: each layer is one batched
+/// matmul for all S, while each row's loss (the mean over its own minibatch), gradient, norm clip,
+/// Adam moments and target are its own — row s learns exactly as it would alone, since no
+/// operation mixes rows.
 pub struct DqnLearner {
     pub cfg: DqnConfig,
     pub online: QNetwork,
-    /// Target parameters: a plain tensor (no gradient tracking), same flat layout.
+    /// Target parameters: a plain tensor (no gradient tracking), same stacked flat layout.
     target: Tensor,
     opt: Adam,
     updates: u64,
 }
 
 impl DqnLearner {
+    /// One learner, its network initialised from `rng`.
     pub fn new(cfg: DqnConfig, shape: MlpShape, rng: &Philox) -> Result<Self, NetError> {
-        let online = QNetwork::new(shape, rng)?;
-        Self::with_network(cfg, online)
+        Self::stacked(cfg, shape, std::slice::from_ref(rng))
     }
 
-    /// A learner starting from existing online parameters (target = online).
-    pub fn with_network(cfg: DqnConfig, online: QNetwork) -> Result<Self, NetError> {
+    /// `rngs.len()` learners side by side, learner s initialised from `rngs[s]`.
+    pub fn stacked(cfg: DqnConfig, shape: MlpShape, rngs: &[Philox]) -> Result<Self, NetError> {
+        if rngs.is_empty() {
+            return Err(NetError::Candle(candle_core::Error::Msg(
+                "a stacked learner needs at least one network".into(),
+            )));
+        }
+        let online = QNetwork::stacked(shape, rngs)?;
         let target = target_copy(online.params.as_tensor())?;
         // Plain Adam (Kingma & Ba 2015, no weight decay), as SB3/CleanRL use.
         let opt = Adam::new(
@@ -272,6 +310,11 @@ impl DqnLearner {
             opt,
             updates: 0,
         })
+    }
+
+    /// Learners side by side (1 unless `--batch-seeds`).
+    pub fn slots(&self) -> usize {
+        self.online.slots()
     }
 
     /// The learning rate at run progress `frac` ∈ [0, 1] (linear schedule, if configured).
@@ -300,31 +343,32 @@ impl DqnLearner {
         &self.online.shape
     }
 
-    /// The flat weights the envs act with and the greedy evaluation scores: the online network's
-    /// or the Polyak-averaged target's (`acting_network`, docs/method.md §3).
-    pub fn acting_weights(&self) -> candle_core::Result<Vec<f32>> {
+    /// The flat weights learner `slot` acts with and its greedy evaluation scores: the online
+    /// network's or the Polyak-averaged target's (`acting_network`, docs/method.md §3).
+    pub fn acting_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
         match self.cfg.acting_network {
-            ActingNetwork::Online => self.online_weights(),
-            ActingNetwork::Target => self.target_weights(),
+            ActingNetwork::Online => self.online_weights(slot),
+            ActingNetwork::Target => self.target_weights(slot),
         }
     }
 
-    pub fn online_weights(&self) -> candle_core::Result<Vec<f32>> {
-        self.online.to_flat()
+    pub fn online_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        self.online.to_flat(slot)
     }
 
-    pub fn target_weights(&self) -> candle_core::Result<Vec<f32>> {
-        self.target.to_vec1::<f32>()
+    pub fn target_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        slot_row(&self.target, slot)
     }
 
-    /// Online and target parameters, Adam's state and the update count (`--resume`).
-    pub fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
+    /// Learner `slot`'s online and target parameters, Adam's state and the update count
+    /// (`--resume`): what the same learner alone would write.
+    pub fn save_state(&self, w: &mut Writer, slot: usize) -> candle_core::Result<()> {
         w.section("dqn learner");
         w.put(&self.updates);
-        save_network_state(w, &self.online, &self.target, &self.opt)
+        save_network_state(w, &self.online, &self.target, &self.opt, slot)
     }
 
-    /// Restore what `save_state` wrote into a learner of the same shape.
+    /// Restore what `save_state` wrote into a learner (of one slot) of the same shape.
     pub fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
         r.section("dqn learner")?;
         let updates: u64 = r.get()?;
@@ -339,55 +383,94 @@ impl DqnLearner {
         Ok(())
     }
 
-    /// Replace the target parameters (checkpoint restore).
-    pub fn set_target(&mut self, flat: &[f32]) -> candle_core::Result<()> {
-        self.target = Tensor::from_slice(flat, flat.len(), &Device::Cpu)?;
-        Ok(())
+    /// One gradient step of a single learner on `b`. A non-finite loss or gradient norm is
+    /// reported and the step is not applied, so the parameters stay the last good ones.
+    pub fn update(&mut self, b: &Batch) -> Result<UpdateStats, UpdateError> {
+        let mut out = self.update_slots(std::slice::from_ref(b))?;
+        out.pop()
+            .ok_or_else(|| UpdateError::Candle(candle_core::Error::Msg("no slot".into())))?
     }
 
-    /// One gradient step on `b`. A non-finite loss or gradient norm is reported and the step
-    /// is not applied, so the parameters stay the last good ones.
-    pub fn update(&mut self, b: &Batch) -> Result<UpdateStats, UpdateError> {
+    /// One gradient step of every learner, learner s on `batches[s]` (all of one size). Each
+    /// slot gets its stats, or `NonFinite` when its loss or gradient norm is not finite. When
+    /// every slot fails nothing is applied (a single learner keeps its last good parameters);
+    /// otherwise the good slots step and a failed slot's row is no longer meaningful — its run
+    /// has ended with the failure.
+    pub fn update_slots(
+        &mut self,
+        batches: &[Batch],
+    ) -> Result<Vec<Result<UpdateStats, UpdateError>>, candle_core::Error> {
         let dev = Device::Cpu;
         let shape = self.online.shape.clone();
-        let d = shape.input();
-        let n = b.size;
-        let obs = Tensor::from_slice(&b.obs, (n, d), &dev)?;
-        let next_obs = Tensor::from_slice(&b.next_obs, (n, d), &dev)?;
-        let actions = Tensor::from_slice(&b.actions, (n, 1), &dev)?;
-        let rewards = Tensor::from_slice(&b.rewards, n, &dev)?;
-        let not_term = Tensor::from_slice(&b.terminated, n, &dev)?.affine(-1.0, 1.0)?;
+        let (s, d) = (self.slots(), shape.input());
+        let n = batches.first().map_or(0, |b| b.size);
+        if batches.len() != s || batches.iter().any(|b| b.size != n) {
+            return Err(candle_core::Error::Msg(format!(
+                "update_slots: {} minibatches for {s} learners (all of one size needed)",
+                batches.len()
+            )));
+        }
+        // The stacked forward is feature-major (`nets::forward_stacked`): observations go in as
+        // `[S, d, n]`, Q-values come out as `[S, actions, n]`.
+        let features = |f: fn(&Batch) -> &[f32]| -> Vec<f32> {
+            let mut out = Vec::with_capacity(s * d * n);
+            for b in batches {
+                let x = f(b);
+                for j in 0..d {
+                    out.extend((0..n).map(|i| x[i * d + j]));
+                }
+            }
+            out
+        };
+        let cat = |f: fn(&Batch) -> &[f32]| -> Vec<f32> {
+            batches.iter().flat_map(|b| f(b).iter().copied()).collect()
+        };
+        let obs = Tensor::from_vec(features(|b| &b.obs), (s, d, n), &dev)?;
+        let next_obs = Tensor::from_vec(features(|b| &b.next_obs), (s, d, n), &dev)?;
+        let actions: Vec<u32> = batches.iter().flat_map(|b| b.actions.clone()).collect();
+        let actions = Tensor::from_vec(actions, (s, 1, n), &dev)?;
+        let rewards = Tensor::from_vec(cat(|b| &b.rewards), (s, n), &dev)?;
+        let not_term = Tensor::from_vec(cat(|b| &b.terminated), (s, n), &dev)?.affine(-1.0, 1.0)?;
 
         // Target side: no gradient (the target tensor is not a Var; the online forward on s'
         // for Double DQN is detached).
-        let q_next_t = forward_flat(&shape, &self.target, &next_obs)?;
+        let online = self.online.params.as_tensor();
+        let q_next_t = forward_stacked(&shape, &self.target, &next_obs)?;
         let next_v = if self.cfg.double_dqn {
-            let q_next_online = self.online.forward(&next_obs)?.detach();
-            let a_star = q_next_online.argmax_keepdim(D::Minus1)?;
-            q_next_t.gather(&a_star, D::Minus1)?.squeeze(D::Minus1)?
+            let q_next_online = forward_stacked(&shape, online, &next_obs)?.detach();
+            let a_star = q_next_online.argmax_keepdim(1)?;
+            q_next_t.gather(&a_star, 1)?.squeeze(1)?
         } else {
-            q_next_t.max(D::Minus1)?
+            q_next_t.max(1)?
         };
         let y = (rewards + (not_term * next_v)?.affine(self.cfg.gamma as f64, 0.0)?)?.detach();
 
-        let q = self.online.forward(&obs)?;
-        let q_sa = q.gather(&actions, D::Minus1)?.squeeze(D::Minus1)?;
-        let loss = candle_nn::loss::huber(&q_sa, &y, self.cfg.huber_delta)?;
-        let loss_v = loss.to_scalar::<f32>()?;
+        let q = forward_stacked(&shape, online, &obs)?;
+        let q_sa = q.gather(&actions, 1)?.squeeze(1)?;
+        // Each slot's loss is the mean over its own minibatch; their sum's gradient in row s is
+        // row s's own loss gradient.
+        let losses = huber_elements(&q_sa, &y, self.cfg.huber_delta)?.mean(D::Minus1)?;
+        let loss_v = losses.to_vec1::<f32>()?;
         let step = self.updates + 1;
-        if !loss_v.is_finite() {
-            return Err(UpdateError::NonFinite {
-                step,
-                value: loss_v,
-            });
+        let mut bad: Vec<Option<f32>> = loss_v
+            .iter()
+            .map(|&l| (!l.is_finite()).then_some(l))
+            .collect();
+        if bad.iter().all(Option::is_some) {
+            return Ok(non_finite(&bad, step));
         }
-        let mut grads = loss.backward()?;
+        let mut grads = losses.sum_all()?.backward()?;
         let g = grads
             .remove(self.online.params.as_tensor())
             .ok_or_else(|| candle_core::Error::Msg("no gradient for the Q-network".into()))?;
-        let (g, norm) = clip_grad_norm(g, self.cfg.max_grad_norm)?;
-        if !norm.is_finite() {
-            return Err(UpdateError::NonFinite { step, value: norm });
+        let (g, norms) = clip_grad_norms(g, self.cfg.max_grad_norm)?;
+        for (b, &nm) in bad.iter_mut().zip(&norms) {
+            if b.is_none() && !nm.is_finite() {
+                *b = Some(nm);
+            }
+        }
+        if bad.iter().all(Option::is_some) {
+            return Ok(non_finite(&bad, step));
         }
         self.opt.step(&self.online.params, &g)?;
         self.updates = step;
@@ -402,13 +485,41 @@ impl DqnLearner {
                 }
             }
         }
-        let q_mean = q_sa.mean_all()?.to_scalar::<f32>()?;
-        Ok(UpdateStats {
-            loss: loss_v,
-            grad_norm: norm,
-            q_mean,
-        })
+        let q_mean = q_sa.mean(D::Minus1)?.to_vec1::<f32>()?;
+        Ok((0..s)
+            .map(|i| match bad[i] {
+                Some(value) => Err(UpdateError::NonFinite { step, value }),
+                None => Ok(UpdateStats {
+                    loss: loss_v[i],
+                    grad_norm: norms[i],
+                    q_mean: q_mean[i],
+                }),
+            })
+            .collect())
     }
+}
+
+/// Every slot's `NonFinite` (none applied).
+fn non_finite(bad: &[Option<f32>], step: u64) -> Vec<Result<UpdateStats, UpdateError>> {
+    bad.iter()
+        .map(|v| {
+            Err(UpdateError::NonFinite {
+                step,
+                value: v.unwrap_or(f32::NAN),
+            })
+        })
+        .collect()
+}
+
+/// The elementwise Huber loss (candle-nn's `huber` before its mean over all elements, which
+/// would mix the stacked learners' rows): ½d² where |d| ≤ δ, else δ(|d| − ½δ).
+fn huber_elements(inp: &Tensor, target: &Tensor, delta: f64) -> candle_core::Result<Tensor> {
+    let diff = (inp - target)?;
+    let abs_diff = diff.abs()?;
+    let mask = abs_diff.le(delta)?;
+    let squared_loss = ((&diff * &diff)? * 0.5)?;
+    let linear_loss = ((abs_diff * delta)? - 0.5 * delta.powi(2))?;
+    mask.where_cond(&squared_loss, &linear_loss)
 }
 
 #[cfg(test)]
@@ -480,20 +591,20 @@ mod tests {
         let mut c = cfg();
         c.target_update = 3;
         let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(2)).unwrap();
-        let t0 = l.target_weights().unwrap();
+        let t0 = l.target_weights(0).unwrap();
         l.update(&b).unwrap();
         l.update(&b).unwrap();
-        assert_eq!(l.target_weights().unwrap(), t0, "no copy before step 3");
+        assert_eq!(l.target_weights(0).unwrap(), t0, "no copy before step 3");
         l.update(&b).unwrap();
-        assert_eq!(l.target_weights().unwrap(), l.acting_weights().unwrap());
+        assert_eq!(l.target_weights(0).unwrap(), l.acting_weights(0).unwrap());
 
         let mut c = cfg();
         c.polyak_tau = Some(0.25);
         let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(2)).unwrap();
-        let t0 = l.target_weights().unwrap();
+        let t0 = l.target_weights(0).unwrap();
         l.update(&b).unwrap();
-        let on = l.acting_weights().unwrap();
-        for ((t, t0), o) in l.target_weights().unwrap().iter().zip(&t0).zip(&on) {
+        let on = l.acting_weights(0).unwrap();
+        for ((t, t0), o) in l.target_weights(0).unwrap().iter().zip(&t0).zip(&on) {
             assert!((t - (0.25 * o + 0.75 * t0)).abs() < 1e-6);
         }
         // The target records no gradient graph: otherwise every Polyak step would keep the
@@ -507,8 +618,8 @@ mod tests {
         c.acting_network = ActingNetwork::Target;
         let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(2)).unwrap();
         l.update(&b).unwrap();
-        assert_eq!(l.acting_weights().unwrap(), l.target_weights().unwrap());
-        assert_ne!(l.acting_weights().unwrap(), l.online_weights().unwrap());
+        assert_eq!(l.acting_weights(0).unwrap(), l.target_weights(0).unwrap());
+        assert_ne!(l.acting_weights(0).unwrap(), l.online_weights(0).unwrap());
     }
 
     #[test]
@@ -538,7 +649,7 @@ mod tests {
             vec![0.0; 2],
         );
         l.update(&good).unwrap();
-        let before = l.acting_weights().unwrap();
+        let before = l.acting_weights(0).unwrap();
         let bad = batch(
             vec![0.1; 4],
             vec![0.1; 4],
@@ -550,8 +661,98 @@ mod tests {
             Err(UpdateError::NonFinite { step, .. }) => assert_eq!(step, 2),
             other => panic!("expected NonFinite, got {other:?}"),
         }
-        assert_eq!(l.acting_weights().unwrap(), before);
+        assert_eq!(l.acting_weights(0).unwrap(), before);
         assert_eq!(l.updates(), 1);
+    }
+
+    /// Learners stacked (`--batch-seeds`) learn exactly as each alone: same parameters, targets
+    /// and stats bit for bit, and a non-finite loss in one slot fails that slot only.
+    #[test]
+    fn stacked_learners_are_each_learner_alone_and_fail_alone() {
+        let shape = MlpShape::new(vec![2, 8, 8, 3]);
+        let c = DqnConfig {
+            polyak_tau: Some(0.1),
+            double_dqn: true,
+            max_grad_norm: 0.5,
+            ..cfg()
+        };
+        let rngs: Vec<Philox> = (0..3).map(|s| Philox::new(40 + s)).collect();
+        let mk = |k: u64, reward: f32| {
+            let u = |i: u64| ((i * 7919 + k * 104_729) % 1000) as f32 / 500.0 - 1.0;
+            batch(
+                (0..8).map(u).collect(),
+                (8..16).map(u).collect(),
+                vec![0, 1, 2, k as u32 % 3],
+                vec![reward, -1.0, 0.5, -0.25],
+                vec![0.0, 0.0, 1.0, 0.0],
+            )
+        };
+        let mut stacked = DqnLearner::stacked(c.clone(), shape.clone(), &rngs).unwrap();
+        let mut alone: Vec<DqnLearner> = rngs
+            .iter()
+            .map(|r| DqnLearner::new(c.clone(), shape.clone(), r).unwrap())
+            .collect();
+        for step in 0..20u64 {
+            let batches: Vec<Batch> = (0..3).map(|i| mk(step * 3 + i, -1.0)).collect();
+            let got = stacked.update_slots(&batches).unwrap();
+            for (i, l) in alone.iter_mut().enumerate() {
+                let want = l.update(&batches[i]).unwrap();
+                let g = got[i].as_ref().unwrap();
+                assert_eq!(
+                    (g.loss, g.grad_norm, g.q_mean),
+                    (want.loss, want.grad_norm, want.q_mean)
+                );
+            }
+        }
+        for (i, l) in alone.iter().enumerate() {
+            assert_eq!(
+                stacked.online_weights(i).unwrap(),
+                l.online_weights(0).unwrap()
+            );
+            assert_eq!(
+                stacked.target_weights(i).unwrap(),
+                l.target_weights(0).unwrap()
+            );
+        }
+        assert_ne!(
+            stacked.online_weights(0).unwrap(),
+            stacked.online_weights(1).unwrap()
+        );
+        // Slot 1's minibatch has a NaN reward: slot 1 fails, slots 0 and 2 step as alone.
+        let batches = vec![mk(100, -1.0), mk(101, f32::NAN), mk(102, -1.0)];
+        let got = stacked.update_slots(&batches).unwrap();
+        assert!(matches!(
+            got[1],
+            Err(UpdateError::NonFinite { step: 21, .. })
+        ));
+        for i in [0, 2] {
+            alone[i].update(&batches[i]).unwrap();
+            assert!(got[i].is_ok());
+            assert_eq!(
+                stacked.online_weights(i).unwrap(),
+                alone[i].online_weights(0).unwrap()
+            );
+        }
+        assert_eq!(stacked.updates(), 21);
+        // Every slot failing applies nothing.
+        let before = stacked.online_weights(0).unwrap();
+        let nan = vec![mk(1, f32::NAN), mk(2, f32::NAN), mk(3, f32::NAN)];
+        assert!(stacked
+            .update_slots(&nan)
+            .unwrap()
+            .iter()
+            .all(|r| r.is_err()));
+        assert_eq!(stacked.online_weights(0).unwrap(), before);
+        assert_eq!(stacked.updates(), 21);
+        // A slot's resume state is what the same learner alone writes.
+        let (mut a, mut b) = (Writer::default(), Writer::default());
+        stacked.save_state(&mut a, 2).unwrap();
+        alone[2].save_state(&mut b, 0).unwrap();
+        assert_eq!(a.buf, b.buf);
+        assert!(
+            stacked.update_slots(&batches[..2]).is_err(),
+            "one minibatch per slot"
+        );
     }
 
     #[test]

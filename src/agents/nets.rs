@@ -12,7 +12,7 @@
 use crate::backend::mlp::init_weights;
 use crate::backend::MlpShape;
 use crate::rng::Philox;
-use candle_core::{DType, Device, Tensor, Var};
+use candle_core::{Device, Tensor, Var};
 
 /// Errors from building or loading a network.
 #[derive(Debug, thiserror::Error)]
@@ -38,8 +38,8 @@ pub fn check_shape(shape: &MlpShape) -> Result<(), NetError> {
 }
 
 /// Forward pass of the MLP whose parameters are the flat tensor `params` (ReLU on hidden
-/// layers, linear output). Works for the trained `Var` (gradients flow into the flat vector
-/// through `narrow`) and for the detached target copy alike.
+/// layers, linear output) on rows `x` `[B, in]`. Works for the trained `Var` (gradients flow into
+/// the flat vector through `narrow`) and for the detached target copy alike.
 pub fn forward_flat(shape: &MlpShape, params: &Tensor, x: &Tensor) -> candle_core::Result<Tensor> {
     let mut h = x.clone();
     let last = shape.num_layers() - 1;
@@ -56,6 +56,46 @@ pub fn forward_flat(shape: &MlpShape, params: &Tensor, x: &Tensor) -> candle_cor
         }
     }
     Ok(h)
+}
+
+/// The forward of S networks stacked as the rows of `params` `[S, P]` (the DQN learner, one
+/// network per run of `sweep --batch-seeds`, docs/design.md §M), one batched matmul per layer:
+/// `x` is feature-major, `[S, in, B]` (column b of slice s is input b of network s), and so is
+/// the output `[S, out, B]`. Feature-major because each layer is then W·h with W as stored
+/// (`[out][in]`), and the bias gradient is a sum over the last dimension, which candle's CPU
+/// reduction runs vectorised (a sum over a middle dimension walks element by element).
+pub fn forward_stacked(
+    shape: &MlpShape,
+    params: &Tensor,
+    x: &Tensor,
+) -> candle_core::Result<Tensor> {
+    let s = params.dim(0)?;
+    let mut h = x.clone();
+    let last = shape.num_layers() - 1;
+    for l in 0..=last {
+        let (w_off, b_off) = shape.offsets(l);
+        let (n_in, n_out) = (shape.sizes[l], shape.sizes[l + 1]);
+        let w = params
+            .narrow(1, w_off, n_in * n_out)?
+            .reshape((s, n_out, n_in))?;
+        let b = params.narrow(1, b_off, n_out)?.reshape((s, n_out, 1))?;
+        h = w.matmul(&h)?.broadcast_add(&b)?;
+        if l < last {
+            h = h.relu()?;
+        }
+    }
+    Ok(h)
+}
+
+/// Row `slot` of stacked parameters `[S, P]` (or the whole of `[P]`, slot 0) as a flat vector.
+pub fn slot_row(t: &Tensor, slot: usize) -> candle_core::Result<Vec<f32>> {
+    match t.rank() {
+        2 => t.narrow(0, slot, 1)?.flatten_all()?.to_vec1::<f32>(),
+        _ if slot == 0 => t.flatten_all()?.to_vec1::<f32>(),
+        _ => Err(candle_core::Error::Msg(format!(
+            "slot {slot} of a single network"
+        ))),
+    }
 }
 
 /// A target network's parameters: a copy of `online` that tracks no gradient graph. (A copy that
@@ -84,6 +124,16 @@ impl QNetwork {
         Self::from_flat(shape, &flat)
     }
 
+    /// S networks stacked as one `[S, P]` variable (`sweep --batch-seeds`), network s
+    /// initialised from `rngs[s]` exactly as [`QNetwork::new`] would.
+    pub fn stacked(shape: MlpShape, rngs: &[Philox]) -> Result<Self, NetError> {
+        check_shape(&shape)?;
+        let p = shape.num_params();
+        let flat: Vec<f32> = rngs.iter().flat_map(|r| init_weights(&shape, r)).collect();
+        let params = Var::from_slice(&flat, (rngs.len(), p), &Device::Cpu)?;
+        Ok(Self { shape, params })
+    }
+
     /// A network with the given flat parameters (the `MlpShape` layout).
     pub fn from_flat(shape: MlpShape, flat: &[f32]) -> Result<Self, NetError> {
         check_shape(&shape)?;
@@ -98,48 +148,72 @@ impl QNetwork {
         Ok(Self { shape, params })
     }
 
+    /// Networks in the variable: 1, or S when stacked.
+    pub fn slots(&self) -> usize {
+        match self.params.rank() {
+            2 => self.params.dims()[0],
+            _ => 1,
+        }
+    }
+
+    /// Q-values `[B, out]` of rows `x` `[B, in]`: of the network, or of network `slot` of a stack.
     pub fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
-        forward_flat(&self.shape, self.params.as_tensor(), x)
+        self.forward_slot(0, x)
     }
 
-    /// The parameters as the flat vector backends take (`Backend::set_weights`).
-    pub fn to_flat(&self) -> candle_core::Result<Vec<f32>> {
-        self.params
-            .as_tensor()
-            .to_dtype(DType::F32)?
-            .to_vec1::<f32>()
+    pub fn forward_slot(&self, slot: usize, x: &Tensor) -> candle_core::Result<Tensor> {
+        let p = self.params.as_tensor();
+        match p.rank() {
+            2 => forward_stacked(&self.shape, &p.narrow(0, slot, 1)?, &x.t()?.unsqueeze(0)?)?
+                .squeeze(0)?
+                .t(),
+            _ => forward_flat(&self.shape, p, x),
+        }
     }
 
-    /// Overwrite the parameters from a flat vector.
+    /// The parameters as the flat vector backends take (`Backend::set_weights`); network
+    /// `slot` of a stacked variable.
+    pub fn to_flat(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        slot_row(self.params.as_tensor(), slot)
+    }
+
+    /// Overwrite the parameters (all slots) from a flat vector.
     pub fn load_flat(&self, flat: &[f32]) -> Result<(), NetError> {
-        if flat.len() != self.shape.num_params() {
+        let want = self.params.elem_count();
+        if flat.len() != want {
             return Err(NetError::ParamCount {
                 sizes: self.shape.sizes.clone(),
-                expected: self.shape.num_params(),
+                expected: want,
                 got: flat.len(),
             });
         }
-        self.params
-            .set(&Tensor::from_slice(flat, flat.len(), &Device::Cpu)?)?;
+        self.params.set(&Tensor::from_slice(
+            flat,
+            self.params.shape(),
+            &Device::Cpu,
+        )?)?;
         Ok(())
     }
 }
 
 /// Write a trained network's resume state: online and target parameters, then its optimiser
-/// (`--resume`, docs/design.md §S). DQN's Q-network and each of DDPG's two networks use it.
+/// (`--resume`, docs/design.md §S), of network `slot` (0 unless stacked): a stacked slot writes
+/// exactly what the same network learning alone would. DQN's Q-network and each of DDPG's two
+/// networks use it.
 pub fn save_network_state(
     w: &mut crate::snapshot::Writer,
     net: &QNetwork,
     target: &Tensor,
     opt: &crate::agents::adam::Adam,
+    slot: usize,
 ) -> candle_core::Result<()> {
-    w.put(&net.to_flat()?);
-    w.put(&target.to_vec1::<f32>()?);
-    opt.save(w)
+    w.put(&net.to_flat(slot)?);
+    w.put(&slot_row(target, slot)?);
+    opt.save(w, slot)
 }
 
-/// Restore what [`save_network_state`] wrote into a network of the same shape; `what` names it
-/// in errors.
+/// Restore what [`save_network_state`] wrote into a network of the same shape (one network, or
+/// a stack of one); `what` names it in errors.
 pub fn load_network_state(
     r: &mut crate::snapshot::Reader<'_>,
     net: &QNetwork,
@@ -147,13 +221,19 @@ pub fn load_network_state(
     opt: &mut crate::agents::adam::Adam,
     what: &str,
 ) -> Result<(), crate::snapshot::SnapshotError> {
+    if net.slots() != 1 {
+        return Err(r.invalid(format!(
+            "{what}: a resume state restores one network, not a stack of {}",
+            net.slots()
+        )));
+    }
     let n = net.shape.num_params();
     let (mut online, mut tgt) = (vec![0f32; n], vec![0f32; n]);
     r.fill(&mut online, what)?;
     r.fill(&mut tgt, &format!("{what}'s target"))?;
     net.load_flat(&online)
         .map_err(|e| r.invalid(format!("{what}: {e}")))?;
-    *target = Tensor::from_slice(&tgt, n, &Device::Cpu)
+    *target = Tensor::from_slice(&tgt, target.shape(), &Device::Cpu)
         .map_err(|e| r.invalid(format!("{what}'s target: {e}")))?;
     opt.load(r)
 }
@@ -187,7 +267,7 @@ mod tests {
     fn candle_and_host_forward_follow_the_flat_layout() {
         let shape = MlpShape::new(vec![6, 16, 8, 3]);
         let net = QNetwork::new(shape.clone(), &Philox::new(11)).unwrap();
-        let flat = net.to_flat().unwrap();
+        let flat = net.to_flat(0).unwrap();
         let rows = 5;
         let x: Vec<f32> = (0..rows * 6).map(|k| ((k as f32) * 0.37).sin()).collect();
         let xt = Tensor::from_slice(&x, (rows, 6), &Device::Cpu).unwrap();
@@ -210,7 +290,7 @@ mod tests {
         let net = QNetwork::new(shape.clone(), &Philox::new(1)).unwrap();
         let v: Vec<f32> = (0..shape.num_params()).map(|k| k as f32).collect();
         net.load_flat(&v).unwrap();
-        assert_eq!(net.to_flat().unwrap(), v);
+        assert_eq!(net.to_flat(0).unwrap(), v);
         assert!(matches!(
             net.load_flat(&v[1..]),
             Err(NetError::ParamCount { .. })

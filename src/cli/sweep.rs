@@ -5,6 +5,7 @@
 //! are kept, not trained again. `--task I` trains plan entry I alone (a Slurm array task);
 //! `--emit slurm DIR` writes the sweep as a Slurm job array instead (`cli::slurm`).
 
+use crate::agents::Algorithm;
 use crate::cli::slurm::{self, JobSpec, SlurmArgs};
 use crate::cli::train::{resolve, TrainArgs};
 use crate::config::TrainConfig;
@@ -57,6 +58,11 @@ pub struct SweepArgs {
     /// (docs/design.md §T). Resources from the --slurm-* flags.
     #[arg(long, num_args = 2, value_names = ["ENGINE", "DIR"])]
     pub emit: Vec<String>,
+    /// Train S seeds of a variant at once (DQN): their learners stacked into one (one batched
+    /// matmul per layer for all S), each run's files as if it had run alone (docs/design.md §M).
+    /// Memory grows with S (S replay buffers).
+    #[arg(long, value_name = "S", conflicts_with_all = ["task", "emit"])]
+    pub batch_seeds: Option<usize>,
     #[command(flatten)]
     pub slurm: SlurmArgs,
 }
@@ -168,47 +174,91 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             args.seeds
         );
     }
+    let batch = args.batch_seeds.unwrap_or(1);
+    anyhow::ensure!(batch >= 1, "--batch-seeds must be at least 1 (got 0)");
+    if batch > 1 {
+        if let Some((cfg, path, _)) = plan
+            .iter()
+            .find(|(c, _, _)| c.algorithm() != Algorithm::Dqn)
+        {
+            anyhow::bail!(
+                "--batch-seeds batches DQN learners; {path} trains {} (run it without \
+                 --batch-seeds)",
+                cfg.algorithm()
+            );
+        }
+    }
     std::fs::create_dir_all(&args.out)
         .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", args.out.display()))?;
     let total = plan.len();
     super::train::install_signal_handlers()?;
-    for (i, (cfg, path, name)) in plan.into_iter().enumerate() {
-        if args.task.is_some_and(|t| t != i) {
-            continue;
+    let per_variant = args.seeds as usize;
+    let mut first_error: Option<anyhow::Error> = None;
+    for (v, variant) in plan.chunks(per_variant).enumerate() {
+        // Runs of this variant still to train from the start: `--batch-seeds` trains them in
+        // groups of S; without it, one by one.
+        let mut fresh = Vec::new();
+        for (j, (cfg, path, name)) in variant.iter().enumerate() {
+            let i = v * per_variant + j;
+            if args.task.is_some_and(|t| t != i) {
+                continue;
+            }
+            let dir = args.out.join(name);
+            if !args.force && completed(&dir) {
+                println!("[{}/{total}] {name}: completed earlier, kept", i + 1);
+                continue;
+            }
+            crate::train::set_learner_threads(cfg.learner_threads);
+            // An interrupted run of the same config continues where it stopped.
+            let same_config = std::fs::read_to_string(dir.join("config.toml"))
+                .is_ok_and(|t| cfg.to_toml().is_ok_and(|c| c == t));
+            if !args.force && same_config && dir.join(STATE_FILE).is_file() {
+                println!("[{}/{total}] {name}: resuming", i + 1);
+                let saved = crate::train::resumable_config(&dir)?;
+                let s = crate::train::resume(&dir, &saved, Progress::Quiet).map_err(sweep_hint)?;
+                print_run(i, total, name, &s);
+            } else if batch == 1 {
+                let opts = RunOptions {
+                    out: args.out.clone(),
+                    name: Some(name.clone()),
+                    force: true,
+                    progress: Progress::Quiet,
+                    config_path: path.clone(),
+                };
+                let s = train(cfg, &opts).map_err(sweep_hint)?;
+                print_run(i, total, name, &s);
+            } else {
+                fresh.push((i, cfg, path, name));
+            }
         }
-        let dir = args.out.join(&name);
-        if !args.force && completed(&dir) {
-            println!("[{}/{total}] {name}: completed earlier, kept", i + 1);
-            continue;
+        for group in fresh.chunks(batch) {
+            let names: Vec<&str> = group.iter().map(|(_, _, _, n)| n.as_str()).collect();
+            println!(
+                "[{}–{}/{total}] {}: {} seeds batched",
+                group[0].0 + 1,
+                group[group.len() - 1].0 + 1,
+                names.join(", "),
+                group.len()
+            );
+            let runs = group
+                .iter()
+                .map(|(_, cfg, _, name)| ((*cfg).clone(), args.out.join(name)))
+                .collect();
+            let results = crate::train::train_batch(runs, group[0].2, Progress::Quiet)?;
+            for ((i, _, _, name), r) in group.iter().zip(results) {
+                match r {
+                    Ok(s) => print_run(*i, total, name, &s),
+                    Err(e) => {
+                        let e = sweep_hint(e);
+                        println!("[{}/{total}] {name}: {e:#}", i + 1);
+                        first_error.get_or_insert(e);
+                    }
+                }
+            }
         }
-        crate::train::set_learner_threads(cfg.learner_threads);
-        // An interrupted run of the same config continues where it stopped.
-        let same_config = std::fs::read_to_string(dir.join("config.toml"))
-            .is_ok_and(|t| cfg.to_toml().is_ok_and(|c| c == t));
-        let s = if !args.force && same_config && dir.join(STATE_FILE).is_file() {
-            println!("[{}/{total}] {name}: resuming", i + 1);
-            let saved = crate::train::resumable_config(&dir)?;
-            crate::train::resume(&dir, &saved, Progress::Quiet).map_err(sweep_hint)?
-        } else {
-            let opts = RunOptions {
-                out: args.out.clone(),
-                name: Some(name.clone()),
-                force: true,
-                progress: Progress::Quiet,
-                config_path: path,
-            };
-            train(&cfg, &opts).map_err(sweep_hint)?
-        };
-        let f = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.1}"));
-        println!(
-            "[{}/{total}] {name}: final eval {}, converged {}, first ≥ {} at {} s, {:.1} s",
-            i + 1,
-            f(s.final_eval_mean),
-            f(s.converged_eval_mean),
-            s.solved_threshold,
-            f(s.first_solved_wall_seconds),
-            s.wall_seconds
-        );
+        if let Some(e) = first_error.take() {
+            return Err(e);
+        }
     }
     if args.task.is_some() {
         // One array task: the report job reads every task's run once all have ended.
@@ -229,6 +279,20 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     )?;
     print!("{md}");
     Ok(0)
+}
+
+/// One line per trained run.
+fn print_run(i: usize, total: usize, name: &str, s: &crate::train::Summary) {
+    let f = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.1}"));
+    println!(
+        "[{}/{total}] {name}: final eval {}, converged {}, first ≥ {} at {} s, {:.1} s",
+        i + 1,
+        f(s.final_eval_mean),
+        f(s.converged_eval_mean),
+        s.solved_threshold,
+        f(s.first_solved_wall_seconds),
+        s.wall_seconds
+    );
 }
 
 /// `--emit slurm DIR`: the job files, nothing trained.

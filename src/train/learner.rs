@@ -12,29 +12,38 @@ use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use std::path::Path;
 
-/// What the loop asks of a learner.
+/// Every slot's outcome of one update: its stats, or `NonFinite` (that slot's run fails).
+pub type SlotUpdates = Vec<Result<UpdateStats, UpdateError>>;
+
+/// What the loop asks of a learner. A learner holds one run's networks, or S runs' side by side
+/// (`sweep --batch-seeds`, docs/design.md §M): its *slots*, each learning as it would alone.
 pub trait Learner: Send {
     fn algorithm(&self) -> Algorithm;
-    /// One gradient update on `b`; a non-finite loss is an error and is not applied.
-    fn update(&mut self, b: &Batch) -> Result<UpdateStats, UpdateError>;
+    /// Runs learning side by side: 1, or S under `--batch-seeds`.
+    fn slots(&self) -> usize;
+    /// One gradient update of every slot, slot s on `batches[s]`; a slot whose loss is not
+    /// finite gets `NonFinite` (a single learner's update is then not applied).
+    fn update(&mut self, batches: &[Batch]) -> Result<SlotUpdates, candle_core::Error>;
     /// Gradient updates applied so far.
     fn updates(&self) -> u64;
     /// Minibatch size of an update.
     fn batch_size(&self) -> usize;
     /// Move the learning-rate schedule to run progress `frac` ∈ [0, 1].
     fn set_progress(&mut self, frac: f64);
-    /// The flat weights the backends act with (`Policy::num_params` long).
-    fn acting_weights(&self) -> candle_core::Result<Vec<f32>>;
-    /// Write the online and target networks to `path` (atomically).
-    fn save_checkpoint(&self, path: &Path) -> anyhow::Result<()>;
-    /// Networks, targets, optimiser moments and counters, exactly (`--resume`).
-    fn save_state(&self, w: &mut Writer) -> candle_core::Result<()>;
+    /// The flat weights slot `slot` acts with (`Policy::num_params` long).
+    fn acting_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>>;
+    /// Write slot `slot`'s online and target networks to `path` (atomically).
+    fn save_checkpoint(&self, slot: usize, path: &Path) -> anyhow::Result<()>;
+    /// Slot `slot`'s networks, targets, optimiser moments and counters, exactly (`--resume`),
+    /// as the same run alone would write them.
+    fn save_state(&self, slot: usize, w: &mut Writer) -> candle_core::Result<()>;
+    /// Restore a state file into a learner of one slot.
     fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError>;
 }
 
 impl Learner for DqnLearner {
-    fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
-        DqnLearner::save_state(self, w)
+    fn save_state(&self, slot: usize, w: &mut Writer) -> candle_core::Result<()> {
+        DqnLearner::save_state(self, w, slot)
     }
     fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
         DqnLearner::load_state(self, r)
@@ -42,8 +51,11 @@ impl Learner for DqnLearner {
     fn algorithm(&self) -> Algorithm {
         Algorithm::Dqn
     }
-    fn update(&mut self, b: &Batch) -> Result<UpdateStats, UpdateError> {
-        DqnLearner::update(self, b)
+    fn slots(&self) -> usize {
+        DqnLearner::slots(self)
+    }
+    fn update(&mut self, batches: &[Batch]) -> Result<SlotUpdates, candle_core::Error> {
+        self.update_slots(batches)
     }
     fn updates(&self) -> u64 {
         DqnLearner::updates(self)
@@ -55,23 +67,24 @@ impl Learner for DqnLearner {
         let lr = self.learning_rate_at(frac);
         self.set_learning_rate(lr);
     }
-    fn acting_weights(&self) -> candle_core::Result<Vec<f32>> {
-        DqnLearner::acting_weights(self)
+    fn acting_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        DqnLearner::acting_weights(self, slot)
     }
-    fn save_checkpoint(&self, path: &Path) -> anyhow::Result<()> {
+    fn save_checkpoint(&self, slot: usize, path: &Path) -> anyhow::Result<()> {
         let shape = self.shape();
         save_checkpoint(
             path,
             &[
-                ("q", shape, &self.online_weights()?),
-                ("target", shape, &self.target_weights()?),
+                ("q", shape, &self.online_weights(slot)?),
+                ("target", shape, &self.target_weights(slot)?),
             ],
         )
     }
 }
 
 impl Learner for DdpgLearner {
-    fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
+    fn save_state(&self, slot: usize, w: &mut Writer) -> candle_core::Result<()> {
+        one_slot(slot)?;
         DdpgLearner::save_state(self, w)
     }
     fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
@@ -80,8 +93,20 @@ impl Learner for DdpgLearner {
     fn algorithm(&self) -> Algorithm {
         Algorithm::Ddpg
     }
-    fn update(&mut self, b: &Batch) -> Result<UpdateStats, UpdateError> {
-        DdpgLearner::update(self, b)
+    fn slots(&self) -> usize {
+        1
+    }
+    fn update(&mut self, batches: &[Batch]) -> Result<SlotUpdates, candle_core::Error> {
+        let [b] = batches else {
+            return Err(candle_core::Error::Msg(format!(
+                "the DDPG learner learns one run, not {}",
+                batches.len()
+            )));
+        };
+        match DdpgLearner::update(self, b) {
+            Err(UpdateError::Candle(e)) => Err(e),
+            r => Ok(vec![r]),
+        }
     }
     fn updates(&self) -> u64 {
         DdpgLearner::updates(self)
@@ -93,10 +118,12 @@ impl Learner for DdpgLearner {
         let lrs = self.learning_rates_at(frac);
         self.set_learning_rates(lrs);
     }
-    fn acting_weights(&self) -> candle_core::Result<Vec<f32>> {
+    fn acting_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        one_slot(slot)?;
         DdpgLearner::acting_weights(self)
     }
-    fn save_checkpoint(&self, path: &Path) -> anyhow::Result<()> {
+    fn save_checkpoint(&self, slot: usize, path: &Path) -> anyhow::Result<()> {
+        one_slot(slot)?;
         let (a, c) = (self.actor_shape(), self.critic_shape());
         let online = self.acting_weights()?;
         let target = self.target_weights()?;
@@ -110,6 +137,115 @@ impl Learner for DdpgLearner {
                 ("critic_target", c, &target[na..]),
             ],
         )
+    }
+}
+
+/// A learner of many slots split into parts that update on their own threads at once
+/// (`--batch-seeds` on a machine with more than one core): part p holds slots
+/// `first[p]..first[p + 1]` as one stacked learner. No part reads another's rows, so every slot
+/// still learns as it would alone; the parts only share the wall clock.
+struct Split {
+    parts: Vec<Box<dyn Learner>>,
+    /// First slot of each part, then the slot count.
+    first: Vec<usize>,
+}
+
+impl Split {
+    /// The part holding `slot`, and the slot's index inside it.
+    fn part(&self, slot: usize) -> candle_core::Result<(&dyn Learner, usize)> {
+        let p = self.first.partition_point(|&f| f <= slot).saturating_sub(1);
+        match self.parts.get(p) {
+            Some(l) if slot < self.first[self.parts.len()] => {
+                Ok((l.as_ref(), slot - self.first[p]))
+            }
+            _ => Err(candle_core::Error::Msg(format!(
+                "slot {slot} of a learner of {} slots",
+                self.first[self.parts.len()]
+            ))),
+        }
+    }
+}
+
+impl Learner for Split {
+    fn algorithm(&self) -> Algorithm {
+        self.parts[0].algorithm()
+    }
+    fn slots(&self) -> usize {
+        self.first[self.parts.len()]
+    }
+    fn update(&mut self, batches: &[Batch]) -> Result<SlotUpdates, candle_core::Error> {
+        if batches.len() != self.slots() {
+            return Err(candle_core::Error::Msg(format!(
+                "{} minibatches for {} slots",
+                batches.len(),
+                self.slots()
+            )));
+        }
+        let first = &self.first;
+        let outs: Vec<Result<SlotUpdates, candle_core::Error>> = std::thread::scope(|s| {
+            let handles: Vec<_> = self
+                .parts
+                .iter_mut()
+                .enumerate()
+                .map(|(p, l)| {
+                    let b = &batches[first[p]..first[p + 1]];
+                    s.spawn(move || l.update(b))
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join().unwrap_or_else(|_| {
+                        Err(candle_core::Error::Msg("a learner thread panicked".into()))
+                    })
+                })
+                .collect()
+        });
+        let mut all = Vec::with_capacity(batches.len());
+        for o in outs {
+            all.extend(o?);
+        }
+        Ok(all)
+    }
+    /// A part whose slots have all failed stops counting; the live slots' parts agree.
+    fn updates(&self) -> u64 {
+        self.parts.iter().map(|l| l.updates()).max().unwrap_or(0)
+    }
+    fn batch_size(&self) -> usize {
+        self.parts[0].batch_size()
+    }
+    fn set_progress(&mut self, frac: f64) {
+        for l in &mut self.parts {
+            l.set_progress(frac);
+        }
+    }
+    fn acting_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        let (l, i) = self.part(slot)?;
+        l.acting_weights(i)
+    }
+    fn save_checkpoint(&self, slot: usize, path: &Path) -> anyhow::Result<()> {
+        let (l, i) = self.part(slot)?;
+        l.save_checkpoint(i, path)
+    }
+    fn save_state(&self, slot: usize, w: &mut Writer) -> candle_core::Result<()> {
+        let (l, i) = self.part(slot)?;
+        l.save_state(i, w)
+    }
+    fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        Err(r.invalid(format!(
+            "a resume state restores one run, not a batch of {}",
+            self.slots()
+        )))
+    }
+}
+
+fn one_slot(slot: usize) -> candle_core::Result<()> {
+    if slot == 0 {
+        Ok(())
+    } else {
+        Err(candle_core::Error::Msg(format!(
+            "slot {slot} of a learner of one run"
+        )))
     }
 }
 
@@ -150,14 +286,41 @@ fn discrete_actions(env: crate::envs::EnvId) -> Option<usize> {
     }
 }
 
-/// A fresh learner for a validated config, its networks initialised from `rng`.
-pub fn build_learner(cfg: &TrainConfig, rng: &Philox) -> anyhow::Result<Box<dyn Learner>> {
+/// A fresh learner for a validated config with one slot per entry of `rngs` (slot s's networks
+/// initialised from `rngs[s]`); more than one slot is DQN only (`sweep --batch-seeds`).
+pub fn build_learner(cfg: &TrainConfig, rngs: &[Philox]) -> anyhow::Result<Box<dyn Learner>> {
     let env = cfg.env_id();
     Ok(match (cfg.algorithm(), policy_of(cfg)?) {
         (Algorithm::Dqn, Policy::Mlp { shape, .. }) => {
-            Box::new(DqnLearner::new(cfg.dqn(), shape, rng)?)
+            // One stacked learner per core (at most one per slot), each on its own thread.
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            let parts = cores.min(rngs.len()).max(1);
+            if parts == 1 {
+                Box::new(DqnLearner::stacked(cfg.dqn(), shape, rngs)?)
+            } else {
+                let per = rngs.len().div_ceil(parts);
+                let mut split = Split {
+                    parts: Vec::new(),
+                    first: Vec::new(),
+                };
+                for (p, chunk) in rngs.chunks(per).enumerate() {
+                    split.first.push(p * per);
+                    split.parts.push(Box::new(DqnLearner::stacked(
+                        cfg.dqn(),
+                        shape.clone(),
+                        chunk,
+                    )?));
+                }
+                split.first.push(rngs.len());
+                Box::new(split)
+            }
         }
         (Algorithm::Ddpg, Policy::ActorCritic(_)) => {
+            let [rng] = rngs else {
+                anyhow::bail!(
+                    "--batch-seeds batches DQN learners; DDPG ({env}) trains one seed at a time"
+                );
+            };
             let b = env
                 .action_space()
                 .as_box()

@@ -32,7 +32,7 @@ use crate::eval::Evaluator;
 use crate::rng::Philox;
 use progress::Reporter;
 use run_dir::{MetricRow, Record};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Sub-stream tags of the run seed (`Philox::derive`).
@@ -72,6 +72,30 @@ pub fn set_learner_threads(n: usize) {
     }
 }
 
+/// Keep freed memory in the process's heap (glibc only; elsewhere nothing to do). By default
+/// glibc maps large blocks afresh and hands freed heap tops back to the kernel; the learner's
+/// temporaries (candle allocates every op's output, hundreds of KB each for `--batch-seeds`
+/// stacks) then page-fault on each of thousands of updates, which cost more than the updates'
+/// arithmetic. Raising both thresholds (M_MMAP_THRESHOLD to glibc's 64-bit maximum) keeps those
+/// blocks for reuse; the replay buffers stay above it and are still mapped on their own. Call
+/// before any other thread starts.
+pub fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        extern "C" {
+            fn mallopt(param: i32, value: i32) -> i32;
+        }
+        const M_TRIM_THRESHOLD: i32 = -1;
+        const M_MMAP_THRESHOLD: i32 = -3;
+        // SAFETY: mallopt only changes allocator parameters; called from the CLI's main thread
+        // before any allocation-heavy work or other thread.
+        unsafe {
+            mallopt(M_MMAP_THRESHOLD, 32 << 20);
+            mallopt(M_TRIM_THRESHOLD, 1 << 30);
+        }
+    }
+}
+
 /// Default run name: `<strategy>-<env>-s<seed>-<UTC yyyymmddThhmmss>`.
 pub fn default_run_name(cfg: &TrainConfig) -> String {
     let secs = std::time::SystemTime::now()
@@ -104,27 +128,67 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (yoe + era * 400 + (m <= 2) as i64, m, d)
 }
 
-/// Run U updates, each on a fresh minibatch; returns the mean loss, or the first failure.
+/// Run U updates of every live slot, each on a fresh minibatch of its own replay buffer. Per
+/// slot: the mean stats (None when U = 0), or its first failure. A slot that has ended keeps its
+/// last minibatch: the stacked learner computes its row, and nothing reads it.
 fn run_updates(
     learner: &mut dyn Learner,
-    replay: &mut ReplayBuffer,
-    batch: &mut Batch,
+    replays: &mut [ReplayBuffer],
+    batches: &mut [Batch],
     u: usize,
-) -> Result<Option<UpdateStats>, UpdateError> {
-    let mut sum = UpdateStats::default();
+    live: &[bool],
+) -> Result<SlotOutcomes, candle_core::Error> {
+    let n = replays.len();
+    let mut sums = vec![UpdateStats::default(); n];
+    let mut failed: Vec<Option<UpdateError>> = (0..n).map(|_| None).collect();
+    let mut alive = live.to_vec();
     for _ in 0..u {
-        replay.sample(learner.batch_size(), batch);
-        let s = learner.update(batch)?;
-        sum.loss += s.loss;
-        sum.grad_norm += s.grad_norm;
-        sum.q_mean += s.q_mean;
+        let Some(first) = alive.iter().position(|&a| a) else {
+            break;
+        };
+        for i in 0..n {
+            if alive[i] {
+                replays[i].sample(learner.batch_size(), &mut batches[i]);
+            }
+        }
+        for i in 0..n {
+            if !alive[i] && batches[i].size != batches[first].size {
+                batches[i] = batches[first].clone();
+            }
+        }
+        for (i, r) in learner.update(batches)?.into_iter().enumerate() {
+            if !alive[i] {
+                continue;
+            }
+            match r {
+                Ok(s) => {
+                    sums[i].loss += s.loss;
+                    sums[i].grad_norm += s.grad_norm;
+                    sums[i].q_mean += s.q_mean;
+                }
+                Err(e) => {
+                    failed[i] = Some(e);
+                    alive[i] = false;
+                }
+            }
+        }
     }
-    Ok((u > 0).then(|| UpdateStats {
-        loss: sum.loss / u as f32,
-        grad_norm: sum.grad_norm / u as f32,
-        q_mean: sum.q_mean / u as f32,
-    }))
+    Ok(failed
+        .into_iter()
+        .zip(sums)
+        .map(|(f, sum)| match f {
+            Some(e) => Err(e),
+            None => Ok((u > 0).then(|| UpdateStats {
+                loss: sum.loss / u as f32,
+                grad_norm: sum.grad_norm / u as f32,
+                q_mean: sum.q_mean / u as f32,
+            })),
+        })
+        .collect())
 }
+
+/// Per slot, what its U updates gave.
+type SlotOutcomes = Vec<Result<Option<UpdateStats>, UpdateError>>;
 
 /// Train with a validated config; writes `runs/<name>/`. A non-finite loss ends the run with
 /// [`RunFailure`] after saving the metrics (the checkpoint stays the last good one); a signal
@@ -136,7 +200,43 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     if dir.exists() && !opts.force {
         return Err(RunDirError::Exists(dir.display().to_string()).into());
     }
-    run(cfg, &dir, opts.progress, Start::Fresh { force: opts.force })
+    one(run_group(
+        vec![(cfg.clone(), dir)],
+        opts.progress,
+        Start::Fresh { force: opts.force },
+    )?)
+}
+
+/// Train runs of one config that differ only in their seeds side by side (`sweep
+/// --batch-seeds`, docs/design.md §M): one learner holds their networks stacked, each run has
+/// its own backend, replay buffer and folder (overwritten: the caller decides what to keep), and
+/// every run's outputs are what it would write alone. Bad input (configs that differ in more
+/// than the seed, an algorithm that does not batch) is the outer error, before anything is
+/// written; then one result per run.
+pub fn train_batch(
+    runs: Vec<(TrainConfig, PathBuf)>,
+    config_path: &str,
+    progress: Progress,
+) -> anyhow::Result<Vec<anyhow::Result<Summary>>> {
+    let Some((first, _)) = runs.first() else {
+        anyhow::bail!("--batch-seeds: no runs to train");
+    };
+    let unseeded = |c: &TrainConfig| -> anyhow::Result<String> {
+        let mut c = c.clone();
+        c.seed = 0;
+        c.to_toml()
+    };
+    let want = unseeded(first)?;
+    for (cfg, dir) in &runs {
+        cfg.validate(config_path)?;
+        anyhow::ensure!(
+            unseeded(cfg)? == want,
+            "--batch-seeds trains runs of one config that differ only in the seed; {} differs \
+             in more",
+            dir.display()
+        );
+    }
+    run_group(runs, progress, Start::Fresh { force: true })
 }
 
 /// The config of the run in `dir`, if it can be resumed: the folder exists, the run did not
@@ -176,86 +276,256 @@ pub fn resume(
     cfg: &TrainConfig,
     progress: Progress,
 ) -> anyhow::Result<Summary> {
-    run(cfg, dir, progress, Start::Resume)
+    one(run_group(
+        vec![(cfg.clone(), dir.to_path_buf())],
+        progress,
+        Start::Resume,
+    )?)
 }
 
-/// How [`run`] begins.
+/// The result of a group of one run.
+fn one(mut results: Vec<anyhow::Result<Summary>>) -> anyhow::Result<Summary> {
+    results
+        .pop()
+        .unwrap_or_else(|| Err(anyhow::anyhow!("the run produced no result")))
+}
+
+/// How [`run_group`] begins.
 enum Start {
     Fresh { force: bool },
     Resume,
 }
 
-fn run(
-    cfg: &TrainConfig,
-    dir: &std::path::Path,
+/// How a run of a group ended before its budget.
+enum End {
+    /// Loss or weights not finite: the message (the run fails, its files are kept).
+    Failed(String),
+    /// A hard error (the run's result).
+    Error(anyhow::Error),
+}
+
+/// One run of a group: its config, folder, loop counters and records.
+struct Slot {
+    cfg: TrainConfig,
+    dir: PathBuf,
+    config_text: String,
+    rec: Record,
+    st: resume::LoopState,
+    evaluator: Evaluator,
+    /// Wall seconds of the run before this process (a resumed run's clock continues).
+    wall_before: f64,
+    /// Wall time of the last resume state written (the first evaluation always writes one).
+    last_state: Option<f64>,
+    end: Option<End>,
+    /// Gradient updates and wall time when the run ended early.
+    ended_at: Option<(u64, f64)>,
+}
+
+impl Slot {
+    fn wall(&self, start: Instant) -> f64 {
+        self.wall_before + start.elapsed().as_secs_f64()
+    }
+
+    fn live(&self, total_steps: u64) -> bool {
+        self.end.is_none() && self.st.env_steps < total_steps
+    }
+
+    fn fail(&mut self, message: String, updates: u64, start: Instant) {
+        self.ended_at = Some((updates, self.wall(start)));
+        self.end = Some(End::Failed(message));
+    }
+
+    /// Score slot `i`'s acting weights greedily and record the evaluation.
+    fn evaluate(
+        &mut self,
+        policy: &crate::backend::Policy,
+        learner: &dyn Learner,
+        i: usize,
+        start: Instant,
+    ) -> anyhow::Result<()> {
+        let w = learner.acting_weights(i)?;
+        let e = self
+            .evaluator
+            .evaluate(policy, &w, self.rec.results.len() as u32)?;
+        let wall = self.wall(start);
+        let mean = e.mean;
+        let st = &mut self.st;
+        if st.first_solved.is_none() && mean >= self.cfg.env_id().reward_threshold() {
+            st.first_solved = Some((st.env_steps, wall));
+        }
+        st.best = Some(st.best.map_or(mean, |b: f64| b.max(mean)));
+        st.last_eval = mean;
+        self.rec.eval(st.env_steps, wall, learner.updates(), e);
+        Ok(())
+    }
+
+    /// The checkpoint (always parameters that passed a finite loss: the last good ones), the
+    /// CSVs, and with `with_state` the resume state beside them, for the same moment of the run.
+    fn save(
+        &mut self,
+        learner: &mut dyn Learner,
+        i: usize,
+        replay: &mut ReplayBuffer,
+        backend: &mut dyn Backend,
+        with_state: bool,
+        start: Instant,
+    ) -> anyhow::Result<()> {
+        learner.save_checkpoint(i, &self.dir.join("checkpoint.safetensors"))?;
+        self.rec.flush()?;
+        if with_state && backend.can_save_state() {
+            self.st.wall = self.wall(start);
+            resume::save(
+                &self.dir,
+                resume::Parts {
+                    config: &self.config_text,
+                    state: &mut self.st,
+                    record: &mut self.rec,
+                    learner,
+                    slot: i,
+                    replay,
+                    backend,
+                },
+            )?;
+            self.last_state = Some(self.wall(start));
+        }
+        Ok(())
+    }
+}
+
+/// Collect K steps from the backend of every live slot, one after another.
+fn collect_live<'a>(
+    backends: &'a mut [Box<dyn Backend>],
+    live: &[bool],
+    k: usize,
+) -> Vec<Option<anyhow::Result<&'a crate::backend::Rollout>>> {
+    backends
+        .iter_mut()
+        .zip(live)
+        .map(|(b, &l)| l.then(|| b.collect(k)))
+        .collect()
+}
+
+/// The loop of docs/design.md §D for a group of runs of one config (one run, or `--batch-seeds`
+/// seeds); one result per run.
+fn run_group(
+    runs: Vec<(TrainConfig, PathBuf)>,
     progress: Progress,
     start_how: Start,
-) -> anyhow::Result<Summary> {
+) -> anyhow::Result<Vec<anyhow::Result<Summary>>> {
     let start = Instant::now();
+    let Some((cfg, _)) = runs.first() else {
+        anyhow::bail!("no runs to train");
+    };
+    let cfg = cfg.clone();
     let env = cfg.env_id();
     let lp = cfg.loop_params();
-    let policy = policy_of(cfg)?;
-    let bcfg = BackendConfig {
-        env,
-        env_options: cfg.env_options(),
-        num_envs: cfg.num_envs,
-        seed: cfg.seed,
-        policy: policy.clone(),
-        gamma: lp.gamma,
-    };
-    // The backend first: a missing adapter is bad input and must leave nothing behind. A resume
-    // state comes from the CPU backend (the only one that saves it), so `auto` resumes there.
+    let policy = policy_of(&cfg)?;
+    // The backends first: a missing adapter is bad input and must leave nothing behind. A
+    // resume state comes from the CPU backend (the only one that saves it), so `auto` resumes
+    // there.
     let choice = match (&start_how, cfg.backend) {
         (Start::Resume, BackendChoice::Auto) => BackendChoice::Cpu,
         (_, c) => c,
     };
-    let (mut backend, line) = make_backend(&bcfg, choice)?;
-    let root = Philox::new(cfg.seed);
-    let mut learner = build_learner(cfg, &root.derive(INIT_TAG))?;
+    let mut backends = Vec::with_capacity(runs.len());
+    let mut line = String::new();
+    for (c, _) in &runs {
+        let bcfg = BackendConfig {
+            env,
+            env_options: c.env_options(),
+            num_envs: c.num_envs,
+            seed: c.seed,
+            policy: policy.clone(),
+            gamma: lp.gamma,
+        };
+        let (b, l) = make_backend(&bcfg, choice)?;
+        backends.push(b);
+        line = l;
+    }
+    let roots: Vec<Philox> = runs.iter().map(|(c, _)| Philox::new(c.seed)).collect();
+    let inits: Vec<Philox> = roots.iter().map(|r| r.derive(INIT_TAG)).collect();
+    let mut learner = build_learner(&cfg, &inits)?;
     let action_dim = env.action_space().as_box().map_or(0, |b| b.dim);
-    let mut replay = ReplayBuffer::new(
-        lp.buffer_size,
-        env.obs_dim(),
-        action_dim,
-        root.derive(REPLAY_TAG),
-    );
-    let config_text = cfg.to_toml()?;
-    let mut rec = Record::new(dir.to_path_buf());
-    let mut st = resume::LoopState {
-        last_eval: f64::NAN,
-        last_loss: f64::NAN,
-        ..Default::default()
-    };
+    let mut replays: Vec<ReplayBuffer> = roots
+        .iter()
+        .map(|r| {
+            ReplayBuffer::new(
+                lp.buffer_size,
+                env.obs_dim(),
+                action_dim,
+                r.derive(REPLAY_TAG),
+            )
+        })
+        .collect();
+    let mut slots = Vec::with_capacity(runs.len());
+    for (c, dir) in runs {
+        slots.push(Slot {
+            config_text: c.to_toml()?,
+            rec: Record::new(dir.clone()),
+            st: resume::LoopState {
+                last_eval: f64::NAN,
+                last_loss: f64::NAN,
+                ..Default::default()
+            },
+            evaluator: Evaluator::new(env, c.env_options(), c.eval_episodes, c.seed),
+            cfg: c,
+            dir,
+            wall_before: 0.0,
+            last_state: None,
+            end: None,
+            ended_at: None,
+        });
+    }
     let resumed = matches!(start_how, Start::Resume);
     match start_how {
         Start::Fresh { force } => {
-            prepare_run_dir(dir, force)?;
-            write_atomic(&dir.join("config.toml"), config_text.as_bytes())?;
+            for s in &slots {
+                prepare_run_dir(&s.dir, force)?;
+                write_atomic(&s.dir.join("config.toml"), s.config_text.as_bytes())?;
+            }
         }
-        Start::Resume => resume::load(
-            dir,
-            resume::Parts {
-                config: &config_text,
-                state: &mut st,
-                record: &mut rec,
-                learner: learner.as_mut(),
-                replay: &mut replay,
-                backend: backend.as_mut(),
-            },
-        )?,
+        Start::Resume => {
+            let ([s], [replay], [backend]) = (&mut slots[..], &mut replays[..], &mut backends[..])
+            else {
+                anyhow::bail!("a resume continues one run");
+            };
+            resume::load(
+                &s.dir.clone(),
+                resume::Parts {
+                    config: &s.config_text,
+                    state: &mut s.st,
+                    record: &mut s.rec,
+                    learner: learner.as_mut(),
+                    slot: 0,
+                    replay,
+                    backend: backend.as_mut(),
+                },
+            )?;
+            s.wall_before = s.st.wall;
+        }
     }
-    let resumable = backend.can_save_state();
+    let resumable = backends[0].can_save_state();
     if progress != Progress::Quiet {
+        let seeds: Vec<String> = slots.iter().map(|s| s.cfg.seed.to_string()).collect();
+        let (what, folders) = match &slots[..] {
+            [s] => (format!("seed {}", s.cfg.seed), s.dir.display().to_string()),
+            _ => (
+                format!("{} seeds batched ({})", slots.len(), seeds.join(", ")),
+                format!(
+                    "{} folders in {}",
+                    slots.len(),
+                    slots[0].dir.parent().unwrap_or(Path::new(".")).display()
+                ),
+            ),
+        };
         println!(
-            "vec-train: {} + {} on {}, {line}, {} instances, seed {}, run folder {}{}",
+            "vec-train: {} + {} on {}, {line}, {} instances, {what}, run folder {folders}{}",
             learner.algorithm(),
             cfg.strategy.name(),
             env,
             cfg.num_envs,
-            cfg.seed,
-            dir.display(),
             if resumed {
-                format!(", resumed at env step {}", st.env_steps)
+                format!(", resumed at env step {}", slots[0].st.env_steps)
             } else if !resumable {
                 " (not resumable: only the CPU backend saves its state)".into()
             } else {
@@ -263,9 +533,10 @@ fn run(
             }
         );
     }
-    backend.set_weights(&learner.acting_weights()?)?;
-    let mut batch = Batch::default();
-    let evaluator = Evaluator::new(env, cfg.env_options(), cfg.eval_episodes, cfg.seed);
+    for (i, b) in backends.iter_mut().enumerate() {
+        b.set_weights(&learner.acting_weights(i)?)?;
+    }
+    let mut batches = vec![Batch::default(); slots.len()];
 
     let k = lp.rollout_steps;
     let rows = k * cfg.num_envs;
@@ -273,178 +544,157 @@ fn run(
     // A metrics row every `metric_every` iterations (about 1000 rows a run) and at every
     // evaluation: counted in iterations, not seconds, so the same run writes the same rows.
     let metric_every = (cfg.total_steps.div_ceil(rows as u64) / 1000).max(1);
-    let threshold = env.reward_threshold();
     let mut reporter = Reporter::new(progress, cfg.total_steps);
-    let mut failure: Option<String> = None;
     let mut interrupted: Option<i32> = None;
-    // Wall time of the last resume state written (the first evaluation always writes one).
-    let mut last_state: Option<f64> = None;
-    let wall_before = st.wall;
-    let wall_now = || wall_before + start.elapsed().as_secs_f64();
 
-    let do_eval = |learner: &dyn Learner,
-                   rec: &mut Record,
-                   st: &mut resume::LoopState|
-     -> anyhow::Result<()> {
-        let w = learner.acting_weights()?;
-        let e = evaluator.evaluate(&policy, &w, rec.results.len() as u32)?;
-        let wall = wall_now();
-        let mean = e.mean;
-        if st.first_solved.is_none() && mean >= threshold {
-            st.first_solved = Some((st.env_steps, wall));
-        }
-        st.best = Some(st.best.map_or(mean, |b: f64| b.max(mean)));
-        st.last_eval = mean;
-        rec.eval(st.env_steps, wall, learner.updates(), e);
-        Ok(())
-    };
-    // The checkpoint always holds parameters that passed a finite loss: the last good ones.
-    // The resume state (`with_state`) is written beside it, for the same moment of the run.
-    let save = |learner: &mut dyn Learner,
-                rec: &mut Record,
-                st: &mut resume::LoopState,
-                replay: &mut ReplayBuffer,
-                backend: &mut dyn Backend,
-                with_state: bool|
-     -> anyhow::Result<()> {
-        learner.save_checkpoint(&rec.dir.join("checkpoint.safetensors"))?;
-        rec.flush()?;
-        if with_state && backend.can_save_state() {
-            st.wall = wall_now();
-            let dir = rec.dir.clone();
-            resume::save(
-                &dir,
-                resume::Parts {
-                    config: &config_text,
-                    state: st,
-                    record: rec,
-                    learner,
-                    replay,
-                    backend,
-                },
-            )?;
-        }
-        Ok(())
-    };
-
-    while st.env_steps < cfg.total_steps {
+    loop {
+        let live: Vec<bool> = slots.iter().map(|s| s.live(cfg.total_steps)).collect();
+        // The live runs move in step: they share the counters that steer the loop.
+        let Some(lead) = live.iter().position(|&l| l) else {
+            break;
+        };
         // Updates decided last iteration run now, beside this collect (or after it, unpipelined).
-        let u = st.pending_updates;
-        learner.set_progress(st.env_steps as f64 / cfg.total_steps as f64);
+        let u = slots[lead].st.pending_updates;
+        learner.set_progress(slots[lead].st.env_steps as f64 / cfg.total_steps as f64);
         let (collected, upd) = if cfg.pipeline && u > 0 {
             let learner_ref: &mut dyn Learner = learner.as_mut();
-            let (replay_ref, batch_ref) = (&mut replay, &mut batch);
+            let (replays_ref, batches_ref, live_ref) = (&mut replays, &mut batches, &live);
+            let backends_ref = &mut backends;
             std::thread::scope(|s| {
-                let h = s.spawn(move || run_updates(learner_ref, replay_ref, batch_ref, u));
-                let c = backend.collect(k);
+                let h = s
+                    .spawn(move || run_updates(learner_ref, replays_ref, batches_ref, u, live_ref));
+                let c = collect_live(backends_ref, &live, k);
                 let upd = h.join().unwrap_or_else(|_| {
-                    Err(UpdateError::Candle(candle_core::Error::Msg(
+                    Err(candle_core::Error::Msg(
                         "the learner thread panicked".into(),
-                    )))
+                    ))
                 });
                 (c, upd)
             })
         } else {
-            let upd = run_updates(learner.as_mut(), &mut replay, &mut batch, u);
-            (backend.collect(k), upd)
+            let upd = run_updates(learner.as_mut(), &mut replays, &mut batches, u, &live);
+            (collect_live(&mut backends, &live, k), upd)
         };
-        match upd {
-            Ok(Some(s)) => st.last_loss = s.loss as f64,
-            Ok(None) => {}
-            Err(UpdateError::NonFinite { step, value }) => {
-                failure = Some(format!(
-                    "the loss became {value} at gradient update {step} (env step {}); \
-                     training stopped, the metrics and the last good checkpoint are kept",
-                    st.env_steps
-                ));
-                break;
+        let upd = upd?;
+        for (i, (outcome, c)) in upd.into_iter().zip(collected).enumerate() {
+            if !live[i] {
+                continue;
             }
-            Err(e) => return Err(e.into()),
-        }
-        let r = collected?;
-        replay.insert(r);
-        st.env_steps += rows as u64;
-        st.steps_since_eval += rows as u64;
-        for row in 0..r.rows() {
-            if r.done(row) {
-                st.episodes += 1;
-                st.eps_since_eval += 1;
-                st.recent.push(r.episode_return[row]);
+            let slot = &mut slots[i];
+            match outcome {
+                Ok(Some(s)) => slot.st.last_loss = s.loss as f64,
+                Ok(None) => {}
+                Err(UpdateError::NonFinite { step, value }) => {
+                    let msg = format!(
+                        "the loss became {value} at gradient update {step} (env step {}); \
+                         training stopped, the metrics and the last good checkpoint are kept",
+                        slot.st.env_steps
+                    );
+                    slot.fail(msg, step - 1, start);
+                    continue;
+                }
+                Err(UpdateError::Candle(e)) => return Err(e.into()),
             }
-        }
-        st.pending_updates = if replay.len() >= lp.learning_starts {
-            u_per
-        } else {
-            0
-        };
-        if u > 0 {
-            // Finite losses can still leave weights the backends refuse (e.g. an overflow to
-            // infinity): a failed run, not bad input.
-            if let Err(e) = backend.set_weights(&learner.acting_weights()?) {
-                failure = Some(format!(
-                    "the weights after gradient update {} cannot act: {e:#}; training stopped, \
-                     the metrics and the last good checkpoint are kept",
-                    learner.updates()
-                ));
-                break;
+            let r = match c {
+                Some(Ok(r)) => r,
+                Some(Err(e)) => {
+                    slot.end = Some(End::Error(e));
+                    continue;
+                }
+                None => continue,
+            };
+            replays[i].insert(r);
+            let st = &mut slot.st;
+            st.env_steps += rows as u64;
+            st.steps_since_eval += rows as u64;
+            for row in 0..r.rows() {
+                if r.done(row) {
+                    st.episodes += 1;
+                    st.eps_since_eval += 1;
+                    st.recent.push(r.episode_return[row]);
+                }
             }
+            st.pending_updates = if replays[i].len() >= lp.learning_starts {
+                u_per
+            } else {
+                0
+            };
         }
-
-        let due = (cfg.eval_every_episodes > 0 && st.eps_since_eval >= cfg.eval_every_episodes)
-            || (cfg.eval_every_steps > 0 && st.steps_since_eval >= cfg.eval_every_steps);
-        let evaluated = due && learner.updates() > 0;
-        if evaluated {
-            do_eval(learner.as_ref(), &mut rec, &mut st)?;
-            st.eps_since_eval = 0;
-            st.steps_since_eval = 0;
-        }
-        let wall = wall_now();
-        let sps = st.env_steps as f64 / wall.max(1e-9);
-        let (mean_eps, mean_dr) = backend.exploration_stats()?;
-        let iteration = st.env_steps / rows as u64;
-        if evaluated || iteration.is_multiple_of(metric_every) {
-            rec.metric(&MetricRow {
-                env_steps: st.env_steps,
-                episodes: st.episodes,
-                wall,
-                steps_per_s: sps,
-                updates: learner.updates(),
-                train_return: st.recent.mean(),
-                eval_return: st.last_eval,
-                mean_eps,
-                mean_dr,
-                loss: st.last_loss,
-            });
+        let mut evaluated = false;
+        for (i, slot) in slots.iter_mut().enumerate() {
+            if !live[i] || slot.end.is_some() {
+                continue;
+            }
+            if u > 0 {
+                // Finite losses can still leave weights the backends refuse (e.g. an overflow
+                // to infinity): a failed run, not bad input.
+                if let Err(e) = backends[i].set_weights(&learner.acting_weights(i)?) {
+                    let msg = format!(
+                        "the weights after gradient update {} cannot act: {e:#}; training \
+                         stopped, the metrics and the last good checkpoint are kept",
+                        learner.updates()
+                    );
+                    slot.fail(msg, learner.updates(), start);
+                    continue;
+                }
+            }
+            let st = &slot.st;
+            let due = (cfg.eval_every_episodes > 0 && st.eps_since_eval >= cfg.eval_every_episodes)
+                || (cfg.eval_every_steps > 0 && st.steps_since_eval >= cfg.eval_every_steps);
+            let eval_now = due && learner.updates() > 0;
+            if eval_now {
+                slot.evaluate(&policy, learner.as_ref(), i, start)?;
+                slot.st.eps_since_eval = 0;
+                slot.st.steps_since_eval = 0;
+                evaluated = true;
+            }
+            let wall = slot.wall(start);
+            let st = &slot.st;
+            let sps = st.env_steps as f64 / wall.max(1e-9);
+            let (mean_eps, mean_dr) = backends[i].exploration_stats()?;
+            let iteration = st.env_steps / rows as u64;
+            if eval_now || iteration.is_multiple_of(metric_every) {
+                slot.rec.metric(&MetricRow {
+                    env_steps: st.env_steps,
+                    episodes: st.episodes,
+                    wall,
+                    steps_per_s: sps,
+                    updates: learner.updates(),
+                    train_return: st.recent.mean(),
+                    eval_return: st.last_eval,
+                    mean_eps,
+                    mean_dr,
+                    loss: st.last_loss,
+                });
+            }
         }
         interrupted = interrupt::requested();
         if evaluated || interrupted.is_some() {
-            let with_state = interrupted.is_some()
-                || last_state.is_none_or(|t| wall_now() - t >= resume::STATE_EVERY_S);
-            save(
-                learner.as_mut(),
-                &mut rec,
-                &mut st,
-                &mut replay,
-                backend.as_mut(),
-                with_state,
-            )?;
-            if with_state {
-                last_state = Some(wall_now());
+            for (i, slot) in slots.iter_mut().enumerate() {
+                if !live[i] || slot.end.is_some() {
+                    continue;
+                }
+                let wall = slot.wall(start);
+                let with_state = interrupted.is_some()
+                    || slot
+                        .last_state
+                        .is_none_or(|t| wall - t >= resume::STATE_EVERY_S);
+                slot.save(
+                    learner.as_mut(),
+                    i,
+                    &mut replays[i],
+                    backends[i].as_mut(),
+                    with_state,
+                    start,
+                )?;
             }
         }
-        let status = format!(
-            "ep {} eval {} ε {mean_eps:.3} upd {}",
-            st.episodes,
-            if st.last_eval.is_finite() {
-                format!("{:.1}", st.last_eval)
-            } else {
-                "–".into()
-            },
-            learner.updates()
-        );
+        let status = group_status(&slots, &live, &mut backends, learner.updates())?;
+        let lead = &slots[lead];
+        let wall = lead.wall(start);
         reporter.update(
-            st.env_steps.min(cfg.total_steps),
-            sps,
+            lead.st.env_steps.min(cfg.total_steps),
+            lead.st.env_steps as f64 / wall.max(1e-9),
             wall,
             &status,
             evaluated,
@@ -455,21 +705,95 @@ fn run(
     }
     reporter.finish();
 
-    // The final evaluation scores the parameters training ended with (unless the last
-    // iteration just evaluated them, or training failed or was interrupted).
-    let last_eval_steps = rec.results.last().map(|(s, _, _)| *s);
-    let finished = failure.is_none() && interrupted.is_none();
-    if finished && last_eval_steps != Some(st.env_steps) && learner.updates() > 0 {
-        do_eval(learner.as_ref(), &mut rec, &mut st)?;
-        learner.save_checkpoint(&rec.dir.join("checkpoint.safetensors"))?;
+    let mut results = Vec::with_capacity(slots.len());
+    for (i, slot) in slots.into_iter().enumerate() {
+        results.push(finish(
+            slot,
+            learner.as_mut(),
+            i,
+            &policy,
+            backends[i].as_ref(),
+            interrupted,
+            resumable,
+            start,
+        ));
     }
-    let wall = wall_now();
-    rec.flush()?;
+    Ok(results)
+}
+
+/// The progress line of a group: one run's episodes, last evaluation, mean ε and updates, or
+/// their sums and means over the live runs of a batch.
+fn group_status(
+    slots: &[Slot],
+    live: &[bool],
+    backends: &mut [Box<dyn Backend>],
+    updates: u64,
+) -> anyhow::Result<String> {
+    let (mut episodes, mut evals, mut eps, mut n) = (0u64, Vec::new(), 0f32, 0usize);
+    for (i, s) in slots.iter().enumerate() {
+        if live[i] && s.end.is_none() {
+            episodes += s.st.episodes;
+            if s.st.last_eval.is_finite() {
+                evals.push(s.st.last_eval);
+            }
+            eps += backends[i].exploration_stats()?.0;
+            n += 1;
+        }
+    }
+    let eval = if evals.is_empty() {
+        "–".to_string()
+    } else {
+        format!("{:.1}", evals.iter().sum::<f64>() / evals.len() as f64)
+    };
+    let runs = if slots.len() > 1 {
+        format!("{n}/{} runs, mean ", slots.len())
+    } else {
+        String::new()
+    };
+    Ok(format!(
+        "{runs}ep {episodes} eval {eval} ε {:.3} upd {updates}",
+        eps / n.max(1) as f32
+    ))
+}
+
+/// After the loop, for one run: the final evaluation (the parameters training ended with,
+/// unless the last iteration just evaluated them, or training failed or was interrupted), the
+/// files, `summary.json`, and the run's result.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    mut slot: Slot,
+    learner: &mut dyn Learner,
+    i: usize,
+    policy: &crate::backend::Policy,
+    backend: &dyn Backend,
+    interrupted: Option<i32>,
+    resumable: bool,
+    start: Instant,
+) -> anyhow::Result<Summary> {
+    let failure = match slot.end.take() {
+        Some(End::Error(e)) => return Err(e),
+        Some(End::Failed(m)) => Some(m),
+        None => None,
+    };
+    let interrupted = interrupted.filter(|_| failure.is_none());
+    let finished = failure.is_none() && interrupted.is_none();
+    let last_eval_steps = slot.rec.results.last().map(|(s, _, _)| *s);
+    if finished && last_eval_steps != Some(slot.st.env_steps) && learner.updates() > 0 {
+        slot.evaluate(policy, learner, i, start)?;
+        learner.save_checkpoint(i, &slot.dir.join("checkpoint.safetensors"))?;
+    }
+    let (updates, wall) = slot
+        .ended_at
+        .unwrap_or_else(|| (learner.updates(), slot.wall(start)));
+    slot.rec.flush()?;
+    let dir = &slot.dir;
     if finished {
         // A completed run has nothing to resume; the state file would only take disk space.
         let _ = std::fs::remove_file(dir.join(resume::STATE_FILE));
     }
-    let last = rec.results.last().map(|(_, _, e)| e);
+    let (cfg, st) = (&slot.cfg, &slot.st);
+    let env = cfg.env_id();
+    let last = slot.rec.results.last().map(|(_, _, e)| e);
     let summary = Summary {
         status: match (&failure, interrupted) {
             (Some(f), _) => format!("failed: {f}"),
@@ -482,16 +806,16 @@ fn run(
         seed: cfg.seed,
         num_envs: cfg.num_envs,
         env_steps: st.env_steps,
-        gradient_updates: learner.updates(),
+        gradient_updates: updates,
         episodes: st.episodes,
         wall_seconds: wall,
-        evaluations: rec.results.len(),
+        evaluations: slot.rec.results.len(),
         eval_cadence: eval_cadence(cfg),
         final_eval_mean: last.map(|e| e.mean),
         final_eval_std: last.map(|e| e.std),
         best_eval_mean: st.best,
-        converged_eval_mean: rec.converged(cfg.converged_evals),
-        solved_threshold: threshold,
+        converged_eval_mean: slot.rec.converged(cfg.converged_evals),
+        solved_threshold: env.reward_threshold(),
         first_solved_env_steps: st.first_solved.map(|(s, _)| s),
         first_solved_wall_seconds: st.first_solved.map(|(_, w)| w),
         backend: backend.name().into(),

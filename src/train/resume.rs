@@ -62,6 +62,8 @@ pub(crate) struct Parts<'a> {
     pub state: &'a mut LoopState,
     pub record: &'a mut Record,
     pub learner: &'a mut dyn Learner,
+    /// The learner's slot this run is (0 unless `--batch-seeds`).
+    pub slot: usize,
     pub replay: &'a mut ReplayBuffer,
     pub backend: &'a mut dyn Backend,
 }
@@ -74,7 +76,7 @@ pub(crate) fn save(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
     w.section("loop");
     w.put(p.state);
     p.record.save_state(&mut w);
-    p.learner.save_state(&mut w)?;
+    p.learner.save_state(p.slot, &mut w)?;
     p.replay.save_state(&mut w);
     p.backend.save_state(&mut w)?;
     let path = dir.join(STATE_FILE);
