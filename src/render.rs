@@ -32,7 +32,7 @@ pub enum Actor {
 }
 
 /// One action, as the env takes it.
-enum Act {
+pub enum Act {
     Discrete(u32),
     Continuous([f32; 2]),
 }
@@ -243,6 +243,41 @@ pub fn render_gif(
     Ok(summary)
 }
 
+/// What one frame shows: an Acrobot state, or a lander's world with the action it last took
+/// (its engines' flames).
+pub enum FrameScene<'a> {
+    Acrobot([f64; 4]),
+    Lander {
+        world: &'a crate::envs::lunar_lander::physics::World,
+        model: &'a crate::envs::lunar_lander::physics::Model,
+        last: Option<&'a Act>,
+    },
+}
+
+/// One frame of `env` drawn as `vec-train render` draws it (nothing written over it when
+/// `caption` is empty), as Gymnasium's `rgb_array`: RGB bytes, row-major, and the
+/// `(width, height)` of Gymnasium's screen for the env.
+pub fn frame_rgb(
+    env: EnvId,
+    scene: FrameScene<'_>,
+    caption: &str,
+) -> anyhow::Result<(Vec<u8>, (u32, u32))> {
+    super::report::figures::font_once()?;
+    let size = frame_size(env);
+    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        match scene {
+            FrameScene::Acrobot(s) => draw_acrobot(&root, s, caption)?,
+            FrameScene::Lander { world, model, last } => {
+                draw_lander(&root, world, model, last, caption)?
+            }
+        }
+        root.present().map_err(plot_err)?;
+    }
+    Ok((rgb, size))
+}
+
 /// An animated GIF on a fixed palette: the scene's colours and their blends with white and
 /// black (the anti-aliased edges and text), each pixel mapped to the nearest entry. A palette
 /// quantised per frame (plotters' own GIF backend) loses the small coloured shapes of these
@@ -408,12 +443,14 @@ where
             )))
             .map_err(plot_err)?;
     }
-    root.draw(&Text::new(
-        caption.to_string(),
-        (8, 6),
-        caption_style(&CAPTION_DARK),
-    ))
-    .map_err(plot_err)?;
+    if !caption.is_empty() {
+        root.draw(&Text::new(
+            caption.to_string(),
+            (8, 6),
+            caption_style(&CAPTION_DARK),
+        ))
+        .map_err(plot_err)?;
+    }
     Ok(())
 }
 
@@ -542,12 +579,14 @@ where
         .map(|&v| f(xf.apply(v)))
         .collect();
     draw_body(&mut chart, pts)?;
-    root.draw(&Text::new(
-        caption.to_string(),
-        (8, 6),
-        caption_style(&CAPTION_LIGHT),
-    ))
-    .map_err(plot_err)?;
+    if !caption.is_empty() {
+        root.draw(&Text::new(
+            caption.to_string(),
+            (8, 6),
+            caption_style(&CAPTION_LIGHT),
+        ))
+        .map_err(plot_err)?;
+    }
     Ok(())
 }
 

@@ -353,11 +353,9 @@ fn batched_seeds_write_what_each_run_writes_alone() {
     let _ = std::fs::remove_dir_all(&base);
     std::fs::create_dir_all(&base).unwrap();
     // The default config, evaluated every 32768 steps (about ten evaluations a run).
-    let default = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/configs/default.toml"
-    ))
-    .unwrap();
+    let default =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.toml"))
+            .unwrap();
     let config = base.join("rbe.toml");
     let text: String = default
         .lines()

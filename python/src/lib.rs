@@ -4,7 +4,8 @@
 //! panic, releases the GIL while the batch steps, and hands each result back as one numpy copy.
 
 use numpy::{
-    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+    PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
 };
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -13,30 +14,45 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 use vec_train::envs::acrobot::{AcrobotVec, RewardKind};
+use vec_train::envs::lunar_lander::physics::Model;
+use vec_train::envs::lunar_lander::LunarLanderVec;
 use vec_train::envs::lunar_lander::LunarOptions;
-use vec_train::envs::registry::{make_cpu_acrobot, make_cpu_env};
+use vec_train::envs::registry::{make_cpu_acrobot, make_cpu_lander};
 use vec_train::envs::{ActionSpace, Actions, EnvId, EnvOptions, Precision, StepBatch, VecEnv};
+use vec_train::render::{frame_rgb, Act, FrameScene};
 
-/// The batch behind the Python env. Acrobot is kept as its own type so its internal state can be
-/// read and written (the parity tests against Gymnasium's Acrobot set the same state on both).
-enum Batch {
+/// The batch behind the Python env, as its concrete type: Acrobot's internal state can be read
+/// and written (the parity tests against Gymnasium's Acrobot set the same state on both), and
+/// `render` draws either from its state.
+enum Envs {
     Acrobot(Box<AcrobotVec>),
-    Other(Box<dyn VecEnv>),
+    Lander(Box<LunarLanderVec>),
+}
+
+/// The envs and the actions of their last step (a lander's frame draws the engines they fired).
+struct Batch {
+    envs: Envs,
+    last: Option<LastActions>,
+}
+
+enum LastActions {
+    Discrete(Vec<u32>),
+    Continuous(Vec<f32>),
 }
 
 impl Batch {
     /// The Acrobot batch, for the state accessors; `what` names the caller in the error.
     fn acrobot(&mut self, id: EnvId, what: &str) -> PyResult<&mut AcrobotVec> {
-        match self {
-            Batch::Acrobot(a) => Ok(a),
-            Batch::Other(_) => Err(value_error(format!("{what}: the env is {id}"))),
+        match &mut self.envs {
+            Envs::Acrobot(a) => Ok(a),
+            Envs::Lander(_) => Err(value_error(format!("{what}: the env is {id}"))),
         }
     }
 
     fn env(&mut self) -> &mut dyn VecEnv {
-        match self {
-            Batch::Acrobot(a) => a.as_mut(),
-            Batch::Other(e) => e.as_mut(),
+        match &mut self.envs {
+            Envs::Acrobot(a) => a.as_mut(),
+            Envs::Lander(e) => e.as_mut(),
         }
     }
 }
@@ -60,13 +76,16 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
 }
 
 fn build(id: EnvId, num_envs: usize, seed: u64, options: &EnvOptions) -> PyResult<Batch> {
-    Ok(if id == EnvId::Acrobot {
-        Batch::Acrobot(Box::new(
+    let envs = if id == EnvId::Acrobot {
+        Envs::Acrobot(Box::new(
             make_cpu_acrobot(num_envs, seed, options).map_err(value_error)?,
         ))
     } else {
-        Batch::Other(make_cpu_env(id, num_envs, seed, options).map_err(value_error)?)
-    })
+        Envs::Lander(Box::new(
+            make_cpu_lander(id, num_envs, seed, options).map_err(value_error)?,
+        ))
+    };
+    Ok(Batch { envs, last: None })
 }
 
 impl RawVecEnv {
@@ -101,27 +120,79 @@ type StepArrays<'py> = (
     Bound<'py, PyArray1<u32>>,
 );
 
+/// A drawn frame: RGB bytes and its `(width, height)`.
+type Frame = (Vec<u8>, (u32, u32));
+
+/// A new numpy array of `n` elements (or `[n, d]`), each written by `fill`: one allocation owned
+/// by numpy and one pass, without an intermediate `Vec` (which numpy would keep alive through a
+/// Python object of its own).
+fn array1<'py, T: numpy::Element>(
+    py: Python<'py>,
+    n: usize,
+    fill: impl FnOnce(&mut [T]),
+) -> PyResult<Bound<'py, PyArray1<T>>> {
+    // SAFETY: the array is new and not yet shared with Python; `fill` writes every element of
+    // the slice before it is returned (each caller writes the whole slice).
+    let a = unsafe { PyArray1::<T>::new(py, n, false) };
+    fill(unsafe { a.as_slice_mut() }.map_err(value_error)?);
+    Ok(a)
+}
+
+fn array2<'py>(
+    py: Python<'py>,
+    dims: [usize; 2],
+    src: &[f32],
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    // SAFETY: as in `array1`; `copy_from_slice` writes all `dims[0] · dims[1]` elements.
+    let a = unsafe { PyArray2::<f32>::new(py, dims, false) };
+    unsafe { a.as_slice_mut() }
+        .map_err(value_error)?
+        .copy_from_slice(src);
+    Ok(a)
+}
+
 fn step_arrays<'py>(
     py: Python<'py>,
     out: &StepBatch,
     n: usize,
     d: usize,
 ) -> PyResult<StepArrays<'py>> {
-    let obs = PyArray1::from_slice(py, &out.obs).reshape([n, d])?;
-    // Each built as a Vec first: numpy takes a Vec without a per-element call.
-    let reward = PyArray1::from_vec(py, out.reward.iter().map(|&r| r as f64).collect());
-    let terminated = PyArray1::from_vec(py, out.terminated.iter().map(|&t| t != 0).collect());
-    let truncated = PyArray1::from_vec(py, out.truncated.iter().map(|&t| t != 0).collect());
+    let obs = array2(py, [n, d], &out.obs[..n * d])?;
+    let reward = array1(py, n, |dst: &mut [f64]| {
+        for (x, &r) in dst.iter_mut().zip(&out.reward) {
+            *x = r as f64;
+        }
+    })?;
+    let flags = |src: &[u32]| {
+        array1(py, n, |dst: &mut [bool]| {
+            for (x, &t) in dst.iter_mut().zip(src) {
+                *x = t != 0;
+            }
+        })
+    };
+    let (terminated, truncated) = (flags(&out.terminated)?, flags(&out.truncated)?);
     let done: Vec<usize> = (0..n).filter(|&i| out.done(i)).collect();
+    let k = done.len();
     let final_obs: Vec<f32> = done
         .iter()
         .flat_map(|&i| out.final_obs[i * d..(i + 1) * d].iter().copied())
         .collect();
-    let k = done.len();
-    let ep_return = PyArray1::from_iter(py, done.iter().map(|&i| out.episode_return[i] as f64));
-    let ep_length = PyArray1::from_iter(py, done.iter().map(|&i| out.episode_length[i]));
-    let done = PyArray1::from_iter(py, done.iter().map(|&i| i as i64));
-    let final_obs = PyArray1::from_vec(py, final_obs).reshape([k, d])?;
+    let final_obs = array2(py, [k, d], &final_obs)?;
+    let ep_return = array1(py, k, |dst: &mut [f64]| {
+        for (x, &i) in dst.iter_mut().zip(&done) {
+            *x = out.episode_return[i] as f64;
+        }
+    })?;
+    let ep_length = array1(py, k, |dst: &mut [u32]| {
+        for (x, &i) in dst.iter_mut().zip(&done) {
+            *x = out.episode_length[i];
+        }
+    })?;
+    let done = array1(py, k, |dst: &mut [i64]| {
+        for (x, &i) in dst.iter_mut().zip(&done) {
+            *x = i as i64;
+        }
+    })?;
     Ok((
         obs, reward, terminated, truncated, done, final_obs, ep_return, ep_length,
     ))
@@ -247,6 +318,7 @@ impl RawVecEnv {
         if let Some(s) = seed {
             *batch = build(self.id, self.num_envs, s, &self.options)?;
         }
+        batch.last = None;
         let obs = batch.env().reset().to_vec();
         PyArray1::from_vec(py, obs).reshape([self.num_envs, self.obs_dim()])
     }
@@ -272,25 +344,35 @@ impl RawVecEnv {
                 given.len()
             )));
         }
-        // One pass: the range check and the copy the GIL-free step reads.
-        let mut a = Vec::with_capacity(given.len());
-        for (i, &x) in given.iter().enumerate() {
-            if !(0..n).contains(&x) {
-                return Err(value_error(format!(
-                    "action {x} of env {i} is outside 0..{}",
-                    n - 1
-                )));
-            }
-            a.push(x as u32);
+        // The range check as one branch-free pass (a negative action is a huge u64), then the
+        // copy the GIL-free step reads; the first bad action is looked up only for the message.
+        let largest = given.iter().fold(0u64, |m, &x| m.max(x as u64));
+        if largest >= n as u64 {
+            let (i, x) = given
+                .iter()
+                .enumerate()
+                .find(|(_, &x)| !(0..n).contains(&x))
+                .map_or((0, largest as i64), |(i, &x)| (i, x));
+            return Err(value_error(format!(
+                "action {x} of env {i} is outside 0..{}",
+                n - 1
+            )));
         }
+        let a: Vec<u32> = given.iter().map(|&x| x as u32).collect();
         let mut batch = self.lock()?;
-        let env = batch.env();
+        let Batch { envs, last } = &mut *batch;
+        let env: &mut dyn VecEnv = match envs {
+            Envs::Acrobot(e) => e.as_mut(),
+            Envs::Lander(e) => e.as_mut(),
+        };
         let t0 = Instant::now();
         let out = py
             .detach(|| env.step(Actions::Discrete(&a)))
             .map_err(value_error)?;
         self.count(t0);
-        step_arrays(py, out, self.num_envs, self.obs_dim())
+        let arrays = step_arrays(py, out, self.num_envs, self.obs_dim());
+        *last = Some(LastActions::Discrete(a));
+        arrays
     }
 
     /// One step of a continuous env; `actions` is `(num_envs, dim)` float32 (clipped to the box).
@@ -301,13 +383,72 @@ impl RawVecEnv {
     ) -> PyResult<StepArrays<'py>> {
         let a = actions.as_slice().map_err(value_error)?.to_vec();
         let mut batch = self.lock()?;
-        let env = batch.env();
+        let Batch { envs, last } = &mut *batch;
+        let env: &mut dyn VecEnv = match envs {
+            Envs::Acrobot(e) => e.as_mut(),
+            Envs::Lander(e) => e.as_mut(),
+        };
         let t0 = Instant::now();
         let out = py
             .detach(|| env.step(Actions::Continuous(&a)))
             .map_err(value_error)?;
         self.count(t0);
-        step_arrays(py, out, self.num_envs, self.obs_dim())
+        let arrays = step_arrays(py, out, self.num_envs, self.obs_dim());
+        *last = Some(LastActions::Continuous(a));
+        arrays
+    }
+
+    /// Frames of instances `indices` as `vec-train render` draws them (Gymnasium's `rgb_array`:
+    /// `(height, width, 3)` uint8 each), drawn with the GIL released.
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        indices: Vec<usize>,
+    ) -> PyResult<Vec<Bound<'py, PyArray3<u8>>>> {
+        if let Some(&i) = indices.iter().find(|&&i| i >= self.num_envs) {
+            return Err(value_error(format!(
+                "render: env {i} is outside 0..{}",
+                self.num_envs - 1
+            )));
+        }
+        let batch = self.lock()?;
+        let id = self.id;
+        let frames = py
+            .detach(|| -> Result<Vec<Frame>, String> {
+                let model = Model::new();
+                indices
+                    .iter()
+                    .map(|&i| {
+                        let scene = match &batch.envs {
+                            Envs::Acrobot(a) => FrameScene::Acrobot(a.state(i)),
+                            Envs::Lander(l) => {
+                                let last = batch.last.as_ref().map(|a| match a {
+                                    LastActions::Discrete(v) => Act::Discrete(v[i]),
+                                    LastActions::Continuous(v) => {
+                                        Act::Continuous([v[2 * i], v[2 * i + 1]])
+                                    }
+                                });
+                                return frame_rgb(
+                                    id,
+                                    FrameScene::Lander {
+                                        world: l.world(i),
+                                        model: &model,
+                                        last: last.as_ref(),
+                                    },
+                                    "",
+                                )
+                                .map_err(|e| format!("{e:#}"));
+                            }
+                        };
+                        frame_rgb(id, scene, "").map_err(|e| format!("{e:#}"))
+                    })
+                    .collect()
+            })
+            .map_err(|e| PyRuntimeError::new_err(format!("render: {e}")))?;
+        frames
+            .into_iter()
+            .map(|(rgb, (w, h))| PyArray1::from_vec(py, rgb).reshape([h as usize, w as usize, 3]))
+            .collect()
     }
 
     /// Acrobot only: every instance's internal state `(θ1, θ2, dθ1, dθ2)`, `(num_envs, 4)` f64.

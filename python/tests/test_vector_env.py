@@ -198,3 +198,47 @@ def test_wind_and_iteration_options_reach_the_solver():
         o1 = calm.step(a)[0]
         o2 = windy.step(a)[0]
     assert not np.allclose(o1, o2)
+
+
+def _pixels(frame, rgb):
+    """Row and column indices of the pixels of exactly colour ``rgb``."""
+    return np.nonzero(np.all(frame == np.array(rgb, dtype=np.uint8), axis=-1))
+
+
+def test_render_draws_each_env_from_its_own_state_as_rgb_array():
+    envs = vec_train.make_vec("Acrobot-v1", num_envs=3, seed=0, precision="f64",
+                              render_mode="rgb_array")
+    envs.reset()
+    # Env 0 hangs straight down, env 1 stands straight up (Gymnasium's link colour, 0 204 204).
+    states = np.zeros((3, 4))
+    states[1, 0] = np.pi
+    envs.set_acrobot_state(states)
+    frames = envs.render()
+    assert len(frames) == 3
+    for f in frames:
+        assert f.shape == (500, 500, 3) and f.dtype == np.uint8
+    down, _ = _pixels(frames[0], (0, 204, 204))
+    up, _ = _pixels(frames[1], (0, 204, 204))
+    assert len(down) > 500 and len(up) > 500
+    assert down.mean() > 300 and up.mean() < 200, (down.mean(), up.mean())  # rows grow downwards
+    # The lander: black sky, white moon, the hull in Gymnasium's purple; the main engine's flame
+    # appears once it fires.
+    envs = vec_train.make_vec("LunarLander-v3", num_envs=2, seed=0, render_mode="rgb_array",
+                              render_envs=1)
+    envs.reset()
+    (frame,) = envs.render()
+    assert frame.shape == (400, 600, 3)
+    assert len(_pixels(frame, (128, 102, 230))[0]) > 100
+    assert len(_pixels(frame, (255, 140, 20))[0]) == 0
+    envs.step(np.array([2, 2]))
+    (fired,) = envs.render()
+    assert len(_pixels(fired, (255, 140, 20))[0]) > 0
+    # Without a render mode: None, as Gymnasium; a mode it cannot draw is refused.
+    plain = vec_train.make_vec("Acrobot-v1", num_envs=2, seed=0)
+    plain.reset()
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert plain.render() is None
+    with pytest.raises(ValueError, match="render_mode"):
+        vec_train.make_vec("Acrobot-v1", num_envs=2, render_mode="human")
+    with pytest.raises(ValueError, match="render_envs"):
+        vec_train.make_vec("Acrobot-v1", num_envs=2, render_mode="rgb_array", render_envs=3)

@@ -39,10 +39,15 @@ class VecTrainEnv(VectorEnv):
     Acrobot ``precision`` (``"f64"``: Gymnasium's arithmetic exactly; ``"f32"``: faster, the
     default) and ``reward`` (``"gymnasium"`` or ``"paper-height"``); LunarLander
     ``enable_wind``, ``wind_power``, ``turbulence_power``, ``velocity_iterations``,
-    ``position_iterations``.
+    ``position_iterations``. ``render_mode="rgb_array"`` makes ``render()`` return frames
+    (``render_envs=K``: of the first K envs only).
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    metadata = {
+        "autoreset_mode": AutoresetMode.SAME_STEP,
+        "render_modes": ["rgb_array"],
+        "render_fps": None,
+    }
 
     def __init__(
         self,
@@ -50,6 +55,8 @@ class VecTrainEnv(VectorEnv):
         num_envs: int,
         seed: int | None = None,
         backend: str = "cpu",
+        render_mode: str | None = None,
+        render_envs: int | None = None,
         **options: Any,
     ):
         if env_id.startswith("vec_train/"):
@@ -71,6 +78,16 @@ class VecTrainEnv(VectorEnv):
                 "backend='wgpu' is not available from Python yet: the WGSL environments take "
                 "their actions on the device; use backend='cpu' (or 'auto', which is the CPU here)"
             )
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(
+                f"render_mode must be None or 'rgb_array', got {render_mode!r}"
+            )
+        if render_envs is not None and (
+            isinstance(render_envs, bool)
+            or not isinstance(render_envs, (int, np.integer))
+            or not 1 <= render_envs <= num_envs
+        ):
+            raise ValueError(f"render_envs must be an int in 1..{num_envs}, got {render_envs!r}")
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % (2**63))
         known = {
@@ -94,9 +111,16 @@ class VecTrainEnv(VectorEnv):
             self.single_action_space = spaces.Discrete(n)
         else:
             self.single_action_space = spaces.Box(low=low, high=high, shape=(n,), dtype=np.float32)
+        self._action_dtype = np.dtype(np.int64 if self._discrete else np.float32)
+        self._action_shape = (
+            (self.num_envs,) if self._discrete else (self.num_envs, self.single_action_space.shape[0])
+        )
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.options = self._raw.options()
+        self.render_mode = render_mode
+        self._render_envs = self.num_envs if render_envs is None else int(render_envs)
+        self.metadata = dict(self.metadata, render_fps=15 if env_id == "Acrobot-v1" else 50)
         self.spec = None
         self._started = False
 
@@ -157,10 +181,21 @@ class VecTrainEnv(VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         self._raw = None
 
-    def render(self):
-        raise NotImplementedError(
-            "render() is not available from Python yet; `vec-train render` draws a policy's GIF"
-        )
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """With ``render_mode="rgb_array"``: one frame per env (the first ``render_envs`` of them
+        if that option was given), each ``(height, width, 3)`` uint8, drawn as ``vec-train
+        render`` draws the env (Acrobot 500 × 500, the landers 600 × 400; a few ms each, so
+        drawing thousands of envs takes seconds). Without a render mode: None, as Gymnasium."""
+        if self._raw is None:
+            raise RuntimeError("the env is closed")
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "render() called without a render_mode; make the env with render_mode='rgb_array'"
+            )
+            return None
+        if not self._started:
+            raise RuntimeError("call reset() before render()")
+        return tuple(self._raw.render(list(range(self._render_envs))))
 
     # -- vec-train specifics -------------------------------------------------------------------
 
@@ -176,6 +211,14 @@ class VecTrainEnv(VectorEnv):
     def _check_actions(self, actions) -> np.ndarray:
         if self._raw is None:
             raise RuntimeError("the env is closed")
+        # The common case first, in one test: already the array the Rust side reads.
+        if (
+            type(actions) is np.ndarray
+            and actions.dtype is self._action_dtype
+            and actions.shape == self._action_shape
+            and actions.flags.c_contiguous
+        ):
+            return actions
         if not isinstance(actions, np.ndarray):
             raise TypeError(
                 f"actions must be a numpy array, got {type(actions).__name__}"

@@ -293,7 +293,7 @@ pub fn build_learner(cfg: &TrainConfig, rngs: &[Philox]) -> anyhow::Result<Box<d
     Ok(match (cfg.algorithm(), policy_of(cfg)?) {
         (Algorithm::Dqn, Policy::Mlp { shape, .. }) => {
             // One stacked learner per core (at most one per slot), each on its own thread.
-            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            let cores = crate::parallel::max_threads();
             let parts = cores.min(rngs.len()).max(1);
             if parts == 1 {
                 Box::new(DqnLearner::stacked(cfg.dqn(), shape, rngs)?)
