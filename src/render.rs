@@ -395,6 +395,26 @@ const FLAME: RGBColor = RGBColor(255, 140, 20);
 const CAPTION_DARK: RGBColor = RGBColor(90, 90, 90);
 const CAPTION_LIGHT: RGBColor = RGBColor(220, 220, 220);
 
+/// A frame's caption in its top-left corner (nothing for an empty one: Python's `rgb_array`).
+fn draw_caption<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    caption: &str,
+    colour: &RGBColor,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    if !caption.is_empty() {
+        root.draw(&Text::new(
+            caption.to_string(),
+            (8, 6),
+            caption_style(colour),
+        ))
+        .map_err(plot_err)?;
+    }
+    Ok(())
+}
+
 /// The caption of a frame, dark on Acrobot's white, light on the lander's black sky.
 fn caption_style(colour: &RGBColor) -> TextStyle<'static> {
     ("sans-serif", 16).into_font().color(colour)
@@ -443,15 +463,7 @@ where
             )))
             .map_err(plot_err)?;
     }
-    if !caption.is_empty() {
-        root.draw(&Text::new(
-            caption.to_string(),
-            (8, 6),
-            caption_style(&CAPTION_DARK),
-        ))
-        .map_err(plot_err)?;
-    }
-    Ok(())
+    draw_caption(root, caption, &CAPTION_DARK)
 }
 
 /// Gymnasium's `LunarLander.render` without its particles: white moon under a black sky, the
@@ -579,15 +591,7 @@ where
         .map(|&v| f(xf.apply(v)))
         .collect();
     draw_body(&mut chart, pts)?;
-    if !caption.is_empty() {
-        root.draw(&Text::new(
-            caption.to_string(),
-            (8, 6),
-            caption_style(&CAPTION_LIGHT),
-        ))
-        .map_err(plot_err)?;
-    }
-    Ok(())
+    draw_caption(root, caption, &CAPTION_LIGHT)
 }
 
 type WorldChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
