@@ -41,7 +41,7 @@ fn batch(n: usize, obs_dim: usize, action_dim: usize, rng: &Philox) -> Batch {
 
 fn benches(c: &mut Criterion) {
     // As the CLI runs (`train::keep_freed_memory`).
-    vec_train::train::keep_freed_memory();
+    vec_train::memory::keep_freed_memory();
     let shape = MlpShape::new(vec![6, 64, 64, 3]);
     let rng = Philox::new(0);
     for bs in [128usize, 256, 512] {

@@ -10,6 +10,7 @@ pub mod envs;
 pub mod eval;
 pub mod explore;
 pub mod math;
+pub mod memory;
 pub mod parallel;
 pub mod render;
 pub mod replay;

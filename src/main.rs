@@ -1,6 +1,6 @@
 fn main() {
     quiet_mesa_runtime_dir();
-    vec_train::train::keep_freed_memory();
+    vec_train::memory::keep_freed_memory();
     std::process::exit(vec_train::cli::main());
 }
 

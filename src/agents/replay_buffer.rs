@@ -3,6 +3,7 @@
 //! with the run's Philox generator.
 
 use crate::backend::Rollout;
+use crate::memory::huge_zeroed;
 use crate::rng::{Philox, Purpose};
 use crate::snapshot::{Reader, SnapshotError, Writer};
 
@@ -54,12 +55,12 @@ impl ReplayBuffer {
             action_dim,
             len: 0,
             head: 0,
-            obs: vec![0.0; capacity * obs_dim],
-            next_obs: vec![0.0; capacity * obs_dim],
-            actions: vec![0; if discrete { capacity } else { 0 }],
-            actions_f32: vec![0.0; capacity * action_dim],
-            rewards: vec![0.0; capacity],
-            terminated: vec![0.0; capacity],
+            obs: huge_zeroed(capacity * obs_dim),
+            next_obs: huge_zeroed(capacity * obs_dim),
+            actions: huge_zeroed(if discrete { capacity } else { 0 }),
+            actions_f32: huge_zeroed(capacity * action_dim),
+            rewards: huge_zeroed(capacity),
+            terminated: huge_zeroed(capacity),
             rng,
             draws: 0,
         }

@@ -72,30 +72,6 @@ pub fn set_learner_threads(n: usize) {
     }
 }
 
-/// Keep freed memory in the process's heap (glibc only; elsewhere nothing to do). By default
-/// glibc maps large blocks afresh and hands freed heap tops back to the kernel; the learner's
-/// temporaries (candle allocates every op's output, hundreds of KB each for `--batch-seeds`
-/// stacks) then page-fault on each of thousands of updates, which cost more than the updates'
-/// arithmetic. Raising both thresholds (M_MMAP_THRESHOLD to glibc's 64-bit maximum) keeps those
-/// blocks for reuse; the replay buffers stay above it and are still mapped on their own. Call
-/// before any other thread starts.
-pub fn keep_freed_memory() {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    {
-        extern "C" {
-            fn mallopt(param: i32, value: i32) -> i32;
-        }
-        const M_TRIM_THRESHOLD: i32 = -1;
-        const M_MMAP_THRESHOLD: i32 = -3;
-        // SAFETY: mallopt only changes allocator parameters; called from the CLI's main thread
-        // before any allocation-heavy work or other thread.
-        unsafe {
-            mallopt(M_MMAP_THRESHOLD, 32 << 20);
-            mallopt(M_TRIM_THRESHOLD, 1 << 30);
-        }
-    }
-}
-
 /// Default run name: `<strategy>-<env>-s<seed>-<UTC yyyymmddThhmmss>`.
 pub fn default_run_name(cfg: &TrainConfig) -> String {
     let secs = std::time::SystemTime::now()
