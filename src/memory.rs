@@ -53,3 +53,12 @@ pub fn huge_zeroed<T: Copy + Default>(n: usize) -> Vec<T> {
     }
     v
 }
+
+/// Memory the kernel can still give this process without swapping (`MemAvailable` of
+/// /proc/meminfo), if it says.
+pub fn available_bytes() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}

@@ -487,5 +487,40 @@ fn batch_seeds_bad_input_is_one_line_and_exit_2() {
         assert!(err.contains(want), "{a:?}: {err}");
     }
     assert!(!dir.join("lunar-rb-ddpg-s0").exists(), "nothing trained");
+    // Replay buffers that cannot all fit in memory: refused before anything is written.
+    std::fs::create_dir_all(&dir).unwrap();
+    let default = std::fs::read_to_string(format!("{root}/configs/default.toml")).unwrap();
+    let huge: String = default
+        .lines()
+        .map(|l| {
+            if l.starts_with("buffer_size") {
+                "buffer_size = 4_000_000_000".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let config = dir.join("huge.toml");
+    std::fs::write(&config, huge).unwrap();
+    let out = dir.join("out");
+    let r = vec_train(&[
+        "sweep",
+        "--configs",
+        config.to_str().unwrap(),
+        "--seeds",
+        "2",
+        "--batch-seeds",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("replay buffers of 4000000000 transitions need"),
+        "{err}"
+    );
+    assert!(!out.join("huge-s0").exists(), "nothing written");
     let _ = std::fs::remove_dir_all(&dir);
 }

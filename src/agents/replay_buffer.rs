@@ -66,6 +66,13 @@ impl ReplayBuffer {
         }
     }
 
+    /// Bytes a buffer of `capacity` rows of these widths holds (what [`ReplayBuffer::new`]
+    /// allocates).
+    pub fn bytes_for(capacity: usize, obs_dim: usize, action_dim: usize) -> u64 {
+        let per_row = 2 * obs_dim + action_dim.max(1) + 2;
+        (capacity * per_row * 4) as u64
+    }
+
     pub fn len(&self) -> usize {
         self.len
     }

@@ -212,6 +212,25 @@ pub fn train_batch(
             dir.display()
         );
     }
+    // S replay buffers at once: refuse a batch that cannot fit, before anything is written,
+    // rather than have the kernel kill the process mid-sweep.
+    let (env, lp) = (first.env_id(), first.loop_params());
+    let action_dim = env.action_space().as_box().map_or(0, |b| b.dim);
+    let need =
+        runs.len() as u64 * ReplayBuffer::bytes_for(lp.buffer_size, env.obs_dim(), action_dim);
+    if let Some(avail) = crate::memory::available_bytes() {
+        let gb = |b: u64| b as f64 / 1e9;
+        anyhow::ensure!(
+            need <= avail / 10 * 9,
+            "--batch-seeds {}: {} replay buffers of {} transitions need {:.1} GB, more than the \
+             {:.1} GB of memory available; use a smaller --batch-seeds",
+            runs.len(),
+            runs.len(),
+            lp.buffer_size,
+            gb(need),
+            gb(avail)
+        );
+    }
     run_group(runs, progress, Start::Fresh { force: true })
 }
 
