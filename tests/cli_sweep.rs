@@ -345,6 +345,26 @@ fn sweep_emits_a_slurm_job_array_whose_tasks_train_one_run_each() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
+/// Write `configs/default.toml` to `path` with the line of `key` set to `value`.
+fn default_config_with(path: &std::path::Path, key: &str, value: &str) {
+    let default = std::fs::read_to_string(common::config("default.toml")).unwrap();
+    assert!(
+        default.lines().any(|l| l.starts_with(key)),
+        "default.toml sets {key}"
+    );
+    let text: Vec<String> = default
+        .lines()
+        .map(|l| {
+            if l.starts_with(key) {
+                format!("{key} = {value}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    std::fs::write(path, text.join("\n")).unwrap();
+}
+
 /// `--batch-seeds`: three seeds trained side by side (one stacked learner) write what each run
 /// writes alone — the same metrics, evaluations, checkpoint bytes and summary, wall times aside.
 #[test]
@@ -353,22 +373,8 @@ fn batched_seeds_write_what_each_run_writes_alone() {
     let _ = std::fs::remove_dir_all(&base);
     std::fs::create_dir_all(&base).unwrap();
     // The default config, evaluated every 32768 steps (about ten evaluations a run).
-    let default =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.toml"))
-            .unwrap();
     let config = base.join("rbe.toml");
-    let text: String = default
-        .lines()
-        .map(|l| {
-            if l.starts_with("eval_every_steps") {
-                "eval_every_steps = 32768".to_string()
-            } else {
-                l.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
-    std::fs::write(&config, text).unwrap();
+    default_config_with(&config, "eval_every_steps", "32768");
     let sweep = |dir: &std::path::Path, extra: &[&str]| {
         let mut args = vec![
             "sweep",
@@ -489,20 +495,8 @@ fn batch_seeds_bad_input_is_one_line_and_exit_2() {
     assert!(!dir.join("lunar-rb-ddpg-s0").exists(), "nothing trained");
     // Replay buffers that cannot all fit in memory: refused before anything is written.
     std::fs::create_dir_all(&dir).unwrap();
-    let default = std::fs::read_to_string(format!("{root}/configs/default.toml")).unwrap();
-    let huge: String = default
-        .lines()
-        .map(|l| {
-            if l.starts_with("buffer_size") {
-                "buffer_size = 4_000_000_000".to_string()
-            } else {
-                l.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
     let config = dir.join("huge.toml");
-    std::fs::write(&config, huge).unwrap();
+    default_config_with(&config, "buffer_size", "4_000_000_000");
     let out = dir.join("out");
     let r = vec_train(&[
         "sweep",

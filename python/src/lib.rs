@@ -40,6 +40,15 @@ enum LastActions {
     Continuous(Vec<f32>),
 }
 
+impl LastActions {
+    fn as_actions(&self) -> Actions<'_> {
+        match self {
+            LastActions::Discrete(a) => Actions::Discrete(a),
+            LastActions::Continuous(a) => Actions::Continuous(a),
+        }
+    }
+}
+
 impl Batch {
     /// The Acrobot batch, for the state accessors; `what` names the caller in the error.
     fn acrobot(&mut self, id: EnvId, what: &str) -> PyResult<&mut AcrobotVec> {
@@ -97,6 +106,23 @@ impl RawVecEnv {
 
     fn obs_dim(&self) -> usize {
         self.id.obs_dim()
+    }
+
+    /// One step of the batch with `actions` (checked by the caller), the GIL released while it
+    /// steps; the actions are kept for `render` (a lander's flames).
+    fn step_with<'py>(&self, py: Python<'py>, actions: LastActions) -> PyResult<StepArrays<'py>> {
+        let mut batch = self.lock()?;
+        let arrays = {
+            let env = batch.env();
+            let t0 = Instant::now();
+            let out = py
+                .detach(|| env.step(actions.as_actions()))
+                .map_err(value_error)?;
+            self.count(t0);
+            step_arrays(py, out, self.num_envs, self.obs_dim())?
+        };
+        batch.last = Some(actions);
+        Ok(arrays)
     }
 
     fn count(&self, t0: Instant) {
@@ -358,21 +384,10 @@ impl RawVecEnv {
                 n - 1
             )));
         }
-        let a: Vec<u32> = given.iter().map(|&x| x as u32).collect();
-        let mut batch = self.lock()?;
-        let Batch { envs, last } = &mut *batch;
-        let env: &mut dyn VecEnv = match envs {
-            Envs::Acrobot(e) => e.as_mut(),
-            Envs::Lander(e) => e.as_mut(),
-        };
-        let t0 = Instant::now();
-        let out = py
-            .detach(|| env.step(Actions::Discrete(&a)))
-            .map_err(value_error)?;
-        self.count(t0);
-        let arrays = step_arrays(py, out, self.num_envs, self.obs_dim());
-        *last = Some(LastActions::Discrete(a));
-        arrays
+        self.step_with(
+            py,
+            LastActions::Discrete(given.iter().map(|&x| x as u32).collect()),
+        )
     }
 
     /// One step of a continuous env; `actions` is `(num_envs, dim)` float32 (clipped to the box).
@@ -382,20 +397,7 @@ impl RawVecEnv {
         actions: PyReadonlyArray2<'py, f32>,
     ) -> PyResult<StepArrays<'py>> {
         let a = actions.as_slice().map_err(value_error)?.to_vec();
-        let mut batch = self.lock()?;
-        let Batch { envs, last } = &mut *batch;
-        let env: &mut dyn VecEnv = match envs {
-            Envs::Acrobot(e) => e.as_mut(),
-            Envs::Lander(e) => e.as_mut(),
-        };
-        let t0 = Instant::now();
-        let out = py
-            .detach(|| env.step(Actions::Continuous(&a)))
-            .map_err(value_error)?;
-        self.count(t0);
-        let arrays = step_arrays(py, out, self.num_envs, self.obs_dim());
-        *last = Some(LastActions::Continuous(a));
-        arrays
+        self.step_with(py, LastActions::Continuous(a))
     }
 
     /// Frames of instances `indices` as `vec-train render` draws them (Gymnasium's `rgb_array`:

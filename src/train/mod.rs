@@ -616,6 +616,9 @@ fn run_group(
             };
         }
         let mut evaluated = false;
+        // Each live run's mean ε of this iteration, read once (a device readback on wgpu) for
+        // its metrics row and the progress line.
+        let mut eps_now: Vec<Option<f32>> = vec![None; slots.len()];
         for (i, slot) in slots.iter_mut().enumerate() {
             if !live[i] || slot.end.is_some() {
                 continue;
@@ -647,6 +650,7 @@ fn run_group(
             let st = &slot.st;
             let sps = st.env_steps as f64 / wall.max(1e-9);
             let (mean_eps, mean_dr) = backends[i].exploration_stats()?;
+            eps_now[i] = Some(mean_eps);
             let iteration = st.env_steps / rows as u64;
             if eval_now || iteration.is_multiple_of(metric_every) {
                 slot.rec.metric(&MetricRow {
@@ -684,7 +688,7 @@ fn run_group(
                 )?;
             }
         }
-        let status = group_status(&slots, &live, &mut backends, learner.updates())?;
+        let status = group_status(&slots, &eps_now, learner.updates());
         let lead = &slots[lead];
         let wall = lead.wall(start);
         reporter.update(
@@ -717,21 +721,16 @@ fn run_group(
 }
 
 /// The progress line of a group: one run's episodes, last evaluation, mean ε and updates, or
-/// their sums and means over the live runs of a batch.
-fn group_status(
-    slots: &[Slot],
-    live: &[bool],
-    backends: &mut [Box<dyn Backend>],
-    updates: u64,
-) -> anyhow::Result<String> {
+/// their sums and means over the runs still training (those with an `eps_now` this iteration).
+fn group_status(slots: &[Slot], eps_now: &[Option<f32>], updates: u64) -> String {
     let (mut episodes, mut evals, mut eps, mut n) = (0u64, Vec::new(), 0f32, 0usize);
-    for (i, s) in slots.iter().enumerate() {
-        if live[i] && s.end.is_none() {
+    for (s, e) in slots.iter().zip(eps_now) {
+        if let Some(e) = e {
             episodes += s.st.episodes;
             if s.st.last_eval.is_finite() {
                 evals.push(s.st.last_eval);
             }
-            eps += backends[i].exploration_stats()?.0;
+            eps += e;
             n += 1;
         }
     }
@@ -745,10 +744,10 @@ fn group_status(
     } else {
         String::new()
     };
-    Ok(format!(
+    format!(
         "{runs}ep {episodes} eval {eval} ε {:.3} upd {updates}",
         eps / n.max(1) as f32
-    ))
+    )
 }
 
 /// After the loop, for one run: the final evaluation (the parameters training ended with,
