@@ -2,7 +2,7 @@
 """Steps/s of vec_train's VectorEnv from Python, beside EnvPool and Gymnasium in the same process.
 
     pip install ./python                      # into a venv that also has envpool (optional)
-    python python/bench.py [--json OUT.json]
+    python python/bench.py [--json OUT.json] [--wgpu]
 
 Protocol (the same for every library): random actions pre-generated with numpy outside the timed
 region (16 batches, cycled), auto-reset on, 20 warm-up steps, the median of 3 timed runs; one
@@ -44,12 +44,21 @@ def timed(step, acts, vsteps, n):
     return runs
 
 
-def bench_vec_train(rows, sizes):
+def bench_vec_train(rows, sizes, backend="cpu"):
     import vec_train
 
+    # The device path moves the actions and one rollout row block across per step; on a software
+    # adapter (lavapipe) it is far slower than the CPU envs, so its budgets are smaller.
+    scale = 1 if backend == "cpu" else 10
     for env_id, discrete, budget in (("Acrobot-v1", True, 4_000_000), ("LunarLanderContinuous-v3", False, 400_000)):
+        budget //= scale
         for n in sizes:
-            envs = vec_train.make_vec(env_id, num_envs=n, seed=0)
+            try:
+                envs = vec_train.make_vec(env_id, num_envs=n, seed=0, backend=backend)
+            except ValueError as e:
+                print(f"vec_train backend={backend} {env_id}: {e}; skipped")
+                return
+            lib = "vec_train" if backend == "cpu" else f"vec_train {backend} ({envs.backend_note})"
             envs.reset()
             acts = actions(discrete, n)
             vsteps = max(50, budget // n)
@@ -60,7 +69,7 @@ def bench_vec_train(rows, sizes):
             calls, inside = envs._raw.step_time
             calls, inside = calls - calls0, inside - inside0
             over_us = (wall - inside) / calls * 1e6
-            rows.append(dict(lib="vec_train", env=env_id, N=n, sps=statistics.median(runs), runs=runs,
+            rows.append(dict(lib=lib, env=env_id, N=n, sps=statistics.median(runs), runs=runs,
                              overhead_us=over_us, overhead_frac=(wall - inside) / wall))
             print_row(rows[-1])
             envs.close()
@@ -107,7 +116,7 @@ def print_row(r):
     extra = ""
     if "overhead_us" in r:
         extra = f"  Python layer {r['overhead_us']:.1f} µs/step ({100 * r['overhead_frac']:.1f} %)"
-    print(f"{r['lib']:24s} {r['env']:26s} N={r['N']:<6d} {r['sps']:>14,.0f} steps/s{extra}", flush=True)
+    print(f"{r['lib'][:40]:24s} {r['env']:26s} N={r['N']:<6d} {r['sps']:>14,.0f} steps/s{extra}", flush=True)
 
 
 def main():
@@ -115,12 +124,16 @@ def main():
     ap.add_argument("--json", help="also write the rows to this file")
     ap.add_argument("--sizes", default="64,1024,4096", help="numbers of envs (comma-separated)")
     ap.add_argument("--skip", default="", help="libraries to leave out: envpool,gymnasium")
+    ap.add_argument("--wgpu", action="store_true",
+                    help="also time vec_train with backend='wgpu' (the best adapter wgpu finds)")
     a = ap.parse_args()
     sizes = [int(x) for x in a.sizes.split(",")]
     skip = set(filter(None, a.skip.split(",")))
     print(f"{platform.node()} {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}")
     rows = []
     bench_vec_train(rows, sizes)
+    if a.wgpu:
+        bench_vec_train(rows, sizes, backend="wgpu")
     if "envpool" not in skip:
         bench_envpool(rows, sizes)
     if "gymnasium" not in skip:

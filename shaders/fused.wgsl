@@ -5,7 +5,8 @@
 
 // Pipeline constants (one pipeline per combination): LLVM drops the code of the other modes,
 // which a SIMD-per-lane driver such as llvmpipe would otherwise execute under a mask.
-// MODE 0 random / 1 MLP; RECORD 1 writes rollout rows; STRATEGY and REWARD_KIND as in `Params`.
+// MODE 0 random / 1 MLP / 2 actions from the host (`fused_host`); RECORD 1 writes rollout rows;
+// STRATEGY and REWARD_KIND as in `Params`.
 override MODE: u32 = 0u;
 override RECORD: u32 = 0u;
 override STRATEGY: u32 = 0u;
@@ -152,6 +153,42 @@ fn fused_random(i: u32) {
     state[i] = lane.st;
 }
 
+// Actions from the host (MODE 2, always with RECORD 1): the Python API's `step(actions)`
+// (src/backend/wgpu/host_env.rs). Step t of instance i takes action aux[(t_base + t)·n + i]
+// (checked to be below n_actions by the host). The same sequence as `AcrobotVec::step` of
+// src/envs/acrobot.rs in f32: transition, counters, time limit, same-step auto-reset. The row's
+// OBS field then holds the observation after the step and its auto-reset, the one the caller
+// acts on next (`StepBatch::obs`); the one the action was chosen from is the caller's already.
+fn fused_host(i: u32) {
+    var st = load_inst(i);
+    var trig = acrobot_trig(st.s);
+    for (var t = 0u; t < params.k; t += 1u) {
+        let row = (params.t_base + t) * params.n + i;
+        let a = aux[row];
+        let s = st.s;
+        let e = acrobot_transition(REWARD_KIND, s, trig, f32(a) - 1.0);
+        st.gstep += 1u;
+        st.ep_step += 1u;
+        st.ep_ret += e.r;
+        let truncated = !e.terminated && st.ep_step >= params.max_steps;
+        write_row(row, s, trig, e.ns, e.trig_ns, a, e.r, e.terminated, truncated, st, 1.0);
+        if (e.terminated || truncated) {
+            st.done_count += 1u;
+            st.done_len += st.ep_step;
+            st.done_ret += st.ep_ret;
+            st.s = acrobot_reset_state(i, st.gstep);
+            trig = acrobot_trig(st.s);
+            st.ep_step = 0u;
+            st.ep_ret = 0.0;
+        } else {
+            st.s = e.ns;
+            trig = e.trig_ns;
+        }
+        write_obs_row(RO_OBS, row, st.s, trig);
+    }
+    state[i] = st;
+}
+
 // An instance's state at the start of a dispatch (episode counters cleared on the first one).
 fn load_inst(i: u32) -> Inst {
     var st = state[i];
@@ -171,6 +208,10 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     if (MODE == 0u) {
         fused_random(i);
+        return;
+    }
+    if (MODE == 2u) {
+        fused_host(i);
         return;
     }
     var st = load_inst(i);

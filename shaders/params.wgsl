@@ -8,7 +8,8 @@ struct Params {
     k: u32,
     key0: u32,
     key1: u32,
-    // 0: uniform random actions, 1: acting MLP + strategy.
+    // Acrobot: 0 uniform random actions, 1 acting MLP + strategy, 2 actions from the host (the
+    // fused kernel's MODE). The landers: the LUNAR_ACTIONS_* values (shaders/lunar_lander/).
     mode: u32,
     // 0 greedy, 1 ε-greedy, 2 Softmax, 3 RBE-Softmax, 4 VDBE-Softmax (method.md §1).
     strategy: u32,

@@ -217,3 +217,132 @@ fn bad_input_is_an_error_not_a_panic() {
     let e = WgpuBackend::new(ctx, &lunar).err().unwrap().to_string();
     assert!(e.contains("Acrobot-v1 only"), "{e}");
 }
+
+/// Torque with the second joint's velocity: closes the loop on the host from the observations
+/// each side returns, as a Python agent does, and swings up within about a hundred steps, so
+/// episodes terminate and reset many times.
+fn pump(obs: &[f32]) -> Vec<u32> {
+    obs.chunks_exact(6)
+        .map(|o| if o[5] > 0.0 { 2 } else { 0 })
+        .collect()
+}
+
+#[test]
+fn host_stepped_acrobot_steps_as_the_cpu_env() {
+    use vec_train::backend::wgpu::host_env::WgpuVecEnv;
+    use vec_train::envs::registry::make_cpu_acrobot;
+    use vec_train::envs::{Actions, VecEnv};
+    let Some(ctx) = gpu() else { return };
+    let (n, seed, steps) = (200, 77, 700);
+    let options = EnvOptions::default();
+    let mut g = WgpuVecEnv::new(ctx, EnvId::Acrobot, n, seed, &options).unwrap();
+    let mut c = make_cpu_acrobot(n, seed, &options).unwrap();
+    let mut og = g.reset().unwrap().to_vec();
+    let mut oc = c.reset().to_vec();
+    assert_eq!(og, oc, "the first observations are the same bits");
+    // An instance is compared while both sides' episodes have ended at the same steps: once
+    // f32 rounding, amplified by the chaotic dynamics, moves one end by a step, the two resets
+    // draw at different step counters and the instance leaves the comparison. The drift needs
+    // time to grow (the observations agree to 1e-3 over each episode's first 50 steps), so every
+    // episode that ends within its first SHORT steps must end alike; longer ones may part.
+    const SHORT: usize = 100;
+    let mut in_sync = vec![true; n];
+    let (mut ends, mut same_end, mut terminations) = (0, 0, 0);
+    let (mut short_ends, mut short_same) = (0, 0);
+    let (mut rows, mut far) = (0, 0);
+    let mut ep_step = vec![0usize; n];
+    for t in 0..steps {
+        // Both sides take the CPU side's choice, so a rounding difference cannot fork the
+        // action sequences.
+        let a = pump(&oc);
+        let bg = g.step(Actions::Discrete(&a)).unwrap().clone();
+        let bc = c.step(Actions::Discrete(&a)).unwrap().clone();
+        for i in 0..n {
+            if !in_sync[i] {
+                continue;
+            }
+            ep_step[i] += 1;
+            // Drift is compared over the first 50 steps of each episode.
+            if ep_step[i] <= 50 {
+                rows += 1;
+                let d = (0..6)
+                    .map(|j| (bg.final_obs[i * 6 + j] - bc.final_obs[i * 6 + j]).abs())
+                    .fold(0.0f32, f32::max);
+                far += (d > 1e-3) as usize;
+            }
+            let (dg, dc) = (bg.done(i), bc.done(i));
+            if !dg && !dc {
+                continue;
+            }
+            ends += 1;
+            let same = dg
+                && dc
+                && bg.terminated[i] == bc.terminated[i]
+                && bg.episode_length[i] == bc.episode_length[i];
+            if ep_step[i] <= SHORT {
+                short_ends += 1;
+                short_same += same as usize;
+            }
+            if !same {
+                in_sync[i] = false;
+                continue;
+            }
+            same_end += 1;
+            terminations += bc.terminated[i] as usize;
+            ep_step[i] = 0;
+            // The next episode starts from the same Philox draw on both sides.
+            assert_eq!(
+                bg.obs[i * 6..i * 6 + 4],
+                bc.obs[i * 6..i * 6 + 4],
+                "reset at step {t}, env {i}"
+            );
+        }
+        og.copy_from_slice(&bg.obs);
+        oc.copy_from_slice(&bc.obs);
+    }
+    eprintln!(
+        "host-stepped Acrobot: {same_end} of {ends} episode ends at the same step with the same \
+         flags ({terminations} terminated), {short_same} of the {short_ends} within {SHORT} \
+         steps; {far} of {rows} rows differ by > 1e-3"
+    );
+    assert!(terminations >= 2 * n, "only {terminations} terminations");
+    assert!(
+        short_same * 100 >= short_ends * 99,
+        "only {short_same} of {short_ends} episodes of at most {SHORT} steps end alike"
+    );
+    assert!(far * 50 <= rows, "{far} of {rows} rows differ by > 1e-3");
+    assert_eq!(og.len(), n * 6);
+}
+
+#[test]
+fn host_stepped_acrobot_refuses_bad_actions_and_device_actions() {
+    use vec_train::backend::wgpu::host_env::WgpuVecEnv;
+    use vec_train::envs::Actions;
+    let Some(ctx) = gpu() else { return };
+    let mut g = WgpuVecEnv::new(ctx.clone(), EnvId::Acrobot, 8, 1, &EnvOptions::default()).unwrap();
+    g.reset().unwrap();
+    let e = g.step(Actions::Discrete(&[0; 7])).unwrap_err();
+    assert!(format!("{e:#}").contains('8'), "{e:#}");
+    let e = g
+        .step(Actions::Discrete(&[0, 1, 2, 3, 0, 0, 0, 0]))
+        .unwrap_err();
+    assert!(format!("{e:#}").contains('3'), "{e:#}");
+    let e = g.step(Actions::Continuous(&[0.0; 8])).unwrap_err();
+    assert!(format!("{e:#}").contains("discrete"), "{e:#}");
+    // The batch is still usable after refused input.
+    g.step(Actions::Discrete(&[1; 8])).unwrap();
+    // A host-stepped batch does not choose its own actions.
+    let mut b = WgpuBackend::with_host_actions(ctx, &config(8, Policy::Random)).unwrap();
+    assert!(b.collect(1).is_err());
+    assert!(b.run_steps(1).is_err());
+    // f64 Acrobot does not run on the device.
+    let f64_options = EnvOptions {
+        precision: vec_train::envs::Precision::F64,
+        ..EnvOptions::default()
+    };
+    let Some(ctx) = gpu() else { return };
+    let e = WgpuVecEnv::new(ctx, EnvId::Acrobot, 8, 1, &f64_options)
+        .err()
+        .expect("f64 refused");
+    assert!(format!("{e:#}").contains("f32"), "{e:#}");
+}

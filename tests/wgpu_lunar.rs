@@ -23,7 +23,7 @@ use vec_train::backend::wgpu::device::GpuContext;
 use vec_train::backend::wgpu::lunar::{LunarActions, WgpuLunar};
 use vec_train::backend::{ActorCritic, Backend, BackendConfig, MlpShape, Policy, Rollout};
 use vec_train::envs::lunar_lander::{heuristic, LunarLanderVec, LunarOptions};
-use vec_train::envs::{Actions, EnvId, EnvOptions, VecEnv};
+use vec_train::envs::{Actions, EnvId, EnvOptions, StepBatch, VecEnv};
 use vec_train::explore::StrategyConfig;
 
 const OBS: usize = 8;
@@ -228,11 +228,23 @@ fn run_backend(b: &mut dyn Backend) -> Trace {
 /// Gymnasium's heuristic on the CPU env, for `steps` steps.
 fn run_cpu_heuristic(continuous: bool, n: usize, seed: u64, steps: usize) -> Trace {
     let mut env = LunarLanderVec::new(continuous, n, seed, LunarOptions::default()).unwrap();
+    let obs = env.reset().to_vec();
+    run_heuristic(continuous, n, obs, steps, |a| env.step(a).unwrap().clone())
+}
+
+/// Gymnasium's heuristic, computed on the host from the observations `step` returns (starting
+/// from `obs`), for `steps` steps.
+fn run_heuristic(
+    continuous: bool,
+    n: usize,
+    mut obs: Vec<f32>,
+    steps: usize,
+    mut step: impl FnMut(Actions<'_>) -> StepBatch,
+) -> Trace {
     let mut tr = Trace {
         n,
         ..Trace::default()
     };
-    let mut obs = env.reset().to_vec();
     let mut disc = vec![0u32; n];
     let mut cont = vec![0f32; 2 * n];
     for _ in 0..steps {
@@ -249,7 +261,7 @@ fn run_cpu_heuristic(continuous: bool, n: usize, seed: u64, steps: usize) -> Tra
         } else {
             Actions::Discrete(&disc)
         };
-        let out = env.step(actions).unwrap();
+        let out = step(actions);
         tr.obs.extend_from_slice(&obs);
         tr.next_obs.extend_from_slice(&out.final_obs);
         tr.terminated.extend_from_slice(&out.terminated);
@@ -557,5 +569,81 @@ fn recorded_gymnasium_traces_replay_on_the_device() {
             failures.is_empty(),
             "{name} on the device: failing {failures:?}"
         );
+    }
+}
+
+/// Instances of the host-stepped comparison, per lander.
+const HOST_ENVS: usize = 100;
+
+#[test]
+fn host_stepped_landers_step_as_the_cpu_env() {
+    use vec_train::backend::wgpu::host_env::WgpuVecEnv;
+    let _one = serial();
+    let Some(ctx) = context() else { return };
+    for env in [EnvId::LunarLander, EnvId::LunarLanderContinuous] {
+        let continuous = env == EnvId::LunarLanderContinuous;
+        let seed = 13;
+        // The heuristic closes the loop on the host from the observations each side returns,
+        // as a Python agent does: a wrong observation after an auto-reset would fork it.
+        let mut g =
+            WgpuVecEnv::new(ctx.clone(), env, HOST_ENVS, seed, &EnvOptions::default()).unwrap();
+        let obs = g.reset().unwrap().to_vec();
+        let mut tg = Trace {
+            n: HOST_ENVS,
+            ..Trace::default()
+        };
+        let mut obs_now = obs;
+        while !tg.all_ended() && tg.steps() < MAX_STEPS {
+            let part = run_heuristic(continuous, HOST_ENVS, obs_now.clone(), CHUNK, |a| {
+                g.step(a).unwrap().clone()
+            });
+            tg.obs.extend_from_slice(&part.obs);
+            tg.next_obs.extend_from_slice(&part.next_obs);
+            tg.terminated.extend_from_slice(&part.terminated);
+            tg.truncated.extend_from_slice(&part.truncated);
+            obs_now = g.obs().to_vec();
+        }
+        let tc = run_cpu_heuristic(continuous, HOST_ENVS, seed, tg.steps());
+        check(env, "host-stepped heuristic", &tc, &tg);
+        // The observation after each first episode's auto-reset: the next episode's first one,
+        // from the same terrain and initial force draws.
+        let mut reset_worst = 0.0f32;
+        let mut compared = 0;
+        for i in 0..HOST_ENVS {
+            let (Some(e), Some(eg)) = (tc.first_end(i), tg.first_end(i)) else {
+                continue;
+            };
+            if e != eg || e + 1 >= tg.steps() {
+                continue;
+            }
+            let row = (e + 1) * HOST_ENVS + i;
+            for d in 0..OBS {
+                reset_worst =
+                    reset_worst.max((tc.obs[row * OBS + d] - tg.obs[row * OBS + d]).abs());
+            }
+            compared += 1;
+        }
+        eprintln!("{env} host-stepped: {compared} auto-reset observations, largest difference {reset_worst:e}");
+        assert!(
+            compared * 100 >= HOST_ENVS * 99,
+            "{compared} auto-resets compared"
+        );
+        assert!(
+            reset_worst <= 1e-4,
+            "auto-reset observations differ by {reset_worst:e}"
+        );
+        // Bad actions are refused, and the batch steps on.
+        let bad = if continuous {
+            g.step(Actions::Continuous(&[f32::NAN; 2 * HOST_ENVS]))
+        } else {
+            g.step(Actions::Discrete(&[4; HOST_ENVS]))
+        };
+        assert!(bad.is_err());
+        let ok = if continuous {
+            g.step(Actions::Continuous(&[0.0; 2 * HOST_ENVS]))
+        } else {
+            g.step(Actions::Discrete(&[0; HOST_ENVS]))
+        };
+        ok.unwrap();
     }
 }

@@ -1,4 +1,6 @@
-//! `vec_train._vec_train`: the crate's batched CPU environments (`envs::VecEnv`) for Python.
+//! `vec_train._vec_train`: the crate's batched environments for Python: the CPU envs
+//! (`envs::VecEnv`) or the WGSL ones stepped by the host (`backend::wgpu::host_env`,
+//! docs/design.md §P).
 //! `vec_train/vector.py` wraps [`RawVecEnv`] in a Gymnasium `VectorEnv`; this layer checks what
 //! the Rust side needs (dtypes, lengths, ranges, NaN) so that nothing a caller passes can
 //! panic, releases the GIL while the batch steps, and hands each result back as one numpy copy.
@@ -13,6 +15,10 @@ use pyo3::types::PyDict;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
+use vec_train::backend::select::wgpu_unsupported;
+use vec_train::backend::wgpu::device::GpuContext;
+use vec_train::backend::wgpu::host_env::WgpuVecEnv;
+use vec_train::backend::{BackendConfig, Policy};
 use vec_train::envs::acrobot::{AcrobotVec, RewardKind};
 use vec_train::envs::lunar_lander::physics::Model;
 use vec_train::envs::lunar_lander::LunarLanderVec;
@@ -27,6 +33,8 @@ use vec_train::render::{frame_rgb, Act, FrameScene};
 enum Envs {
     Acrobot(Box<AcrobotVec>),
     Lander(Box<LunarLanderVec>),
+    /// Either env on the WGSL backend (`backend="wgpu"`).
+    Device(Box<WgpuVecEnv>),
 }
 
 /// The envs and the actions of their last step (a lander's frame draws the engines they fired).
@@ -55,15 +63,47 @@ impl Batch {
         match &mut self.envs {
             Envs::Acrobot(a) => Ok(a),
             Envs::Lander(_) => Err(value_error(format!("{what}: the env is {id}"))),
+            Envs::Device(_) => Err(value_error(format!(
+                "{what}: the state of backend='wgpu' instances stays on the device; use \
+                 backend='cpu'"
+            ))),
         }
     }
 
-    fn env(&mut self) -> &mut dyn VecEnv {
+    /// The CPU env, or the device batch.
+    fn env(&mut self) -> Result<&mut dyn VecEnv, &mut WgpuVecEnv> {
         match &mut self.envs {
-            Envs::Acrobot(a) => a.as_mut(),
-            Envs::Lander(e) => e.as_mut(),
+            Envs::Acrobot(a) => Ok(a.as_mut()),
+            Envs::Lander(e) => Ok(e.as_mut()),
+            Envs::Device(d) => Err(d.as_mut()),
         }
     }
+
+    /// Step either kind of batch once.
+    fn step(&mut self, actions: Actions<'_>) -> Result<&StepBatch, String> {
+        match self.env() {
+            Ok(env) => env.step(actions).map_err(|e| e.to_string()),
+            Err(dev) => dev.step(actions).map_err(|e| format!("{e:#}")),
+        }
+    }
+
+    /// Reset every instance; the first observations.
+    fn reset(&mut self) -> Result<Vec<f32>, String> {
+        match self.env() {
+            Ok(env) => Ok(env.reset().to_vec()),
+            Err(dev) => dev
+                .reset()
+                .map(|o| o.to_vec())
+                .map_err(|e| format!("{e:#}")),
+        }
+    }
+}
+
+/// Which engine steps the batch: `backend` as `make_vec` takes it, resolved.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Engine {
+    Cpu,
+    Wgpu,
 }
 
 /// N instances of one environment on the CPU backend, stepped together with same-step
@@ -74,6 +114,9 @@ struct RawVecEnv {
     id: EnvId,
     num_envs: usize,
     options: EnvOptions,
+    engine: Engine,
+    /// The device (`backend="wgpu"`) or why `auto` took the CPU.
+    note: String,
     /// Time spent inside the batch's `step` (GIL released) and the steps taken: what the Python
     /// layer costs on top is the caller's wall time minus this (python/bench.py).
     step_ns: AtomicU64,
@@ -84,7 +127,84 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
-fn build(id: EnvId, num_envs: usize, seed: u64, options: &EnvOptions) -> PyResult<Batch> {
+/// The process's one device context, opened on first use: every `backend="wgpu"` batch of the
+/// process shares it and the programs compiled on it (`GpuContext::program`), so a second env or
+/// a `reset(seed=...)` does not compile the shaders again (on lavapipe the lander program's
+/// pipelines take tens of seconds to build even from Mesa's cache).
+fn device() -> Result<GpuContext, String> {
+    static DEVICE: std::sync::OnceLock<Result<GpuContext, String>> = std::sync::OnceLock::new();
+    DEVICE
+        .get_or_init(|| GpuContext::open().map_err(|e| e.to_string()))
+        .clone()
+}
+
+/// Why `id` under `options` cannot run on the WGSL backend, if it cannot.
+fn device_unsupported(id: EnvId, options: &EnvOptions) -> Option<String> {
+    wgpu_unsupported(&BackendConfig {
+        env: id,
+        env_options: options.clone(),
+        num_envs: 1,
+        seed: 0,
+        policy: Policy::Random,
+        gamma: 0.99,
+    })
+}
+
+/// `backend` resolved: `"wgpu"` needs an adapter (or it is an error naming why), `"auto"` takes
+/// a hardware one only, as `--backend auto` does (a software rasterizer is slower than the CPU
+/// envs). Returns the engine and its note (the adapter, or why not).
+fn resolve(backend: &str, id: EnvId, options: &EnvOptions) -> PyResult<(Engine, String)> {
+    match backend {
+        "cpu" => Ok((Engine::Cpu, "cpu".into())),
+        "wgpu" => {
+            if let Some(why) = device_unsupported(id, options) {
+                return Err(value_error(format!(
+                    "backend='wgpu': {why}; use backend='cpu'"
+                )));
+            }
+            let ctx = device()
+                .map_err(|e| value_error(format!("backend='wgpu': {e}; use backend='cpu'")))?;
+            Ok((Engine::Wgpu, ctx.describe()))
+        }
+        "auto" => {
+            let why = match device_unsupported(id, options) {
+                Some(why) => why,
+                None => match device() {
+                    Ok(ctx) if ctx.is_software() => format!(
+                        "the only adapter, {}, is a software rasterizer, slower than the CPU envs",
+                        ctx.describe()
+                    ),
+                    Ok(ctx) => return Ok((Engine::Wgpu, ctx.describe())),
+                    Err(e) => e.to_string(),
+                },
+            };
+            Ok((Engine::Cpu, format!("cpu (auto: {why})")))
+        }
+        other => Err(value_error(format!(
+            "backend must be 'cpu', 'wgpu' or 'auto', got {other:?}"
+        ))),
+    }
+}
+
+fn build(
+    engine: Engine,
+    id: EnvId,
+    num_envs: usize,
+    seed: u64,
+    options: &EnvOptions,
+) -> PyResult<Batch> {
+    if engine == Engine::Wgpu {
+        if num_envs == 0 {
+            return Err(value_error(vec_train::envs::EnvError::ZeroEnvs(0)));
+        }
+        let ctx = device().map_err(value_error)?;
+        let dev = WgpuVecEnv::new(ctx, id, num_envs, seed, options)
+            .map_err(|e| value_error(format!("backend='wgpu': {e:#}")))?;
+        return Ok(Batch {
+            envs: Envs::Device(Box::new(dev)),
+            last: None,
+        });
+    }
     let envs = if id == EnvId::Acrobot {
         Envs::Acrobot(Box::new(
             make_cpu_acrobot(num_envs, seed, options).map_err(value_error)?,
@@ -113,10 +233,10 @@ impl RawVecEnv {
     fn step_with<'py>(&self, py: Python<'py>, actions: LastActions) -> PyResult<StepArrays<'py>> {
         let mut batch = self.lock()?;
         let arrays = {
-            let env = batch.env();
             let t0 = Instant::now();
+            let b: &mut Batch = &mut batch;
             let out = py
-                .detach(|| env.step(actions.as_actions()))
+                .detach(|| b.step(actions.as_actions()))
                 .map_err(value_error)?;
             self.count(t0);
             step_arrays(py, out, self.num_envs, self.obs_dim())?
@@ -226,18 +346,19 @@ fn step_arrays<'py>(
 
 #[pymethods]
 impl RawVecEnv {
-    /// `RawVecEnv(env_id, num_envs, seed, max_episode_steps=None, precision="f32",
-    /// reward="gymnasium", enable_wind=False, wind_power=15.0, turbulence_power=1.5,
-    /// velocity_iterations=180, position_iterations=60)`
+    /// `RawVecEnv(env_id, num_envs, seed, backend="cpu", max_episode_steps=None,
+    /// precision="f32", reward="gymnasium", enable_wind=False, wind_power=15.0,
+    /// turbulence_power=1.5, velocity_iterations=180, position_iterations=60)`
     #[new]
-    #[pyo3(signature = (env_id, num_envs, seed, max_episode_steps=None, precision=None, reward=None,
-        enable_wind=None, wind_power=None, turbulence_power=None, velocity_iterations=None,
-        position_iterations=None))]
+    #[pyo3(signature = (env_id, num_envs, seed, backend=None, max_episode_steps=None, precision=None,
+        reward=None, enable_wind=None, wind_power=None, turbulence_power=None,
+        velocity_iterations=None, position_iterations=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         env_id: &str,
         num_envs: usize,
         seed: u64,
+        backend: Option<&str>,
         max_episode_steps: Option<u32>,
         precision: Option<&str>,
         reward: Option<&str>,
@@ -291,12 +412,15 @@ impl RawVecEnv {
         if id != EnvId::Acrobot {
             options.lunar.validate().map_err(value_error)?;
         }
-        let batch = build(id, num_envs, seed, &options)?;
+        let (engine, note) = resolve(backend.unwrap_or("cpu"), id, &options)?;
+        let batch = build(engine, id, num_envs, seed, &options)?;
         Ok(Self {
             batch: Mutex::new(batch),
             id,
             num_envs,
             options,
+            engine,
+            note,
             step_ns: AtomicU64::new(0),
             steps: AtomicU64::new(0),
         })
@@ -310,6 +434,21 @@ impl RawVecEnv {
     #[getter]
     fn num_envs(&self) -> usize {
         self.num_envs
+    }
+
+    /// `"cpu"` or `"wgpu"`: the engine that steps the batch.
+    #[getter]
+    fn backend(&self) -> &'static str {
+        match self.engine {
+            Engine::Cpu => "cpu",
+            Engine::Wgpu => "wgpu",
+        }
+    }
+
+    /// The adapter of a `"wgpu"` batch, or why `backend="auto"` took the CPU.
+    #[getter]
+    fn backend_note(&self) -> &str {
+        &self.note
     }
 
     #[getter(obs_dim)]
@@ -342,10 +481,11 @@ impl RawVecEnv {
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let mut batch = self.lock()?;
         if let Some(s) = seed {
-            *batch = build(self.id, self.num_envs, s, &self.options)?;
+            *batch = build(self.engine, self.id, self.num_envs, s, &self.options)?;
         }
         batch.last = None;
-        let obs = batch.env().reset().to_vec();
+        let b: &mut Batch = &mut batch;
+        let obs = py.detach(|| b.reset()).map_err(PyRuntimeError::new_err)?;
         PyArray1::from_vec(py, obs).reshape([self.num_envs, self.obs_dim()])
     }
 
@@ -414,6 +554,12 @@ impl RawVecEnv {
             )));
         }
         let batch = self.lock()?;
+        if matches!(batch.envs, Envs::Device(_)) {
+            return Err(value_error(
+                "render: the instances of backend='wgpu' stay on the device, which does not \
+                 draw them; make the env with backend='cpu' to render",
+            ));
+        }
         let id = self.id;
         let frames = py
             .detach(|| -> Result<Vec<Frame>, String> {
@@ -423,6 +569,9 @@ impl RawVecEnv {
                     .map(|&i| {
                         let scene = match &batch.envs {
                             Envs::Acrobot(a) => FrameScene::Acrobot(a.state(i)),
+                            Envs::Device(_) => {
+                                return Err("backend='wgpu' instances are not drawn".into())
+                            }
                             Envs::Lander(l) => {
                                 let last = batch.last.as_ref().map(|a| match a {
                                     LastActions::Discrete(v) => Act::Discrete(v[i]),

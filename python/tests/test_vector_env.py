@@ -173,8 +173,10 @@ def test_bad_input_raises_one_clear_exception_and_the_env_stays_usable():
         vec_train.make_vec("Acrobot-v1", num_envs=2, enable_wind=True)
     with pytest.raises(ValueError, match="precision"):
         vec_train.make_vec("Acrobot-v1", num_envs=2, precision="f16")
-    with pytest.raises(ValueError, match="backend='wgpu'"):
-        vec_train.make_vec("Acrobot-v1", num_envs=2, backend="wgpu")
+    with pytest.raises(ValueError, match="backend='wgpu'.*f32"):
+        vec_train.make_vec("Acrobot-v1", num_envs=2, backend="wgpu", precision="f64")
+    with pytest.raises(ValueError, match="backend must be one of"):
+        vec_train.make_vec("Acrobot-v1", num_envs=2, backend="cuda")
     with pytest.raises(RuntimeError, match="reset"):
         vec_train.make_vec("Acrobot-v1", num_envs=2).step(np.zeros(2, dtype=np.int64))
 

@@ -33,7 +33,13 @@ def _observation_space(env_id: str) -> spaces.Box:
 
 
 class VecTrainEnv(VectorEnv):
-    """``num_envs`` instances of ``env_id`` stepped together by vec-train's CPU backend.
+    """``num_envs`` instances of ``env_id`` stepped together by vec-train.
+
+    ``backend="cpu"`` (the default) steps them in Rust on the CPU's cores; ``"wgpu"`` in WGSL
+    compute shaders on the best adapter wgpu finds (f32; the instances stay on the device and a
+    step moves only the actions and the results); ``"auto"`` takes wgpu on a hardware GPU only
+    and the CPU otherwise (``backend_note`` says why). With ``"wgpu"`` Acrobot runs in f32 only,
+    and ``render()``, ``acrobot_state()`` and ``set_acrobot_state()`` need the CPU backend.
 
     Options (keyword arguments): ``max_episode_steps`` (TimeLimit; default the env's own),
     Acrobot ``precision`` (``"f64"``: Gymnasium's arithmetic exactly; ``"f32"``: faster, the
@@ -71,13 +77,6 @@ class VecTrainEnv(VectorEnv):
             raise ValueError(f"num_envs must be at least 1 (got {num_envs})")
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        if backend == "wgpu":
-            # The WGSL kernels step with actions chosen on the device (the training loop);
-            # stepping them with actions from the host per call is not built yet.
-            raise ValueError(
-                "backend='wgpu' is not available from Python yet: the WGSL environments take "
-                "their actions on the device; use backend='cpu' (or 'auto', which is the CPU here)"
-            )
         if render_mode not in (None, "rgb_array"):
             raise ValueError(
                 f"render_mode must be None or 'rgb_array', got {render_mode!r}"
@@ -100,9 +99,11 @@ class VecTrainEnv(VectorEnv):
                 f"unknown option(s) {', '.join(unknown)} for {env_id}; known: {', '.join(sorted(known))}"
             )
         self._seed = int(seed)
-        self._raw = _vec_train.RawVecEnv(env_id, int(num_envs), self._seed, **options)
+        self._raw = _vec_train.RawVecEnv(env_id, int(num_envs), self._seed, backend, **options)
         self.env_id = env_id
-        self.backend = "cpu"
+        # "cpu" or "wgpu" (what "auto" chose), and the adapter or why auto took the CPU.
+        self.backend = self._raw.backend
+        self.backend_note = self._raw.backend_note
         self.num_envs = int(num_envs)
         self.single_observation_space = _observation_space(env_id)
         kind, n, low, high = self._raw.action_space

@@ -14,12 +14,16 @@
 // `params.mode` (where actions come from: LUNAR_ACTIONS_RANDOM uniform random actions, the `bench`
 // path; LUNAR_ACTIONS_NET the acting networks and the strategy, chosen by the `lunar_act` pass of
 // act.wgsl before `lunar_solve`; LUNAR_ACTIONS_HEURISTIC Gymnasium's heuristic;
-// LUNAR_ACTIONS_REPLAY every draw from the host in `aux`, env.wgsl: a recorded episode's replay), `params.record` (1 writes the
-// rollout row of step `params.t_base`).
+// LUNAR_ACTIONS_REPLAY every draw from the host in `aux`, env.wgsl: a recorded episode's replay;
+// LUNAR_ACTIONS_HOST the host's actions in `aux`, two words per local instance, every other draw
+// Philox's: the Python API's step), `params.record` (1 writes the rollout row of step
+// `params.t_base`).
 // The LUNAR_OP_* and LUNAR_ACTIONS_* values are generated from the host's (`lunar_layout.rs`):
 // LUNAR_OP_INIT and LUNAR_OP_COUNTERS are `lunar_finish` only (every instance's first reset;
 // gathering the counters), LUNAR_OP_EXPLORE is `lunar_act` only (act.wgsl: the exploration update
-// after an agent step).
+// after an agent step), LUNAR_OP_OBSERVE is `lunar_finish` only (every instance's current
+// observation, after the step's auto-reset, into the OBS field of row `params.t_base`: what a
+// host-stepped batch hands its caller).
 const PHASE_AGENT: u32 = 0u;
 const PHASE_RESET: u32 = 1u;
 
@@ -56,8 +60,8 @@ fn lunar_action(i: u32, li: u32, m: LunarMeta) -> Action {
         } else {
             a.discrete = heuristic_discrete(m.obs);
         }
-    } else if (params.mode == LUNAR_ACTIONS_REPLAY) {
-        let j = replay_step_word(li);
+    } else if (params.mode == LUNAR_ACTIONS_REPLAY || params.mode == LUNAR_ACTIONS_HOST) {
+        let j = select(replay_step_word(li), 2u * li, params.mode == LUNAR_ACTIONS_HOST);
         if (continuous) {
             a.cont = vec2<f32>(bitcast<f32>(aux[j]), bitcast<f32>(aux[j + 1u]));
         } else {
@@ -135,6 +139,10 @@ fn lunar_finish(@builtin(global_invocation_id) gid: vec3<u32>) {
     var m = lunar_state[li].info;
     if (params.op == LUNAR_OP_COUNTERS) {
         lunar_counters(li, m);
+        return;
+    }
+    if (params.op == LUNAR_OP_OBSERVE) {
+        lunar_write_obs(LRO_OBS, params.t_base * params.n + li, m.obs);
         return;
     }
     if (params.op == LUNAR_OP_INIT) {

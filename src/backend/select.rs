@@ -75,7 +75,7 @@ pub fn create_quiet(
                     // the CPU backend, only slower for the fused act-and-step loop (BENCHMARKS.md
                     // has the measured ratio). So `auto` takes hardware GPUs only; `--backend
                     // wgpu` still uses a software adapter when asked.
-                    Ok(ctx) if ctx.info.device_type == ::wgpu::DeviceType::Cpu => format!(
+                    Ok(ctx) if ctx.is_software() => format!(
                         "the only adapter, {}, is a software rasterizer, slower than the CPU \
                          backend (--backend wgpu uses it anyway)",
                         ctx.describe()

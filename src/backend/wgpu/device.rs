@@ -166,6 +166,12 @@ impl GpuContext {
     }
 
     /// The adapter line printed at start-up.
+    /// Whether the adapter is a software rasterizer (lavapipe), which runs the shaders on the
+    /// CPU's own cores.
+    pub fn is_software(&self) -> bool {
+        self.info.device_type == ::wgpu::DeviceType::Cpu
+    }
+
     pub fn describe(&self) -> String {
         describe(&self.info)
     }

@@ -271,6 +271,30 @@ impl Buffers {
         ctx.check()
     }
 
+    /// Replace every instance's state (a reset from the host).
+    pub fn write_state(&mut self, ctx: &GpuContext, st: &[Inst]) -> Result<(), DeviceError> {
+        ctx.queue
+            .write_buffer(&self.state, 0, bytemuck::cast_slice(st));
+        ctx.check()
+    }
+
+    /// Write `words` to the `aux` binding (the host's actions), growing it first if needed.
+    pub fn write_aux(
+        &mut self,
+        ctx: &GpuContext,
+        program: &Program,
+        words: &[u32],
+    ) -> Result<(), DeviceError> {
+        let bytes: &[u8] = bytemuck::cast_slice(words);
+        if self.aux.size() < bytes.len() as u64 {
+            self.aux = storage(ctx, "aux", bytes, ::wgpu::BufferUsages::empty());
+            self.rebind(ctx, program);
+        } else {
+            ctx.queue.write_buffer(&self.aux, 0, bytes);
+        }
+        ctx.check()
+    }
+
     fn rebind(&mut self, ctx: &GpuContext, program: &Program) {
         self.bind_group = bind(
             ctx,

@@ -12,8 +12,8 @@ use super::gpu::{bind, plain, read_with, storage, submit_passes, words, ParamsSl
 use super::layout::{array_sizes, Params, Pipeline, Program};
 use super::lunar_layout::{
     lunar_act_source, lunar_rollout_offset, lunar_shader_source, COUNTER_WORDS, INST_WORDS,
-    LUNAR_ROLLOUT_WORDS, OP_AGENT, OP_COUNTERS, OP_EXPLORE, OP_INIT, OP_RESET, REPLAY_RESET_WORDS,
-    REPLAY_STEP_WORDS,
+    LUNAR_ROLLOUT_WORDS, OP_AGENT, OP_COUNTERS, OP_EXPLORE, OP_INIT, OP_OBSERVE, OP_RESET,
+    REPLAY_RESET_WORDS, REPLAY_STEP_WORDS,
 };
 use super::WORKGROUP;
 use crate::backend::actor_critic;
@@ -38,6 +38,9 @@ pub enum LunarActions {
     /// Every draw from the host: a recorded episode's reset draws, actions and dispersion
     /// (`vec-train replay --backend wgpu`; [`WgpuLunar::replay`]).
     Replay = 3,
+    /// The agent steps' actions from the host, every other draw from Philox: the Python API's
+    /// `step(actions)` ([`WgpuLunar::step_host`]).
+    Host = 4,
 }
 
 /// What one instance's reset draws in a replay: Gymnasium's recorded terrain heights, initial
@@ -199,6 +202,10 @@ impl WgpuLunar {
             actions != LunarActions::Replay,
             "a replay's landers are built by WgpuLunar::replay, which takes their reset draws"
         );
+        ensure!(
+            actions != LunarActions::Host || matches!(config.policy, Policy::Random),
+            "a batch stepped with the host's actions has no acting networks"
+        );
         Self::build(ctx, config, actions, Vec::new())
     }
 
@@ -344,19 +351,98 @@ impl WgpuLunar {
         if me.actions == LunarActions::Replay {
             me.upload_replay(0, 0)?;
         }
-        for c in 0..me.chunks.len() {
-            let init = me.chunk_params(c, OP_INIT, false, 0, 0);
-            let reset = me.chunk_params(c, OP_RESET, false, 0, 0);
+        me.reset_all()?;
+        Ok(me)
+    }
+
+    /// A new episode on every instance, from its current step counter (the first reset, and
+    /// `reset` of a host-stepped batch, as `LunarLanderVec::reset` does on the CPU).
+    fn reset_all(&mut self) -> anyhow::Result<()> {
+        for c in 0..self.chunks.len() {
+            let init = self.chunk_params(c, OP_INIT, false, 0, 0);
+            let reset = self.chunk_params(c, OP_RESET, false, 0, 0);
             let passes = [
                 (FINISH, init),
                 (SOLVE, reset),
                 (TOI, reset),
                 (FINISH, reset),
             ];
-            me.submit(c, &passes)?;
+            self.submit(c, &passes)?;
         }
-        me.ctx.wait()?;
-        Ok(me)
+        self.ctx.wait()?;
+        Ok(())
+    }
+
+    /// Reset every instance of a host-stepped batch ([`LunarActions::Host`]) and return the
+    /// first observations, `N × OBS_DIM`.
+    pub fn reset_host(&mut self) -> anyhow::Result<&[f32]> {
+        ensure!(
+            self.actions == LunarActions::Host,
+            "reset_host: this batch chooses its actions on the device"
+        );
+        self.reset_all()?;
+        self.rollout.k = 1;
+        self.rollout.resize(self.config.num_envs);
+        self.landed.resize(self.config.num_envs, 0);
+        for c in 0..self.chunks.len() {
+            let cn = self.chunks[c].n;
+            self.ensure_rollout(c, (cn * LUNAR_ROLLOUT_WORDS * 4) as u64);
+            let p = self.chunk_params(c, OP_OBSERVE, true, cn, 0);
+            self.submit(c, &[(FINISH, p)])?;
+            self.read_chunk(c, 0, 1)?;
+        }
+        Ok(&self.rollout.obs)
+    }
+
+    /// One step of every instance of a host-stepped batch with `actions` (discrete, each below
+    /// 4, or continuous, `N × 2`, no NaN; the box clips the rest as on the CPU). The rollout's one
+    /// row block is the step's transitions, except that its `obs` is every instance's observation
+    /// after the step and its auto-reset (`StepBatch::obs`; kernel.wgsl LUNAR_OP_OBSERVE).
+    pub fn step_host(&mut self, actions: crate::envs::Actions<'_>) -> anyhow::Result<&Rollout> {
+        ensure!(
+            self.actions == LunarActions::Host,
+            "step_host: this batch chooses its actions on the device"
+        );
+        let (env, n) = (self.config.env.as_str(), self.config.num_envs);
+        // Two words per instance (a discrete action in the first), the layout `lunar_action`
+        // of kernel.wgsl reads.
+        let words: Vec<u32> = if self.rollout.action_dim > 0 {
+            let a = crate::envs::check_continuous(env, actions, n, ACTION_DIM)?;
+            a.iter().map(|x| x.to_bits()).collect()
+        } else {
+            let a = crate::envs::check_discrete(env, actions, n, 4)?;
+            a.iter().flat_map(|&x| [x, 0]).collect()
+        };
+        self.rollout.k = 1;
+        self.rollout.resize(n);
+        self.landed.resize(n, 0);
+        for c in 0..self.chunks.len() {
+            let (first, cn) = (self.chunks[c].first, self.chunks[c].n);
+            let mine = &words[2 * first..2 * (first + cn)];
+            if self.chunks[c].aux.size() < (mine.len() * 4) as u64 {
+                self.chunks[c].aux = storage(
+                    &self.ctx,
+                    "aux",
+                    bytemuck::cast_slice(mine),
+                    ::wgpu::BufferUsages::empty(),
+                );
+                self.rebind(c);
+            } else {
+                self.ctx
+                    .queue
+                    .write_buffer(&self.chunks[c].aux, 0, bytemuck::cast_slice(mine));
+            }
+            self.ensure_rollout(c, (cn * LUNAR_ROLLOUT_WORDS * 4) as u64);
+            let mut passes = Vec::with_capacity(PASSES_PER_STEP + 1);
+            self.step_passes(c, true, cn, (0, 0), false, &mut passes);
+            passes.push((FINISH, self.chunk_params(c, OP_OBSERVE, true, cn, 0)));
+            self.submit(c, &passes)?;
+        }
+        for c in 0..self.chunks.len() {
+            self.read_chunk(c, 0, 1)?;
+        }
+        self.total_steps += n as u64;
+        Ok(&self.rollout)
     }
 
     /// The largest number of instances one state buffer may hold on this adapter.
@@ -739,6 +825,9 @@ impl Backend for WgpuLunar {
         if k == 0 {
             bail!("steps per collect must be at least 1");
         }
+        if self.actions == LunarActions::Host {
+            bail!("this batch steps with the host's actions (step_host), not its own");
+        }
         let n = self.config.num_envs;
         self.rollout.k = k;
         self.rollout.resize(k * n);
@@ -771,7 +860,7 @@ impl Backend for WgpuLunar {
         if k == 0 {
             bail!("steps per run must be at least 1");
         }
-        if self.actions == LunarActions::Replay {
+        if matches!(self.actions, LunarActions::Replay | LunarActions::Host) {
             bail!("run_steps needs kernel-drawn actions (random or heuristic)");
         }
         for c in 0..self.chunks.len() {

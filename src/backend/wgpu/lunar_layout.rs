@@ -45,12 +45,13 @@ pub const META_WORDS: usize = 8 + 8 + 2 + 14 + 8 + 6;
 pub const COUNTER_WORDS: usize = 6;
 /// `params.op` of the lander kernel (shaders/lunar_lander/kernel.wgsl, act.wgsl), emitted as
 /// `LUNAR_OP_*`: an agent step, the hidden reset step, the first reset, the counters readback,
-/// the exploration update.
+/// the exploration update, the current observations readback (host-stepped batches).
 pub const OP_AGENT: u32 = 0;
 pub const OP_RESET: u32 = 1;
 pub const OP_INIT: u32 = 2;
 pub const OP_COUNTERS: u32 = 3;
 pub const OP_EXPLORE: u32 = 4;
+pub const OP_OBSERVE: u32 = 5;
 /// A replay's `aux` words (env.wgsl, `LunarActions::Replay`): per instance 12 heights, the
 /// initial force and the reset's dispersion, each f64 as two words; per (step, instance) row the
 /// action (two words) and the dispersion (two f64).
@@ -142,6 +143,7 @@ pub fn lunar_constants() -> String {
         ("INIT", OP_INIT),
         ("COUNTERS", OP_COUNTERS),
         ("EXPLORE", OP_EXPLORE),
+        ("OBSERVE", OP_OBSERVE),
     ] {
         u32c(&format!("LUNAR_OP_{name}"), v as usize);
     }
@@ -151,6 +153,7 @@ pub fn lunar_constants() -> String {
         ("NET", LunarActions::Policy),
         ("HEURISTIC", LunarActions::Heuristic),
         ("REPLAY", LunarActions::Replay),
+        ("HOST", LunarActions::Host),
     ] {
         u32c(&format!("LUNAR_ACTIONS_{name}"), a as usize);
     }

@@ -6,6 +6,7 @@
 
 pub mod device;
 pub mod gpu;
+pub mod host_env;
 pub mod layout;
 pub mod lunar;
 pub mod lunar_layout;
@@ -81,6 +82,20 @@ pub fn loop_cap(info: &::wgpu::AdapterInfo, policy: &Policy) -> usize {
 impl WgpuBackend {
     /// Build N Acrobot instances on `ctx` (reset exactly as the CPU backend does).
     pub fn new(ctx: GpuContext, config: &BackendConfig) -> anyhow::Result<Self> {
+        Self::build(ctx, config, false)
+    }
+
+    /// N Acrobot instances stepped with the host's actions ([`WgpuBackend::step_host`]; the
+    /// kernel's MODE 2): what the Python API's `backend="wgpu"` steps. `config.policy` must be
+    /// `Random` (no network acts).
+    pub fn with_host_actions(ctx: GpuContext, config: &BackendConfig) -> anyhow::Result<Self> {
+        if !matches!(config.policy, Policy::Random) {
+            bail!("a batch stepped with the host's actions has no acting network");
+        }
+        Self::build(ctx, config, true)
+    }
+
+    fn build(ctx: GpuContext, config: &BackendConfig, host: bool) -> anyhow::Result<Self> {
         if let Some(why) = super::select::wgpu_unsupported(config) {
             bail!("{why}");
         }
@@ -145,6 +160,9 @@ impl WgpuBackend {
             base.set_strategy(strategy, na);
             eps0 = Explorer::new(strategy.clone(), 1, na).epsilon[0];
             weights = init_weights(shape, &Philox::new(config.seed));
+        }
+        if host {
+            base.mode = 2;
         }
         let (max_w, max_a) = array_sizes(&config.policy, na);
         // Two pipelines of the fused kernel, with and without rollout rows (shaders/fused.wgsl).
@@ -239,30 +257,35 @@ impl WgpuBackend {
     pub fn read_state(&mut self) -> Result<Vec<Inst>, DeviceError> {
         self.bufs.read_state(&self.ctx)
     }
-}
 
-impl Backend for WgpuBackend {
-    fn name(&self) -> &'static str {
-        "wgpu"
+    /// One step of every instance with `actions` (one per instance, each below
+    /// `acrobot::N_ACTIONS`), on a batch built by [`WgpuBackend::with_host_actions`]. The
+    /// rollout's one row block is the step's transitions, except that its `obs` is the
+    /// observation after the step and its auto-reset (`StepBatch::obs`; fused.wgsl `fused_host`).
+    pub fn step_host(&mut self, actions: &[u32]) -> anyhow::Result<&Rollout> {
+        if self.base.mode != 2 {
+            bail!("step_host: this batch chooses its actions on the device");
+        }
+        let n = self.config.num_envs;
+        if actions.len() != n {
+            bail!("step_host: {} actions for {n} instances", actions.len());
+        }
+        if let Some((i, a)) = actions
+            .iter()
+            .enumerate()
+            .find(|(_, &a)| a as usize >= acrobot::N_ACTIONS)
+        {
+            bail!(
+                "action {a} of env {i} is outside 0..{}",
+                acrobot::N_ACTIONS - 1
+            );
+        }
+        self.bufs.write_aux(&self.ctx, &self.program, actions)?;
+        self.record(1)
     }
-    fn adapter(&self) -> String {
-        self.ctx.describe()
-    }
-    fn env_id(&self) -> EnvId {
-        self.config.env
-    }
-    fn num_envs(&self) -> usize {
-        self.config.num_envs
-    }
-    fn set_weights(&mut self, flat: &[f32]) -> anyhow::Result<()> {
-        let Policy::Mlp { shape, .. } = &self.config.policy else {
-            bail!("set_weights: this backend runs the random policy, which has no network");
-        };
-        check_weights(shape, flat)?;
-        self.bufs.write_weights(&self.ctx, flat)?;
-        Ok(())
-    }
-    fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
+
+    /// K steps of every instance, their transitions read back (`Backend::collect`).
+    fn record(&mut self, k: usize) -> anyhow::Result<&Rollout> {
         if k == 0 {
             bail!("steps per collect must be at least 1");
         }
@@ -294,9 +317,58 @@ impl Backend for WgpuBackend {
         self.total_steps += (k * n) as u64;
         Ok(&self.rollout)
     }
+
+    /// Start a new episode on every instance from its current step counter, as
+    /// `AcrobotVec::reset` does on the CPU; returns the first observations (computed here from
+    /// the f32 states the device now holds).
+    pub fn reset_host(&mut self) -> anyhow::Result<Vec<f32>> {
+        let rng = Philox::new(self.config.seed);
+        let mut st = self.read_state()?;
+        let mut obs = Vec::with_capacity(st.len() * acrobot::OBS_DIM);
+        for (i, x) in st.iter_mut().enumerate() {
+            x.s = acrobot::reset_state(&rng, i as u32, x.gstep);
+            x.ep_step = 0;
+            x.ep_ret = 0.0;
+            obs.extend(acrobot::observe(x.s));
+        }
+        self.bufs.write_state(&self.ctx, &st)?;
+        Ok(obs)
+    }
+}
+
+impl Backend for WgpuBackend {
+    fn name(&self) -> &'static str {
+        "wgpu"
+    }
+    fn adapter(&self) -> String {
+        self.ctx.describe()
+    }
+    fn env_id(&self) -> EnvId {
+        self.config.env
+    }
+    fn num_envs(&self) -> usize {
+        self.config.num_envs
+    }
+    fn set_weights(&mut self, flat: &[f32]) -> anyhow::Result<()> {
+        let Policy::Mlp { shape, .. } = &self.config.policy else {
+            bail!("set_weights: this backend runs the random policy, which has no network");
+        };
+        check_weights(shape, flat)?;
+        self.bufs.write_weights(&self.ctx, flat)?;
+        Ok(())
+    }
+    fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
+        if self.base.mode == 2 {
+            bail!("this batch steps with the host's actions (step_host), not its own");
+        }
+        self.record(k)
+    }
     fn run_steps(&mut self, k: usize) -> anyhow::Result<StepStats> {
         if k == 0 {
             bail!("steps per run must be at least 1");
+        }
+        if self.base.mode == 2 {
+            bail!("this batch steps with the host's actions (step_host), not its own");
         }
         let n = self.config.num_envs;
         self.program.ensure(&self.ctx, FUSED_STATS)?;
