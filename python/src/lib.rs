@@ -252,14 +252,21 @@ impl RawVecEnv {
     }
 }
 
-/// The arrays of one step: `obs`, `reward`, `terminated`, `truncated` for every instance, and for
-/// the instances whose episode ended only (`done`, ascending): the episode's last observation,
-/// its return and length. Each is one copy of the batch's structure-of-arrays buffers.
+/// The arrays of one step: `obs`, `reward`, `terminated`, `truncated` for every instance, and,
+/// where any episode ended, for those instances only ([`Ended`]). Each is one copy of the batch's
+/// structure-of-arrays buffers.
 type StepArrays<'py> = (
     Bound<'py, PyArray2<f32>>,
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyArray1<bool>>,
     Bound<'py, PyArray1<bool>>,
+    Option<Ended<'py>>,
+);
+
+/// The instances whose episode ended at a step (`done`, ascending): the episode's last
+/// observation, its return and length. None on the many steps where no episode ends, which then
+/// allocate nothing for them.
+type Ended<'py> = (
     Bound<'py, PyArray1<i64>>,
     Bound<'py, PyArray2<f32>>,
     Bound<'py, PyArray1<f64>>,
@@ -304,19 +311,28 @@ fn step_arrays<'py>(
     d: usize,
 ) -> PyResult<StepArrays<'py>> {
     let obs = array2(py, [n, d], &out.obs[..n * d])?;
+    // The flags' pass also notes whether any episode ended; the ended ones are looked for only
+    // then.
+    let mut any_done = 0u32;
     let reward = array1(py, n, |dst: &mut [f64]| {
         for (x, &r) in dst.iter_mut().zip(&out.reward) {
             *x = r as f64;
         }
     })?;
-    let flags = |src: &[u32]| {
-        array1(py, n, |dst: &mut [bool]| {
-            for (x, &t) in dst.iter_mut().zip(src) {
-                *x = t != 0;
-            }
-        })
-    };
-    let (terminated, truncated) = (flags(&out.terminated)?, flags(&out.truncated)?);
+    let terminated = array1(py, n, |dst: &mut [bool]| {
+        for ((x, &t), &u) in dst.iter_mut().zip(&out.terminated).zip(&out.truncated) {
+            *x = t != 0;
+            any_done |= t | u;
+        }
+    })?;
+    let truncated = array1(py, n, |dst: &mut [bool]| {
+        for (x, &u) in dst.iter_mut().zip(&out.truncated) {
+            *x = u != 0;
+        }
+    })?;
+    if any_done == 0 {
+        return Ok((obs, reward, terminated, truncated, None));
+    }
     let done: Vec<usize> = (0..n).filter(|&i| out.done(i)).collect();
     let k = done.len();
     let final_obs: Vec<f32> = done
@@ -340,7 +356,11 @@ fn step_arrays<'py>(
         }
     })?;
     Ok((
-        obs, reward, terminated, truncated, done, final_obs, ep_return, ep_length,
+        obs,
+        reward,
+        terminated,
+        truncated,
+        Some((done, final_obs, ep_return, ep_length)),
     ))
 }
 
@@ -510,24 +530,28 @@ impl RawVecEnv {
                 given.len()
             )));
         }
-        // The range check as one branch-free pass (a negative action is a huge u64), then the
-        // copy the GIL-free step reads; the first bad action is looked up only for the message.
-        let largest = given.iter().fold(0u64, |m, &x| m.max(x as u64));
-        if largest >= n as u64 {
+        // The copy the GIL-free step reads and the range check in one branch-free pass (a
+        // negative action is a huge u64); the first bad action is looked up only for the message.
+        let mut bad = false;
+        let copy: Vec<u32> = given
+            .iter()
+            .map(|&x| {
+                bad |= x as u64 >= n as u64;
+                x as u32
+            })
+            .collect();
+        if bad {
             let (i, x) = given
                 .iter()
                 .enumerate()
                 .find(|(_, &x)| !(0..n).contains(&x))
-                .map_or((0, largest as i64), |(i, &x)| (i, x));
+                .map_or((0, -1), |(i, &x)| (i, x));
             return Err(value_error(format!(
                 "action {x} of env {i} is outside 0..{}",
                 n - 1
             )));
         }
-        self.step_with(
-            py,
-            LastActions::Discrete(given.iter().map(|&x| x as u32).collect()),
-        )
+        self.step_with(py, LastActions::Discrete(copy))
     }
 
     /// One step of a continuous env; `actions` is `(num_envs, dim)` float32 (clipped to the box).

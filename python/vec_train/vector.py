@@ -159,9 +159,10 @@ class VecTrainEnv(VectorEnv):
             out = self._raw.step_discrete(a)
         else:
             out = self._raw.step_continuous(a)
-        obs, rewards, terminated, truncated, idx, final_obs, ep_return, ep_length = out
+        obs, rewards, terminated, truncated, ended = out
         infos: dict[str, Any] = {}
-        if len(idx):
+        if ended is not None:
+            idx, final_obs, ep_return, ep_length = ended
             # As SyncVectorEnv's same-step auto-reset reports it (Gymnasium's _add_info).
             done = terminated | truncated
             fo = np.empty(self.num_envs, dtype=object)  # every entry None
