@@ -166,8 +166,11 @@ class VecTrainEnv(VectorEnv):
             # As SyncVectorEnv's same-step auto-reset reports it (Gymnasium's _add_info).
             done = terminated | truncated
             fo = np.empty(self.num_envs, dtype=object)  # every entry None
-            for j, i in enumerate(idx):
-                fo[i] = final_obs[j]
+            # One row view per ended env, placed by one fancy assignment: the trailing None
+            # makes numpy build a 1-D object array of the views instead of a 2-D float one.
+            rows = list(final_obs)
+            rows.append(None)
+            fo[idx] = np.array(rows, dtype=object)[:-1]
             infos["final_obs"] = fo
             r = np.zeros(self.num_envs, dtype=np.float64)
             l = np.zeros(self.num_envs, dtype=np.int64)
