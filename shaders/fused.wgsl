@@ -153,6 +153,25 @@ fn fused_random(i: u32) {
     state[i] = lane.st;
 }
 
+// Same-step auto-reset after a step to `ns` (with its trig): where the episode ended, its
+// counters go to the statistics and the next one starts from Philox at the step counter after
+// the end; otherwise the instance moves on to `ns`.
+fn advance(i: u32, st: ptr<function, Inst>, trig: ptr<function, vec4<f32>>, ns: vec4<f32>,
+           trig_ns: vec4<f32>, done: bool) {
+    if (done) {
+        (*st).done_count += 1u;
+        (*st).done_len += (*st).ep_step;
+        (*st).done_ret += (*st).ep_ret;
+        (*st).s = acrobot_reset_state(i, (*st).gstep);
+        *trig = acrobot_trig((*st).s);
+        (*st).ep_step = 0u;
+        (*st).ep_ret = 0.0;
+    } else {
+        (*st).s = ns;
+        *trig = trig_ns;
+    }
+}
+
 // Actions from the host (MODE 2, always with RECORD 1): the Python API's `step(actions)`
 // (src/backend/wgpu/host_env.rs). Step t of instance i takes action aux[(t_base + t)·n + i]
 // (checked to be below n_actions by the host). The same sequence as `AcrobotVec::step` of
@@ -172,18 +191,7 @@ fn fused_host(i: u32) {
         st.ep_ret += e.r;
         let truncated = !e.terminated && st.ep_step >= params.max_steps;
         write_row(row, s, trig, e.ns, e.trig_ns, a, e.r, e.terminated, truncated, st, 1.0);
-        if (e.terminated || truncated) {
-            st.done_count += 1u;
-            st.done_len += st.ep_step;
-            st.done_ret += st.ep_ret;
-            st.s = acrobot_reset_state(i, st.gstep);
-            trig = acrobot_trig(st.s);
-            st.ep_step = 0u;
-            st.ep_ret = 0.0;
-        } else {
-            st.s = e.ns;
-            trig = e.trig_ns;
-        }
+        advance(i, &st, &trig, e.ns, e.trig_ns, e.terminated || truncated);
         write_obs_row(RO_OBS, row, st.s, trig);
     }
     state[i] = st;
@@ -273,19 +281,7 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
             write_row((params.t_base + t) * params.n + i, s, trig, ns, trig_ns, a, r, terminated, truncated, st,
                       eps_used);
         }
-        // Same-step auto-reset; the finished episode's counters go to the statistics.
-        if (done) {
-            st.done_count += 1u;
-            st.done_len += st.ep_step;
-            st.done_ret += st.ep_ret;
-            st.s = acrobot_reset_state(i, st.gstep);
-            trig = acrobot_trig(st.s);
-            st.ep_step = 0u;
-            st.ep_ret = 0.0;
-        } else {
-            st.s = ns;
-            trig = trig_ns;
-        }
+        advance(i, &st, &trig, ns, trig_ns, done);
     }
     state[i] = st;
 }

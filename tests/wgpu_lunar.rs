@@ -583,28 +583,47 @@ fn host_stepped_landers_step_as_the_cpu_env() {
     for env in [EnvId::LunarLander, EnvId::LunarLanderContinuous] {
         let continuous = env == EnvId::LunarLanderContinuous;
         let seed = 13;
-        // The heuristic closes the loop on the host from the observations each side returns,
-        // as a Python agent does: a wrong observation after an auto-reset would fork it.
         let mut g =
             WgpuVecEnv::new(ctx.clone(), env, HOST_ENVS, seed, &EnvOptions::default()).unwrap();
-        let obs = g.reset().unwrap().to_vec();
-        let mut tg = Trace {
-            n: HOST_ENVS,
-            ..Trace::default()
-        };
-        let mut obs_now = obs;
-        while !tg.all_ended() && tg.steps() < MAX_STEPS {
-            let part = run_heuristic(continuous, HOST_ENVS, obs_now.clone(), CHUNK, |a| {
-                g.step(a).unwrap().clone()
-            });
-            tg.obs.extend_from_slice(&part.obs);
-            tg.next_obs.extend_from_slice(&part.next_obs);
-            tg.terminated.extend_from_slice(&part.terminated);
-            tg.truncated.extend_from_slice(&part.truncated);
-            obs_now = g.obs().to_vec();
+        let mut cpu =
+            LunarLanderVec::new(continuous, HOST_ENVS, seed, LunarOptions::default()).unwrap();
+        let mut og = g.reset().unwrap().to_vec();
+        let mut oc = cpu.reset().to_vec();
+        let (mut tg, mut tc) = (Trace::default(), Trace::default());
+        (tg.n, tc.n) = (HOST_ENVS, HOST_ENVS);
+        // Until every first episode has ended and the step after it (the next episode's first
+        // observation) is recorded.
+        while tc.steps() < MAX_STEPS
+            && !(tc.all_ended() && (0..HOST_ENVS).all(|i| tc.first_end(i) < Some(tc.steps() - 1)))
+        {
+            // Actions the host computes from the observations, scrambled so that episodes end
+            // within a couple of hundred steps; both sides take the CPU side's, so that a
+            // rounding difference cannot fork the action sequences.
+            let (mut disc, mut cont) = (vec![0u32; HOST_ENVS], vec![0f32; 2 * HOST_ENVS]);
+            for (i, o) in oc.chunks_exact(OBS).enumerate() {
+                let h = (o[0].to_bits() ^ o[3].to_bits().rotate_left(7)).wrapping_mul(2654435761);
+                disc[i] = h >> 30;
+                cont[2 * i] = (h >> 16) as f32 / 32768.0 - 1.0;
+                cont[2 * i + 1] = (h & 0xFFFF) as f32 / 32768.0 - 1.0;
+            }
+            let actions = || {
+                if continuous {
+                    Actions::Continuous(&cont)
+                } else {
+                    Actions::Discrete(&disc)
+                }
+            };
+            let bg = g.step(actions()).unwrap().clone();
+            let bc = cpu.step(actions()).unwrap().clone();
+            for (tr, o, b) in [(&mut tg, &mut og, &bg), (&mut tc, &mut oc, &bc)] {
+                tr.obs.extend_from_slice(o);
+                tr.next_obs.extend_from_slice(&b.final_obs);
+                tr.terminated.extend_from_slice(&b.terminated);
+                tr.truncated.extend_from_slice(&b.truncated);
+                o.copy_from_slice(&b.obs);
+            }
         }
-        let tc = run_cpu_heuristic(continuous, HOST_ENVS, seed, tg.steps());
-        check(env, "host-stepped heuristic", &tc, &tg);
+        check(env, "host-stepped", &tc, &tg);
         // The observation after each first episode's auto-reset: the next episode's first one,
         // from the same terrain and initial force draws.
         let mut reset_worst = 0.0f32;

@@ -124,6 +124,9 @@ class VecTrainEnv(VectorEnv):
         self.metadata = dict(self.metadata, render_fps=15 if env_id == "Acrobot-v1" else 50)
         self.spec = None
         self._started = False
+        # The extension's step for this action space once reset (None before and after close):
+        # bound once, so a step costs one attribute lookup for it.
+        self._step_raw = None
 
     # -- Gymnasium API -------------------------------------------------------------------------
 
@@ -132,6 +135,8 @@ class VecTrainEnv(VectorEnv):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset every instance. ``seed`` (an int) rebuilds the batch keyed by it, so the same
         seed gives the same initial observations; a list of per-env seeds is not supported."""
+        if self._raw is None:
+            raise RuntimeError("the env is closed")
         if options:
             raise ValueError(f"reset options are not supported (got {sorted(options)})")
         if seed is not None:
@@ -148,43 +153,56 @@ class VecTrainEnv(VectorEnv):
         else:
             obs = self._raw.reset(None)
         self._started = True
+        self._step_raw = self._raw.step_discrete if self._discrete else self._raw.step_continuous
         return obs, {}
 
     def step(self, actions):
         """Step every instance once; returns ``(obs, rewards, terminations, truncations, infos)``."""
-        if not self._started:
-            raise RuntimeError("call reset() before step()")
-        a = self._check_actions(actions)
-        if self._discrete:
-            out = self._raw.step_discrete(a)
-        else:
-            out = self._raw.step_continuous(a)
-        obs, rewards, terminated, truncated, ended = out
+        step_raw = self._step_raw
+        if step_raw is None:
+            raise RuntimeError("the env is closed" if self._raw is None else "call reset() before step()")
+        # The common case in one test (already the array the Rust side reads), else converted
+        # or refused with the expected shape and dtype.
+        if not (
+            type(actions) is np.ndarray
+            and actions.dtype is self._action_dtype
+            and actions.shape == self._action_shape
+            and actions.flags.c_contiguous
+        ):
+            actions = self._check_actions(actions)
+        obs, rewards, terminated, truncated, ended = step_raw(actions)
+        if ended is None:
+            return obs, rewards, terminated, truncated, {}
+        return obs, rewards, terminated, truncated, self._final_infos(terminated, truncated, ended)
+
+    def _final_infos(self, terminated, truncated, ended) -> dict[str, Any]:
+        """``infos`` of a step where the episodes of ``ended`` = (indices, last observations,
+        returns, lengths) ended, as SyncVectorEnv's same-step auto-reset reports them
+        (Gymnasium's ``_add_info``)."""
+        idx, final_obs, ep_return, ep_length = ended
         infos: dict[str, Any] = {}
-        if ended is not None:
-            idx, final_obs, ep_return, ep_length = ended
-            # As SyncVectorEnv's same-step auto-reset reports it (Gymnasium's _add_info).
-            done = terminated | truncated
-            fo = np.empty(self.num_envs, dtype=object)  # every entry None
-            # One row view per ended env, placed by one fancy assignment: the trailing None
-            # makes numpy build a 1-D object array of the views instead of a 2-D float one.
-            rows = list(final_obs)
-            rows.append(None)
-            fo[idx] = np.array(rows, dtype=object)[:-1]
-            infos["final_obs"] = fo
-            r = np.zeros(self.num_envs, dtype=np.float64)
-            l = np.zeros(self.num_envs, dtype=np.int64)
-            r[idx] = ep_return
-            l[idx] = ep_length
-            # One mask array behind every `_key` (each is the same set of envs).
-            done.flags.writeable = False
-            infos["_final_obs"] = done
-            infos["final_info"] = {"episode": {"r": r, "l": l, "_r": done, "_l": done}, "_episode": done}
-            infos["_final_info"] = done
-        return obs, rewards, terminated, truncated, infos
+        done = terminated | truncated
+        fo = np.empty(self.num_envs, dtype=object)  # every entry None
+        # One row view per ended env, placed by one fancy assignment: the trailing None
+        # makes numpy build a 1-D object array of the views instead of a 2-D float one.
+        rows = list(final_obs)
+        rows.append(None)
+        fo[idx] = np.array(rows, dtype=object)[:-1]
+        infos["final_obs"] = fo
+        r = np.zeros(self.num_envs, dtype=np.float64)
+        l = np.zeros(self.num_envs, dtype=np.int64)
+        r[idx] = ep_return
+        l[idx] = ep_length
+        # One mask array behind every `_key` (each is the same set of envs).
+        done.flags.writeable = False
+        infos["_final_obs"] = done
+        infos["final_info"] = {"episode": {"r": r, "l": l, "_r": done, "_l": done}, "_episode": done}
+        infos["_final_info"] = done
+        return infos
 
     def close_extras(self, **kwargs: Any) -> None:
         self._raw = None
+        self._step_raw = None
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """With ``render_mode="rgb_array"``: one frame per env (the first ``render_envs`` of them
@@ -214,16 +232,8 @@ class VecTrainEnv(VectorEnv):
         self._raw.set_acrobot_state(s)
 
     def _check_actions(self, actions) -> np.ndarray:
-        if self._raw is None:
-            raise RuntimeError("the env is closed")
-        # The common case first, in one test: already the array the Rust side reads.
-        if (
-            type(actions) is np.ndarray
-            and actions.dtype is self._action_dtype
-            and actions.shape == self._action_shape
-            and actions.flags.c_contiguous
-        ):
-            return actions
+        """``actions`` as the array the Rust side reads (`step` has checked the common case
+        already), or a TypeError / ValueError naming the expected shape and dtype."""
         if not isinstance(actions, np.ndarray):
             raise TypeError(
                 f"actions must be a numpy array, got {type(actions).__name__}"
