@@ -64,7 +64,7 @@ impl Batch {
             Envs::Acrobot(a) => Ok(a),
             Envs::Lander(_) => Err(value_error(format!("{what}: the env is {id}"))),
             Envs::Device(_) => Err(value_error(format!(
-                "{what}: the state of backend='wgpu' instances stays on the device; use \
+                "{what}: backend='wgpu' instances take their state from the device only; use \
                  backend='cpu'"
             ))),
         }
@@ -577,13 +577,23 @@ impl RawVecEnv {
                 self.num_envs - 1
             )));
         }
-        let batch = self.lock()?;
-        if matches!(batch.envs, Envs::Device(_)) {
-            return Err(value_error(
-                "render: the instances of backend='wgpu' stay on the device, which does not \
-                 draw them; make the env with backend='cpu' to render",
-            ));
-        }
+        let mut batch = self.lock()?;
+        // Acrobot on the device: its states read back once, then drawn as on the CPU.
+        let device_states =
+            match &mut batch.envs {
+                Envs::Device(d) => match d
+                    .acrobot_states()
+                    .map_err(|e| value_error(format!("{e:#}")))?
+                {
+                    Some(st) => Some(st),
+                    None => return Err(value_error(
+                        "render: a lander's world on backend='wgpu' stays on the device, which \
+                         does not draw it; make the env with backend='cpu' to render it",
+                    )),
+                },
+                _ => None,
+            };
+        let batch = &*batch;
         let id = self.id;
         let frames = py
             .detach(|| -> Result<Vec<Frame>, String> {
@@ -593,9 +603,10 @@ impl RawVecEnv {
                     .map(|&i| {
                         let scene = match &batch.envs {
                             Envs::Acrobot(a) => FrameScene::Acrobot(a.state(i)),
-                            Envs::Device(_) => {
-                                return Err("backend='wgpu' instances are not drawn".into())
-                            }
+                            Envs::Device(_) => match &device_states {
+                                Some(st) => FrameScene::Acrobot(st[i].map(|x| x as f64)),
+                                None => return Err("a lander on the device is not drawn".into()),
+                            },
                             Envs::Lander(l) => {
                                 let last = batch.last.as_ref().map(|a| match a {
                                     LastActions::Discrete(v) => Act::Discrete(v[i]),
@@ -629,8 +640,24 @@ impl RawVecEnv {
     /// Acrobot only: every instance's internal state `(θ1, θ2, dθ1, dθ2)`, `(num_envs, 4)` f64.
     fn acrobot_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let mut batch = self.lock()?;
-        let a = batch.acrobot(self.id, "acrobot_state")?;
-        let flat: Vec<f64> = (0..self.num_envs).flat_map(|i| a.state(i)).collect();
+        let flat: Vec<f64> = if let Envs::Device(d) = &mut batch.envs {
+            // The device's f32 states, read back (Acrobot; None for a lander).
+            match d
+                .acrobot_states()
+                .map_err(|e| value_error(format!("{e:#}")))?
+            {
+                Some(st) => st.iter().flat_map(|s| s.map(|x| x as f64)).collect(),
+                None => {
+                    return Err(value_error(format!(
+                        "acrobot_state: the env is {}",
+                        self.id
+                    )))
+                }
+            }
+        } else {
+            let a = batch.acrobot(self.id, "acrobot_state")?;
+            (0..self.num_envs).flat_map(|i| a.state(i)).collect()
+        };
         PyArray1::from_vec(py, flat).reshape([self.num_envs, 4])
     }
 

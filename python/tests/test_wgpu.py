@@ -37,6 +37,16 @@ def test_acrobot_on_the_device_steps_as_the_cpu_env():
         np.testing.assert_array_equal(rg, rc)
         np.testing.assert_array_equal(tg, tc)
         np.testing.assert_array_equal(ug, uc)
+    # The device's states read back, and frames drawn from them as the CPU env draws its own.
+    np.testing.assert_allclose(gpu.acrobot_state(), cpu.acrobot_state(), atol=1e-3)
+    gpu.render_mode = cpu.render_mode = "rgb_array"
+    fg, fc = gpu.render()[:2], cpu.render()[:2]
+    assert fg[0].shape == fc[0].shape == (500, 500, 3)
+    # Link ends within 1e-3 rad: at most a few pixels of antialiased edge differ.
+    for a, b in zip(fg, fc):
+        assert np.mean(np.any(a != b, axis=-1)) < 0.01
+    with pytest.raises(ValueError, match="backend='cpu'"):
+        gpu.set_acrobot_state(np.zeros((n, 4)))
     gpu.close()
 
 
@@ -80,7 +90,7 @@ def test_landers_on_the_device_step_as_the_cpu_env(env_id):
     with pytest.raises(ValueError):
         gpu.step(bad)
     gpu.step(cpu.action_space.sample())  # still usable
-    with pytest.raises(ValueError, match="backend='wgpu'"):
+    with pytest.raises(ValueError, match="backend='cpu'"):
         gpu.render_mode = "rgb_array"
         gpu.render()
 

@@ -38,8 +38,9 @@ class VecTrainEnv(VectorEnv):
     ``backend="cpu"`` (the default) steps them in Rust on the CPU's cores; ``"wgpu"`` in WGSL
     compute shaders on the best adapter wgpu finds (f32; the instances stay on the device and a
     step moves only the actions and the results); ``"auto"`` takes wgpu on a hardware GPU only
-    and the CPU otherwise (``backend_note`` says why). With ``"wgpu"`` Acrobot runs in f32 only,
-    and ``render()``, ``acrobot_state()`` and ``set_acrobot_state()`` need the CPU backend.
+    and the CPU otherwise (``backend_note`` says why). With ``"wgpu"`` Acrobot runs in f32 only
+    (its ``render()`` and ``acrobot_state()`` read the states back from the device), and a
+    lander's ``render()`` and ``set_acrobot_state()`` need the CPU backend.
 
     Options (keyword arguments): ``max_episode_steps`` (TimeLimit; default the env's own),
     Acrobot ``precision`` (``"f64"``: Gymnasium's arithmetic exactly; ``"f32"``: faster, the

@@ -94,6 +94,16 @@ impl WgpuVecEnv {
         Ok(&self.out.obs)
     }
 
+    /// Acrobot only: every instance's state (θ1, θ2, dθ1, dθ2) as the device holds it, one
+    /// readback (what a frame of `render` draws); None for the landers, whose worlds stay on
+    /// the device.
+    pub fn acrobot_states(&mut self) -> anyhow::Result<Option<Vec<[f32; 4]>>> {
+        match &mut self.device {
+            Device::Acrobot(b) => Ok(Some(b.read_state()?.iter().map(|x| x.s).collect())),
+            Device::Lander(_) => Ok(None),
+        }
+    }
+
     /// The observations after the last `reset` or `step`.
     pub fn obs(&self) -> &[f32] {
         &self.out.obs
