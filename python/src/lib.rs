@@ -127,15 +127,11 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
-/// The process's one device context, opened on first use: every `backend="wgpu"` batch of the
-/// process shares it and the programs compiled on it (`GpuContext::program`), so a second env or
-/// a `reset(seed=...)` does not compile the shaders again (on lavapipe the lander program's
-/// pipelines take tens of seconds to build even from Mesa's cache).
+/// The process's one device context (`GpuContext::shared`): every `backend="wgpu"` batch of the
+/// process shares it and the programs compiled on it, so a second env or a `reset(seed=...)`
+/// does not compile the shaders again.
 fn device() -> Result<GpuContext, String> {
-    static DEVICE: std::sync::OnceLock<Result<GpuContext, String>> = std::sync::OnceLock::new();
-    DEVICE
-        .get_or_init(|| GpuContext::open().map_err(|e| e.to_string()))
-        .clone()
+    GpuContext::shared().map_err(|e| e.to_string())
 }
 
 /// Why `id` under `options` cannot run on the WGSL backend, if it cannot.

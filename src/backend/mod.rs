@@ -305,7 +305,7 @@ pub fn available_backends() -> Vec<(&'static str, String)> {
         ),
         (
             "wgpu",
-            match wgpu::device::GpuContext::open() {
+            match wgpu::device::GpuContext::shared() {
                 Ok(ctx) => format!("available: {}", ctx.describe()),
                 Err(e) => format!("unavailable: {e}"),
             },

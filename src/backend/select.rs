@@ -63,14 +63,14 @@ pub fn create_quiet(
             if let Some(why) = wgpu_unsupported(config) {
                 anyhow::bail!("--backend wgpu: {why}; use --backend cpu");
             }
-            let ctx = GpuContext::open().map_err(|e| anyhow::anyhow!("--backend wgpu: {e}"))?;
+            let ctx = GpuContext::shared().map_err(|e| anyhow::anyhow!("--backend wgpu: {e}"))?;
             let line = format!("backend: wgpu, adapter {}", ctx.describe());
             Ok((build_wgpu(ctx, config)?, line))
         }
         BackendChoice::Auto => {
             let why = match wgpu_unsupported(config) {
                 Some(why) => why,
-                None => match GpuContext::open() {
+                None => match GpuContext::shared() {
                     // A software rasterizer (lavapipe) runs the shaders on the same CPU cores as
                     // the CPU backend, only slower for the fused act-and-step loop (BENCHMARKS.md
                     // has the measured ratio). So `auto` takes hardware GPUs only; `--backend

@@ -189,7 +189,7 @@ pub fn run_heuristic_wgpu(
     if episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }
-    let ctx = GpuContext::open().map_err(|e| anyhow::anyhow!("--backend wgpu: {e}"))?;
+    let ctx = GpuContext::shared().map_err(|e| anyhow::anyhow!("--backend wgpu: {e}"))?;
     eprintln!("backend: wgpu, adapter {}", ctx.describe());
     let config = BackendConfig {
         env: id,

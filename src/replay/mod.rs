@@ -123,7 +123,7 @@ pub fn replay_wgpu(trace: &Trace, tol: Tolerance) -> anyhow::Result<ReplayReport
         EnvId::LunarLander | EnvId::LunarLanderContinuous => {
             let continuous = trace.env == EnvId::LunarLanderContinuous;
             let parsed = parse_episodes(trace, |ep| lunar::EpisodeReplay::new(continuous, ep))?;
-            let ctx = crate::backend::wgpu::device::GpuContext::open()?;
+            let ctx = crate::backend::wgpu::device::GpuContext::shared()?;
             lunar::replay_wgpu(ctx, continuous, parsed)?
         }
     };

@@ -20,6 +20,10 @@ pub enum DeviceError {
     },
     #[error("GPU error on {adapter}: {message}")]
     Gpu { adapter: String, message: String },
+    /// The process's shared device could not be opened ([`GpuContext::shared`]): why, as the
+    /// first attempt said.
+    #[error("{0}")]
+    Shared(String),
 }
 
 /// An open device with its queue and a description of the adapter. Clones share the device,
@@ -61,6 +65,19 @@ impl GpuContext {
     /// Open the best adapter of the primary backends (Vulkan, Metal, DX12).
     pub fn open() -> Result<GpuContext, DeviceError> {
         pollster::block_on(Self::open_async())
+    }
+
+    /// The process's one device, opened on first use (or why it could not be): every backend a
+    /// process builds — the runs of a sweep, of a `--batch-seeds` group, the Python envs —
+    /// shares it and the programs compiled on it ([`GpuContext::program`]), so the shaders are
+    /// built once per process (on lavapipe the lander program's pipelines are slow to build even
+    /// from Mesa's cache). Tests that want a device of their own call [`GpuContext::open`].
+    pub fn shared() -> Result<GpuContext, DeviceError> {
+        static SHARED: std::sync::OnceLock<Result<GpuContext, String>> = std::sync::OnceLock::new();
+        SHARED
+            .get_or_init(|| Self::open().map_err(|e| e.to_string()))
+            .clone()
+            .map_err(DeviceError::Shared)
     }
 
     async fn open_async() -> Result<GpuContext, DeviceError> {
