@@ -15,10 +15,8 @@ use pyo3::types::PyDict;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
-use vec_train::backend::select::wgpu_unsupported;
 use vec_train::backend::wgpu::device::GpuContext;
-use vec_train::backend::wgpu::host_env::WgpuVecEnv;
-use vec_train::backend::{BackendConfig, Policy};
+use vec_train::backend::wgpu::host_env::{self, WgpuVecEnv};
 use vec_train::envs::acrobot::{AcrobotVec, RewardKind};
 use vec_train::envs::lunar_lander::physics::Model;
 use vec_train::envs::lunar_lander::LunarLanderVec;
@@ -70,31 +68,21 @@ impl Batch {
         }
     }
 
-    /// The CPU env, or the device batch.
-    fn env(&mut self) -> Result<&mut dyn VecEnv, &mut WgpuVecEnv> {
-        match &mut self.envs {
-            Envs::Acrobot(a) => Ok(a.as_mut()),
-            Envs::Lander(e) => Ok(e.as_mut()),
-            Envs::Device(d) => Err(d.as_mut()),
-        }
-    }
-
     /// Step either kind of batch once.
     fn step(&mut self, actions: Actions<'_>) -> Result<&StepBatch, String> {
-        match self.env() {
-            Ok(env) => env.step(actions).map_err(|e| e.to_string()),
-            Err(dev) => dev.step(actions).map_err(|e| format!("{e:#}")),
+        match &mut self.envs {
+            Envs::Acrobot(a) => a.step(actions).map_err(|e| e.to_string()),
+            Envs::Lander(e) => e.step(actions).map_err(|e| e.to_string()),
+            Envs::Device(d) => d.step(actions).map_err(|e| format!("{e:#}")),
         }
     }
 
     /// Reset every instance; the first observations.
     fn reset(&mut self) -> Result<Vec<f32>, String> {
-        match self.env() {
-            Ok(env) => Ok(env.reset().to_vec()),
-            Err(dev) => dev
-                .reset()
-                .map(|o| o.to_vec())
-                .map_err(|e| format!("{e:#}")),
+        match &mut self.envs {
+            Envs::Acrobot(a) => Ok(a.reset().to_vec()),
+            Envs::Lander(e) => Ok(e.reset().to_vec()),
+            Envs::Device(d) => d.reset().map(|o| o.to_vec()).map_err(|e| format!("{e:#}")),
         }
     }
 }
@@ -134,18 +122,6 @@ fn device() -> Result<GpuContext, String> {
     GpuContext::shared().map_err(|e| e.to_string())
 }
 
-/// Why `id` under `options` cannot run on the WGSL backend, if it cannot.
-fn device_unsupported(id: EnvId, options: &EnvOptions) -> Option<String> {
-    wgpu_unsupported(&BackendConfig {
-        env: id,
-        env_options: options.clone(),
-        num_envs: 1,
-        seed: 0,
-        policy: Policy::Random,
-        gamma: 0.99,
-    })
-}
-
 /// `backend` resolved: `"wgpu"` needs an adapter (or it is an error naming why), `"auto"` takes
 /// a hardware one only, as `--backend auto` does (a software rasterizer is slower than the CPU
 /// envs). Returns the engine and its note (the adapter, or why not).
@@ -153,7 +129,7 @@ fn resolve(backend: &str, id: EnvId, options: &EnvOptions) -> PyResult<(Engine, 
     match backend {
         "cpu" => Ok((Engine::Cpu, "cpu".into())),
         "wgpu" => {
-            if let Some(why) = device_unsupported(id, options) {
+            if let Some(why) = host_env::unsupported(id, options) {
                 return Err(value_error(format!(
                     "backend='wgpu': {why}; use backend='cpu'"
                 )));
@@ -163,7 +139,7 @@ fn resolve(backend: &str, id: EnvId, options: &EnvOptions) -> PyResult<(Engine, 
             Ok((Engine::Wgpu, ctx.describe()))
         }
         "auto" => {
-            let why = match device_unsupported(id, options) {
+            let why = match host_env::unsupported(id, options) {
                 Some(why) => why,
                 None => match device() {
                     Ok(ctx) if ctx.is_software() => format!(
@@ -190,9 +166,6 @@ fn build(
     options: &EnvOptions,
 ) -> PyResult<Batch> {
     if engine == Engine::Wgpu {
-        if num_envs == 0 {
-            return Err(value_error(vec_train::envs::EnvError::ZeroEnvs(0)));
-        }
         let ctx = device().map_err(value_error)?;
         let dev = WgpuVecEnv::new(ctx, id, num_envs, seed, options)
             .map_err(|e| value_error(format!("backend='wgpu': {e:#}")))?;

@@ -124,9 +124,8 @@ class VecTrainEnv(VectorEnv):
         self._render_envs = self.num_envs if render_envs is None else int(render_envs)
         self.metadata = dict(self.metadata, render_fps=15 if env_id == "Acrobot-v1" else 50)
         self.spec = None
-        self._started = False
-        # The extension's step for this action space once reset (None before and after close):
-        # bound once, so a step costs one attribute lookup for it.
+        # The extension's step for this action space once reset (None before the first reset
+        # and after close): bound once, so a step costs one attribute lookup for it.
         self._step_raw = None
 
     # -- Gymnasium API -------------------------------------------------------------------------
@@ -149,11 +148,10 @@ class VecTrainEnv(VectorEnv):
                 raise ValueError(f"seed must be ≥ 0, got {seed}")
             self._seed = int(seed)
             obs = self._raw.reset(self._seed)
-        elif not self._started:
+        elif self._step_raw is None:  # the first reset
             obs = self._raw.reset(self._seed)
         else:
             obs = self._raw.reset(None)
-        self._started = True
         self._step_raw = self._raw.step_discrete if self._discrete else self._raw.step_continuous
         return obs, {}
 
@@ -217,7 +215,7 @@ class VecTrainEnv(VectorEnv):
                 "render() called without a render_mode; make the env with render_mode='rgb_array'"
             )
             return None
-        if not self._started:
+        if self._step_raw is None:
             raise RuntimeError("call reset() before render()")
         return tuple(self._raw.render(list(range(self._render_envs))))
 

@@ -97,6 +97,23 @@ pub(super) fn field<T: bytemuck::Pod>(
     }
 }
 
+/// Write `bytes` to the start of storage buffer `buf`; where it is too small, replace it by a new
+/// one holding them. Returns whether the buffer was replaced (its bind group must be rebuilt).
+pub(super) fn write_or_grow(
+    ctx: &GpuContext,
+    buf: &mut ::wgpu::Buffer,
+    label: &str,
+    bytes: &[u8],
+) -> bool {
+    if buf.size() < bytes.len() as u64 {
+        *buf = storage(ctx, label, bytes, ::wgpu::BufferUsages::empty());
+        true
+    } else {
+        ctx.queue.write_buffer(buf, 0, bytes);
+        false
+    }
+}
+
 /// Bytes between two dispatches' `Params` in a params buffer: the size of `Params`, 256, which
 /// is also the largest storage offset alignment WebGPU lets an adapter ask for, so every adapter
 /// accepts these offsets.
@@ -285,12 +302,8 @@ impl Buffers {
         program: &Program,
         words: &[u32],
     ) -> Result<(), DeviceError> {
-        let bytes: &[u8] = bytemuck::cast_slice(words);
-        if self.aux.size() < bytes.len() as u64 {
-            self.aux = storage(ctx, "aux", bytes, ::wgpu::BufferUsages::empty());
+        if write_or_grow(ctx, &mut self.aux, "aux", bytemuck::cast_slice(words)) {
             self.rebind(ctx, program);
-        } else {
-            ctx.queue.write_buffer(&self.aux, 0, bytes);
         }
         ctx.check()
     }

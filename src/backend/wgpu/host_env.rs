@@ -12,9 +12,26 @@ use super::lunar::{LunarActions, WgpuLunar};
 use super::WgpuBackend;
 use crate::backend::select::wgpu_unsupported;
 use crate::backend::{BackendConfig, Policy, Rollout};
-use crate::envs::acrobot::N_ACTIONS;
-use crate::envs::{check_discrete, Actions, EnvId, EnvOptions, StepBatch};
+use crate::envs::{Actions, EnvId, EnvOptions, StepBatch};
 use anyhow::bail;
+
+/// Why `id` under `options` cannot be stepped on the WGSL backend, if it cannot (f64 Acrobot).
+pub fn unsupported(id: EnvId, options: &EnvOptions) -> Option<String> {
+    wgpu_unsupported(&host_config(id, options, 1, 0))
+}
+
+/// The backend config of a host-stepped batch: the random policy's (no network acts).
+fn host_config(id: EnvId, options: &EnvOptions, num_envs: usize, seed: u64) -> BackendConfig {
+    BackendConfig {
+        env: id,
+        env_options: options.clone(),
+        num_envs,
+        seed,
+        policy: Policy::Random,
+        // No exploration runs here; the discount is only VDBE's.
+        gamma: 0.99,
+    }
+}
 
 enum Device {
     Acrobot(Box<WgpuBackend>),
@@ -39,18 +56,10 @@ impl WgpuVecEnv {
         seed: u64,
         options: &EnvOptions,
     ) -> anyhow::Result<Self> {
-        let config = BackendConfig {
-            env: id,
-            env_options: options.clone(),
-            num_envs,
-            seed,
-            policy: Policy::Random,
-            // No exploration runs here; the discount is only VDBE's.
-            gamma: 0.99,
-        };
-        if let Some(why) = wgpu_unsupported(&config) {
+        if let Some(why) = unsupported(id, options) {
             bail!("backend wgpu: {why}");
         }
+        let config = host_config(id, options, num_envs, seed);
         let device = match id {
             EnvId::Acrobot => {
                 Device::Acrobot(Box::new(WgpuBackend::with_host_actions(ctx, &config)?))
@@ -86,11 +95,10 @@ impl WgpuVecEnv {
     /// A new episode on every instance (from its current step counter, as the CPU envs'
     /// `reset`); returns the first observations, `N × obs_dim`.
     pub fn reset(&mut self) -> anyhow::Result<&[f32]> {
-        let obs = match &mut self.device {
-            Device::Acrobot(b) => b.reset_host()?,
-            Device::Lander(b) => b.reset_host()?.to_vec(),
-        };
-        self.out.obs.copy_from_slice(&obs);
+        match &mut self.device {
+            Device::Acrobot(b) => self.out.obs.copy_from_slice(&b.reset_host()?),
+            Device::Lander(b) => self.out.obs.copy_from_slice(b.reset_host()?),
+        }
         Ok(&self.out.obs)
     }
 
@@ -104,20 +112,12 @@ impl WgpuVecEnv {
         }
     }
 
-    /// The observations after the last `reset` or `step`.
-    pub fn obs(&self) -> &[f32] {
-        &self.out.obs
-    }
-
     /// Step every instance once with `actions` (checked as the CPU envs check them), with
     /// same-step auto-reset: `obs` is the next episode's first observation where one ended,
     /// `final_obs` the observation the step produced.
     pub fn step(&mut self, actions: Actions<'_>) -> anyhow::Result<&StepBatch> {
         let r: &Rollout = match &mut self.device {
-            Device::Acrobot(b) => {
-                let a = check_discrete(self.id.as_str(), actions, self.n, N_ACTIONS)?;
-                b.step_host(a)?
-            }
+            Device::Acrobot(b) => b.step_host(actions)?,
             Device::Lander(b) => b.step_host(actions)?,
         };
         let o = &mut self.out;

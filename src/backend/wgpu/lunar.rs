@@ -8,7 +8,9 @@
 //! RNG streams are those of the CPU backend whatever the split.
 
 use super::device::{DeviceError, GpuContext};
-use super::gpu::{bind, plain, read_with, storage, submit_passes, words, ParamsSlots, Pass};
+use super::gpu::{
+    bind, plain, read_with, storage, submit_passes, words, write_or_grow, ParamsSlots, Pass,
+};
 use super::layout::{array_sizes, Params, Pipeline, Program};
 use super::lunar_layout::{
     lunar_act_source, lunar_rollout_offset, lunar_shader_source, COUNTER_WORDS, INST_WORDS,
@@ -418,19 +420,9 @@ impl WgpuLunar {
         self.landed.resize(n, 0);
         for c in 0..self.chunks.len() {
             let (first, cn) = (self.chunks[c].first, self.chunks[c].n);
-            let mine = &words[2 * first..2 * (first + cn)];
-            if self.chunks[c].aux.size() < (mine.len() * 4) as u64 {
-                self.chunks[c].aux = storage(
-                    &self.ctx,
-                    "aux",
-                    bytemuck::cast_slice(mine),
-                    ::wgpu::BufferUsages::empty(),
-                );
+            let mine = bytemuck::cast_slice(&words[2 * first..2 * (first + cn)]);
+            if write_or_grow(&self.ctx, &mut self.chunks[c].aux, "aux", mine) {
                 self.rebind(c);
-            } else {
-                self.ctx
-                    .queue
-                    .write_buffer(&self.chunks[c].aux, 0, bytemuck::cast_slice(mine));
             }
             self.ensure_rollout(c, (cn * LUNAR_ROLLOUT_WORDS * 4) as u64);
             let mut passes = Vec::with_capacity(PASSES_PER_STEP + 1);

@@ -258,29 +258,19 @@ impl WgpuBackend {
         self.bufs.read_state(&self.ctx)
     }
 
-    /// One step of every instance with `actions` (one per instance, each below
-    /// `acrobot::N_ACTIONS`), on a batch built by [`WgpuBackend::with_host_actions`]. The
-    /// rollout's one row block is the step's transitions, except that its `obs` is the
-    /// observation after the step and its auto-reset (`StepBatch::obs`; fused.wgsl `fused_host`).
-    pub fn step_host(&mut self, actions: &[u32]) -> anyhow::Result<&Rollout> {
+    /// One step of every instance with `actions` (discrete, one per instance, each below
+    /// `acrobot::N_ACTIONS`; checked as the CPU env checks them), on a batch built by
+    /// [`WgpuBackend::with_host_actions`]. The rollout's one row block is the step's
+    /// transitions, except that its `obs` is the observation after the step and its auto-reset
+    /// (`StepBatch::obs`; fused.wgsl `fused_host`).
+    pub fn step_host(&mut self, actions: crate::envs::Actions<'_>) -> anyhow::Result<&Rollout> {
         if self.base.mode != 2 {
             bail!("step_host: this batch chooses its actions on the device");
         }
-        let n = self.config.num_envs;
-        if actions.len() != n {
-            bail!("step_host: {} actions for {n} instances", actions.len());
-        }
-        if let Some((i, a)) = actions
-            .iter()
-            .enumerate()
-            .find(|(_, &a)| a as usize >= acrobot::N_ACTIONS)
-        {
-            bail!(
-                "action {a} of env {i} is outside 0..{}",
-                acrobot::N_ACTIONS - 1
-            );
-        }
-        self.bufs.write_aux(&self.ctx, &self.program, actions)?;
+        let env = EnvId::Acrobot.as_str();
+        let a =
+            crate::envs::check_discrete(env, actions, self.config.num_envs, acrobot::N_ACTIONS)?;
+        self.bufs.write_aux(&self.ctx, &self.program, a)?;
         self.record(1)
     }
 
