@@ -12,6 +12,18 @@ fn vec_train(args: &[&str]) -> std::process::Output {
         .expect("run vec-train")
 }
 
+/// `vec_train(args)`, which must exit 0 (else the test fails showing its stderr).
+fn vec_train_ok(args: &[&str]) -> std::process::Output {
+    let r = vec_train(args);
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    r
+}
+
 #[test]
 fn sweep_trains_reports_and_resumes() {
     let out = std::env::temp_dir().join(format!("vec-train-sweep-{}", std::process::id()));
@@ -32,13 +44,7 @@ fn sweep_trains_reports_and_resumes() {
         "--out",
         o,
     ];
-    let r = vec_train(&args);
-    assert_eq!(
-        r.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&r.stderr)
-    );
+    vec_train_ok(&args);
     for run in [
         "rbe-softmax-s0",
         "rbe-softmax-s1",
@@ -60,13 +66,7 @@ fn sweep_trains_reports_and_resumes() {
     // `vec-train report --out` draws the same figures beside the file it writes.
     let other = out.join("again");
     let md = other.join("report.md");
-    let r = vec_train(&["report", o, "--out", md.to_str().unwrap()]);
-    assert_eq!(
-        r.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&r.stderr)
-    );
+    vec_train_ok(&["report", o, "--out", md.to_str().unwrap()]);
     check_figures(&other, &std::fs::read_to_string(&md).unwrap());
     std::fs::remove_dir_all(&other).unwrap();
     // Second invocation: nothing is retrained.
@@ -169,7 +169,7 @@ fn sweep_configs_of_one_strategy_do_not_collide_or_pool() {
         height.display()
     );
     let runs = out.join("runs");
-    let r = vec_train(&[
+    vec_train_ok(&[
         "sweep",
         "--configs",
         &configs,
@@ -184,12 +184,6 @@ fn sweep_configs_of_one_strategy_do_not_collide_or_pool() {
         "--out",
         runs.to_str().unwrap(),
     ]);
-    assert_eq!(
-        r.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&r.stderr)
-    );
     for run in ["acrobot-rb-dqn-s0", "acrobot-rb-dqn-height-s0"] {
         assert!(runs.join(run).join("summary.json").is_file(), "{run}");
     }
@@ -274,13 +268,7 @@ fn sweep_emits_a_slurm_job_array_whose_tasks_train_one_run_each() {
             "2G",
         ])
         .collect();
-    let r = vec_train(&emit);
-    assert_eq!(
-        r.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&r.stderr)
-    );
+    vec_train_ok(&emit);
     assert!(!out.exists(), "emitting trains nothing");
     let array = std::fs::read_to_string(jobs.join("sweep.sbatch")).unwrap();
     for line in [
@@ -309,13 +297,7 @@ fn sweep_emits_a_slurm_job_array_whose_tasks_train_one_run_each() {
 
     // Task 2 of the plan, as its array task runs it: one run, no report.
     let task: Vec<&str> = plan.iter().copied().chain(["--task", "2"]).collect();
-    let r = vec_train(&task);
-    assert_eq!(
-        r.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&r.stderr)
-    );
+    vec_train_ok(&task);
     let made: Vec<String> = std::fs::read_dir(&out)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
@@ -392,13 +374,7 @@ fn batched_seeds_write_what_each_run_writes_alone() {
             dir.to_str().unwrap(),
         ];
         args.extend_from_slice(extra);
-        let r = vec_train(&args);
-        assert_eq!(
-            r.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&r.stderr)
-        );
+        let r = vec_train_ok(&args);
         String::from_utf8_lossy(&r.stdout).into_owned()
     };
     let (alone, batched) = (base.join("alone"), base.join("batched"));
