@@ -258,21 +258,27 @@ impl Shard {
                 l.episode_length[row] = if done { self.ep_step[j] } else { 0 };
                 l.epsilon[row] = eps_used[b];
             }
-            if done {
-                self.stats.episodes += 1;
-                self.stats.return_sum += self.ep_return[j] as f64;
-                self.stats.length_sum += self.ep_step[j] as u64;
-                let s0 =
-                    acrobot::reset_state(&ctx.rng, (self.start + j) as u32, self.global_step[j]);
-                self.set(j, s0);
-                self.ep_step[j] = 0;
-                self.ep_return[j] = 0.0;
-            } else {
-                self.set(j, s1);
-            }
+            self.advance(&ctx.rng, j, s1, done);
         }
         self.stats.steps += nb as u64;
         let _ = k;
+    }
+
+    /// Same-step auto-reset after a step of instance `j` to `s1` (shaders/fused.wgsl
+    /// `advance`): where the episode ended, its counters go to the statistics and the next one
+    /// starts from Philox at the step counter after the end; otherwise the instance moves on.
+    fn advance(&mut self, rng: &Philox, j: usize, s1: [f32; 4], done: bool) {
+        if done {
+            self.stats.episodes += 1;
+            self.stats.return_sum += self.ep_return[j] as f64;
+            self.stats.length_sum += self.ep_step[j] as u64;
+            let s0 = acrobot::reset_state(rng, (self.start + j) as u32, self.global_step[j]);
+            self.set(j, s0);
+            self.ep_step[j] = 0;
+            self.ep_return[j] = 0.0;
+        } else {
+            self.set(j, s1);
+        }
     }
 }
 
