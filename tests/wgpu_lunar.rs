@@ -7,9 +7,11 @@
 //! (docs/design.md §L), so a driver cannot fuse `a·b + c` and the results agree to the bit where
 //! the f64 sin/cos/tanh round alike. What is checked is what issue 12 asks: the same seed and
 //! actions give observations within 1e-4 until the first contact in every episode, and the same
-//! episode ends (step, terminated / truncated) in at least 99 % of 1000 random and of 1000
-//! heuristic episodes (500 per lander each), and in 100 random episodes per lander with wind and
-//! turbulence on; and the fused kernels (the acting pass with the
+//! episode ends (step, terminated / truncated) in at least 99 % of at least 1000 random and of
+//! at least 1000 heuristic episodes (500 or more per lander each: every episode that ends within
+//! a fixed horizon, the later episodes of an instance as well as its first), in 100 random
+//! episodes per lander with wind and turbulence on, and in random episodes under a short time
+//! limit (truncations); and the fused kernels (the acting pass with the
 //! Q-network and the four strategies, or the actor with the critic-scored candidates and the
 //! three DDPG strategies, then the step and the exploration update) give the CPU backend's
 //! transitions for the same weights and draws in at least 99 % of the rows, to f32 rounding
@@ -27,8 +29,15 @@ use vec_train::envs::{Actions, EnvId, EnvOptions, StepBatch, VecEnv};
 use vec_train::explore::StrategyConfig;
 
 const OBS: usize = 8;
-/// Episodes per env and kind: 1000 random and 1000 heuristic episodes over the two landers.
+/// Instances per env and kind, and the fewest episodes per lander each comparison must end
+/// within its horizon: at least 1000 random and 1000 heuristic episodes over the two landers.
 const EPISODES: usize = 500;
+/// Steps compared per lander: random episodes end within about a hundred steps, the heuristic's
+/// within a few hundred, so the later episodes of each instance make up the count; running until
+/// every first episode has ended would step all instances for the longest one (up to the
+/// thousand-step time limit).
+const RANDOM_HORIZON: usize = 200;
+const HEURISTIC_HORIZON: usize = 500;
 /// Steps per collect, and the most steps run while waiting for every first episode to end.
 const CHUNK: usize = 100;
 const MAX_STEPS: usize = 1000;
@@ -108,6 +117,19 @@ impl Trace {
         (0..self.steps()).find(|&t| self.done(t, i))
     }
 
+    /// Instance i's episodes that end within the trace: their first and last steps.
+    fn episodes(&self, i: usize) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        let mut start = 0;
+        for t in 0..self.steps() {
+            if self.done(t, i) {
+                out.push((start, t));
+                start = t + 1;
+            }
+        }
+        out
+    }
+
     fn all_ended(&self) -> bool {
         (0..self.n).all(|i| self.first_end(i).is_some())
     }
@@ -115,59 +137,80 @@ impl Trace {
 
 /// What the comparison found.
 struct Agreement {
-    /// Largest observation difference over the steps before each instance's first contact.
+    /// Episodes the CPU trace ends, over all instances.
+    episodes: usize,
+    /// Of those, the episodes compared: every episode of an instance up to and including the
+    /// first that ends otherwise on the device (after it, the instance's episodes start at other
+    /// steps, and with other reset draws; they count as not ending alike).
+    compared: usize,
+    /// Largest observation difference over the steps before each compared episode's first
+    /// contact.
     worst_before_contact: f32,
-    /// Episodes whose observations stay within 1e-4 until their first contact.
+    /// Compared episodes whose observations stay within 1e-4 until their first contact.
     within: usize,
-    /// Instances whose first episode ended at the same step with the same flags.
+    /// Episodes that end on the device at the same step with the same flags.
     same_end: usize,
 }
 
 fn compare(cpu: &Trace, gpu: &Trace) -> Agreement {
     let n = cpu.n;
-    let mut worst = 0.0f32;
+    let steps = cpu.steps().min(gpu.steps());
+    let mut a = Agreement {
+        episodes: 0,
+        compared: 0,
+        worst_before_contact: 0.0,
+        within: 0,
+        same_end: 0,
+    };
     let mut at = (0, 0);
-    let mut same_end = 0;
-    let mut within = 0;
     for i in 0..n {
-        let end = cpu.first_end(i).expect("every CPU episode ended");
-        // First contact: a leg touches, or the episode ends (a hull contact ends it).
-        let contact = (0..=end)
-            .find(|&t| {
+        let episodes: Vec<_> = cpu
+            .episodes(i)
+            .into_iter()
+            .filter(|&(_, end)| end < steps)
+            .collect();
+        a.episodes += episodes.len();
+        for (start, end) in episodes {
+            a.compared += 1;
+            // First contact: a leg touches, or the episode ends (a hull contact ends it).
+            let contact = (start..=end)
+                .find(|&t| {
+                    let row = t * n + i;
+                    cpu.next_obs[row * OBS + 6] != 0.0
+                        || cpu.next_obs[row * OBS + 7] != 0.0
+                        || cpu.done(t, i)
+                })
+                .unwrap_or(end);
+            let mut episode_worst = 0.0f32;
+            for t in start..contact {
                 let row = t * n + i;
-                cpu.next_obs[row * OBS + 6] != 0.0
-                    || cpu.next_obs[row * OBS + 7] != 0.0
-                    || cpu.done(t, i)
-            })
-            .unwrap_or(end);
-        let mut episode_worst = 0.0f32;
-        for t in 0..contact {
-            let row = t * n + i;
-            for d in 0..OBS {
-                let k = row * OBS + d;
-                let diff = (cpu.next_obs[k] - gpu.next_obs[k])
-                    .abs()
-                    .max((cpu.obs[k] - gpu.obs[k]).abs());
-                episode_worst = episode_worst.max(diff);
-                if diff > worst {
-                    worst = diff;
-                    at = (i, t);
+                for d in 0..OBS {
+                    let k = row * OBS + d;
+                    let diff = (cpu.next_obs[k] - gpu.next_obs[k])
+                        .abs()
+                        .max((cpu.obs[k] - gpu.obs[k]).abs());
+                    episode_worst = episode_worst.max(diff);
+                    if diff > a.worst_before_contact {
+                        a.worst_before_contact = diff;
+                        at = (i, t);
+                    }
                 }
             }
-        }
-        if episode_worst <= 1e-4 {
-            within += 1;
-        }
-        if let Some(g) = gpu.first_end(i) {
-            let (rc, rg) = (end * n + i, g * n + i);
-            if g == end
-                && cpu.terminated[rc] == gpu.terminated[rg]
-                && cpu.truncated[rc] == gpu.truncated[rg]
-            {
-                same_end += 1;
+            if episode_worst <= 1e-4 {
+                a.within += 1;
             }
+            let row = end * n + i;
+            let same = (start..end).all(|t| !gpu.done(t, i))
+                && gpu.done(end, i)
+                && cpu.terminated[row] == gpu.terminated[row]
+                && cpu.truncated[row] == gpu.truncated[row];
+            if !same {
+                break;
+            }
+            a.same_end += 1;
         }
     }
+    let worst = a.worst_before_contact;
     if worst > 1e-4 {
         let (i, t) = at;
         for tt in t.saturating_sub(2)..=t {
@@ -181,31 +224,54 @@ fn compare(cpu: &Trace, gpu: &Trace) -> Agreement {
             );
         }
     }
-    Agreement {
-        worst_before_contact: worst,
-        within,
-        same_end,
-    }
+    a
 }
 
-fn check(env: EnvId, what: &str, cpu: &Trace, gpu: &Trace) {
+/// The device's trace against the CPU's: at least `min_episodes` episodes ended on the CPU, each
+/// compared one within 1e-4 until its first contact, and at least 99 % ending alike.
+fn check(env: EnvId, what: &str, cpu: &Trace, gpu: &Trace, min_episodes: usize) -> Agreement {
     let a = compare(cpu, gpu);
     eprintln!(
-        "{env} {what}: {} episodes; within 1e-4 until the first contact: {}/{} (largest \
-         difference {:e}); same end: {}/{}",
-        cpu.n, a.within, cpu.n, a.worst_before_contact, a.same_end, cpu.n
+        "{env} {what}: {} episodes of {} instances over {} steps; within 1e-4 until the first \
+         contact: {}/{} compared (largest difference {:e}); same end: {}/{}",
+        a.episodes,
+        cpu.n,
+        cpu.steps(),
+        a.within,
+        a.compared,
+        a.worst_before_contact,
+        a.same_end,
+        a.episodes
+    );
+    assert!(
+        a.episodes >= min_episodes,
+        "{env} {what}: only {} episodes ended ({min_episodes} wanted)",
+        a.episodes
     );
     assert_eq!(
-        a.within, cpu.n,
+        a.within, a.compared,
         "{env} {what}: observations differ by up to {:e} before the first contact",
         a.worst_before_contact
     );
     assert!(
-        a.same_end * 100 >= cpu.n * 99,
+        a.same_end * 100 >= a.episodes * 99,
         "{env} {what}: only {}/{} episodes end at the same step with the same flags",
         a.same_end,
-        cpu.n
+        a.episodes
     );
+    a
+}
+
+/// Step `b` in collects of CHUNK for at least `steps` steps.
+fn run_for(b: &mut dyn Backend, steps: usize) -> Trace {
+    let mut tr = Trace {
+        n: b.num_envs(),
+        ..Trace::default()
+    };
+    while tr.steps() < steps {
+        tr.push_rollout(b.collect(CHUNK).unwrap());
+    }
+    tr
 }
 
 /// Step `b` in collects of CHUNK until every first episode ended.
@@ -280,15 +346,34 @@ fn random_episodes_end_as_on_the_cpu() {
         let c = ctx.clone();
         let mut gpu = WgpuLunar::new(c, &cfg, LunarActions::Random).unwrap();
         let mut cpu = CpuBackend::new(&cfg).unwrap();
-        let tc = run_backend(&mut cpu);
-        let mut tg = Trace {
-            n: EPISODES,
-            ..Trace::default()
-        };
-        while tg.steps() < tc.steps() {
-            tg.push_rollout(gpu.collect(CHUNK).unwrap());
-        }
-        check(env, "random", &tc, &tg);
+        let tc = run_for(&mut cpu, RANDOM_HORIZON);
+        let tg = run_for(&mut gpu, RANDOM_HORIZON);
+        check(env, "random", &tc, &tg, EPISODES);
+    }
+}
+
+/// Gymnasium's TimeLimit on the device: random episodes under a time limit shorter than most of
+/// them, so that many end truncated, end as on the CPU.
+#[test]
+fn time_limited_random_episodes_end_as_on_the_cpu() {
+    const ENVS: usize = 100;
+    const LIMIT: u32 = 60;
+    let _one = serial();
+    let Some(ctx) = context() else { return };
+    for env in [EnvId::LunarLander, EnvId::LunarLanderContinuous] {
+        let mut cfg = config(env, ENVS, 14);
+        cfg.env_options.max_episode_steps = Some(LIMIT);
+        let mut gpu = WgpuLunar::new(ctx.clone(), &cfg, LunarActions::Random).unwrap();
+        let mut cpu = CpuBackend::new(&cfg).unwrap();
+        let tc = run_for(&mut cpu, 3 * LIMIT as usize);
+        let tg = run_for(&mut gpu, 3 * LIMIT as usize);
+        let truncated = tc.truncated.iter().filter(|&&f| f != 0).count();
+        assert!(
+            truncated >= ENVS,
+            "{env}: only {truncated} truncated episodes"
+        );
+        eprintln!("{env} random, time-limited: {truncated} truncated");
+        check(env, "random, time-limited", &tc, &tg, 2 * ENVS);
     }
 }
 
@@ -300,15 +385,10 @@ fn heuristic_episodes_end_as_on_the_cpu() {
         let cfg = config(env, EPISODES, 12);
         let c = ctx.clone();
         let mut gpu = WgpuLunar::new(c, &cfg, LunarActions::Heuristic).unwrap();
-        let tg = run_backend(&mut gpu);
+        let tg = run_for(&mut gpu, HEURISTIC_HORIZON);
         let continuous = env == EnvId::LunarLanderContinuous;
         let tc = run_cpu_heuristic(continuous, EPISODES, 12, tg.steps());
-        assert!(
-            tc.all_ended(),
-            "{env}: CPU heuristic episodes ran past {} steps",
-            tg.steps()
-        );
-        check(env, "heuristic", &tc, &tg);
+        check(env, "heuristic", &tc, &tg, EPISODES);
     }
 }
 
@@ -523,7 +603,7 @@ fn windy_random_episodes_end_as_on_the_cpu() {
         while tg.steps() < tc.steps() {
             tg.push_rollout(gpu.collect(CHUNK).unwrap());
         }
-        check(env, "random with wind", &tc, &tg);
+        check(env, "random with wind", &tc, &tg, WIND_EPISODES);
     }
 }
 
@@ -623,7 +703,7 @@ fn host_stepped_landers_step_as_the_cpu_env() {
                 o.copy_from_slice(&b.obs);
             }
         }
-        check(env, "host-stepped", &tc, &tg);
+        check(env, "host-stepped", &tc, &tg, HOST_ENVS);
         // The observation after each first episode's auto-reset: the next episode's first one,
         // from the same terrain and initial force draws.
         let mut reset_worst = 0.0f32;
