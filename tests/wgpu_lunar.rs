@@ -210,8 +210,7 @@ fn compare(cpu: &Trace, gpu: &Trace) -> Agreement {
             a.same_end += 1;
         }
     }
-    let worst = a.worst_before_contact;
-    if worst > 1e-4 {
+    if a.worst_before_contact > 1e-4 {
         let (i, t) = at;
         for tt in t.saturating_sub(2)..=t {
             let row = tt * n + i;
@@ -596,13 +595,7 @@ fn windy_random_episodes_end_as_on_the_cpu() {
             tc.next_obs[..rc.next_obs.len()],
             "{env}: wind changed nothing"
         );
-        let mut tg = Trace {
-            n: WIND_EPISODES,
-            ..Trace::default()
-        };
-        while tg.steps() < tc.steps() {
-            tg.push_rollout(gpu.collect(CHUNK).unwrap());
-        }
+        let tg = run_for(&mut gpu, tc.steps());
         check(env, "random with wind", &tc, &tg, WIND_EPISODES);
     }
 }
