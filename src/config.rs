@@ -101,7 +101,8 @@ pub struct TrainConfig {
     pub ddpg: Option<DdpgConfig>,
 }
 
-/// What the training loop needs from either learner's table.
+/// What the training loop needs from either learner's table: the keys `[dqn]` and `[ddpg]` share,
+/// checked and turned into U here for both.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LoopParams {
     pub rollout_steps: usize,
@@ -109,6 +110,72 @@ pub struct LoopParams {
     pub learning_starts: usize,
     pub batch_size: usize,
     pub gamma: f32,
+    /// The table's `updates_per_collect` (exclusive with `replay_ratio`).
+    pub updates_per_collect: Option<usize>,
+    /// The table's `replay_ratio`: sampled transitions per collected transition.
+    pub replay_ratio: Option<f64>,
+    /// U when the table sets neither.
+    pub default_updates: Updates,
+}
+
+/// U, the gradient updates after each collect.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Updates {
+    /// A fixed number per collect.
+    PerCollect(usize),
+    /// round(ratio · rows / batch), at least 1: each collected transition sampled `ratio` times
+    /// on average.
+    Ratio(f64),
+}
+
+impl LoopParams {
+    /// Range checks of the shared keys; the message names the field as `<table>.<field>`.
+    pub fn validate(&self, table: &str) -> Result<(), String> {
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return Err(format!("{table}.gamma = {} is outside [0, 1]", self.gamma));
+        }
+        for (name, v) in [
+            ("batch_size", Some(self.batch_size)),
+            ("buffer_size", Some(self.buffer_size)),
+            ("rollout_steps", Some(self.rollout_steps)),
+            ("updates_per_collect", self.updates_per_collect),
+        ] {
+            if v == Some(0) {
+                return Err(format!("{table}.{name} = 0 must be ≥ 1"));
+            }
+        }
+        if self.buffer_size < self.batch_size {
+            return Err(format!(
+                "{table}.buffer_size = {} is smaller than {table}.batch_size = {}; it must be ≥ \
+                 batch_size",
+                self.buffer_size, self.batch_size
+            ));
+        }
+        match (self.updates_per_collect, self.replay_ratio) {
+            (Some(_), Some(_)) => Err(format!(
+                "{table}.updates_per_collect and {table}.replay_ratio are exclusive; set one"
+            )),
+            (None, Some(r)) if !(r > 0.0 && r.is_finite()) => Err(format!(
+                "{table}.replay_ratio = {r} must be a finite number > 0"
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// U for a collect of `rows` transitions.
+    pub fn updates_for(&self, rows: usize) -> usize {
+        let how = match (self.updates_per_collect, self.replay_ratio) {
+            (Some(u), _) => Updates::PerCollect(u),
+            (None, Some(r)) => Updates::Ratio(r),
+            (None, None) => self.default_updates,
+        };
+        match how {
+            Updates::PerCollect(u) => u,
+            Updates::Ratio(r) => {
+                ((r * rows as f64 / self.batch_size as f64).round() as usize).max(1)
+            }
+        }
+    }
 }
 
 fn default_num_envs() -> usize {
@@ -225,35 +292,14 @@ impl TrainConfig {
     /// The loop's parameters from the active learner's table.
     pub fn loop_params(&self) -> LoopParams {
         match self.algorithm() {
-            Algorithm::Dqn => {
-                let d = self.dqn();
-                LoopParams {
-                    rollout_steps: d.rollout_steps,
-                    buffer_size: d.buffer_size,
-                    learning_starts: d.learning_starts,
-                    batch_size: d.batch_size,
-                    gamma: d.gamma,
-                }
-            }
-            Algorithm::Ddpg => {
-                let d = self.ddpg();
-                LoopParams {
-                    rollout_steps: d.rollout_steps,
-                    buffer_size: d.buffer_size,
-                    learning_starts: d.learning_starts,
-                    batch_size: d.batch_size,
-                    gamma: d.gamma,
-                }
-            }
+            Algorithm::Dqn => self.dqn().loop_params(),
+            Algorithm::Ddpg => self.ddpg().loop_params(),
         }
     }
 
     /// U, the gradient updates after a collect of `rows` transitions.
     pub fn updates_for(&self, rows: usize) -> usize {
-        match self.algorithm() {
-            Algorithm::Dqn => self.dqn().updates_for(rows),
-            Algorithm::Ddpg => self.ddpg().updates_for(rows),
-        }
+        self.loop_params().updates_for(rows)
     }
 
     /// The resolved config as TOML (written to `runs/<name>/config.toml`).

@@ -221,6 +221,77 @@ fn algorithm_and_env_must_agree_and_unsupported_strategies_are_named() {
     assert!(e.contains("ddpg.candidates = 0"), "{e}");
 }
 
+/// The keys `[dqn]` and `[ddpg]` share (the loop's: gamma, sizes, U) are checked alike in both,
+/// each message naming its own table.
+#[test]
+fn the_loop_keys_are_checked_in_both_learner_tables() {
+    for (base, table, with_ratio) in [
+        (
+            load_default(),
+            "dqn",
+            "updates_per_collect = 1\nreplay_ratio = 2.0",
+        ),
+        (
+            lunar("lunar-rb-ddpg.toml"),
+            "ddpg",
+            "replay_ratio = 2.0\nupdates_per_collect = 1",
+        ),
+    ] {
+        let u = if base.contains("\nupdates_per_collect =") {
+            "updates_per_collect"
+        } else {
+            "replay_ratio"
+        };
+        // The table's U line replaced by `with`.
+        let u_line = |with: &str| {
+            base.lines()
+                .map(|l| {
+                    if l.starts_with(&format!("{u} =")) {
+                        with
+                    } else {
+                        l
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join("\n")
+        };
+        let cases = [
+            (
+                set(&base, "gamma", "1.5"),
+                format!("{table}.gamma = 1.5 is outside [0, 1]"),
+            ),
+            (
+                set(&base, "rollout_steps", "0"),
+                format!("{table}.rollout_steps = 0 must be ≥ 1"),
+            ),
+            (
+                set(&base, "batch_size", "0"),
+                format!("{table}.batch_size = 0 must be ≥ 1"),
+            ),
+            (
+                set(&base, "buffer_size", "10"),
+                format!("{table}.buffer_size = 10 is smaller than {table}.batch_size"),
+            ),
+            (
+                u_line(with_ratio),
+                format!("{table}.updates_per_collect and {table}.replay_ratio are exclusive"),
+            ),
+            (
+                u_line("updates_per_collect = 0"),
+                format!("{table}.updates_per_collect = 0 must be ≥ 1"),
+            ),
+            (
+                u_line("replay_ratio = -1.0"),
+                format!("{table}.replay_ratio = -1 must be a finite number > 0"),
+            ),
+        ];
+        for (text, want) in cases {
+            let e = check(&text).unwrap_err().to_string();
+            assert!(e.contains(&want), "want `{want}`, got: {e}");
+        }
+    }
+}
+
 #[test]
 fn the_algorithm_follows_the_table_or_the_env_when_left_out() {
     let base = lunar("lunar-rb-ddpg.toml").replace("algorithm = \"ddpg\"\n", "");

@@ -19,6 +19,7 @@ use super::nets::{
 use super::replay_buffer::Batch;
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
+use crate::config::{LoopParams, Updates};
 use crate::envs::ActionBox;
 use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
@@ -119,9 +120,7 @@ impl Default for DdpgConfig {
 impl DdpgConfig {
     /// Range checks; the message names the field (as `ddpg.<field>`) and the allowed range.
     pub fn validate(&self) -> Result<(), String> {
-        if !(0.0..=1.0).contains(&self.gamma) {
-            return Err(format!("ddpg.gamma = {} is outside [0, 1]", self.gamma));
-        }
+        self.loop_params().validate("ddpg")?;
         for (name, v) in [
             ("actor_learning_rate", Some(self.actor_learning_rate)),
             ("critic_learning_rate", Some(self.critic_learning_rate)),
@@ -149,34 +148,6 @@ impl DdpgConfig {
                 "ddpg.polyak_tau = {} is outside (0, 1]",
                 self.polyak_tau
             ));
-        }
-        for (name, v) in [
-            ("batch_size", self.batch_size),
-            ("buffer_size", self.buffer_size),
-            ("rollout_steps", self.rollout_steps),
-        ] {
-            if v == 0 {
-                return Err(format!("ddpg.{name} = 0 must be ≥ 1"));
-            }
-        }
-        if self.buffer_size < self.batch_size {
-            return Err(format!(
-                "ddpg.buffer_size = {} is smaller than ddpg.batch_size = {}; it must be ≥ batch_size",
-                self.buffer_size, self.batch_size
-            ));
-        }
-        match (self.updates_per_collect, self.replay_ratio) {
-            (Some(_), Some(_)) => {
-                return Err(
-                    "ddpg.updates_per_collect and ddpg.replay_ratio are exclusive; set one".into(),
-                )
-            }
-            (None, Some(r)) if !(r > 0.0 && r.is_finite()) => {
-                return Err(format!(
-                    "ddpg.replay_ratio = {r} must be a finite number > 0"
-                ))
-            }
-            _ => {}
         }
         if !(self.max_grad_norm >= 0.0 && self.max_grad_norm.is_finite()) {
             return Err(format!(
@@ -217,14 +188,18 @@ impl DdpgConfig {
         Ok(())
     }
 
-    /// U for a collect of `rows` transitions.
-    pub fn updates_for(&self, rows: usize) -> usize {
-        match (self.updates_per_collect, self.replay_ratio) {
-            (Some(u), _) => u,
-            (None, r) => {
-                let r = r.unwrap_or(1.0);
-                ((r * rows as f64 / self.batch_size as f64).round() as usize).max(1)
-            }
+    /// The keys the training loop shares with `[dqn]`; with neither `updates_per_collect` nor
+    /// `replay_ratio`, a replay ratio of 1.
+    pub fn loop_params(&self) -> LoopParams {
+        LoopParams {
+            rollout_steps: self.rollout_steps,
+            buffer_size: self.buffer_size,
+            learning_starts: self.learning_starts,
+            batch_size: self.batch_size,
+            gamma: self.gamma,
+            updates_per_collect: self.updates_per_collect,
+            replay_ratio: self.replay_ratio,
+            default_updates: Updates::Ratio(1.0),
         }
     }
 
@@ -740,6 +715,6 @@ mod tests {
             replay_ratio: None,
             ..DdpgConfig::default()
         };
-        assert_eq!(c.updates_for(2560), 10);
+        assert_eq!(c.loop_params().updates_for(2560), 10);
     }
 }

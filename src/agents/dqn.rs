@@ -14,6 +14,7 @@ use super::nets::{
 use super::replay_buffer::Batch;
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
+use crate::config::{LoopParams, Updates};
 use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor, D};
@@ -112,9 +113,7 @@ impl Default for DqnConfig {
 impl DqnConfig {
     /// Range checks; the message names the field (as `dqn.<field>`) and the allowed range.
     pub fn validate(&self) -> Result<(), String> {
-        if !(0.0..=1.0).contains(&self.gamma) {
-            return Err(format!("dqn.gamma = {} is outside [0, 1]", self.gamma));
-        }
+        self.loop_params().validate("dqn")?;
         if !(self.learning_rate > 0.0 && self.learning_rate.is_finite()) {
             return Err(format!(
                 "dqn.learning_rate = {} must be a finite number > 0",
@@ -134,34 +133,8 @@ impl DqnConfig {
                 self.hidden
             ));
         }
-        for (name, v) in [
-            ("batch_size", self.batch_size),
-            ("buffer_size", self.buffer_size),
-            ("rollout_steps", self.rollout_steps),
-            ("target_update", self.target_update),
-        ] {
-            if v == 0 {
-                return Err(format!("dqn.{name} = 0 must be ≥ 1"));
-            }
-        }
-        if self.buffer_size < self.batch_size {
-            return Err(format!(
-                "dqn.buffer_size = {} is smaller than dqn.batch_size = {}; it must be ≥ batch_size",
-                self.buffer_size, self.batch_size
-            ));
-        }
-        match (self.updates_per_collect, self.replay_ratio) {
-            (Some(_), Some(_)) => {
-                return Err(
-                    "dqn.updates_per_collect and dqn.replay_ratio are exclusive; set one".into(),
-                )
-            }
-            (None, Some(r)) if !(r > 0.0 && r.is_finite()) => {
-                return Err(format!(
-                    "dqn.replay_ratio = {r} must be a finite number > 0"
-                ))
-            }
-            _ => {}
+        if self.target_update == 0 {
+            return Err("dqn.target_update = 0 must be ≥ 1".into());
         }
         if let Some(t) = self.polyak_tau {
             if !(t > 0.0 && t <= 1.0) {
@@ -193,12 +166,18 @@ impl DqnConfig {
         Ok(())
     }
 
-    /// U for a collect of `rows` transitions.
-    pub fn updates_for(&self, rows: usize) -> usize {
-        match (self.updates_per_collect, self.replay_ratio) {
-            (Some(u), _) => u,
-            (None, Some(r)) => ((r * rows as f64 / self.batch_size as f64).round() as usize).max(1),
-            (None, None) => 1,
+    /// The keys the training loop shares with `[ddpg]`; with neither `updates_per_collect` nor
+    /// `replay_ratio`, one update per collect.
+    pub fn loop_params(&self) -> LoopParams {
+        LoopParams {
+            rollout_steps: self.rollout_steps,
+            buffer_size: self.buffer_size,
+            learning_starts: self.learning_starts,
+            batch_size: self.batch_size,
+            gamma: self.gamma,
+            updates_per_collect: self.updates_per_collect,
+            replay_ratio: self.replay_ratio,
+            default_updates: Updates::PerCollect(1),
         }
     }
 
