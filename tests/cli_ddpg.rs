@@ -15,7 +15,6 @@ fn tmp(tag: &str) -> PathBuf {
 
 /// configs/lunar-rb-ddpg.toml with small sizes and `edits` applied (`key = value` lines).
 fn small_config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
-    let mut text = std::fs::read_to_string(common::config("lunar-rb-ddpg.toml")).unwrap();
     let base: &[(&str, &str)] = &[
         ("num_envs", "16"),
         ("total_steps", "1600"),
@@ -28,25 +27,8 @@ fn small_config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
         ("learning_starts", "320"),
         ("rollout_steps", "10"),
     ];
-    for (k, v) in base.iter().chain(edits) {
-        let mut done = false;
-        text = text
-            .lines()
-            .map(|l| {
-                if !done && l.trim_start().starts_with(&format!("{k} =")) {
-                    done = true;
-                    format!("{k} = {v}")
-                } else {
-                    l.to_string()
-                }
-            })
-            .collect::<Vec<_>>()
-            .join("\n");
-        assert!(done, "key {k} not in lunar-rb-ddpg.toml");
-    }
-    let p = dir.join("small.toml");
-    std::fs::write(&p, text).unwrap();
-    p
+    let all: Vec<(&str, &str)> = base.iter().chain(edits).copied().collect();
+    common::edited_config("lunar-rb-ddpg.toml", dir, &all)
 }
 
 #[test]

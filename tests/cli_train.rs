@@ -14,7 +14,6 @@ fn tmp(tag: &str) -> PathBuf {
 
 /// A small, fast config derived from the default: few instances, small network.
 fn small_config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
-    let mut text = std::fs::read_to_string(common::config("default.toml")).unwrap();
     let base: &[(&str, &str)] = &[
         ("num_envs", "64"),
         ("total_steps", "12800"),
@@ -28,25 +27,8 @@ fn small_config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
         ("rollout_steps", "10"),
         ("updates_per_collect", "2"),
     ];
-    for (k, v) in base.iter().chain(edits) {
-        let mut done = false;
-        text = text
-            .lines()
-            .map(|l| {
-                if !done && l.trim_start().starts_with(&format!("{k} =")) {
-                    done = true;
-                    format!("{k} = {v}")
-                } else {
-                    l.to_string()
-                }
-            })
-            .collect::<Vec<_>>()
-            .join("\n");
-        assert!(done, "key {k} not in default.toml");
-    }
-    let p = dir.join("small.toml");
-    std::fs::write(&p, text).unwrap();
-    p
+    let all: Vec<(&str, &str)> = base.iter().chain(edits).copied().collect();
+    common::edited_config("default.toml", dir, &all)
 }
 
 #[test]

@@ -3,6 +3,7 @@
 
 mod common;
 
+use common::set_key as set;
 use vec_train::agents::Algorithm;
 use vec_train::config::{ConfigError, TrainConfig};
 use vec_train::explore::StrategyConfig;
@@ -15,22 +16,6 @@ fn check(text: &str) -> Result<TrainConfig, ConfigError> {
     let c = TrainConfig::parse("test.toml", text)?;
     c.validate("test.toml")?;
     Ok(c)
-}
-
-/// Replace the first line starting with `key =` by `key = value`.
-fn set(text: &str, key: &str, value: &str) -> String {
-    let mut done = false;
-    text.lines()
-        .map(|l| {
-            if !done && l.trim_start().starts_with(&format!("{key} =")) {
-                done = true;
-                format!("{key} = {value}")
-            } else {
-                l.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
 }
 
 #[test]

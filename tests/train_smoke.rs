@@ -6,7 +6,6 @@
 mod common;
 
 use vec_train::config::TrainConfig;
-use vec_train::train::{train, Progress, RunOptions};
 
 #[test]
 fn rb_dqn_learns_acrobot_within_a_fixed_budget() {
@@ -16,18 +15,7 @@ fn rb_dqn_learns_acrobot_within_a_fixed_budget() {
     cfg.total_steps = 3_145_728; // 96 collects of 8 steps × 4096 instances
     cfg.eval_every_steps = 131_072;
     cfg.validate(&path.display().to_string()).unwrap();
-    let out = std::env::temp_dir().join(format!("vt-smoke-{}", std::process::id()));
-    let s = train(
-        &cfg,
-        &RunOptions {
-            out: out.clone(),
-            name: Some("smoke".into()),
-            force: true,
-            progress: Progress::Quiet,
-            config_path: path.display().to_string(),
-        },
-    )
-    .unwrap();
+    let s = common::train_scratch(&cfg, &path, "smoke");
     let best = s.best_eval_mean.expect("evaluations ran");
     let random = common::random_return("Acrobot-v1");
     assert!(
@@ -37,5 +25,4 @@ fn rb_dqn_learns_acrobot_within_a_fixed_budget() {
         s.gradient_updates,
     );
     assert!(best > random + 300.0);
-    std::fs::remove_dir_all(&out).ok();
 }

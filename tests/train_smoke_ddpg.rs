@@ -6,7 +6,6 @@
 mod common;
 
 use vec_train::config::TrainConfig;
-use vec_train::train::{train, Progress, RunOptions};
 
 #[test]
 fn rb_ddpg_lands_clear_of_the_random_policy_within_a_fixed_budget() {
@@ -21,18 +20,7 @@ fn rb_ddpg_lands_clear_of_the_random_policy_within_a_fixed_budget() {
     d.critic_learning_rate_end = Some(d.critic_learning_rate / 10.0);
     cfg.ddpg = Some(d);
     cfg.validate(&path.display().to_string()).unwrap();
-    let out = std::env::temp_dir().join(format!("vt-smoke-ddpg-{}", std::process::id()));
-    let s = train(
-        &cfg,
-        &RunOptions {
-            out: out.clone(),
-            name: Some("smoke".into()),
-            force: true,
-            progress: Progress::Quiet,
-            config_path: path.display().to_string(),
-        },
-    )
-    .unwrap();
+    let s = common::train_scratch(&cfg, &path, "smoke-ddpg");
     let fin = s.final_eval_mean.expect("evaluations ran");
     let random = common::random_return("LunarLanderContinuous-v3");
     println!(
@@ -47,7 +35,6 @@ fn rb_ddpg_lands_clear_of_the_random_policy_within_a_fixed_budget() {
         s.gradient_updates,
     );
     assert!(fin > random + 150.0);
-    std::fs::remove_dir_all(&out).ok();
 }
 
 const SMOKE_SEED: u64 = 7;

@@ -20,6 +20,62 @@ pub fn config(name: &str) -> PathBuf {
     crate_file("configs").join(name)
 }
 
+/// `text` with its first line `key = …` replaced by `key = value`; a key the text does not hold
+/// fails the test (an edit that silently did nothing would test the unedited config).
+pub fn set_key(text: &str, key: &str, value: &str) -> String {
+    let mut done = false;
+    let out = text
+        .lines()
+        .map(|l| {
+            if !done && l.trim_start().starts_with(&format!("{key} =")) {
+                done = true;
+                format!("{key} = {value}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert!(done, "no `{key} =` line to set");
+    out
+}
+
+/// The crate's config `configs/<name>` with `edits` (`key`, `value`) applied by [`set_key`],
+/// written to `<dir>/small.toml`; its path.
+pub fn edited_config(name: &str, dir: &std::path::Path, edits: &[(&str, &str)]) -> PathBuf {
+    let mut text =
+        std::fs::read_to_string(config(name)).unwrap_or_else(|e| panic!("configs/{name}: {e}"));
+    for (k, v) in edits {
+        text = set_key(&text, k, v);
+    }
+    let p = dir.join("small.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Train `cfg` (read from `config_path`) quietly into a fresh scratch folder named by `tag`; the
+/// run's summary (the folder is removed afterwards).
+pub fn train_scratch(
+    cfg: &vec_train::config::TrainConfig,
+    config_path: &std::path::Path,
+    tag: &str,
+) -> vec_train::train::Summary {
+    let out = std::env::temp_dir().join(format!("vt-{tag}-{}", std::process::id()));
+    let s = vec_train::train::train(
+        cfg,
+        &vec_train::train::RunOptions {
+            out: out.clone(),
+            name: Some(tag.into()),
+            force: true,
+            progress: vec_train::train::Progress::Quiet,
+            config_path: config_path.display().to_string(),
+        },
+    )
+    .unwrap_or_else(|e| panic!("training {tag}: {e:#}"));
+    std::fs::remove_dir_all(&out).ok();
+    s
+}
+
 /// Gymnasium's random-policy mean return for `env` over the 1000 recorded seeds
 /// (`tests/data/gymnasium-stats.json`).
 pub fn random_return(env: &str) -> f64 {
