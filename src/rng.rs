@@ -62,6 +62,28 @@ fn philox_round(c: [u32; 4], k: [u32; 2]) -> [u32; 4] {
     [hi1 ^ c[1] ^ k[0], lo1, hi0 ^ c[3] ^ k[1], lo0]
 }
 
+/// Random123's `kat_vectors`, the three philox4x32 10 lines (counter, key → output): the
+/// known answers both twins are tested against (this module's tests and the WGSL Philox's in
+/// `tests/wgpu_parity.rs`).
+#[doc(hidden)]
+pub const KNOWN_ANSWERS: [([u32; 4], [u32; 2], [u32; 4]); 3] = [
+    (
+        [0; 4],
+        [0; 2],
+        [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8],
+    ),
+    (
+        [u32::MAX; 4],
+        [u32::MAX; 2],
+        [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd],
+    ),
+    (
+        [0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344],
+        [0xa4093822, 0x299f31d0],
+        [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1],
+    ),
+];
+
 /// Philox4x32-10: ten rounds, the key bumped by the Weyl constants before rounds 2..10.
 #[inline(always)]
 pub fn philox4x32_10(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
@@ -190,27 +212,9 @@ mod tests {
         }
     }
 
-    /// Random123 `kat_vectors`, the three philox4x32 10 lines (counter, key → output).
     #[test]
     fn known_answer_vectors() {
-        let kat: [([u32; 4], [u32; 2], [u32; 4]); 3] = [
-            (
-                [0; 4],
-                [0; 2],
-                [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8],
-            ),
-            (
-                [u32::MAX; 4],
-                [u32::MAX; 2],
-                [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd],
-            ),
-            (
-                [0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344],
-                [0xa4093822, 0x299f31d0],
-                [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1],
-            ),
-        ];
-        for (ctr, key, want) in kat {
+        for (ctr, key, want) in KNOWN_ANSWERS {
             assert_eq!(philox4x32_10(ctr, key), want);
         }
     }

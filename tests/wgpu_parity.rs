@@ -13,7 +13,7 @@ use vec_train::backend::wgpu::replay_acrobot_f32_wgpu;
 use vec_train::backend::MlpShape;
 use vec_train::envs::acrobot::{self, RewardKind};
 use vec_train::explore::{Explorer, RbeParams, StrategyConfig, VdbeParams};
-use vec_train::rng::{philox4x32_10, u32_to_unit_f32, Philox, Purpose};
+use vec_train::rng::{philox4x32_10, u32_to_unit_f32, Philox, Purpose, KNOWN_ANSWERS};
 
 fn probe(max_w: u32) -> Option<Probe> {
     match Probe::open(max_w) {
@@ -28,31 +28,12 @@ fn probe(max_w: u32) -> Option<Probe> {
     }
 }
 
-/// Random123 `kat_vectors`, philox4x32 10 (counter, key → output).
-const KAT: [([u32; 4], [u32; 2], [u32; 4]); 3] = [
-    (
-        [0; 4],
-        [0; 2],
-        [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8],
-    ),
-    (
-        [u32::MAX; 4],
-        [u32::MAX; 2],
-        [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd],
-    ),
-    (
-        [0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344],
-        [0xa4093822, 0x299f31d0],
-        [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1],
-    ),
-];
-
 #[test]
 fn philox_is_bit_identical_and_passes_the_known_answers() {
     let Some(p) = probe(8) else { return };
-    let kat_in: Vec<_> = KAT.iter().map(|(c, k, _)| (*c, *k)).collect();
+    let kat_in: Vec<_> = KNOWN_ANSWERS.iter().map(|(c, k, _)| (*c, *k)).collect();
     let got = p.philox(&kat_in).unwrap();
-    for (g, (_, _, want)) in got.iter().zip(KAT.iter()) {
+    for (g, (_, _, want)) in got.iter().zip(KNOWN_ANSWERS.iter()) {
         assert_eq!(g, want);
     }
     // 40 000 calls × 4 words = 160 000 draws: the run streams (instance, step, purpose) under a
