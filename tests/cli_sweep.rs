@@ -357,6 +357,38 @@ fn batched_seeds_write_what_each_run_writes_alone() {
     // The default config, evaluated every 32768 steps (about ten evaluations a run).
     let config = base.join("rbe.toml");
     default_config_with(&config, "eval_every_steps", "32768");
+    batched_equals_alone(&base, &config, "rbe", "256", "330000");
+}
+
+/// The same for DDPG's stacked actors and critics: RB-DDPG on LunarLanderContinuous-v3, updating
+/// from the first collects so that every evaluation follows learning.
+#[test]
+fn batched_ddpg_seeds_write_what_each_run_writes_alone() {
+    let base = std::env::temp_dir().join(format!("vec-train-batch-ddpg-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).unwrap();
+    let config = common::edited_config(
+        "lunar-rb-ddpg.toml",
+        &base,
+        &[
+            ("eval_every_steps", "16384"),
+            ("eval_episodes", "8"),
+            ("learning_starts", "2048"),
+        ],
+    );
+    batched_equals_alone(&base, &config, "small", "128", "100000");
+}
+
+/// Sweep `config` over seeds 0–2 with `envs` instances for `total` steps, alone and with
+/// `--batch-seeds 3`, in folders under `base` (removed afterwards); runs are named
+/// `<stem>-s<seed>`. Every run's files must be the same both ways, wall times aside.
+fn batched_equals_alone(
+    base: &std::path::Path,
+    config: &std::path::Path,
+    stem: &str,
+    envs: &str,
+    total: &str,
+) {
     let sweep = |dir: &std::path::Path, extra: &[&str]| {
         let mut args = vec![
             "sweep",
@@ -365,9 +397,9 @@ fn batched_seeds_write_what_each_run_writes_alone() {
             "--seeds",
             "3",
             "--envs",
-            "256",
+            envs,
             "--total-steps",
-            "330000",
+            total,
             "--backend",
             "cpu",
             "--out",
@@ -405,7 +437,8 @@ fn batched_seeds_write_what_each_run_writes_alone() {
         }
         v
     };
-    for run in ["rbe-s0", "rbe-s1", "rbe-s2"] {
+    let runs: Vec<String> = (0..3).map(|s| format!("{stem}-s{s}")).collect();
+    for run in &runs {
         let (a, b) = (alone.join(run), batched.join(run));
         for f in ["metrics.csv", "eval.csv"] {
             let (x, y) = (csv(a.join(f)), csv(b.join(f)));
@@ -428,26 +461,20 @@ fn batched_seeds_write_what_each_run_writes_alone() {
     }
     // The seeds differ from one another (the comparison above is not of three copies).
     assert_ne!(
-        csv(batched.join("rbe-s0/metrics.csv")),
-        csv(batched.join("rbe-s1/metrics.csv"))
+        csv(batched.join(&runs[0]).join("metrics.csv")),
+        csv(batched.join(&runs[1]).join("metrics.csv"))
     );
-    let _ = std::fs::remove_dir_all(&base);
+    let _ = std::fs::remove_dir_all(base);
 }
 
 #[test]
 fn batch_seeds_bad_input_is_one_line_and_exit_2() {
     let dir = std::env::temp_dir().join(format!("vec-train-batch-bad-{}", std::process::id()));
     let d = dir.to_str().unwrap();
-    let root = env!("CARGO_MANIFEST_DIR");
-    let lunar = format!("{root}/configs/lunar-rb-ddpg.toml");
     for (args, want) in [
         (
             vec!["--strategies", "rbe-softmax", "--batch-seeds", "0"],
             "--batch-seeds must be at least 1",
-        ),
-        (
-            vec!["--configs", lunar.as_str(), "--batch-seeds", "2"],
-            "--batch-seeds batches DQN learners",
         ),
         (
             vec![
@@ -468,7 +495,7 @@ fn batch_seeds_bad_input_is_one_line_and_exit_2() {
         assert_eq!(r.status.code(), Some(2), "{a:?}: {err}");
         assert!(err.contains(want), "{a:?}: {err}");
     }
-    assert!(!dir.join("lunar-rb-ddpg-s0").exists(), "nothing trained");
+    assert!(!dir.exists(), "nothing trained, no folder made");
     // Replay buffers that cannot all fit in memory: refused before anything is written.
     std::fs::create_dir_all(&dir).unwrap();
     let config = dir.join("huge.toml");

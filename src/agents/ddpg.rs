@@ -12,18 +12,22 @@
 //! Q-network does (`nets.rs`): the acting weights the backends take are the actor's flat vector
 //! followed by the critic's (the critic scores the Softmax candidates, docs/method.md §2).
 
-use super::dqn::{clip_grad_norm, UpdateError, UpdateStats};
+use super::dqn::{UpdateError, UpdateStats};
 use super::nets::{
-    forward_flat, load_network_state, polyak, save_network_state, target_copy, NetError, QNetwork,
+    forward_flat, load_network_state, polyak, save_network_state, slot_row, target_copy, NetError,
+    QNetwork,
 };
 use super::replay_buffer::Batch;
+use super::slots::{
+    huber_elements, minibatch_size, non_finite, only_slot, slot_results, step_slots, SlotResults,
+};
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
 use crate::config::{LoopParams, Updates};
 use crate::envs::ActionBox;
 use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
-use candle_core::{Device, Tensor};
+use candle_core::{Device, Tensor, D};
 use serde::{Deserialize, Serialize};
 
 /// Sub-stream tags of the two networks' initialisations.
@@ -221,6 +225,8 @@ impl DdpgConfig {
 }
 
 /// μ(s) of the actor whose flat parameters are `params`: the scaled tanh of the MLP's output.
+/// Flat `[P]` with `obs` `[B, obs]`, or S stacked actors `[S, P]` with `obs` `[S, B, obs]`
+/// (`nets::forward_flat`).
 pub fn actor_forward(
     shape: &MlpShape,
     bounds: ActionBox,
@@ -233,18 +239,20 @@ pub fn actor_forward(
         .affine(mul as f64, add as f64)
 }
 
-/// Q(s, a) `[rows]` of the critic whose flat parameters are `params`.
+/// Q(s, a) `[B]` of the critic whose flat parameters are `params` (`[S, B]` for S stacked
+/// critics, as [`actor_forward`]).
 pub fn critic_forward(
     shape: &MlpShape,
     params: &Tensor,
     obs: &Tensor,
     actions: &Tensor,
 ) -> candle_core::Result<Tensor> {
-    let x = Tensor::cat(&[obs, actions], 1)?;
-    forward_flat(shape, params, &x)?.squeeze(1)
+    let last = obs.rank() - 1;
+    let x = Tensor::cat(&[obs, actions], last)?;
+    forward_flat(shape, params, &x)?.squeeze(last)
 }
 
-/// One network with its optimiser.
+/// One network (S stacked: one per slot) with its optimiser.
 struct Trained {
     net: QNetwork,
     target: Tensor,
@@ -259,28 +267,18 @@ impl Trained {
         Ok(Self { net, target, opt })
     }
 
-    /// Clip and apply the gradient of `loss`; Err if the loss or the gradient is not finite
-    /// (nothing applied then).
-    fn step(&mut self, loss: &Tensor, max_norm: f64, step: u64) -> Result<f32, UpdateError> {
-        let v = loss.to_scalar::<f32>()?;
-        if !v.is_finite() {
-            return Err(UpdateError::NonFinite { step, value: v });
-        }
-        let mut grads = loss.backward()?;
-        let p = self.net.params.as_tensor();
-        let g = grads
-            .remove(p)
-            .ok_or_else(|| candle_core::Error::Msg("a network got no gradient".into()))?;
-        let (g, norm) = clip_grad_norm(g, max_norm)?;
-        if !norm.is_finite() {
-            return Err(UpdateError::NonFinite { step, value: norm });
-        }
-        self.opt.step(&self.net.params, &g)?;
-        Ok(v)
+    /// [`step_slots`] of this network: false when every slot is bad (nothing applied).
+    fn step(
+        &mut self,
+        losses: &Tensor,
+        bad: &mut [Option<f32>],
+        max_norm: f64,
+    ) -> candle_core::Result<bool> {
+        Ok(step_slots(&self.net.params, &mut self.opt, losses, bad, max_norm)?.is_some())
     }
 
-    fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
-        save_network_state(w, &self.net, &self.target, &self.opt, 0)
+    fn save_state(&self, w: &mut Writer, slot: usize) -> candle_core::Result<()> {
+        save_network_state(w, &self.net, &self.target, &self.opt, slot)
     }
 
     fn load_state(&mut self, r: &mut Reader<'_>, what: &str) -> Result<(), SnapshotError> {
@@ -293,7 +291,12 @@ impl Trained {
     }
 }
 
-/// The DDPG learner: actor, critic, their targets and optimisers.
+/// The DDPG learner: actor, critic, their targets and optimisers, for S runs at once.
+///
+/// As the DQN learner, the networks of S independent learners (`sweep --batch-seeds`,
+/// docs/design.md §M; S = 1 for a run on its own) are the rows of one `[S, P]` variable per
+/// network: each layer is one batched matmul for all S, while each row's losses (means over its
+/// own minibatch), gradient clips, Adam moments and targets are its own.
 pub struct DdpgLearner {
     pub cfg: DdpgConfig,
     pub bounds: ActionBox,
@@ -311,13 +314,30 @@ impl DdpgLearner {
         bounds: ActionBox,
         rng: &Philox,
     ) -> Result<Self, NetError> {
-        let actor = QNetwork::new(
+        Self::stacked(cfg, obs_dim, bounds, std::slice::from_ref(rng))
+    }
+
+    /// `rngs.len()` learners side by side, learner s initialised from `rngs[s]` as
+    /// [`DdpgLearner::new`] would.
+    pub fn stacked(
+        cfg: DdpgConfig,
+        obs_dim: usize,
+        bounds: ActionBox,
+        rngs: &[Philox],
+    ) -> Result<Self, NetError> {
+        if rngs.is_empty() {
+            return Err(NetError::Candle(candle_core::Error::Msg(
+                "a stacked learner needs at least one network".into(),
+            )));
+        }
+        let derive = |tag: u32| -> Vec<Philox> { rngs.iter().map(|r| r.derive(tag)).collect() };
+        let actor = QNetwork::stacked(
             cfg.actor_shape(obs_dim, bounds.dim),
-            &rng.derive(ACTOR_INIT_TAG),
+            &derive(ACTOR_INIT_TAG),
         )?;
-        let critic = QNetwork::new(
+        let critic = QNetwork::stacked(
             cfg.critic_shape(obs_dim, bounds.dim),
-            &rng.derive(CRITIC_INIT_TAG),
+            &derive(CRITIC_INIT_TAG),
         )?;
         Ok(Self {
             actor: Trained::new(actor, cfg.actor_learning_rate, cfg.adam_eps, 0.0)?,
@@ -333,6 +353,11 @@ impl DdpgLearner {
         })
     }
 
+    /// Learners side by side (1 unless `--batch-seeds`).
+    pub fn slots(&self) -> usize {
+        self.actor.net.slots()
+    }
+
     pub fn actor_shape(&self) -> &MlpShape {
         &self.actor.net.shape
     }
@@ -345,29 +370,30 @@ impl DdpgLearner {
         self.updates
     }
 
-    /// Online actor ++ online critic, flat: what the backends act with.
-    pub fn acting_weights(&self) -> candle_core::Result<Vec<f32>> {
-        let mut w = self.actor.net.to_flat(0)?;
-        w.extend(self.critic.net.to_flat(0)?);
+    /// Learner `slot`'s online actor ++ online critic, flat: what the backends act with.
+    pub fn acting_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        let mut w = self.actor.net.to_flat(slot)?;
+        w.extend(self.critic.net.to_flat(slot)?);
         Ok(w)
     }
 
-    /// Target actor ++ target critic, flat.
-    pub fn target_weights(&self) -> candle_core::Result<Vec<f32>> {
-        let mut w = self.actor.target.to_vec1::<f32>()?;
-        w.extend(self.critic.target.to_vec1::<f32>()?);
+    /// Learner `slot`'s target actor ++ target critic, flat.
+    pub fn target_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        let mut w = slot_row(&self.actor.target, slot)?;
+        w.extend(slot_row(&self.critic.target, slot)?);
         Ok(w)
     }
 
-    /// Both networks with their targets and optimisers, and the update count (`--resume`).
-    pub fn save_state(&self, w: &mut Writer) -> candle_core::Result<()> {
+    /// Learner `slot`'s networks with their targets and optimisers, and the update count
+    /// (`--resume`): what the same learner alone would write.
+    pub fn save_state(&self, w: &mut Writer, slot: usize) -> candle_core::Result<()> {
         w.section("ddpg learner");
         w.put(&self.updates);
-        self.actor.save_state(w)?;
-        self.critic.save_state(w)
+        self.actor.save_state(w, slot)?;
+        self.critic.save_state(w, slot)
     }
 
-    /// Restore what `save_state` wrote into a learner of the same shapes.
+    /// Restore what `save_state` wrote into a learner (of one slot) of the same shapes.
     pub fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
         r.section("ddpg learner")?;
         let updates: u64 = r.get()?;
@@ -377,10 +403,17 @@ impl DdpgLearner {
         Ok(())
     }
 
-    /// Replace online and target parameters (checkpoint restore), each actor ++ critic.
+    /// Replace online and target parameters (checkpoint restore) of a learner of one slot,
+    /// each actor ++ critic.
     pub fn load(&mut self, online: &[f32], target: &[f32]) -> Result<(), NetError> {
         let na = self.actor.net.shape.num_params();
         let want = na + self.critic.net.shape.num_params();
+        if self.slots() != 1 {
+            return Err(NetError::Candle(candle_core::Error::Msg(format!(
+                "a checkpoint restores one learner, not a stack of {}",
+                self.slots()
+            ))));
+        }
         for v in [online, target] {
             if v.len() != want {
                 return Err(NetError::ParamCount {
@@ -392,8 +425,9 @@ impl DdpgLearner {
         }
         self.actor.net.load_flat(&online[..na])?;
         self.critic.net.load_flat(&online[na..])?;
-        self.actor.target = Tensor::from_slice(&target[..na], na, &Device::Cpu)?;
-        self.critic.target = Tensor::from_slice(&target[na..], target.len() - na, &Device::Cpu)?;
+        self.actor.target = Tensor::from_slice(&target[..na], (1, na), &Device::Cpu)?;
+        self.critic.target =
+            Tensor::from_slice(&target[na..], (1, target.len() - na), &Device::Cpu)?;
         Ok(())
     }
 
@@ -420,35 +454,53 @@ impl DdpgLearner {
         self.critic.opt.set_learning_rate(critic);
     }
 
-    /// One critic step, then one actor step, then both Polyak moves, on `b`. A non-finite loss
-    /// or gradient is reported and that network's step is not applied (nor the Polyak moves); the
-    /// run then stops with the checkpoint of its last evaluation.
+    /// One update of a single learner on `b` (see [`DdpgLearner::update_slots`]).
     pub fn update(&mut self, b: &Batch) -> Result<UpdateStats, UpdateError> {
+        only_slot(self.update_slots(std::slice::from_ref(b)))
+    }
+
+    /// One critic step, then one actor step, then both Polyak moves, of every learner, learner
+    /// s on `batches[s]` (all of one size). A slot whose loss or gradient is not finite gets
+    /// `NonFinite`; when every slot fails at a step, that step is not applied (nor what follows
+    /// it: a single learner keeps its last good networks and its run stops with the checkpoint
+    /// of its last evaluation); otherwise the good slots step and a failed slot's rows are no
+    /// longer meaningful — its run has ended with the failure.
+    pub fn update_slots(&mut self, batches: &[Batch]) -> Result<SlotResults, candle_core::Error> {
         let dev = Device::Cpu;
-        let n = b.size;
+        let s = self.slots();
+        let n = minibatch_size(batches, s)?;
         let (ashape, cshape) = (self.actor.net.shape.clone(), self.critic.net.shape.clone());
-        let d = ashape.input();
-        let ad = self.bounds.dim;
-        let obs = Tensor::from_slice(&b.obs, (n, d), &dev)?;
-        let next_obs = Tensor::from_slice(&b.next_obs, (n, d), &dev)?;
-        let actions = Tensor::from_slice(&b.actions_f32, (n, ad), &dev)?;
-        let rewards = Tensor::from_slice(&b.rewards, n, &dev)?;
-        let not_term = Tensor::from_slice(&b.terminated, n, &dev)?.affine(-1.0, 1.0)?;
+        let (d, ad) = (ashape.input(), self.bounds.dim);
+        // Batch-major stacks (`nets::forward_flat`): slot s's rows are slice s.
+        let cat = |f: fn(&Batch) -> &[f32]| -> Vec<f32> {
+            batches.iter().flat_map(|b| f(b).iter().copied()).collect()
+        };
+        let obs = Tensor::from_vec(cat(|b| &b.obs), (s, n, d), &dev)?;
+        let next_obs = Tensor::from_vec(cat(|b| &b.next_obs), (s, n, d), &dev)?;
+        let actions = Tensor::from_vec(cat(|b| &b.actions_f32), (s, n, ad), &dev)?;
+        let rewards = Tensor::from_vec(cat(|b| &b.rewards), (s, n), &dev)?;
+        let not_term = Tensor::from_vec(cat(|b| &b.terminated), (s, n), &dev)?.affine(-1.0, 1.0)?;
         let step = self.updates + 1;
+        let mut bad: Vec<Option<f32>> = vec![None; s];
 
         // Critic: regress Q(s, a) on the target networks' one-step value (no gradient there).
         let a_next = actor_forward(&ashape, self.bounds, &self.actor.target, &next_obs)?;
         let q_next = critic_forward(&cshape, &self.critic.target, &next_obs, &a_next)?;
         let y = (rewards + (not_term * q_next)?.affine(self.cfg.gamma as f64, 0.0)?)?.detach();
         let q = critic_forward(&cshape, self.critic.net.params.as_tensor(), &obs, &actions)?;
-        let critic_loss = if self.cfg.critic_huber_delta > 0.0 {
-            candle_nn::loss::huber(&q, &y, self.cfg.critic_huber_delta)?
+        let critic_losses = if self.cfg.critic_huber_delta > 0.0 {
+            huber_elements(&q, &y, self.cfg.critic_huber_delta)?
         } else {
-            (&q - &y)?.sqr()?.mean_all()?
-        };
-        let critic_loss_v = self
+            (&q - &y)?.sqr()?
+        }
+        .mean(D::Minus1)?;
+        let loss_v = critic_losses.to_vec1::<f32>()?;
+        if !self
             .critic
-            .step(&critic_loss, self.cfg.max_grad_norm, step)?;
+            .step(&critic_losses, &mut bad, self.cfg.max_grad_norm)?
+        {
+            return Ok(non_finite(&bad, step));
+        }
 
         // Actor: ascend Q(s, μ(s)) with the (just updated) critic held fixed.
         let mu = actor_forward(
@@ -458,34 +510,40 @@ impl DdpgLearner {
             &obs,
         )?;
         let critic_fixed = self.critic.net.params.as_tensor().detach();
-        let actor_loss = critic_forward(&cshape, &critic_fixed, &obs, &mu)?
-            .mean_all()?
+        let actor_losses = critic_forward(&cshape, &critic_fixed, &obs, &mu)?
+            .mean(D::Minus1)?
             .neg()?;
-        self.actor.step(&actor_loss, self.cfg.max_grad_norm, step)?;
+        if !self
+            .actor
+            .step(&actor_losses, &mut bad, self.cfg.max_grad_norm)?
+        {
+            return Ok(non_finite(&bad, step));
+        }
 
         self.critic.polyak(self.cfg.polyak_tau)?;
         self.actor.polyak(self.cfg.polyak_tau)?;
         self.updates = step;
-        let q_mean = q.mean_all()?.to_scalar::<f32>()?;
-        Ok(UpdateStats {
-            loss: critic_loss_v,
+        let q_mean = q.mean(D::Minus1)?.to_vec1::<f32>()?;
+        Ok(slot_results(&bad, step, |i| UpdateStats {
+            loss: loss_v[i],
             grad_norm: 0.0,
-            q_mean,
-        })
+            q_mean: q_mean[i],
+        }))
     }
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    const BOX1: ActionBox = ActionBox {
+    pub(crate) const BOX1: ActionBox = ActionBox {
         dim: 1,
         low: -1.0,
         high: 1.0,
     };
 
-    fn cfg() -> DdpgConfig {
+    /// A small learner's config the unit tests share.
+    pub(crate) fn cfg() -> DdpgConfig {
         DdpgConfig {
             actor_hidden: vec![16],
             critic_hidden: vec![32],
@@ -517,30 +575,22 @@ mod tests {
         let n = a.len();
         let obs = Tensor::from_slice(s, (n, s.len() / n), &dev).unwrap();
         let act = Tensor::from_slice(a, (n, 1), &dev).unwrap();
-        critic_forward(
-            l.critic_shape(),
-            l.critic.net.params.as_tensor(),
-            &obs,
-            &act,
-        )
-        .unwrap()
-        .to_vec1::<f32>()
-        .unwrap()
+        let critic = Tensor::new(l.critic.net.to_flat(0).unwrap(), &dev).unwrap();
+        critic_forward(l.critic_shape(), &critic, &obs, &act)
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap()
     }
 
     fn mu_of(l: &DdpgLearner, s: &[f32]) -> Vec<f32> {
         let obs = Tensor::from_slice(s, (1, s.len()), &Device::Cpu).unwrap();
-        actor_forward(
-            l.actor_shape(),
-            l.bounds,
-            l.actor.net.params.as_tensor(),
-            &obs,
-        )
-        .unwrap()
-        .flatten_all()
-        .unwrap()
-        .to_vec1::<f32>()
-        .unwrap()
+        let actor = Tensor::new(l.actor.net.to_flat(0).unwrap(), &Device::Cpu).unwrap();
+        actor_forward(l.actor_shape(), l.bounds, &actor, &obs)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap()
     }
 
     /// A one-state MDP, reward 1 on every action, s' = s: the critic's fixed point is
@@ -588,9 +638,9 @@ mod tests {
         let mut l = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(7)).unwrap();
         let na = l.actor_shape().num_params();
         let nc = l.critic_shape().num_params();
-        let w0 = l.acting_weights().unwrap();
+        let w0 = l.acting_weights(0).unwrap();
         assert_eq!(w0.len(), na + nc);
-        assert_eq!(l.target_weights().unwrap(), w0, "targets start as copies");
+        assert_eq!(l.target_weights(0).unwrap(), w0, "targets start as copies");
         let b = batch(
             vec![0.1, 0.2, 0.3, 0.4],
             vec![0.2, 0.1, 0.0, 0.3],
@@ -599,7 +649,7 @@ mod tests {
             vec![0.0, 1.0],
         );
         l.update(&b).unwrap();
-        let (on, tg) = (l.acting_weights().unwrap(), l.target_weights().unwrap());
+        let (on, tg) = (l.acting_weights(0).unwrap(), l.target_weights(0).unwrap());
         assert_ne!(on, w0, "both networks moved");
         for ((t, t0), o) in tg.iter().zip(&w0).zip(&on) {
             assert!((t - (0.05 * o + 0.95 * t0)).abs() < 1e-6);
@@ -611,8 +661,8 @@ mod tests {
         // load() restores both exactly.
         let mut m = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(8)).unwrap();
         m.load(&on, &tg).unwrap();
-        assert_eq!(m.acting_weights().unwrap(), on);
-        assert_eq!(m.target_weights().unwrap(), tg);
+        assert_eq!(m.acting_weights(0).unwrap(), on);
+        assert_eq!(m.target_weights(0).unwrap(), tg);
         assert!(m.load(&on[1..], &tg).is_err());
     }
 
@@ -627,7 +677,7 @@ mod tests {
             vec![0.0; 2],
         );
         l.update(&good).unwrap();
-        let before = (l.acting_weights().unwrap(), l.target_weights().unwrap());
+        let before = (l.acting_weights(0).unwrap(), l.target_weights(0).unwrap());
         let bad = batch(
             vec![0.1; 4],
             vec![0.1; 4],
@@ -640,7 +690,7 @@ mod tests {
             other => panic!("expected NonFinite, got {other:?}"),
         }
         assert_eq!(
-            (l.acting_weights().unwrap(), l.target_weights().unwrap()),
+            (l.acting_weights(0).unwrap(), l.target_weights(0).unwrap()),
             before
         );
         assert_eq!(l.updates(), 1);

@@ -12,6 +12,9 @@ use super::nets::{
     NetError, QNetwork,
 };
 use super::replay_buffer::Batch;
+use super::slots::{
+    huber_elements, minibatch_size, non_finite, only_slot, slot_results, step_slots, SlotResults,
+};
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
 use crate::config::{LoopParams, Updates};
@@ -365,9 +368,7 @@ impl DqnLearner {
     /// One gradient step of a single learner on `b`. A non-finite loss or gradient norm is
     /// reported and the step is not applied, so the parameters stay the last good ones.
     pub fn update(&mut self, b: &Batch) -> Result<UpdateStats, UpdateError> {
-        let mut out = self.update_slots(std::slice::from_ref(b))?;
-        out.pop()
-            .ok_or_else(|| UpdateError::Candle(candle_core::Error::Msg("no slot".into())))?
+        only_slot(self.update_slots(std::slice::from_ref(b)))
     }
 
     /// One gradient step of every learner, learner s on `batches[s]` (all of one size). Each
@@ -375,20 +376,11 @@ impl DqnLearner {
     /// every slot fails nothing is applied (a single learner keeps its last good parameters);
     /// otherwise the good slots step and a failed slot's row is no longer meaningful — its run
     /// has ended with the failure.
-    pub fn update_slots(
-        &mut self,
-        batches: &[Batch],
-    ) -> Result<Vec<Result<UpdateStats, UpdateError>>, candle_core::Error> {
+    pub fn update_slots(&mut self, batches: &[Batch]) -> Result<SlotResults, candle_core::Error> {
         let dev = Device::Cpu;
         let shape = self.online.shape.clone();
         let (s, d) = (self.slots(), shape.input());
-        let n = batches.first().map_or(0, |b| b.size);
-        if batches.len() != s || batches.iter().any(|b| b.size != n) {
-            return Err(candle_core::Error::Msg(format!(
-                "update_slots: {} minibatches for {s} learners (all of one size needed)",
-                batches.len()
-            )));
-        }
+        let n = minibatch_size(batches, s)?;
         // The stacked forward is feature-major (`nets::forward_stacked`): observations go in as
         // `[S, d, n]`, Q-values come out as `[S, actions, n]`.
         let features = |f: fn(&Batch) -> &[f32]| -> Vec<f32> {
@@ -426,32 +418,21 @@ impl DqnLearner {
 
         let q = forward_stacked(&shape, online, &obs)?;
         let q_sa = q.gather(&actions, 1)?.squeeze(1)?;
-        // Each slot's loss is the mean over its own minibatch; their sum's gradient in row s is
-        // row s's own loss gradient.
+        // Each slot's loss is the mean over its own minibatch.
         let losses = huber_elements(&q_sa, &y, self.cfg.huber_delta)?.mean(D::Minus1)?;
         let loss_v = losses.to_vec1::<f32>()?;
         let step = self.updates + 1;
-        let mut bad: Vec<Option<f32>> = loss_v
-            .iter()
-            .map(|&l| (!l.is_finite()).then_some(l))
-            .collect();
-        if bad.iter().all(Option::is_some) {
+        let mut bad = vec![None; s];
+        let Some(norms) = step_slots(
+            &self.online.params,
+            &mut self.opt,
+            &losses,
+            &mut bad,
+            self.cfg.max_grad_norm,
+        )?
+        else {
             return Ok(non_finite(&bad, step));
-        }
-        let mut grads = losses.sum_all()?.backward()?;
-        let g = grads
-            .remove(self.online.params.as_tensor())
-            .ok_or_else(|| candle_core::Error::Msg("no gradient for the Q-network".into()))?;
-        let (g, norms) = clip_grad_norms(g, self.cfg.max_grad_norm)?;
-        for (b, &nm) in bad.iter_mut().zip(&norms) {
-            if b.is_none() && !nm.is_finite() {
-                *b = Some(nm);
-            }
-        }
-        if bad.iter().all(Option::is_some) {
-            return Ok(non_finite(&bad, step));
-        }
-        self.opt.step(&self.online.params, &g)?;
+        };
         self.updates = step;
 
         match self.cfg.polyak_tau {
@@ -465,44 +446,16 @@ impl DqnLearner {
             }
         }
         let q_mean = q_sa.mean(D::Minus1)?.to_vec1::<f32>()?;
-        Ok((0..s)
-            .map(|i| match bad[i] {
-                Some(value) => Err(UpdateError::NonFinite { step, value }),
-                None => Ok(UpdateStats {
-                    loss: loss_v[i],
-                    grad_norm: norms[i],
-                    q_mean: q_mean[i],
-                }),
-            })
-            .collect())
+        Ok(slot_results(&bad, step, |i| UpdateStats {
+            loss: loss_v[i],
+            grad_norm: norms[i],
+            q_mean: q_mean[i],
+        }))
     }
 }
 
-/// Every slot's `NonFinite` (none applied).
-fn non_finite(bad: &[Option<f32>], step: u64) -> Vec<Result<UpdateStats, UpdateError>> {
-    bad.iter()
-        .map(|v| {
-            Err(UpdateError::NonFinite {
-                step,
-                value: v.unwrap_or(f32::NAN),
-            })
-        })
-        .collect()
-}
-
-/// The elementwise Huber loss (candle-nn's `huber` before its mean over all elements, which
-/// would mix the stacked learners' rows): ½d² where |d| ≤ δ, else δ(|d| − ½δ).
-fn huber_elements(inp: &Tensor, target: &Tensor, delta: f64) -> candle_core::Result<Tensor> {
-    let diff = (inp - target)?;
-    let abs_diff = diff.abs()?;
-    let mask = abs_diff.le(delta)?;
-    let squared_loss = ((&diff * &diff)? * 0.5)?;
-    let linear_loss = ((abs_diff * delta)? - 0.5 * delta.powi(2))?;
-    mask.where_cond(&squared_loss, &linear_loss)
-}
-
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn batch(obs: Vec<f32>, next: Vec<f32>, a: Vec<u32>, r: Vec<f32>, t: Vec<f32>) -> Batch {
@@ -517,7 +470,8 @@ mod tests {
         }
     }
 
-    fn cfg() -> DqnConfig {
+    /// A small learner's config the unit tests share.
+    pub(crate) fn cfg() -> DqnConfig {
         DqnConfig {
             hidden: vec![8],
             learning_rate: 1e-2,
@@ -642,96 +596,6 @@ mod tests {
         }
         assert_eq!(l.acting_weights(0).unwrap(), before);
         assert_eq!(l.updates(), 1);
-    }
-
-    /// Learners stacked (`--batch-seeds`) learn exactly as each alone: same parameters, targets
-    /// and stats bit for bit, and a non-finite loss in one slot fails that slot only.
-    #[test]
-    fn stacked_learners_are_each_learner_alone_and_fail_alone() {
-        let shape = MlpShape::new(vec![2, 8, 8, 3]);
-        let c = DqnConfig {
-            polyak_tau: Some(0.1),
-            double_dqn: true,
-            max_grad_norm: 0.5,
-            ..cfg()
-        };
-        let rngs: Vec<Philox> = (0..3).map(|s| Philox::new(40 + s)).collect();
-        let mk = |k: u64, reward: f32| {
-            let u = |i: u64| ((i * 7919 + k * 104_729) % 1000) as f32 / 500.0 - 1.0;
-            batch(
-                (0..8).map(u).collect(),
-                (8..16).map(u).collect(),
-                vec![0, 1, 2, k as u32 % 3],
-                vec![reward, -1.0, 0.5, -0.25],
-                vec![0.0, 0.0, 1.0, 0.0],
-            )
-        };
-        let mut stacked = DqnLearner::stacked(c.clone(), shape.clone(), &rngs).unwrap();
-        let mut alone: Vec<DqnLearner> = rngs
-            .iter()
-            .map(|r| DqnLearner::new(c.clone(), shape.clone(), r).unwrap())
-            .collect();
-        for step in 0..20u64 {
-            let batches: Vec<Batch> = (0..3).map(|i| mk(step * 3 + i, -1.0)).collect();
-            let got = stacked.update_slots(&batches).unwrap();
-            for (i, l) in alone.iter_mut().enumerate() {
-                let want = l.update(&batches[i]).unwrap();
-                let g = got[i].as_ref().unwrap();
-                assert_eq!(
-                    (g.loss, g.grad_norm, g.q_mean),
-                    (want.loss, want.grad_norm, want.q_mean)
-                );
-            }
-        }
-        for (i, l) in alone.iter().enumerate() {
-            assert_eq!(
-                stacked.online_weights(i).unwrap(),
-                l.online_weights(0).unwrap()
-            );
-            assert_eq!(
-                stacked.target_weights(i).unwrap(),
-                l.target_weights(0).unwrap()
-            );
-        }
-        assert_ne!(
-            stacked.online_weights(0).unwrap(),
-            stacked.online_weights(1).unwrap()
-        );
-        // Slot 1's minibatch has a NaN reward: slot 1 fails, slots 0 and 2 step as alone.
-        let batches = vec![mk(100, -1.0), mk(101, f32::NAN), mk(102, -1.0)];
-        let got = stacked.update_slots(&batches).unwrap();
-        assert!(matches!(
-            got[1],
-            Err(UpdateError::NonFinite { step: 21, .. })
-        ));
-        for i in [0, 2] {
-            alone[i].update(&batches[i]).unwrap();
-            assert!(got[i].is_ok());
-            assert_eq!(
-                stacked.online_weights(i).unwrap(),
-                alone[i].online_weights(0).unwrap()
-            );
-        }
-        assert_eq!(stacked.updates(), 21);
-        // Every slot failing applies nothing.
-        let before = stacked.online_weights(0).unwrap();
-        let nan = vec![mk(1, f32::NAN), mk(2, f32::NAN), mk(3, f32::NAN)];
-        assert!(stacked
-            .update_slots(&nan)
-            .unwrap()
-            .iter()
-            .all(|r| r.is_err()));
-        assert_eq!(stacked.online_weights(0).unwrap(), before);
-        assert_eq!(stacked.updates(), 21);
-        // A slot's resume state is what the same learner alone writes.
-        let (mut a, mut b) = (Writer::default(), Writer::default());
-        stacked.save_state(&mut a, 2).unwrap();
-        alone[2].save_state(&mut b, 0).unwrap();
-        assert_eq!(a.buf, b.buf);
-        assert!(
-            stacked.update_slots(&batches[..2]).is_err(),
-            "one minibatch per slot"
-        );
     }
 
     #[test]

@@ -1,12 +1,14 @@
 //! Learners and what they need: the flat-parameter networks (`nets`), the host replay buffer
-//! (`replay_buffer`; trace replay is `crate::replay`), the DQN learner (`dqn`, discrete actions) and the DDPG learner (`ddpg`,
-//! continuous actions).
+//! (`replay_buffer`; trace replay is `crate::replay`), the DQN learner (`dqn`, discrete actions),
+//! the DDPG learner (`ddpg`, continuous actions), and what both share when they stack many runs'
+//! networks (`slots`).
 
 pub mod adam;
 pub mod ddpg;
 pub mod dqn;
 pub mod nets;
 pub mod replay_buffer;
+pub mod slots;
 
 /// Which learner trains the run (`algorithm = "dqn" | "ddpg"` in a config).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

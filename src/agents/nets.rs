@@ -38,18 +38,29 @@ pub fn check_shape(shape: &MlpShape) -> Result<(), NetError> {
 }
 
 /// Forward pass of the MLP whose parameters are the flat tensor `params` (ReLU on hidden
-/// layers, linear output) on rows `x` `[B, in]`. Works for the trained `Var` (gradients flow into
-/// the flat vector through `narrow`) and for the detached target copy alike.
+/// layers, linear output) on rows `x` `[B, in]`, giving `[B, out]`. Works for the trained `Var`
+/// (gradients flow into the flat vector through `narrow`) and for the detached target copy alike.
+///
+/// With S networks stacked as the rows of `params` `[S, P]` (the DDPG learner under `sweep
+/// --batch-seeds`, docs/design.md §M), `x` is `[S, B, in]` (slice s is network s's batch) and the
+/// output `[S, B, out]`: each layer is one batched matmul whose slice s is the same product, term
+/// by term, as network s's own two-dimensional one, so a stacked network computes what it would
+/// alone.
 pub fn forward_flat(shape: &MlpShape, params: &Tensor, x: &Tensor) -> candle_core::Result<Tensor> {
+    let p_dim = params.rank() - 1;
+    let stack = &params.dims()[..p_dim];
     let mut h = x.clone();
     let last = shape.num_layers() - 1;
     for l in 0..=last {
         let (w_off, b_off) = shape.offsets(l);
         let (n_in, n_out) = (shape.sizes[l], shape.sizes[l + 1]);
         let w = params
-            .narrow(0, w_off, n_in * n_out)?
-            .reshape((n_out, n_in))?;
-        let b = params.narrow(0, b_off, n_out)?;
+            .narrow(p_dim, w_off, n_in * n_out)?
+            .reshape([stack, &[n_out, n_in]].concat())?;
+        let mut b = params.narrow(p_dim, b_off, n_out)?;
+        if p_dim > 0 {
+            b = b.reshape([stack, &[1, n_out]].concat())?;
+        }
         h = h.matmul(&w.t()?)?.broadcast_add(&b)?;
         if l < last {
             h = h.relu()?;

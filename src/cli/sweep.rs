@@ -5,7 +5,6 @@
 //! are kept, not trained again. `--task I` trains plan entry I alone (a Slurm array task);
 //! `--emit slurm DIR` writes the sweep as a Slurm job array instead (`cli::slurm`).
 
-use crate::agents::Algorithm;
 use crate::cli::slurm::{self, JobSpec, SlurmArgs};
 use crate::cli::train::{resolve, TrainArgs};
 use crate::config::TrainConfig;
@@ -58,9 +57,9 @@ pub struct SweepArgs {
     /// (docs/design.md §T). Resources from the --slurm-* flags.
     #[arg(long, num_args = 2, value_names = ["ENGINE", "DIR"])]
     pub emit: Vec<String>,
-    /// Train S seeds of a variant at once (DQN): their learners stacked into one (one batched
-    /// matmul per layer for all S), each run's files as if it had run alone (docs/design.md §M).
-    /// Memory grows with S (S replay buffers).
+    /// Train S seeds of a variant at once (DQN or DDPG): their learners stacked into one (one
+    /// batched matmul per layer for all S), each run's files as if it had run alone
+    /// (docs/design.md §M). Memory grows with S (S replay buffers).
     #[arg(long, value_name = "S", conflicts_with_all = ["task", "emit"])]
     pub batch_seeds: Option<usize>,
     #[command(flatten)]
@@ -176,18 +175,6 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     }
     let batch = args.batch_seeds.unwrap_or(1);
     anyhow::ensure!(batch >= 1, "--batch-seeds must be at least 1 (got 0)");
-    if batch > 1 {
-        if let Some((cfg, path, _)) = plan
-            .iter()
-            .find(|(c, _, _)| c.algorithm() != Algorithm::Dqn)
-        {
-            anyhow::bail!(
-                "--batch-seeds batches DQN learners; {path} trains {} (run it without \
-                 --batch-seeds)",
-                cfg.algorithm()
-            );
-        }
-    }
     std::fs::create_dir_all(&args.out)
         .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", args.out.display()))?;
     let total = plan.len();

@@ -2,8 +2,9 @@
 //! runs U updates and pushes the acting weights without knowing whether DQN or DDPG learns.
 
 use crate::agents::ddpg::DdpgLearner;
-use crate::agents::dqn::{DqnLearner, UpdateError, UpdateStats};
+use crate::agents::dqn::DqnLearner;
 use crate::agents::replay_buffer::Batch;
+use crate::agents::slots::SlotResults;
 use crate::agents::Algorithm;
 use crate::backend::{ActorCritic, Policy};
 use crate::config::TrainConfig;
@@ -11,9 +12,6 @@ use crate::eval::save_checkpoint;
 use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use std::path::Path;
-
-/// Every slot's outcome of one update: its stats, or `NonFinite` (that slot's run fails).
-pub type SlotUpdates = Vec<Result<UpdateStats, UpdateError>>;
 
 /// What the loop asks of a learner. A learner holds one run's networks, or S runs' side by side
 /// (`sweep --batch-seeds`, docs/design.md §M): its *slots*, each learning as it would alone.
@@ -23,7 +21,7 @@ pub trait Learner: Send {
     fn slots(&self) -> usize;
     /// One gradient update of every slot, slot s on `batches[s]`; a slot whose loss is not
     /// finite gets `NonFinite` (a single learner's update is then not applied).
-    fn update(&mut self, batches: &[Batch]) -> Result<SlotUpdates, candle_core::Error>;
+    fn update(&mut self, batches: &[Batch]) -> Result<SlotResults, candle_core::Error>;
     /// Gradient updates applied so far.
     fn updates(&self) -> u64;
     /// Minibatch size of an update.
@@ -54,7 +52,7 @@ impl Learner for DqnLearner {
     fn slots(&self) -> usize {
         DqnLearner::slots(self)
     }
-    fn update(&mut self, batches: &[Batch]) -> Result<SlotUpdates, candle_core::Error> {
+    fn update(&mut self, batches: &[Batch]) -> Result<SlotResults, candle_core::Error> {
         self.update_slots(batches)
     }
     fn updates(&self) -> u64 {
@@ -84,8 +82,7 @@ impl Learner for DqnLearner {
 
 impl Learner for DdpgLearner {
     fn save_state(&self, slot: usize, w: &mut Writer) -> candle_core::Result<()> {
-        one_slot(slot)?;
-        DdpgLearner::save_state(self, w)
+        DdpgLearner::save_state(self, w, slot)
     }
     fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
         DdpgLearner::load_state(self, r)
@@ -94,19 +91,10 @@ impl Learner for DdpgLearner {
         Algorithm::Ddpg
     }
     fn slots(&self) -> usize {
-        1
+        DdpgLearner::slots(self)
     }
-    fn update(&mut self, batches: &[Batch]) -> Result<SlotUpdates, candle_core::Error> {
-        let [b] = batches else {
-            return Err(candle_core::Error::Msg(format!(
-                "the DDPG learner learns one run, not {}",
-                batches.len()
-            )));
-        };
-        match DdpgLearner::update(self, b) {
-            Err(UpdateError::Candle(e)) => Err(e),
-            r => Ok(vec![r]),
-        }
+    fn update(&mut self, batches: &[Batch]) -> Result<SlotResults, candle_core::Error> {
+        self.update_slots(batches)
     }
     fn updates(&self) -> u64 {
         DdpgLearner::updates(self)
@@ -119,14 +107,12 @@ impl Learner for DdpgLearner {
         self.set_learning_rates(lrs);
     }
     fn acting_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
-        one_slot(slot)?;
-        DdpgLearner::acting_weights(self)
+        DdpgLearner::acting_weights(self, slot)
     }
     fn save_checkpoint(&self, slot: usize, path: &Path) -> anyhow::Result<()> {
-        one_slot(slot)?;
         let (a, c) = (self.actor_shape(), self.critic_shape());
-        let online = self.acting_weights()?;
-        let target = self.target_weights()?;
+        let online = self.acting_weights(slot)?;
+        let target = self.target_weights(slot)?;
         let na = a.num_params();
         save_checkpoint(
             path,
@@ -173,7 +159,7 @@ impl Learner for Split {
     fn slots(&self) -> usize {
         self.first[self.parts.len()]
     }
-    fn update(&mut self, batches: &[Batch]) -> Result<SlotUpdates, candle_core::Error> {
+    fn update(&mut self, batches: &[Batch]) -> Result<SlotResults, candle_core::Error> {
         if batches.len() != self.slots() {
             return Err(candle_core::Error::Msg(format!(
                 "{} minibatches for {} slots",
@@ -182,7 +168,7 @@ impl Learner for Split {
             )));
         }
         let first = &self.first;
-        let outs: Vec<Result<SlotUpdates, candle_core::Error>> = std::thread::scope(|s| {
+        let outs: Vec<Result<SlotResults, candle_core::Error>> = std::thread::scope(|s| {
             let handles: Vec<_> = self
                 .parts
                 .iter_mut()
@@ -239,16 +225,6 @@ impl Learner for Split {
     }
 }
 
-fn one_slot(slot: usize) -> candle_core::Result<()> {
-    if slot == 0 {
-        Ok(())
-    } else {
-        Err(candle_core::Error::Msg(format!(
-            "slot {slot} of a learner of one run"
-        )))
-    }
-}
-
 /// The acting policy a config trains (its networks' shapes and its exploration strategy).
 pub fn policy_of(cfg: &TrainConfig) -> anyhow::Result<Policy> {
     let env = cfg.env_id();
@@ -287,46 +263,170 @@ fn discrete_actions(env: crate::envs::EnvId) -> Option<usize> {
 }
 
 /// A fresh learner for a validated config with one slot per entry of `rngs` (slot s's networks
-/// initialised from `rngs[s]`); more than one slot is DQN only (`sweep --batch-seeds`).
+/// initialised from `rngs[s]`; more than one slot under `sweep --batch-seeds`).
 pub fn build_learner(cfg: &TrainConfig, rngs: &[Philox]) -> anyhow::Result<Box<dyn Learner>> {
     let env = cfg.env_id();
-    Ok(match (cfg.algorithm(), policy_of(cfg)?) {
-        (Algorithm::Dqn, Policy::Mlp { shape, .. }) => {
-            // One stacked learner per core (at most one per slot), each on its own thread.
-            let cores = crate::parallel::max_threads();
-            let parts = cores.min(rngs.len()).max(1);
-            if parts == 1 {
-                Box::new(DqnLearner::stacked(cfg.dqn(), shape, rngs)?)
-            } else {
-                let per = rngs.len().div_ceil(parts);
-                let mut split = Split {
-                    parts: Vec::new(),
-                    first: Vec::new(),
-                };
-                for (p, chunk) in rngs.chunks(per).enumerate() {
-                    split.first.push(p * per);
-                    split.parts.push(Box::new(DqnLearner::stacked(
-                        cfg.dqn(),
-                        shape.clone(),
-                        chunk,
-                    )?));
-                }
-                split.first.push(rngs.len());
-                Box::new(split)
-            }
-        }
+    match (cfg.algorithm(), policy_of(cfg)?) {
+        (Algorithm::Dqn, Policy::Mlp { shape, .. }) => split_per_core(rngs, |chunk| {
+            Ok(DqnLearner::stacked(cfg.dqn(), shape.clone(), chunk)?)
+        }),
         (Algorithm::Ddpg, Policy::ActorCritic(_)) => {
-            let [rng] = rngs else {
-                anyhow::bail!(
-                    "--batch-seeds batches DQN learners; DDPG ({env}) trains one seed at a time"
-                );
-            };
             let b = env
                 .action_space()
                 .as_box()
                 .ok_or_else(|| anyhow::anyhow!("{env} has discrete actions"))?;
-            Box::new(DdpgLearner::new(cfg.ddpg(), env.obs_dim(), b, rng)?)
+            split_per_core(rngs, |chunk| {
+                Ok(DdpgLearner::stacked(cfg.ddpg(), env.obs_dim(), b, chunk)?)
+            })
         }
         (a, _) => anyhow::bail!("algorithm {a} does not fit {env}"),
-    })
+    }
+}
+
+/// One stacked learner per core (at most one per slot), each updating on its own thread
+/// ([`Split`]); one core or one slot: a single stacked learner.
+fn split_per_core<L: Learner + 'static>(
+    rngs: &[Philox],
+    stacked: impl Fn(&[Philox]) -> anyhow::Result<L>,
+) -> anyhow::Result<Box<dyn Learner>> {
+    let parts = crate::parallel::max_threads().min(rngs.len()).max(1);
+    if parts == 1 {
+        return Ok(Box::new(stacked(rngs)?));
+    }
+    let per = rngs.len().div_ceil(parts);
+    let mut split = Split {
+        parts: Vec::new(),
+        first: Vec::new(),
+    };
+    for (p, chunk) in rngs.chunks(per).enumerate() {
+        split.first.push(p * per);
+        split.parts.push(Box::new(stacked(chunk)?));
+    }
+    split.first.push(rngs.len());
+    Ok(Box::new(split))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agents::ddpg::DdpgConfig;
+    use crate::agents::dqn::DqnConfig;
+    use crate::agents::dqn::UpdateError;
+    use crate::backend::MlpShape;
+
+    /// Minibatch `k` of four transitions with two observations, both a discrete action (DQN
+    /// reads it) and a continuous one (DDPG reads that); the first reward is `reward`.
+    fn minibatch(k: u64, reward: f32) -> Batch {
+        let u = |i: u64| ((i * 7919 + k * 104_729) % 1000) as f32 / 500.0 - 1.0;
+        Batch {
+            size: 4,
+            obs: (0..8).map(u).collect(),
+            actions: vec![0, 1, 2, k as u32 % 3],
+            actions_f32: (16..20).map(u).collect(),
+            rewards: vec![reward, -1.0, 0.5, -0.25],
+            next_obs: (8..16).map(u).collect(),
+            terminated: vec![0.0, 0.0, 1.0, 0.0],
+        }
+    }
+
+    fn state_of(l: &dyn Learner, slot: usize) -> Vec<u8> {
+        let mut w = Writer::default();
+        l.save_state(slot, &mut w).unwrap();
+        w.buf
+    }
+
+    /// Learners stacked (`--batch-seeds`, docs/design.md §M) learn exactly as each alone: the same
+    /// stats and acting weights bit for bit, the same resume state (networks, targets, Adam
+    /// moments) byte for byte; a non-finite loss in one slot fails that slot only, and every slot
+    /// failing applies nothing.
+    fn check_stacked_is_alone(mut stacked: Box<dyn Learner>, mut alone: Vec<Box<dyn Learner>>) {
+        let s = alone.len();
+        assert_eq!(stacked.slots(), s);
+        for step in 0..20u64 {
+            let batches: Vec<Batch> = (0..s as u64)
+                .map(|i| minibatch(step * 3 + i, -1.0))
+                .collect();
+            let got = stacked.update(&batches).unwrap();
+            for (i, l) in alone.iter_mut().enumerate() {
+                let want = l.update(&batches[i..=i]).unwrap().remove(0).unwrap();
+                let g = got[i].as_ref().unwrap();
+                assert_eq!(
+                    (g.loss, g.grad_norm, g.q_mean),
+                    (want.loss, want.grad_norm, want.q_mean)
+                );
+            }
+        }
+        for (i, l) in alone.iter().enumerate() {
+            assert_eq!(
+                stacked.acting_weights(i).unwrap(),
+                l.acting_weights(0).unwrap()
+            );
+            assert_eq!(state_of(stacked.as_ref(), i), state_of(l.as_ref(), 0));
+        }
+        assert_ne!(
+            stacked.acting_weights(0).unwrap(),
+            stacked.acting_weights(1).unwrap(),
+            "the slots are not copies"
+        );
+        // Slot 1's minibatch has a NaN reward: slot 1 fails, the others step as alone.
+        let batches: Vec<Batch> = (0..s as u64)
+            .map(|i| minibatch(100 + i, if i == 1 { f32::NAN } else { -1.0 }))
+            .collect();
+        let got = stacked.update(&batches).unwrap();
+        assert!(matches!(
+            got[1],
+            Err(UpdateError::NonFinite { step: 21, .. })
+        ));
+        for i in (0..s).filter(|&i| i != 1) {
+            alone[i].update(&batches[i..=i]).unwrap().remove(0).unwrap();
+            assert!(got[i].is_ok());
+            assert_eq!(
+                state_of(stacked.as_ref(), i),
+                state_of(alone[i].as_ref(), 0)
+            );
+        }
+        assert_eq!(stacked.updates(), 21);
+        // Every slot failing applies nothing.
+        let before = state_of(stacked.as_ref(), 0);
+        let nan: Vec<Batch> = (0..s as u64).map(|i| minibatch(i, f32::NAN)).collect();
+        assert!(stacked.update(&nan).unwrap().iter().all(|r| r.is_err()));
+        assert_eq!(state_of(stacked.as_ref(), 0), before);
+        assert_eq!(stacked.updates(), 21);
+        assert!(
+            stacked.update(&batches[..s - 1]).is_err(),
+            "one minibatch per slot"
+        );
+    }
+
+    #[test]
+    fn stacked_dqn_learners_are_each_learner_alone_and_fail_alone() {
+        let shape = MlpShape::new(vec![2, 8, 8, 3]);
+        let c = DqnConfig {
+            hidden: vec![8, 8],
+            polyak_tau: Some(0.1),
+            double_dqn: true,
+            max_grad_norm: 0.5,
+            ..crate::agents::dqn::tests::cfg()
+        };
+        let rngs: Vec<Philox> = (0..3).map(|s| Philox::new(40 + s)).collect();
+        let mk = |r: &[Philox]| -> Box<dyn Learner> {
+            Box::new(DqnLearner::stacked(c.clone(), shape.clone(), r).unwrap())
+        };
+        check_stacked_is_alone(mk(&rngs), rngs.chunks(1).map(mk).collect());
+    }
+
+    #[test]
+    fn stacked_ddpg_learners_are_each_learner_alone_and_fail_alone() {
+        let c = DdpgConfig {
+            max_grad_norm: 0.5,
+            critic_huber_delta: 1.0,
+            ..crate::agents::ddpg::tests::cfg()
+        };
+        let bounds = crate::agents::ddpg::tests::BOX1;
+        let rngs: Vec<Philox> = (0..3).map(|s| Philox::new(60 + s)).collect();
+        let mk = |r: &[Philox]| -> Box<dyn Learner> {
+            Box::new(DdpgLearner::stacked(c.clone(), 2, bounds, r).unwrap())
+        };
+        check_stacked_is_alone(mk(&rngs), rngs.chunks(1).map(mk).collect());
+    }
 }
