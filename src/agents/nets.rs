@@ -61,12 +61,134 @@ pub fn forward_flat(shape: &MlpShape, params: &Tensor, x: &Tensor) -> candle_cor
         if p_dim > 0 {
             b = b.reshape([stack, &[1, n_out]].concat())?;
         }
-        h = h.matmul(&w.t()?)?.broadcast_add(&b)?;
+        h = h.matmul(&w.t()?)?.apply_op2(&b, AddBias)?;
         if l < last {
-            h = h.relu()?;
+            h = h.apply_op1(Relu)?;
         }
     }
     Ok(h)
+}
+
+/// `h + b`, the bias `b` added to every row: `h` `[B, out]` with `b` `[out]`, or a stack `h`
+/// `[S, B, out]` with `b` `[S, 1, out]`. The same sums as candle's `broadcast_add`, value for
+/// value, and so is the gradient: `b`'s is the sum of the rows of the output's gradient, taken
+/// row after row in the order candle's reduction over a leading dimension takes them. Only faster:
+/// candle sums over a dimension that is not the last one element by element with an index
+/// division per element, a large share of a DDPG update's time (BENCHMARKS.md, "The learners'
+/// backward").
+struct AddBias;
+
+impl AddBias {
+    /// (stacks, rows per stack, out) of `h`'s dims, checked against `b`'s.
+    fn split(h: &[usize], b: &[usize]) -> candle_core::Result<(usize, usize, usize)> {
+        match (h, b) {
+            (&[rows, out], &[o]) if o == out => Ok((1, rows, out)),
+            (&[s, rows, out], &[s2, 1, o]) if s2 == s && o == out => Ok((s, rows, out)),
+            _ => Err(candle_core::Error::Msg(format!(
+                "add-bias: a bias of shape {b:?} for rows of shape {h:?}"
+            ))),
+        }
+    }
+}
+
+impl candle_core::CustomOp2 for AddBias {
+    fn name(&self) -> &'static str {
+        "add-bias"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &candle_core::CpuStorage,
+        l1: &candle_core::Layout,
+        s2: &candle_core::CpuStorage,
+        l2: &candle_core::Layout,
+    ) -> candle_core::Result<(candle_core::CpuStorage, candle_core::Shape)> {
+        let (_, rows, out) = Self::split(l1.dims(), l2.dims())?;
+        let (Some((h0, h1)), Some((b0, b1))) = (l1.contiguous_offsets(), l2.contiguous_offsets())
+        else {
+            return Err(candle_core::Error::Msg(
+                "add-bias: non-contiguous operands".into(),
+            ));
+        };
+        let h = &s1.as_slice::<f32>()?[h0..h1];
+        let b = &s2.as_slice::<f32>()?[b0..b1];
+        let mut y = Vec::with_capacity(h.len());
+        for (r, row) in h.chunks_exact(out).enumerate() {
+            let bias = &b[(r / rows) * out..][..out];
+            y.extend(row.iter().zip(bias).map(|(x, c)| x + c));
+        }
+        Ok((candle_core::CpuStorage::F32(y), l1.shape().clone()))
+    }
+
+    fn bwd(
+        &self,
+        h: &Tensor,
+        b: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+        // A bias that records no gradient (the critic held fixed in the actor's step) gets none.
+        if !b.track_op() {
+            return Ok((Some(grad.clone()), None));
+        }
+        let (_, rows, out) = Self::split(h.dims(), b.dims())?;
+        let g = grad.flatten_all()?.to_vec1::<f32>()?;
+        let mut db = vec![0f32; b.elem_count()];
+        for (r, row) in g.chunks_exact(out).enumerate() {
+            let acc = &mut db[(r / rows) * out..][..out];
+            for (a, x) in acc.iter_mut().zip(row) {
+                *a += x;
+            }
+        }
+        Ok((
+            Some(grad.clone()),
+            Some(Tensor::from_vec(db, b.shape(), b.device())?),
+        ))
+    }
+}
+
+/// ReLU, `max(x, 0)`, as candle's `relu` computes it, value for value, forward and backward (the
+/// gradient passes where `x ≥ 0`, times one, and is zero elsewhere). Only faster: candle's
+/// backward builds the mask with a comparison against a tensor of zeros that it runs element by
+/// element, then converts and multiplies it in two more passes (BENCHMARKS.md, "The learners'
+/// backward").
+struct Relu;
+
+impl candle_core::CustomOp1 for Relu {
+    fn name(&self) -> &'static str {
+        "relu-fast-backward"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s: &candle_core::CpuStorage,
+        l: &candle_core::Layout,
+    ) -> candle_core::Result<(candle_core::CpuStorage, candle_core::Shape)> {
+        let Some((o0, o1)) = l.contiguous_offsets() else {
+            return Err(candle_core::Error::Msg(
+                "relu: a non-contiguous input".into(),
+            ));
+        };
+        let x = &s.as_slice::<f32>()?[o0..o1];
+        let y = x.iter().map(|v| v.max(0f32)).collect();
+        Ok((candle_core::CpuStorage::F32(y), l.shape().clone()))
+    }
+
+    fn bwd(
+        &self,
+        arg: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<Option<Tensor>> {
+        let x = arg.flatten_all()?.to_vec1::<f32>()?;
+        let g = grad.flatten_all()?.to_vec1::<f32>()?;
+        let dx = g
+            .iter()
+            .zip(&x)
+            .map(|(g, x)| g * if *x >= 0.0 { 1f32 } else { 0f32 })
+            .collect();
+        Ok(Some(Tensor::from_vec(dx, arg.shape(), arg.device())?))
+    }
 }
 
 /// The forward of S networks stacked as the rows of `params` `[S, P]` (the DQN learner, one
@@ -92,7 +214,7 @@ pub fn forward_stacked(
         let b = params.narrow(1, b_off, n_out)?.reshape((s, n_out, 1))?;
         h = w.matmul(&h)?.broadcast_add(&b)?;
         if l < last {
-            h = h.relu()?;
+            h = h.apply_op1(Relu)?;
         }
     }
     Ok(h)
@@ -291,6 +413,68 @@ mod tests {
             for a in 0..3 {
                 assert!((q[r][a] - want[a]).abs() < 1e-5, "candle {r},{a}");
                 assert!((hq[r * 3 + a] - want[a]).abs() < 1e-5, "host {r},{a}");
+            }
+        }
+    }
+
+    /// The bias and ReLU ops compute what candle's `broadcast_add` and `relu` compute, forward
+    /// and backward, bit for bit: flat and stacked, with negative, zero and NaN pre-activations
+    /// and a bias that records no gradient.
+    #[test]
+    fn fast_bias_and_relu_equal_candles_own_to_the_bit() {
+        let dev = Device::Cpu;
+        for (h_dims, b_dims) in [
+            (vec![5usize, 3], vec![3usize]),
+            (vec![2, 4, 3], vec![2, 1, 3]),
+        ] {
+            let nh: usize = h_dims.iter().product();
+            let nb: usize = b_dims.iter().product();
+            let mut hv: Vec<f32> = (0..nh).map(|k| ((k as f32) * 0.91).sin() * 3.0).collect();
+            hv[1] = 0.0;
+            hv[2] = -0.0;
+            hv[4] = f32::NAN;
+            let bv: Vec<f32> = (0..nb).map(|k| ((k as f32) * 1.7).cos()).collect();
+            let w: Vec<f32> = (0..nh).map(|k| ((k as f32) * 0.37).cos()).collect();
+            let w = Tensor::from_vec(w, h_dims.clone(), &dev).unwrap();
+            for track_bias in [true, false] {
+                let h = Var::from_vec(hv.clone(), h_dims.clone(), &dev).unwrap();
+                let b = Var::from_vec(bv.clone(), b_dims.clone(), &dev).unwrap();
+                let bt = if track_bias {
+                    b.as_tensor().clone()
+                } else {
+                    b.as_tensor().detach()
+                };
+                // ReLU of h + b, and of h itself (where the zeros and the NaN stand).
+                let run = |fast: bool| {
+                    let (y, r) = if fast {
+                        let y = h.apply_op2(&bt, AddBias).unwrap().apply_op1(Relu).unwrap();
+                        (y, h.apply_op1(Relu).unwrap())
+                    } else {
+                        (
+                            h.broadcast_add(&bt).unwrap().relu().unwrap(),
+                            h.relu().unwrap(),
+                        )
+                    };
+                    let loss = ((&y * &w).unwrap() + (&r * &w).unwrap())
+                        .unwrap()
+                        .sum_all()
+                        .unwrap();
+                    let grads = loss.backward().unwrap();
+                    let bits = |t: Option<&Tensor>| -> Option<Vec<u32>> {
+                        t.map(|t| {
+                            let v = t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+                            v.iter().map(|x| x.to_bits()).collect()
+                        })
+                    };
+                    (
+                        bits(Some(&y)),
+                        bits(grads.get(h.as_tensor())),
+                        bits(grads.get(b.as_tensor())),
+                    )
+                };
+                let (fast, candle) = (run(true), run(false));
+                assert_eq!(fast, candle, "{h_dims:?}, bias tracked: {track_bias}");
+                assert_eq!(fast.2.is_some(), track_bias);
             }
         }
     }
