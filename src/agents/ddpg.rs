@@ -20,6 +20,7 @@ use super::nets::{
 use super::replay_buffer::Batch;
 use super::slots::{
     huber_elements, minibatch_size, non_finite, only_slot, slot_results, step_slots, SlotResults,
+    Stepped,
 };
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
@@ -267,14 +268,14 @@ impl Trained {
         Ok(Self { net, target, opt })
     }
 
-    /// [`step_slots`] of this network: false when every slot is bad (nothing applied).
+    /// [`step_slots`] of this network.
     fn step(
         &mut self,
         losses: &Tensor,
         bad: &mut [Option<f32>],
         max_norm: f64,
-    ) -> candle_core::Result<bool> {
-        Ok(step_slots(&self.net.params, &mut self.opt, losses, bad, max_norm)?.is_some())
+    ) -> candle_core::Result<Option<Stepped>> {
+        step_slots(&self.net.params, &mut self.opt, losses, bad, max_norm)
     }
 
     fn save_state(&self, w: &mut Writer, slot: usize) -> candle_core::Result<()> {
@@ -494,13 +495,12 @@ impl DdpgLearner {
             (&q - &y)?.sqr()?
         }
         .mean(D::Minus1)?;
-        let loss_v = critic_losses.to_vec1::<f32>()?;
-        if !self
+        let Some(critic) = self
             .critic
             .step(&critic_losses, &mut bad, self.cfg.max_grad_norm)?
-        {
+        else {
             return Ok(non_finite(&bad, step));
-        }
+        };
 
         // Actor: ascend Q(s, μ(s)) with the (just updated) critic held fixed.
         let mu = actor_forward(
@@ -513,9 +513,10 @@ impl DdpgLearner {
         let actor_losses = critic_forward(&cshape, &critic_fixed, &obs, &mu)?
             .mean(D::Minus1)?
             .neg()?;
-        if !self
+        if self
             .actor
             .step(&actor_losses, &mut bad, self.cfg.max_grad_norm)?
+            .is_none()
         {
             return Ok(non_finite(&bad, step));
         }
@@ -525,8 +526,8 @@ impl DdpgLearner {
         self.updates = step;
         let q_mean = q.mean(D::Minus1)?.to_vec1::<f32>()?;
         Ok(slot_results(&bad, step, |i| UpdateStats {
-            loss: loss_v[i],
-            grad_norm: 0.0,
+            loss: critic.losses[i],
+            grad_norm: critic.norms[i],
             q_mean: q_mean[i],
         }))
     }

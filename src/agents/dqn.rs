@@ -193,43 +193,6 @@ impl DqnConfig {
     }
 }
 
-/// Global-norm clipping as PyTorch's `clip_grad_norm_` (SB3 DQN uses it): when the L2 norm
-/// exceeds `max`, scale by max / (norm + 1e-6). `max = 0` disables it. Returns the gradient and
-/// its norm before clipping.
-pub fn clip_grad_norm(g: Tensor, max: f64) -> candle_core::Result<(Tensor, f32)> {
-    let (g, norms) = clip_grad_norms(g, max)?;
-    Ok((g, norms[0]))
-}
-
-/// [`clip_grad_norm`] of each row of a stacked gradient `[S, P]` on its own (one network per
-/// row, `sweep --batch-seeds`), or of a flat `[P]` as one row. Returns the norms before clipping.
-pub fn clip_grad_norms(g: Tensor, max: f64) -> candle_core::Result<(Tensor, Vec<f32>)> {
-    let last = g.rank() - 1;
-    let norms = g
-        .sqr()?
-        .sum_keepdim(last)?
-        .sqrt()?
-        .flatten_all()?
-        .to_vec1::<f32>()?;
-    let scales: Vec<f32> = norms
-        .iter()
-        .map(|&n| {
-            if max > 0.0 && n.is_finite() && n as f64 > max {
-                (max / (n as f64 + 1e-6)) as f32
-            } else {
-                1.0
-            }
-        })
-        .collect();
-    if scales.iter().all(|&s| s == 1.0) {
-        return Ok((g, norms));
-    }
-    let mut dims = g.dims().to_vec();
-    dims[last] = 1;
-    let scales = Tensor::from_vec(scales, dims, g.device())?;
-    Ok((g.broadcast_mul(&scales)?, norms))
-}
-
 /// What one gradient update measured.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct UpdateStats {
@@ -420,10 +383,9 @@ impl DqnLearner {
         let q_sa = q.gather(&actions, 1)?.squeeze(1)?;
         // Each slot's loss is the mean over its own minibatch.
         let losses = huber_elements(&q_sa, &y, self.cfg.huber_delta)?.mean(D::Minus1)?;
-        let loss_v = losses.to_vec1::<f32>()?;
         let step = self.updates + 1;
         let mut bad = vec![None; s];
-        let Some(norms) = step_slots(
+        let Some(stepped) = step_slots(
             &self.online.params,
             &mut self.opt,
             &losses,
@@ -447,8 +409,8 @@ impl DqnLearner {
         }
         let q_mean = q_sa.mean(D::Minus1)?.to_vec1::<f32>()?;
         Ok(slot_results(&bad, step, |i| UpdateStats {
-            loss: loss_v[i],
-            grad_norm: norms[i],
+            loss: stepped.losses[i],
+            grad_norm: stepped.norms[i],
             q_mean: q_mean[i],
         }))
     }
@@ -553,22 +515,6 @@ pub(crate) mod tests {
         l.update(&b).unwrap();
         assert_eq!(l.acting_weights(0).unwrap(), l.target_weights(0).unwrap());
         assert_ne!(l.acting_weights(0).unwrap(), l.online_weights(0).unwrap());
-    }
-
-    #[test]
-    fn gradient_clipping_scales_to_the_max_norm_only_when_above() {
-        let g = Tensor::from_slice(&[3.0f32, 4.0], 2, &Device::Cpu).unwrap();
-        let (c, n) = clip_grad_norm(g.clone(), 1.0).unwrap();
-        assert_eq!(n, 5.0);
-        let c = c.to_vec1::<f32>().unwrap();
-        assert!(
-            (c[0] - 0.6).abs() < 1e-5 && (c[1] - 0.8).abs() < 1e-5,
-            "{c:?}"
-        );
-        for max in [10.0, 0.0] {
-            let (c, _) = clip_grad_norm(g.clone(), max).unwrap();
-            assert_eq!(c.to_vec1::<f32>().unwrap(), vec![3.0, 4.0]);
-        }
     }
 
     #[test]

@@ -79,11 +79,11 @@ pub fn forward_flat(shape: &MlpShape, params: &Tensor, x: &Tensor) -> candle_cor
 struct AddBias;
 
 impl AddBias {
-    /// (stacks, rows per stack, out) of `h`'s dims, checked against `b`'s.
-    fn split(h: &[usize], b: &[usize]) -> candle_core::Result<(usize, usize, usize)> {
+    /// (rows per bias, out) of `h`'s dims, checked against `b`'s.
+    fn split(h: &[usize], b: &[usize]) -> candle_core::Result<(usize, usize)> {
         match (h, b) {
-            (&[rows, out], &[o]) if o == out => Ok((1, rows, out)),
-            (&[s, rows, out], &[s2, 1, o]) if s2 == s && o == out => Ok((s, rows, out)),
+            (&[rows, out], &[o]) if o == out => Ok((rows, out)),
+            (&[s, rows, out], &[s2, 1, o]) if s2 == s && o == out => Ok((rows, out)),
             _ => Err(candle_core::Error::Msg(format!(
                 "add-bias: a bias of shape {b:?} for rows of shape {h:?}"
             ))),
@@ -103,7 +103,7 @@ impl candle_core::CustomOp2 for AddBias {
         s2: &candle_core::CpuStorage,
         l2: &candle_core::Layout,
     ) -> candle_core::Result<(candle_core::CpuStorage, candle_core::Shape)> {
-        let (_, rows, out) = Self::split(l1.dims(), l2.dims())?;
+        let (rows, out) = Self::split(l1.dims(), l2.dims())?;
         let (Some((h0, h1)), Some((b0, b1))) = (l1.contiguous_offsets(), l2.contiguous_offsets())
         else {
             return Err(candle_core::Error::Msg(
@@ -131,7 +131,7 @@ impl candle_core::CustomOp2 for AddBias {
         if !b.track_op() {
             return Ok((Some(grad.clone()), None));
         }
-        let (_, rows, out) = Self::split(h.dims(), b.dims())?;
+        let (rows, out) = Self::split(h.dims(), b.dims())?;
         let g = grad.flatten_all()?.to_vec1::<f32>()?;
         let mut db = vec![0f32; b.elem_count()];
         for (r, row) in g.chunks_exact(out).enumerate() {

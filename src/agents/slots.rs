@@ -3,7 +3,7 @@
 //! bookkeeping of which rows failed. A single run is a stack of one and takes the same code.
 
 use super::adam::Adam;
-use super::dqn::{clip_grad_norms, UpdateError, UpdateStats};
+use super::dqn::{UpdateError, UpdateStats};
 use super::replay_buffer::Batch;
 use candle_core::{Tensor, Var};
 
@@ -22,18 +22,25 @@ pub fn minibatch_size(batches: &[Batch], slots: usize) -> candle_core::Result<us
     Ok(n)
 }
 
+/// What [`step_slots`] applied: each row's loss and its gradient norm before clipping.
+pub struct Stepped {
+    pub losses: Vec<f32>,
+    pub norms: Vec<f32>,
+}
+
 /// One optimiser step of the stacked networks `params` on their per-row losses `losses` `[S]`.
 /// A row whose loss or gradient norm is not finite is marked in `bad` (its row is then no longer
-/// meaningful); when every row is bad nothing is applied and this returns None, else each row's
-/// gradient norm before clipping to `max_norm` (0 = no clipping).
+/// meaningful); when every row is bad nothing is applied and this returns None. Gradients are
+/// clipped to `max_norm` per row (0 = no clipping).
 pub fn step_slots(
     params: &Var,
     opt: &mut Adam,
     losses: &Tensor,
     bad: &mut [Option<f32>],
     max_norm: f64,
-) -> candle_core::Result<Option<Vec<f32>>> {
-    for (b, l) in bad.iter_mut().zip(losses.to_vec1::<f32>()?) {
+) -> candle_core::Result<Option<Stepped>> {
+    let loss_v = losses.to_vec1::<f32>()?;
+    for (b, &l) in bad.iter_mut().zip(&loss_v) {
         if b.is_none() && !l.is_finite() {
             *b = Some(l);
         }
@@ -56,7 +63,41 @@ pub fn step_slots(
         return Ok(None);
     }
     opt.step(params, &g)?;
-    Ok(Some(norms))
+    Ok(Some(Stepped {
+        losses: loss_v,
+        norms,
+    }))
+}
+
+/// Global-norm clipping as PyTorch's `clip_grad_norm_` (SB3 DQN uses it), of each row of a
+/// stacked gradient `[S, P]` on its own (one network per row), or of a flat `[P]` as one row:
+/// where a row's L2 norm exceeds `max`, scale it by max / (norm + 1e-6). `max = 0` disables it.
+/// Returns the gradient and each row's norm before clipping.
+pub fn clip_grad_norms(g: Tensor, max: f64) -> candle_core::Result<(Tensor, Vec<f32>)> {
+    let last = g.rank() - 1;
+    let norms = g
+        .sqr()?
+        .sum_keepdim(last)?
+        .sqrt()?
+        .flatten_all()?
+        .to_vec1::<f32>()?;
+    let scales: Vec<f32> = norms
+        .iter()
+        .map(|&n| {
+            if max > 0.0 && n.is_finite() && n as f64 > max {
+                (max / (n as f64 + 1e-6)) as f32
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    if scales.iter().all(|&s| s == 1.0) {
+        return Ok((g, norms));
+    }
+    let mut dims = g.dims().to_vec();
+    dims[last] = 1;
+    let scales = Tensor::from_vec(scales, dims, g.device())?;
+    Ok((g.broadcast_mul(&scales)?, norms))
 }
 
 /// Slot i's stats `stats(i)`, or `NonFinite` at gradient update `step` where `bad[i]` holds the
@@ -102,4 +143,26 @@ pub fn huber_elements(inp: &Tensor, target: &Tensor, delta: f64) -> candle_core:
     let squared_loss = ((&diff * &diff)? * 0.5)?;
     let linear_loss = ((abs_diff * delta)? - 0.5 * delta.powi(2))?;
     mask.where_cond(&squared_loss, &linear_loss)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::Device;
+
+    #[test]
+    fn gradient_clipping_scales_to_the_max_norm_only_when_above() {
+        let g = Tensor::from_slice(&[3.0f32, 4.0], 2, &Device::Cpu).unwrap();
+        let (c, n) = clip_grad_norms(g.clone(), 1.0).unwrap();
+        assert_eq!(n, vec![5.0]);
+        let c = c.to_vec1::<f32>().unwrap();
+        assert!(
+            (c[0] - 0.6).abs() < 1e-5 && (c[1] - 0.8).abs() < 1e-5,
+            "{c:?}"
+        );
+        for max in [10.0, 0.0] {
+            let (c, _) = clip_grad_norms(g.clone(), max).unwrap();
+            assert_eq!(c.to_vec1::<f32>().unwrap(), vec![3.0, 4.0]);
+        }
+    }
 }
