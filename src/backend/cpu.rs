@@ -310,28 +310,31 @@ enum Engine {
     Generic(Box<Generic>),
 }
 
-/// The CPU implementation of [`Backend`].
-pub struct CpuBackend {
-    config: BackendConfig,
+/// One run's instances, RNG streams, acting weights and rollout. A backend built for S seeds
+/// (`CpuBackend::for_seeds`, docs/design.md §M) holds S of them side by side, each exactly what
+/// a backend of that seed alone holds.
+struct RunPart {
     rng: Philox,
     net: Option<MlpCpu>,
     engine: Engine,
-    rollout: Rollout,
-    /// Env steps taken by all instances together.
+    /// Env steps taken by this run's instances together.
     total_steps: u64,
+}
+
+/// The CPU implementation of [`Backend`].
+pub struct CpuBackend {
+    config: BackendConfig,
+    parts: Vec<RunPart>,
+    /// One per run, in run order.
+    rollouts: Vec<Rollout>,
     threads: usize,
 }
 
-impl CpuBackend {
-    pub fn new(config: &BackendConfig) -> anyhow::Result<Self> {
+impl RunPart {
+    /// The instances of `config` (whose seed is this run's); also the worker threads a backend
+    /// of this run alone would use.
+    fn new(config: &BackendConfig) -> anyhow::Result<(Self, usize)> {
         let n = config.num_envs;
-        if n == 0 {
-            bail!(crate::envs::EnvError::ZeroEnvs(0));
-        }
-        config.env_options.validate()?;
-        if u32::try_from(n).is_err() {
-            bail!("--envs {n} is more than the 2^32 instances the RNG counter can name");
-        }
         let rng = Philox::new(config.seed);
         let obs_dim = config.env.obs_dim();
         let space = config.env.action_space();
@@ -403,18 +406,63 @@ impl CpuBackend {
             };
             (Engine::Generic(Box::new(g)), 1)
         };
-        Ok(Self {
-            config: config.clone(),
+        let part = Self {
             rng,
             net,
             engine,
-            rollout: Rollout {
-                n,
-                obs_dim,
-                action_dim: space.as_box().map_or(0, |b| b.dim),
-                ..Rollout::default()
-            },
             total_steps: 0,
+        };
+        Ok((part, threads))
+    }
+}
+
+impl CpuBackend {
+    pub fn new(config: &BackendConfig) -> anyhow::Result<Self> {
+        Self::for_seeds(config, &[config.seed])
+    }
+
+    /// One backend holding the instances of one run per seed (`sweep --batch-seeds`,
+    /// docs/design.md §M): `config` with each seed in turn, run r's instances and streams
+    /// exactly those of a backend built for `seeds[r]` alone. One collect steps every run, the
+    /// fused Acrobot shards of all runs spread over one set of worker threads.
+    pub fn for_seeds(config: &BackendConfig, seeds: &[u64]) -> anyhow::Result<Self> {
+        let n = config.num_envs;
+        if n == 0 {
+            bail!(crate::envs::EnvError::ZeroEnvs(0));
+        }
+        if seeds.is_empty() {
+            bail!("a backend needs at least one run's seed");
+        }
+        config.env_options.validate()?;
+        if u32::try_from(n).is_err() {
+            bail!("--envs {n} is more than the 2^32 instances the RNG counter can name");
+        }
+        let mut parts = Vec::with_capacity(seeds.len());
+        let mut threads = 1;
+        for &seed in seeds {
+            let (part, t) = RunPart::new(&BackendConfig {
+                seed,
+                ..config.clone()
+            })?;
+            parts.push(part);
+            threads = t;
+        }
+        // The fused shards of every run share one pool of workers: as many as a run alone uses
+        // for all S·N instances together.
+        if matches!(parts[0].engine, Engine::Fused(_)) {
+            threads = crate::parallel::threads_for(n * seeds.len(), MIN_PER_THREAD);
+        }
+        let space = config.env.action_space();
+        let rollout = Rollout {
+            n,
+            obs_dim: config.env.obs_dim(),
+            action_dim: space.as_box().map_or(0, |b| b.dim),
+            ..Rollout::default()
+        };
+        Ok(Self {
+            config: config.clone(),
+            rollouts: vec![rollout; seeds.len()],
+            parts,
             threads,
         })
     }
@@ -430,41 +478,80 @@ impl CpuBackend {
         }
         let n = self.config.num_envs;
         if record {
-            self.rollout.k = k;
-            self.rollout.resize(k * n);
-        }
-        let ctx = StepCtx {
-            rng: self.rng,
-            kind: self.config.env_options.acrobot_reward,
-            max_steps: self.config.env_options.time_limit(EnvId::Acrobot),
-            gamma: self.config.gamma,
-            net: self.net.as_ref(),
-            total_before: self.total_steps,
-            n_total: n,
-            record,
-        };
-        let stats = match &mut self.engine {
-            Engine::Fused(shards) => {
-                if shards.len() == 1 {
-                    shards[0].run(k, ctx);
-                } else {
-                    std::thread::scope(|scope| {
-                        for sh in shards.iter_mut() {
-                            scope.spawn(move || sh.run(k, ctx));
-                        }
-                    });
-                }
-                if record {
-                    scatter(shards, &mut self.rollout, k, n);
-                }
-                shards
-                    .iter()
-                    .fold(StepStats::default(), |a, s| a.add(&s.stats))
+            for r in &mut self.rollouts {
+                r.k = k;
+                r.resize(k * n);
             }
-            Engine::Generic(g) => g.run(k, &ctx, &self.config, &mut self.rollout)?,
-        };
-        self.total_steps += (k * n) as u64;
+        }
+        let config = &self.config;
+        let mut stats = StepStats::default();
+        // Every fused shard of every run with its run's step inputs, dealt round-robin to the
+        // workers; a run's shards are those it has alone, so each computes what it would alone.
+        let mut work: Vec<Vec<(&mut Shard, StepCtx<'_>)>> =
+            (0..self.threads).map(|_| Vec::new()).collect();
+        let mut dealt = 0;
+        for (part, rollout) in self.parts.iter_mut().zip(&mut self.rollouts) {
+            let ctx = StepCtx {
+                rng: part.rng,
+                kind: config.env_options.acrobot_reward,
+                max_steps: config.env_options.time_limit(EnvId::Acrobot),
+                gamma: config.gamma,
+                net: part.net.as_ref(),
+                total_before: part.total_steps,
+                n_total: n,
+                record,
+            };
+            match &mut part.engine {
+                Engine::Fused(shards) => {
+                    for sh in shards.iter_mut() {
+                        let w = dealt % work.len();
+                        work[w].push((sh, ctx));
+                        dealt += 1;
+                    }
+                }
+                Engine::Generic(g) => stats = stats.add(&g.run(k, &ctx, config, rollout)?),
+            }
+        }
+        work.retain(|w| !w.is_empty());
+        match &mut work[..] {
+            [] => {}
+            [one] => one.iter_mut().for_each(|(sh, ctx)| sh.run(k, *ctx)),
+            many => std::thread::scope(|scope| {
+                for w in many.iter_mut() {
+                    scope.spawn(move || w.iter_mut().for_each(|(sh, ctx)| sh.run(k, *ctx)));
+                }
+            }),
+        }
+        drop(work);
+        for (part, rollout) in self.parts.iter_mut().zip(&mut self.rollouts) {
+            if let Engine::Fused(shards) = &part.engine {
+                if record {
+                    scatter(shards, rollout, k, n);
+                }
+                stats = shards.iter().fold(stats, |a, s| a.add(&s.stats));
+            }
+            part.total_steps += (k * n) as u64;
+        }
         Ok(stats)
+    }
+
+    /// Run `run`'s part, or a clear error naming the runs there are.
+    fn part(&mut self, run: usize) -> anyhow::Result<&mut RunPart> {
+        let runs = self.parts.len();
+        self.parts
+            .get_mut(run)
+            .ok_or_else(|| anyhow::anyhow!("run {run} asked of a backend holding {runs} runs"))
+    }
+
+    /// The one run of a backend built for one seed (the methods that name no run).
+    fn single(&self, what: &str) -> anyhow::Result<()> {
+        if self.parts.len() != 1 {
+            bail!(
+                "{what}: this backend holds {} runs; name the run",
+                self.parts.len()
+            );
+        }
+        Ok(())
     }
 }
 
@@ -616,8 +703,41 @@ impl Backend for CpuBackend {
         self.config.num_envs
     }
     fn set_weights(&mut self, flat: &[f32]) -> anyhow::Result<()> {
-        match (&self.config.policy, &mut self.engine) {
-            (Policy::Mlp { shape, .. }, _) => self.net = Some(MlpCpu::new(shape, flat)?),
+        self.single("set_weights")?;
+        self.set_run_weights(0, flat)
+    }
+    fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
+        self.single("collect")?;
+        self.run(k, true)?;
+        Ok(&self.rollouts[0])
+    }
+    fn can_save_state(&self) -> bool {
+        true
+    }
+    fn save_state(&mut self, w: &mut Writer) -> anyhow::Result<()> {
+        self.single("save_state")?;
+        self.save_run_state(0, w)
+    }
+    fn load_state(&mut self, r: &mut Reader<'_>) -> anyhow::Result<()> {
+        self.single("load_state")?;
+        self.load_run_state(0, r)
+    }
+    fn run_steps(&mut self, k: usize) -> anyhow::Result<StepStats> {
+        self.run(k, false)
+    }
+    fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
+        self.single("exploration_stats")?;
+        self.run_exploration_stats(0)
+    }
+
+    fn runs(&self) -> usize {
+        self.parts.len()
+    }
+    fn set_run_weights(&mut self, run: usize, flat: &[f32]) -> anyhow::Result<()> {
+        let policy = self.config.policy.clone();
+        let part = self.part(run)?;
+        match (&policy, &mut part.engine) {
+            (Policy::Mlp { shape, .. }, _) => part.net = Some(MlpCpu::new(shape, flat)?),
             (Policy::ActorCritic(_), Engine::Generic(g)) => match g.ac.as_mut() {
                 Some(ac) => ac.set_weights(flat)?,
                 None => bail!("set_weights: the actor-critic policy has no networks here"),
@@ -626,20 +746,19 @@ impl Backend for CpuBackend {
         }
         Ok(())
     }
-    fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
+    fn collect_runs(&mut self, k: usize) -> anyhow::Result<&[Rollout]> {
         self.run(k, true)?;
-        Ok(&self.rollout)
+        Ok(&self.rollouts)
     }
-    fn can_save_state(&self) -> bool {
-        true
-    }
-    fn save_state(&mut self, w: &mut Writer) -> anyhow::Result<()> {
+    fn save_run_state(&mut self, run: usize, w: &mut Writer) -> anyhow::Result<()> {
+        let n = self.config.num_envs;
+        let part = self.part(run)?;
         // Instance order, not shard order: the shards depend on this machine's core count.
         w.section("cpu backend");
-        w.put(&(self.config.num_envs as u64));
-        w.put(&self.total_steps);
+        w.put(&(n as u64));
+        w.put(&part.total_steps);
         let mut ex = [Vec::new(), Vec::new(), Vec::new()];
-        match &self.engine {
+        match &part.engine {
             Engine::Fused(shards) => {
                 w.section("fused acrobot");
                 w.put(&concat(shards, |s| &s.th1));
@@ -668,17 +787,16 @@ impl Backend for CpuBackend {
         w.put(&ex);
         Ok(())
     }
-    fn load_state(&mut self, r: &mut Reader<'_>) -> anyhow::Result<()> {
+    fn load_run_state(&mut self, run: usize, r: &mut Reader<'_>) -> anyhow::Result<()> {
+        let want_n = self.config.num_envs;
+        let part = self.part(run)?;
         r.section("cpu backend")?;
         let n: u64 = r.get()?;
-        if n != self.config.num_envs as u64 {
-            bail!(r.invalid(format!(
-                "{n} instances saved, the config has {}",
-                self.config.num_envs
-            )));
+        if n != want_n as u64 {
+            bail!(r.invalid(format!("{n} instances saved, the config has {want_n}")));
         }
         let total_steps: u64 = r.get()?;
-        let has_explorer = match &mut self.engine {
+        let has_explorer = match &mut part.engine {
             Engine::Fused(shards) => {
                 r.section("fused acrobot")?;
                 let mut get = |what: &str| -> Result<Vec<f32>, SnapshotError> {
@@ -721,7 +839,7 @@ impl Backend for CpuBackend {
                 ex[0].len()
             )));
         }
-        match &mut self.engine {
+        match &mut part.engine {
             Engine::Fused(shards) => {
                 for sh in shards.iter_mut() {
                     if let Some(e) = sh.explorer.as_mut() {
@@ -735,13 +853,11 @@ impl Backend for CpuBackend {
                 }
             }
         }
-        self.total_steps = total_steps;
+        part.total_steps = total_steps;
         Ok(())
     }
-    fn run_steps(&mut self, k: usize) -> anyhow::Result<StepStats> {
-        self.run(k, false)
-    }
-    fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
+    fn run_exploration_stats(&mut self, run: usize) -> anyhow::Result<(f32, f32)> {
+        let part = self.part(run)?;
         let (mut eps, mut dr, mut cnt) = (0.0f64, 0.0f64, 0usize);
         let mut add = |ex: &Explorer| {
             let m = ex.num_envs();
@@ -749,7 +865,7 @@ impl Backend for CpuBackend {
             dr += ex.mean_delta_r() as f64 * m as f64;
             cnt += m;
         };
-        match &self.engine {
+        match &part.engine {
             Engine::Fused(shards) => shards
                 .iter()
                 .filter_map(|s| s.explorer.as_ref())

@@ -8,6 +8,7 @@
 
 pub mod actor_critic;
 pub mod cpu;
+pub mod group;
 pub mod mlp;
 pub mod select;
 pub mod wgpu;
@@ -293,6 +294,49 @@ pub trait Backend {
     /// Whether `save_state` works here.
     fn can_save_state(&self) -> bool {
         false
+    }
+
+    // A backend may hold the instances of several runs that differ only in their seeds, side
+    // by side (`sweep --batch-seeds`, docs/design.md §M); run r is then, instance for instance
+    // and stream for stream, what a backend of its seed alone holds. The methods above speak of
+    // a backend of one run; the ones below name the run, and their defaults serve a backend that
+    // holds one.
+
+    /// Runs whose instances this backend holds (`num_envs` each).
+    fn runs(&self) -> usize {
+        1
+    }
+    /// Upload run `run`'s acting weights.
+    fn set_run_weights(&mut self, run: usize, flat: &[f32]) -> anyhow::Result<()> {
+        anyhow::ensure!(run == 0, "run {run} asked of a backend holding one run");
+        self.set_weights(flat)
+    }
+    /// K steps of every instance of every run: one rollout per run, in run order.
+    fn collect_runs(&mut self, k: usize) -> anyhow::Result<&[Rollout]> {
+        Ok(std::slice::from_ref(self.collect(k)?))
+    }
+    /// Mean ε and mean Δr over run `run`'s instances.
+    fn run_exploration_stats(&mut self, run: usize) -> anyhow::Result<(f32, f32)> {
+        anyhow::ensure!(run == 0, "run {run} asked of a backend holding one run");
+        self.exploration_stats()
+    }
+    /// What [`Backend::save_state`] writes for a backend of run `run`'s seed alone.
+    fn save_run_state(
+        &mut self,
+        run: usize,
+        w: &mut crate::snapshot::Writer,
+    ) -> anyhow::Result<()> {
+        anyhow::ensure!(run == 0, "run {run} asked of a backend holding one run");
+        self.save_state(w)
+    }
+    /// Restore what `save_run_state` (or a backend of that run alone) wrote into run `run`.
+    fn load_run_state(
+        &mut self,
+        run: usize,
+        r: &mut crate::snapshot::Reader<'_>,
+    ) -> anyhow::Result<()> {
+        anyhow::ensure!(run == 0, "run {run} asked of a backend holding one run");
+        self.load_state(r)
     }
 }
 

@@ -53,11 +53,42 @@ pub fn create_quiet(
     config: &BackendConfig,
     choice: BackendChoice,
 ) -> anyhow::Result<(Box<dyn Backend>, String)> {
+    let (mut parts, line) = create_for_seeds(config, &[config.seed], choice)?;
+    match (parts.pop(), parts.is_empty()) {
+        (Some(b), true) => Ok((b, line)),
+        _ => anyhow::bail!("one seed built {} backends", parts.len() + 1),
+    }
+}
+
+/// The backends of runs of `config` with each of `seeds` (`sweep --batch-seeds`,
+/// docs/design.md §M) and the start-up line: the CPU backend holds every run's instances in one
+/// backend; the WGSL programs hold one run each, so each run gets its own (on the one shared
+/// device). Their [`Backend::runs`] add up to `seeds.len()`, in seed order.
+pub fn create_for_seeds(
+    config: &BackendConfig,
+    seeds: &[u64],
+    choice: BackendChoice,
+) -> anyhow::Result<(Vec<Box<dyn Backend>>, String)> {
+    let cpu = || -> anyhow::Result<Vec<Box<dyn Backend>>> {
+        Ok(vec![Box::new(CpuBackend::for_seeds(config, seeds)?)])
+    };
+    let wgpu = |ctx: &GpuContext| -> anyhow::Result<Vec<Box<dyn Backend>>> {
+        seeds
+            .iter()
+            .map(|&seed| {
+                let c = BackendConfig {
+                    seed,
+                    ..config.clone()
+                };
+                build_wgpu(ctx.clone(), &c)
+            })
+            .collect()
+    };
     match choice {
         BackendChoice::Cpu => {
-            let b = CpuBackend::new(config)?;
-            let line = format!("backend: cpu, {}", b.adapter());
-            Ok((Box::new(b), line))
+            let b = cpu()?;
+            let line = format!("backend: cpu, {}", b[0].adapter());
+            Ok((b, line))
         }
         BackendChoice::Wgpu => {
             if let Some(why) = wgpu_unsupported(config) {
@@ -65,7 +96,7 @@ pub fn create_quiet(
             }
             let ctx = GpuContext::shared().map_err(|e| anyhow::anyhow!("--backend wgpu: {e}"))?;
             let line = format!("backend: wgpu, adapter {}", ctx.describe());
-            Ok((build_wgpu(ctx, config)?, line))
+            Ok((wgpu(&ctx)?, line))
         }
         BackendChoice::Auto => {
             let why = match wgpu_unsupported(config) {
@@ -82,14 +113,17 @@ pub fn create_quiet(
                     ),
                     Ok(ctx) => {
                         let line = format!("backend: wgpu (auto), adapter {}", ctx.describe());
-                        return Ok((build_wgpu(ctx, config)?, line));
+                        return Ok((wgpu(&ctx)?, line));
                     }
                     Err(e) => e.to_string(),
                 },
             };
-            let b = CpuBackend::new(config)?;
-            let line = format!("backend: auto falls back to cpu ({}): {why}", b.adapter());
-            Ok((Box::new(b), line))
+            let b = cpu()?;
+            let line = format!(
+                "backend: auto falls back to cpu ({}): {why}",
+                b[0].adapter()
+            );
+            Ok((b, line))
         }
     }
 }

@@ -26,6 +26,7 @@ pub use run_dir::{prepare_run_dir, write_atomic, Interrupted, RunDirError, RunFa
 
 use crate::agents::dqn::{UpdateError, UpdateStats};
 use crate::agents::replay_buffer::{Batch, ReplayBuffer};
+use crate::backend::group::RunGroup;
 use crate::backend::{Backend, BackendChoice, BackendConfig};
 use crate::config::TrainConfig;
 use crate::eval::Evaluator;
@@ -49,16 +50,6 @@ pub struct RunOptions {
     pub progress: Progress,
     /// Where the config came from (named in messages).
     pub config_path: String,
-}
-
-/// Build the backend the config asks for (`backend::select`): `auto` takes wgpu when an adapter
-/// exists and falls back to the fused CPU backend with one line saying why. Returns the backend
-/// and that start-up line.
-pub fn make_backend(
-    cfg: &BackendConfig,
-    choice: BackendChoice,
-) -> anyhow::Result<(Box<dyn Backend>, String)> {
-    crate::backend::select::create_quiet(cfg, choice)
 }
 
 /// Set the thread count of candle's CPU matmuls (they read `RAYON_NUM_THREADS` per call). On a
@@ -361,7 +352,7 @@ impl Slot {
         learner: &mut dyn Learner,
         i: usize,
         replay: &mut ReplayBuffer,
-        backend: &mut dyn Backend,
+        (backend, run): (&mut dyn Backend, usize),
         with_state: bool,
         start: Instant,
     ) -> anyhow::Result<()> {
@@ -379,25 +370,13 @@ impl Slot {
                     slot: i,
                     replay,
                     backend,
+                    run,
                 },
             )?;
             self.last_state = Some(self.wall(start));
         }
         Ok(())
     }
-}
-
-/// Collect K steps from the backend of every live slot, one after another.
-fn collect_live<'a>(
-    backends: &'a mut [Box<dyn Backend>],
-    live: &[bool],
-    k: usize,
-) -> Vec<Option<anyhow::Result<&'a crate::backend::Rollout>>> {
-    backends
-        .iter_mut()
-        .zip(live)
-        .map(|(b, &l)| l.then(|| b.collect(k)))
-        .collect()
 }
 
 /// The loop of docs/design.md §D for a group of runs of one config (one run, or `--batch-seeds`
@@ -422,21 +401,17 @@ fn run_group(
         (Start::Resume, BackendChoice::Auto) => BackendChoice::Cpu,
         (_, c) => c,
     };
-    let mut backends = Vec::with_capacity(runs.len());
-    let mut line = String::new();
-    for (c, _) in &runs {
-        let bcfg = BackendConfig {
-            env,
-            env_options: c.env_options(),
-            num_envs: c.num_envs,
-            seed: c.seed,
-            policy: policy.clone(),
-            gamma: lp.gamma,
-        };
-        let (b, l) = make_backend(&bcfg, choice)?;
-        backends.push(b);
-        line = l;
-    }
+    let bcfg = BackendConfig {
+        env,
+        env_options: cfg.env_options(),
+        num_envs: cfg.num_envs,
+        seed: cfg.seed,
+        policy: policy.clone(),
+        gamma: lp.gamma,
+    };
+    let seeds: Vec<u64> = runs.iter().map(|(c, _)| c.seed).collect();
+    let (parts, line) = crate::backend::select::create_for_seeds(&bcfg, &seeds, choice)?;
+    let mut backends = RunGroup::new(parts);
     let roots: Vec<Philox> = runs.iter().map(|(c, _)| Philox::new(c.seed)).collect();
     let inits: Vec<Philox> = roots.iter().map(|r| r.derive(INIT_TAG)).collect();
     let mut learner = build_learner(&cfg, &inits)?;
@@ -480,10 +455,10 @@ fn run_group(
             }
         }
         Start::Resume => {
-            let ([s], [replay], [backend]) = (&mut slots[..], &mut replays[..], &mut backends[..])
-            else {
+            let ([s], [replay]) = (&mut slots[..], &mut replays[..]) else {
                 anyhow::bail!("a resume continues one run");
             };
+            let (backend, run) = backends.of(0);
             resume::load(
                 &s.dir.clone(),
                 resume::Parts {
@@ -493,13 +468,14 @@ fn run_group(
                     learner: learner.as_mut(),
                     slot: 0,
                     replay,
-                    backend: backend.as_mut(),
+                    backend,
+                    run,
                 },
             )?;
             s.wall_before = s.st.wall;
         }
     }
-    let resumable = backends[0].can_save_state();
+    let resumable = backends.first().can_save_state();
     if progress != Progress::Quiet {
         let seeds: Vec<String> = slots.iter().map(|s| s.cfg.seed.to_string()).collect();
         let (what, folders) = match &slots[..] {
@@ -528,8 +504,8 @@ fn run_group(
             }
         );
     }
-    for (i, b) in backends.iter_mut().enumerate() {
-        b.set_weights(&learner.acting_weights(i)?)?;
+    for i in 0..slots.len() {
+        backends.set_weights(i, &learner.acting_weights(i)?)?;
     }
     let mut batches = vec![Batch::default(); slots.len()];
 
@@ -558,7 +534,7 @@ fn run_group(
             std::thread::scope(|s| {
                 let h = s
                     .spawn(move || run_updates(learner_ref, replays_ref, batches_ref, u, live_ref));
-                let c = collect_live(backends_ref, &live, k);
+                let c = backends_ref.collect(k, &live);
                 let upd = h.join().unwrap_or_else(|_| {
                     Err(candle_core::Error::Msg(
                         "the learner thread panicked".into(),
@@ -568,7 +544,7 @@ fn run_group(
             })
         } else {
             let upd = run_updates(learner.as_mut(), &mut replays, &mut batches, u, &live);
-            (collect_live(&mut backends, &live, k), upd)
+            (backends.collect(k, &live), upd)
         };
         let upd = upd?;
         for (i, (outcome, c)) in upd.into_iter().zip(collected).enumerate() {
@@ -626,7 +602,7 @@ fn run_group(
             if u > 0 {
                 // Finite losses can still leave weights the backends refuse (e.g. an overflow
                 // to infinity): a failed run, not bad input.
-                if let Err(e) = backends[i].set_weights(&learner.acting_weights(i)?) {
+                if let Err(e) = backends.set_weights(i, &learner.acting_weights(i)?) {
                     let msg = format!(
                         "the weights after gradient update {} cannot act: {e:#}; training \
                          stopped, the metrics and the last good checkpoint are kept",
@@ -649,7 +625,7 @@ fn run_group(
             let wall = slot.wall(start);
             let st = &slot.st;
             let sps = st.env_steps as f64 / wall.max(1e-9);
-            let (mean_eps, mean_dr) = backends[i].exploration_stats()?;
+            let (mean_eps, mean_dr) = backends.exploration_stats(i)?;
             eps_now[i] = Some(mean_eps);
             let iteration = st.env_steps / rows as u64;
             if eval_now || iteration.is_multiple_of(metric_every) {
@@ -682,7 +658,7 @@ fn run_group(
                     learner.as_mut(),
                     i,
                     &mut replays[i],
-                    backends[i].as_mut(),
+                    backends.of(i),
                     with_state,
                     start,
                 )?;
@@ -711,7 +687,7 @@ fn run_group(
             learner.as_mut(),
             i,
             &policy,
-            backends[i].as_ref(),
+            backends.first(),
             interrupted,
             resumable,
             start,

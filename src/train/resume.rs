@@ -66,6 +66,8 @@ pub(crate) struct Parts<'a> {
     pub slot: usize,
     pub replay: &'a mut ReplayBuffer,
     pub backend: &'a mut dyn Backend,
+    /// This run's index among the backend's runs (0 unless it holds several, docs/design.md §M).
+    pub run: usize,
 }
 
 /// Write `dir/resume.bin` (atomically).
@@ -78,7 +80,7 @@ pub(crate) fn save(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
     p.record.save_state(&mut w);
     p.learner.save_state(p.slot, &mut w)?;
     p.replay.save_state(&mut w);
-    p.backend.save_state(&mut w)?;
+    p.backend.save_run_state(p.run, &mut w)?;
     let path = dir.join(STATE_FILE);
     write_atomic(&path, &w.buf).with_context(|| format!("writing {}", path.display()))
 }
@@ -114,7 +116,7 @@ pub(crate) fn load(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
         p.record.load_state(&mut r)?;
         p.learner.load_state(&mut r)?;
         p.replay.load_state(&mut r)?;
-        p.backend.load_state(&mut r)?;
+        p.backend.load_run_state(p.run, &mut r)?;
         r.finish()?;
         Ok(())
     })()
