@@ -11,6 +11,29 @@ override MODE: u32 = 0u;
 override RECORD: u32 = 0u;
 override STRATEGY: u32 = 0u;
 override REWARD_KIND: u32 = 0u;
+// 1 where the dispatch may hold several runs (docs/design.md §M): each run's acting weights are
+// its own block of `weights`. 0 keeps the unrolled forward's weight reads at constant indices.
+override MULTI_RUN: u32 = 0u;
+
+// A dispatch holds the instances of one or more runs side by side (`sweep --batch-seeds`,
+// docs/design.md §M): invocation gi steps instance i = gi − run·n of run `run` (its `Inst`
+// says which), with that run's Philox key (also in its `Inst`), acting weights and rollout rows,
+// so each run's transitions are those it collects alone. `enter_run` sets these.
+var<private> row_base: u32;
+
+// Enter the run of instance `gi` (state `st`): its key for every draw, the first of its rollout
+// rows (each run's rows are one block of `params.rows / runs`); returns i, its index in the run.
+fn enter_run(gi: u32, st: Inst) -> u32 {
+    rng_key = vec2<u32>(st.key0, st.key1);
+    let runs = arrayLength(&state) / params.n;
+    row_base = st.run * (params.rows / runs);
+    return gi - st.run * params.n;
+}
+
+// Rollout row of step t of instance i of the current run.
+fn row_of(t: u32, i: u32) -> u32 {
+    return row_base + (params.t_base + t) * params.n + i;
+}
 
 // Field offsets (in rows) of the structure-of-arrays rollout buffer: the RO_* constants,
 // generated from `ROLLOUT_FIELDS` (src/backend/wgpu/layout.rs).
@@ -77,7 +100,7 @@ fn random_draw(i: u32, lane: ptr<function, RandomLane>) {
         vec4<u32>(i, g, PURPOSE_RESET, 0u),
         reset,
     );
-    let x = philox4x32_10(counter, vec2<u32>(params.key0, params.key1));
+    let x = philox4x32_10(counter, rng_key);
     (*lane).x = x;
     let lo = g & 7u;
     (*lane).lo = lo;
@@ -108,8 +131,8 @@ fn random_substep(i: u32, lane: ptr<function, RandomLane>, w: u32) {
     (*lane).st.ep_ret += e.r;
     let truncated = !e.terminated && (*lane).st.ep_step >= params.max_steps;
     if (RECORD == 1u) {
-        write_row((params.t_base + t) * params.n + i, s, (*lane).trig, e.ns, e.trig_ns, a, e.r, e.terminated,
-                  truncated, (*lane).st, 1.0);
+        write_row(row_of(t, i), s, (*lane).trig, e.ns, e.trig_ns, a, e.r, e.terminated, truncated,
+                  (*lane).st, 1.0);
     }
     (*lane).st.s = e.ns;
     (*lane).trig = e.trig_ns;
@@ -133,8 +156,8 @@ fn random_substep(i: u32, lane: ptr<function, RandomLane>, w: u32) {
 // actions, resets and counters are those of `Shard::chunk_step` in src/backend/cpu.rs: a reset
 // keeps the counter of the step after the episode end and is computed before the instance's
 // next step (design.md §Data flow).
-fn fused_random(i: u32) {
-    var lane = random_lane(load_inst(i));
+fn fused_random(gi: u32, i: u32, st: Inst) {
+    var lane = random_lane(st);
     loop {
         if (!random_lane_busy(lane)) {
             break;
@@ -150,7 +173,7 @@ fn fused_random(i: u32) {
         random_substep(i, &lane, 6u);
         random_substep(i, &lane, 7u);
     }
-    state[i] = lane.st;
+    state[gi] = lane.st;
 }
 
 // Same-step auto-reset after a step to `ns` (with its trig): where the episode ended, its
@@ -178,11 +201,11 @@ fn advance(i: u32, st: ptr<function, Inst>, trig: ptr<function, vec4<f32>>, ns: 
 // src/envs/acrobot.rs in f32: transition, counters, time limit, same-step auto-reset. The row's
 // OBS field then holds the observation after the step and its auto-reset, the one the caller
 // acts on next (`StepBatch::obs`); the one the action was chosen from is the caller's already.
-fn fused_host(i: u32) {
-    var st = load_inst(i);
+fn fused_host(gi: u32, i: u32, st0: Inst) {
+    var st = st0;
     var trig = acrobot_trig(st.s);
     for (var t = 0u; t < params.k; t += 1u) {
-        let row = (params.t_base + t) * params.n + i;
+        let row = row_of(t, i);
         let a = aux[row];
         let s = st.s;
         let e = acrobot_transition(REWARD_KIND, s, trig, f32(a) - 1.0);
@@ -194,7 +217,7 @@ fn fused_host(i: u32) {
         advance(i, &st, &trig, e.ns, e.trig_ns, e.terminated || truncated);
         write_obs_row(RO_OBS, row, st.s, trig);
     }
-    state[i] = st;
+    state[gi] = st;
 }
 
 // An instance's state at the start of a dispatch (episode counters cleared on the first one).
@@ -210,20 +233,23 @@ fn load_inst(i: u32) -> Inst {
 
 @compute @workgroup_size(64)
 fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= params.n) {
+    let gi = gid.x;
+    if (gi >= arrayLength(&state)) {
         return;
     }
+    var st = load_inst(gi);
+    let i = enter_run(gi, st);
     if (MODE == 0u) {
-        fused_random(i);
+        fused_random(gi, i, st);
         return;
     }
     if (MODE == 2u) {
-        fused_host(i);
+        fused_host(gi, i, st);
         return;
     }
-    var st = load_inst(i);
-    // The unrolled forward's weights, once per dispatch (software adapters: mlp_fixed.rs).
+    // The run's block of `weights`, in vec4s; the unrolled forward's weights, once per dispatch
+    // (software adapters: mlp_fixed.rs).
+    let w_base4 = select(0u, st.run * mlp_run_stride4(), MULTI_RUN == 1u);
     // @mlp-weights
     let n_act = params.n_actions;
     let total0 = f32(params.total_hi) * 4294967296.0 + f32(params.total_lo);
@@ -278,10 +304,9 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
             default: {}
         }
         if (RECORD == 1u) {
-            write_row((params.t_base + t) * params.n + i, s, trig, ns, trig_ns, a, r, terminated, truncated, st,
-                      eps_used);
+            write_row(row_of(t, i), s, trig, ns, trig_ns, a, r, terminated, truncated, st, eps_used);
         }
         advance(i, &st, &trig, ns, trig_ns, done);
     }
-    state[i] = st;
+    state[gi] = st;
 }

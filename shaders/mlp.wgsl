@@ -84,6 +84,16 @@ fn mlp_forward() {
     mlp_forward_net(0u, params.num_layers, 0u);
 }
 
+// vec4s of one run's block of `weights` (fused.wgsl, docs/design.md §M): the flat vector of the
+// network in `params.sizes`, padded to a multiple of 4 (`WgpuBackend::set_run_weights`).
+fn mlp_run_stride4() -> u32 {
+    var p = 0u;
+    for (var l = 0u; l < params.num_layers; l += 1u) {
+        p += mlp_size(l) * mlp_size(l + 1u) + mlp_size(l + 1u);
+    }
+    return (p + 3u) / 4u;
+}
+
 // The forward pass of the network whose layer sizes start at `params.sizes` entry `size_base`
 // and whose weights start at weight `w_base` (the lander's actor and critic share the buffer,
 // shaders/lunar_lander/act.wgsl): act_a holds the input; the output ends in q_cur[0..out].

@@ -4,6 +4,7 @@
 // Philox: aux[6j..6j+6] = counter (4 words), key (2 words) → rollout[4j..4j+4].
 @compute @workgroup_size(64)
 fn probe_rng(@builtin(global_invocation_id) gid: vec3<u32>) {
+    rng_key_from_params();
     let j = gid.x;
     if (j >= params.n) {
         return;
@@ -20,6 +21,7 @@ fn probe_rng(@builtin(global_invocation_id) gid: vec3<u32>) {
 // Acrobot reset: aux[2j], aux[2j+1] = (instance, step) → rollout[4j..4j+4] the f32 state.
 @compute @workgroup_size(64)
 fn probe_reset(@builtin(global_invocation_id) gid: vec3<u32>) {
+    rng_key_from_params();
     let j = gid.x;
     if (j >= params.n) {
         return;
@@ -35,6 +37,7 @@ fn probe_reset(@builtin(global_invocation_id) gid: vec3<u32>) {
 // reward at 10·rows + row, terminated at 11·rows + row.
 @compute @workgroup_size(64)
 fn probe_acrobot(@builtin(global_invocation_id) gid: vec3<u32>) {
+    rng_key_from_params();
     let i = gid.x;
     let n = params.n;
     if (i >= n) {
@@ -65,14 +68,16 @@ fn probe_acrobot(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 // MLP forward: n rows of input aux[in·j ..] (f32) → rollout[out·j ..], through the forward the
-// fused kernel uses: the looped mlp_forward(), or the unrolled one of mlp_fixed.rs when the
-// program was built for a fixed shape (the markers below).
+// fused kernel uses: the looped forward, or the unrolled one of mlp_fixed.rs when the program was
+// built for a fixed shape (the markers below), on the weights of run 0.
 @compute @workgroup_size(64)
 fn probe_mlp(@builtin(global_invocation_id) gid: vec3<u32>) {
+    rng_key_from_params();
     let j = gid.x;
     if (j >= params.n) {
         return;
     }
+    let w_base4 = 0u;
     // @mlp-weights
     let inp = mlp_size(0u);
     let out = mlp_size(params.num_layers);
@@ -91,6 +96,7 @@ fn probe_mlp(@builtin(global_invocation_id) gid: vec3<u32>) {
 // R + row, r_MT at 2R + row, r_LT at 3R + row. State starts at (0, 0, ε_0).
 @compute @workgroup_size(64)
 fn probe_explore(@builtin(global_invocation_id) gid: vec3<u32>) {
+    rng_key_from_params();
     let i = gid.x;
     let n = params.n;
     if (i >= n) {

@@ -50,9 +50,18 @@ fn u32_to_unit_f32(x: u32) -> f32 {
     return f32(x >> 8u) * (1.0 / 16777216.0);
 }
 
+// The key of the run this invocation draws for: the params' (`rng_key_from_params`, the first
+// statement of every entry point whose dispatch holds one run), or in the Acrobot kernel, whose
+// dispatch may hold several runs (design.md §M), the instance's own (fused.wgsl `enter_run`).
+var<private> rng_key: vec2<u32>;
+
+fn rng_key_from_params() {
+    rng_key = vec2<u32>(params.key0, params.key1);
+}
+
 // Four u32 for (instance, step, purpose, block) under the run's key.
 fn rng_u32x4(instance: u32, step: u32, purpose: u32, block: u32) -> vec4<u32> {
-    return philox4x32_10(vec4<u32>(instance, step, purpose, block), vec2<u32>(params.key0, params.key1));
+    return philox4x32_10(vec4<u32>(instance, step, purpose, block), rng_key);
 }
 
 // Standard normals from two uniforms (Box–Muller, `rng::box_muller`); u1 ∈ [0, 1) is mapped to

@@ -5,6 +5,9 @@
 //! pool of worker threads) and on the generic one (Acrobot in f64, both landers) — and a state
 //! saved alone must load into its run of a shared backend.
 
+mod common;
+
+use common::{bits, same_rollout};
 use vec_train::agents::ddpg::DdpgConfig;
 use vec_train::backend::cpu::CpuBackend;
 use vec_train::backend::mlp::init_weights;
@@ -76,35 +79,6 @@ fn weights(policy: &Policy, run: usize) -> Vec<f32> {
         .collect()
 }
 
-fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
-}
-
-fn same_rollout(a: &Rollout, b: &Rollout, what: &str) {
-    assert_eq!(
-        (a.k, a.n, a.obs_dim, a.action_dim),
-        (b.k, b.n, b.obs_dim, b.action_dim)
-    );
-    assert_eq!(bits(&a.obs), bits(&b.obs), "{what}: obs");
-    assert_eq!(bits(&a.next_obs), bits(&b.next_obs), "{what}: next_obs");
-    assert_eq!(a.actions, b.actions, "{what}: actions");
-    assert_eq!(
-        bits(&a.actions_f32),
-        bits(&b.actions_f32),
-        "{what}: actions"
-    );
-    assert_eq!(bits(&a.rewards), bits(&b.rewards), "{what}: rewards");
-    assert_eq!(a.terminated, b.terminated, "{what}: terminated");
-    assert_eq!(a.truncated, b.truncated, "{what}: truncated");
-    assert_eq!(
-        bits(&a.episode_return),
-        bits(&b.episode_return),
-        "{what}: returns"
-    );
-    assert_eq!(a.episode_length, b.episode_length, "{what}: lengths");
-    assert_eq!(bits(&a.epsilon), bits(&b.epsilon), "{what}: ε");
-}
-
 fn state_of(save: impl FnOnce(&mut Writer) -> anyhow::Result<()>) -> Vec<u8> {
     let mut w = Writer::default();
     save(&mut w).unwrap();
@@ -151,7 +125,10 @@ fn check(cfg: BackendConfig, calls: usize, k: usize) {
     }
     // The runs are distinct streams, not three copies of one.
     let got = shared.collect_runs(k).unwrap();
-    assert_ne!(bits(&got[0].obs), bits(&got[1].obs));
+    assert!(
+        bits(&got[0].obs) != bits(&got[1].obs),
+        "run 0 and run 1 collected the same"
+    );
     for b in alone.iter_mut() {
         b.collect(k).unwrap();
     }

@@ -327,26 +327,6 @@ fn sweep_emits_a_slurm_job_array_whose_tasks_train_one_run_each() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
-/// Write `configs/default.toml` to `path` with the line of `key` set to `value`.
-fn default_config_with(path: &std::path::Path, key: &str, value: &str) {
-    let default = std::fs::read_to_string(common::config("default.toml")).unwrap();
-    assert!(
-        default.lines().any(|l| l.starts_with(key)),
-        "default.toml sets {key}"
-    );
-    let text: Vec<String> = default
-        .lines()
-        .map(|l| {
-            if l.starts_with(key) {
-                format!("{key} = {value}")
-            } else {
-                l.to_string()
-            }
-        })
-        .collect();
-    std::fs::write(path, text.join("\n")).unwrap();
-}
-
 /// `--batch-seeds`: three seeds trained side by side (one stacked learner) write what each run
 /// writes alone — the same metrics, evaluations, checkpoint bytes and summary, wall times aside.
 #[test]
@@ -355,9 +335,27 @@ fn batched_seeds_write_what_each_run_writes_alone() {
     let _ = std::fs::remove_dir_all(&base);
     std::fs::create_dir_all(&base).unwrap();
     // The default config, evaluated every 32768 steps (about ten evaluations a run).
-    let config = base.join("rbe.toml");
-    default_config_with(&config, "eval_every_steps", "32768");
-    batched_equals_alone(&base, &config, "rbe", "256", "330000");
+    let config = common::edited_config("default.toml", &base, &[("eval_every_steps", "32768")]);
+    batched_equals_alone(&base, &config, "cpu", "256", "330000");
+}
+
+/// The same on the WGSL backend, whose one dispatch steps the three runs' instances side by
+/// side (docs/design.md §M). A small network, so the unrolled forward compiles quickly on
+/// llvmpipe; skips without an adapter unless VEC_TRAIN_REQUIRE_GPU=1.
+#[test]
+fn batched_wgpu_seeds_write_what_each_run_writes_alone() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let base = std::env::temp_dir().join(format!("vec-train-batch-wgpu-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).unwrap();
+    let config = common::edited_config(
+        "default.toml",
+        &base,
+        &[("eval_every_steps", "32768"), ("hidden", "[16]")],
+    );
+    batched_equals_alone(&base, &config, "wgpu", "300", "330000");
 }
 
 /// The same for DDPG's stacked actors and critics: RB-DDPG on LunarLanderContinuous-v3, updating
@@ -376,16 +374,16 @@ fn batched_ddpg_seeds_write_what_each_run_writes_alone() {
             ("learning_starts", "2048"),
         ],
     );
-    batched_equals_alone(&base, &config, "small", "128", "100000");
+    batched_equals_alone(&base, &config, "cpu", "128", "100000");
 }
 
-/// Sweep `config` over seeds 0–2 with `envs` instances for `total` steps, alone and with
-/// `--batch-seeds 3`, in folders under `base` (removed afterwards); runs are named
-/// `<stem>-s<seed>`. Every run's files must be the same both ways, wall times aside.
+/// Sweep `config` (a `small.toml`) over seeds 0–2 on `backend` with `envs` instances for `total`
+/// steps, alone and with `--batch-seeds 3`, in folders under `base` (removed afterwards). Every
+/// run's files must be the same both ways, wall times aside.
 fn batched_equals_alone(
     base: &std::path::Path,
     config: &std::path::Path,
-    stem: &str,
+    backend: &str,
     envs: &str,
     total: &str,
 ) {
@@ -401,7 +399,7 @@ fn batched_equals_alone(
             "--total-steps",
             total,
             "--backend",
-            "cpu",
+            backend,
             "--out",
             dir.to_str().unwrap(),
         ];
@@ -437,7 +435,7 @@ fn batched_equals_alone(
         }
         v
     };
-    let runs: Vec<String> = (0..3).map(|s| format!("{stem}-s{s}")).collect();
+    let runs: Vec<String> = (0..3).map(|s| format!("small-s{s}")).collect();
     for run in &runs {
         let (a, b) = (alone.join(run), batched.join(run));
         for f in ["metrics.csv", "eval.csv"] {
@@ -445,10 +443,9 @@ fn batched_equals_alone(
             assert!(x.len() > 5, "{run}/{f} has rows: {x:?}");
             assert_eq!(x, y, "{run}/{f}");
         }
-        assert_eq!(
-            summary(a.join("summary.json")),
-            summary(b.join("summary.json"))
-        );
+        let sb = summary(b.join("summary.json"));
+        assert_eq!(sb["backend"], backend, "{run} ran on the backend asked for");
+        assert_eq!(summary(a.join("summary.json")), sb);
         assert_eq!(
             std::fs::read(a.join("checkpoint.safetensors")).unwrap(),
             std::fs::read(b.join("checkpoint.safetensors")).unwrap(),
@@ -498,8 +495,7 @@ fn batch_seeds_bad_input_is_one_line_and_exit_2() {
     assert!(!dir.exists(), "nothing trained, no folder made");
     // Replay buffers that cannot all fit in memory: refused before anything is written.
     std::fs::create_dir_all(&dir).unwrap();
-    let config = dir.join("huge.toml");
-    default_config_with(&config, "buffer_size", "4_000_000_000");
+    let config = common::edited_config("default.toml", &dir, &[("buffer_size", "4_000_000_000")]);
     let out = dir.join("out");
     let r = vec_train(&[
         "sweep",

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::gpu;
+use common::{gpu, same_rollout};
 use vec_train::backend::cpu::CpuBackend;
 use vec_train::backend::mlp::init_weights;
 use vec_train::backend::wgpu::WgpuBackend;
@@ -345,4 +345,69 @@ fn host_stepped_acrobot_refuses_bad_actions_and_device_actions() {
         .err()
         .expect("f64 refused");
     assert!(format!("{e:#}").contains("f32"), "{e:#}");
+}
+
+/// One backend holding three runs side by side (`WgpuBackend::for_seeds`, `sweep --batch-seeds`,
+/// docs/design.md §M): one state buffer, one dispatch, each run with its own key, weights and
+/// rows. Every run's rollouts and ε statistics must be bit for bit those of the run's backend
+/// alone, through auto-resets and K split over dispatches. 300 instances a run, so runs meet
+/// inside a workgroup; a small network, so the unrolled forward compiles quickly on llvmpipe.
+#[test]
+fn runs_side_by_side_collect_what_each_collects_alone() {
+    let Some(ctx) = gpu() else { return };
+    let seeds = [5u64, 9, 13];
+    let shape = MlpShape::new(vec![6, 16, 3]);
+    let policies = [
+        Policy::Mlp {
+            shape: shape.clone(),
+            strategy: StrategyConfig::RbeSoftmax(RbeParams::default()),
+        },
+        Policy::Random,
+    ];
+    for policy in policies {
+        let cfg = config(300, policy.clone());
+        let mut shared = WgpuBackend::for_seeds(ctx.clone(), &cfg, &seeds).unwrap();
+        assert_eq!(shared.runs(), 3);
+        let mut alone: Vec<WgpuBackend> = seeds
+            .iter()
+            .map(|&seed| {
+                WgpuBackend::new(
+                    ctx.clone(),
+                    &BackendConfig {
+                        seed,
+                        ..cfg.clone()
+                    },
+                )
+                .unwrap()
+            })
+            .collect();
+        if let Policy::Mlp { .. } = policy {
+            for (r, b) in alone.iter_mut().enumerate() {
+                let w: Vec<f32> = init_weights(&shape, &vec_train::rng::Philox::new(70 + r as u64))
+                    .into_iter()
+                    .map(|x| 4.0 * x)
+                    .collect();
+                b.set_weights(&w).unwrap();
+                shared.set_run_weights(r, &w).unwrap();
+            }
+        }
+        let mut ended = 0;
+        for call in 0..3 {
+            let got: Vec<Rollout> = shared.collect_runs(200).unwrap().to_vec();
+            for (r, b) in alone.iter_mut().enumerate() {
+                let want = b.collect(200).unwrap();
+                same_rollout(&got[r], want, &format!("{policy:?} run {r} collect {call}"));
+                ended += (0..want.rows()).filter(|&row| want.done(row)).count();
+                assert_eq!(
+                    shared.run_exploration_stats(r).unwrap(),
+                    b.exploration_stats().unwrap()
+                );
+            }
+            assert!(got[0].obs != got[1].obs, "the runs are distinct streams");
+        }
+        assert!(ended > 0, "no episode ended: auto-reset untested");
+    }
+    let mut b = WgpuBackend::for_seeds(ctx, &config(64, Policy::Random), &seeds).unwrap();
+    let e = b.collect(1).unwrap_err().to_string();
+    assert!(e.contains("holds 3 runs"), "{e}");
 }

@@ -116,6 +116,7 @@ fn lunar_explore(m: ptr<function, LunarMeta>) {
 
 @compute @workgroup_size(64)
 fn lunar_act(@builtin(global_invocation_id) gid: vec3<u32>) {
+    rng_key_from_params();
     let li = gid.x;
     if (li >= params.n) {
         return;

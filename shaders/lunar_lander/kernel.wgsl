@@ -80,6 +80,7 @@ fn lunar_in_pass(m: LunarMeta) -> bool {
 // step for every instance in the pass.
 @compute @workgroup_size(64)
 fn lunar_solve(@builtin(global_invocation_id) gid: vec3<u32>) {
+    rng_key_from_params();
     let li = gid.x;
     if (li >= params.n) {
         return;
@@ -116,6 +117,7 @@ fn lunar_solve(@builtin(global_invocation_id) gid: vec3<u32>) {
 // Pass 2: the second half of the world step (TOI, clearing the forces).
 @compute @workgroup_size(64)
 fn lunar_toi(@builtin(global_invocation_id) gid: vec3<u32>) {
+    rng_key_from_params();
     let li = gid.x;
     if (li >= params.n) {
         return;
@@ -132,6 +134,7 @@ fn lunar_toi(@builtin(global_invocation_id) gid: vec3<u32>) {
 // rollout row and, at an episode end, begins the reset; a reset step gives the first observation.
 @compute @workgroup_size(64)
 fn lunar_finish(@builtin(global_invocation_id) gid: vec3<u32>) {
+    rng_key_from_params();
     let li = gid.x;
     if (li >= params.n) {
         return;

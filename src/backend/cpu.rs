@@ -542,17 +542,6 @@ impl CpuBackend {
             .get_mut(run)
             .ok_or_else(|| anyhow::anyhow!("run {run} asked of a backend holding {runs} runs"))
     }
-
-    /// The one run of a backend built for one seed (the methods that name no run).
-    fn single(&self, what: &str) -> anyhow::Result<()> {
-        if self.parts.len() != 1 {
-            bail!(
-                "{what}: this backend holds {} runs; name the run",
-                self.parts.len()
-            );
-        }
-        Ok(())
-    }
 }
 
 /// Copy each shard's `[K × len]` rows to rows t·N + start.. of the global rollout.
@@ -703,11 +692,11 @@ impl Backend for CpuBackend {
         self.config.num_envs
     }
     fn set_weights(&mut self, flat: &[f32]) -> anyhow::Result<()> {
-        self.single("set_weights")?;
+        super::single_run(self.parts.len(), "set_weights")?;
         self.set_run_weights(0, flat)
     }
     fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
-        self.single("collect")?;
+        super::single_run(self.parts.len(), "collect")?;
         self.run(k, true)?;
         Ok(&self.rollouts[0])
     }
@@ -715,18 +704,18 @@ impl Backend for CpuBackend {
         true
     }
     fn save_state(&mut self, w: &mut Writer) -> anyhow::Result<()> {
-        self.single("save_state")?;
+        super::single_run(self.parts.len(), "save_state")?;
         self.save_run_state(0, w)
     }
     fn load_state(&mut self, r: &mut Reader<'_>) -> anyhow::Result<()> {
-        self.single("load_state")?;
+        super::single_run(self.parts.len(), "load_state")?;
         self.load_run_state(0, r)
     }
     fn run_steps(&mut self, k: usize) -> anyhow::Result<StepStats> {
         self.run(k, false)
     }
     fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
-        self.single("exploration_stats")?;
+        super::single_run(self.parts.len(), "exploration_stats")?;
         self.run_exploration_stats(0)
     }
 

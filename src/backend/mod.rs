@@ -308,7 +308,7 @@ pub trait Backend {
     }
     /// Upload run `run`'s acting weights.
     fn set_run_weights(&mut self, run: usize, flat: &[f32]) -> anyhow::Result<()> {
-        anyhow::ensure!(run == 0, "run {run} asked of a backend holding one run");
+        only_run(self.name(), self.runs(), run)?;
         self.set_weights(flat)
     }
     /// K steps of every instance of every run: one rollout per run, in run order.
@@ -317,7 +317,7 @@ pub trait Backend {
     }
     /// Mean ε and mean Δr over run `run`'s instances.
     fn run_exploration_stats(&mut self, run: usize) -> anyhow::Result<(f32, f32)> {
-        anyhow::ensure!(run == 0, "run {run} asked of a backend holding one run");
+        only_run(self.name(), self.runs(), run)?;
         self.exploration_stats()
     }
     /// What [`Backend::save_state`] writes for a backend of run `run`'s seed alone.
@@ -326,7 +326,7 @@ pub trait Backend {
         run: usize,
         w: &mut crate::snapshot::Writer,
     ) -> anyhow::Result<()> {
-        anyhow::ensure!(run == 0, "run {run} asked of a backend holding one run");
+        only_run(self.name(), self.runs(), run)?;
         self.save_state(w)
     }
     /// Restore what `save_run_state` (or a backend of that run alone) wrote into run `run`.
@@ -335,9 +335,33 @@ pub trait Backend {
         run: usize,
         r: &mut crate::snapshot::Reader<'_>,
     ) -> anyhow::Result<()> {
-        anyhow::ensure!(run == 0, "run {run} asked of a backend holding one run");
+        only_run(self.name(), self.runs(), run)?;
         self.load_state(r)
     }
+}
+
+/// That a backend of `runs` runs holds one, for `what`, one of the methods that name no run.
+pub(crate) fn single_run(runs: usize, what: &str) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        runs == 1,
+        "{what}: this backend holds {runs} runs; name the run"
+    );
+    Ok(())
+}
+
+/// What the run-naming defaults of [`Backend`] check: that the backend holds one run and `run`
+/// is it.
+fn only_run(name: &str, runs: usize, run: usize) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        run < runs,
+        "run {run} asked of a backend holding {runs} run{}",
+        if runs == 1 { "" } else { "s" }
+    );
+    anyhow::ensure!(
+        runs == 1,
+        "the {name} backend holds {runs} runs and cannot address run {run} alone here"
+    );
+    Ok(())
 }
 
 /// The backends this machine offers, each with a one-line status (adapter or why not).

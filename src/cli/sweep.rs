@@ -58,8 +58,9 @@ pub struct SweepArgs {
     #[arg(long, num_args = 2, value_names = ["ENGINE", "DIR"])]
     pub emit: Vec<String>,
     /// Train S seeds of a variant at once (DQN or DDPG): their learners stacked into one (one
-    /// batched matmul per layer for all S), each run's files as if it had run alone
-    /// (docs/design.md §M). Memory grows with S (S replay buffers).
+    /// batched matmul per layer for all S), their instances in one backend (the WGSL lander:
+    /// one per run), each run's files as if it had run alone (docs/design.md §M). Memory grows
+    /// with S (S replay buffers).
     #[arg(long, value_name = "S", conflicts_with_all = ["task", "emit"])]
     pub batch_seeds: Option<usize>,
     #[command(flatten)]

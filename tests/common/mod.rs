@@ -138,3 +138,54 @@ pub fn gif_size(path: &std::path::Path) -> (u16, u16) {
         u16::from_le_bytes([b[8], b[9]]),
     )
 }
+
+/// The bit patterns of f32s (so that −0 and 0, or two NaNs, compare as what they are).
+pub fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// Two rollouts equal field for field, floats bit for bit.
+pub fn same_rollout(a: &vec_train::backend::Rollout, b: &vec_train::backend::Rollout, what: &str) {
+    assert_eq!(
+        (a.k, a.n, a.obs_dim, a.action_dim),
+        (b.k, b.n, b.obs_dim, b.action_dim)
+    );
+    same(&bits(&a.obs), &bits(&b.obs), &format!("{what}: obs"));
+    same(
+        &bits(&a.next_obs),
+        &bits(&b.next_obs),
+        &format!("{what}: next_obs"),
+    );
+    same(&a.actions, &b.actions, &format!("{what}: actions"));
+    same(
+        &bits(&a.actions_f32),
+        &bits(&b.actions_f32),
+        &format!("{what}: actions"),
+    );
+    same(
+        &bits(&a.rewards),
+        &bits(&b.rewards),
+        &format!("{what}: rewards"),
+    );
+    same(&a.terminated, &b.terminated, &format!("{what}: terminated"));
+    same(&a.truncated, &b.truncated, &format!("{what}: truncated"));
+    same(
+        &bits(&a.episode_return),
+        &bits(&b.episode_return),
+        &format!("{what}: returns"),
+    );
+    same(
+        &a.episode_length,
+        &b.episode_length,
+        &format!("{what}: lengths"),
+    );
+    same(&bits(&a.epsilon), &bits(&b.epsilon), &format!("{what}: ε"));
+}
+
+/// Equal slices, or a panic naming the first entry that differs (not the whole vectors).
+pub fn same<T: PartialEq + std::fmt::Debug>(a: &[T], b: &[T], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    if let Some(i) = (0..a.len()).find(|&i| a[i] != b[i]) {
+        panic!("{what}: entry {i} differs: {:?} vs {:?}", a[i], b[i]);
+    }
+}

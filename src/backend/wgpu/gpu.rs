@@ -282,9 +282,18 @@ impl Buffers {
         })
     }
 
-    pub fn write_weights(&mut self, ctx: &GpuContext, flat: &[f32]) -> Result<(), DeviceError> {
-        ctx.queue
-            .write_buffer(&self.weights, 0, bytemuck::cast_slice(flat));
+    /// Write `flat` at f32 `offset` of the weights buffer (a run's block, docs/design.md §M).
+    pub fn write_weights(
+        &mut self,
+        ctx: &GpuContext,
+        offset: usize,
+        flat: &[f32],
+    ) -> Result<(), DeviceError> {
+        ctx.queue.write_buffer(
+            &self.weights,
+            (offset * 4) as u64,
+            bytemuck::cast_slice(flat),
+        );
         ctx.check()
     }
 
@@ -378,15 +387,17 @@ impl Buffers {
         self.ensure(ctx, program, (rows * ROLLOUT_WORDS * 4) as u64);
     }
 
-    /// Read the `rows` rows written by the submitted dispatches into rows `row0..` of `out`.
+    /// Read the rows written by the submitted dispatches, `rows` per run in one block per run
+    /// (fused.wgsl `enter_run`), into rows `row0..` of each run's rollout in `outs`.
     pub fn read_rollout(
         &mut self,
         ctx: &GpuContext,
         rows: usize,
-        out: &mut Rollout,
+        outs: &mut [Rollout],
         row0: usize,
     ) -> Result<(), DeviceError> {
-        let bytes = (rows * ROLLOUT_WORDS * 4) as u64;
+        let all = rows * outs.len();
+        let bytes = (all * ROLLOUT_WORDS * 4) as u64;
         let mut enc = ctx
             .device
             .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
@@ -397,21 +408,40 @@ impl Buffers {
         read_with(ctx, enc, &self.staging, bytes, |b| {
             let (r0, r1) = (row0, row0 + rows);
             let at = rollout_offset;
-            field(b, rows, at("OBS"), od, &mut out.obs[r0 * od..r1 * od]);
-            field(
-                b,
-                rows,
-                at("NEXT_OBS"),
-                od,
-                &mut out.next_obs[r0 * od..r1 * od],
-            );
-            field(b, rows, at("ACTION"), 1, &mut out.actions[r0..r1]);
-            field(b, rows, at("REWARD"), 1, &mut out.rewards[r0..r1]);
-            field(b, rows, at("TERMINATED"), 1, &mut out.terminated[r0..r1]);
-            field(b, rows, at("TRUNCATED"), 1, &mut out.truncated[r0..r1]);
-            field(b, rows, at("EP_RETURN"), 1, &mut out.episode_return[r0..r1]);
-            field(b, rows, at("EP_LENGTH"), 1, &mut out.episode_length[r0..r1]);
-            field(b, rows, at("EPSILON"), 1, &mut out.epsilon[r0..r1]);
+            for (run, out) in outs.iter_mut().enumerate() {
+                // Run `run`'s block of every field: its rows start at run·rows.
+                let f = |name: &str, width: usize| {
+                    let start = (all * at(name) + run * rows * width) * 4;
+                    &b[start..start + rows * width * 4]
+                };
+                field(f("OBS", od), rows, 0, od, &mut out.obs[r0 * od..r1 * od]);
+                field(
+                    f("NEXT_OBS", od),
+                    rows,
+                    0,
+                    od,
+                    &mut out.next_obs[r0 * od..r1 * od],
+                );
+                field(f("ACTION", 1), rows, 0, 1, &mut out.actions[r0..r1]);
+                field(f("REWARD", 1), rows, 0, 1, &mut out.rewards[r0..r1]);
+                field(f("TERMINATED", 1), rows, 0, 1, &mut out.terminated[r0..r1]);
+                field(f("TRUNCATED", 1), rows, 0, 1, &mut out.truncated[r0..r1]);
+                field(
+                    f("EP_RETURN", 1),
+                    rows,
+                    0,
+                    1,
+                    &mut out.episode_return[r0..r1],
+                );
+                field(
+                    f("EP_LENGTH", 1),
+                    rows,
+                    0,
+                    1,
+                    &mut out.episode_length[r0..r1],
+                );
+                field(f("EPSILON", 1), rows, 0, 1, &mut out.epsilon[r0..r1]);
+            }
         })
     }
 

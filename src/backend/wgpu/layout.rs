@@ -89,7 +89,11 @@ pub struct Inst {
     pub done_count: u32,
     pub done_len: u32,
     pub done_ret: f32,
-    pub pad: [u32; 3],
+    /// The Philox key of the instance's run and the run's index among the backend's runs
+    /// (shaders/fused.wgsl `enter_run`, docs/design.md §M).
+    pub key0: u32,
+    pub key1: u32,
+    pub run: u32,
 }
 
 /// The fields of a structure-of-arrays rollout row, in buffer order, with their widths in words

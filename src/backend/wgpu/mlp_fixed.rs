@@ -41,11 +41,13 @@ fn w(j: usize) -> String {
     format!("wp{}.{}", j / 4, ['x', 'y', 'z', 'w'][j % 4])
 }
 
-/// One `let` per vec4 of the flat vector (the host pads the buffer to a multiple of 4).
+/// One `let` per vec4 of the flat vector, read from the run's block of the buffer (the host pads
+/// each run's vector to a multiple of 4); the splice site defines `w_base4`, the block's first
+/// vec4 (docs/design.md §M; a constant 0 when the program holds one run).
 pub fn weights_block(shape: &MlpShape) -> String {
     let mut s = String::new();
     for c in 0..shape.num_params().div_ceil(4) {
-        s.push_str(&format!("    let wp{c} = weights[{c}u];\n"));
+        s.push_str(&format!("    let wp{c} = weights[w_base4 + {c}u];\n"));
     }
     s
 }
@@ -97,11 +99,14 @@ pub fn forward_block(shape: &MlpShape) -> String {
 }
 
 /// Replace the markers of `src`: with the unrolled code for `shape`, or (None) with the looped
-/// forward of `shaders/mlp.wgsl`.
+/// forward of `shaders/mlp.wgsl`, both on the weights from vec4 `w_base4` on.
 pub fn splice(src: &str, shape: Option<&MlpShape>) -> String {
     let (weights, forward) = match shape {
         Some(sh) => (weights_block(sh), forward_block(sh)),
-        None => (String::new(), "mlp_forward();".to_string()),
+        None => (
+            String::new(),
+            "mlp_forward_net(0u, params.num_layers, 4u * w_base4);".to_string(),
+        ),
     };
     src.replace(MARK_WEIGHTS, &weights)
         .replace(MARK_FORWARD, &forward)
@@ -137,7 +142,7 @@ mod tests {
     fn splice_without_shape_keeps_the_looped_forward() {
         let src = format!("a\n{MARK_WEIGHTS}\nb\n{MARK_FORWARD}\n");
         let out = splice(&src, None);
-        assert!(out.contains("mlp_forward();"));
+        assert!(out.contains("mlp_forward_net(0u, params.num_layers, 4u * w_base4);"));
         assert!(!out.contains("@mlp"));
     }
 }

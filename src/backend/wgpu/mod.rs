@@ -3,6 +3,9 @@
 //! traces and ε, counters, episode return) lives in a storage buffer between dispatches; one
 //! `collect(K)` is one dispatch of the fused kernel and one readback of the K × N rollout
 //! (split into several only when the rollout exceeds the adapter's largest storage binding).
+//! One backend may hold the instances of S runs side by side ([`WgpuBackend::for_seeds`],
+//! docs/design.md §M): one state buffer of S·N instances, S blocks of acting weights, one
+//! dispatch and one readback for all S.
 
 pub mod device;
 pub mod gpu;
@@ -40,7 +43,12 @@ pub struct WgpuBackend {
     config: BackendConfig,
     base: Params,
     bufs: Buffers,
-    rollout: Rollout,
+    /// One per run, in run order.
+    rollouts: Vec<Rollout>,
+    /// The f32 stride of the runs' blocks of acting weights (the flat vector padded to a
+    /// multiple of 4, `mlp_run_stride4` in shaders/mlp.wgsl).
+    w_stride: usize,
+    /// Env steps taken by each run's instances together (the runs move in step).
     total_steps: u64,
     /// Most steps per dispatch (see [`loop_cap`]).
     loop_cap: usize,
@@ -82,7 +90,18 @@ pub fn loop_cap(info: &::wgpu::AdapterInfo, policy: &Policy) -> usize {
 impl WgpuBackend {
     /// Build N Acrobot instances on `ctx` (reset exactly as the CPU backend does).
     pub fn new(ctx: GpuContext, config: &BackendConfig) -> anyhow::Result<Self> {
-        Self::build(ctx, config, false)
+        Self::build(ctx, config, false, &[config.seed])
+    }
+
+    /// One backend holding the N instances of one run per seed (`sweep --batch-seeds`,
+    /// docs/design.md §M): run r's instances, streams and rollouts exactly those of a backend
+    /// built for `seeds[r]` alone, all S·N stepped by one dispatch.
+    pub fn for_seeds(
+        ctx: GpuContext,
+        config: &BackendConfig,
+        seeds: &[u64],
+    ) -> anyhow::Result<Self> {
+        Self::build(ctx, config, false, seeds)
     }
 
     /// N Acrobot instances stepped with the host's actions ([`WgpuBackend::step_host`]; the
@@ -92,10 +111,15 @@ impl WgpuBackend {
         if !matches!(config.policy, Policy::Random) {
             bail!("a batch stepped with the host's actions has no acting network");
         }
-        Self::build(ctx, config, true)
+        Self::build(ctx, config, true, &[config.seed])
     }
 
-    fn build(ctx: GpuContext, config: &BackendConfig, host: bool) -> anyhow::Result<Self> {
+    fn build(
+        ctx: GpuContext,
+        config: &BackendConfig,
+        host: bool,
+        seeds: &[u64],
+    ) -> anyhow::Result<Self> {
         if let Some(why) = super::select::wgpu_unsupported(config) {
             bail!("{why}");
         }
@@ -110,16 +134,25 @@ impl WgpuBackend {
         if n == 0 {
             bail!(crate::envs::EnvError::ZeroEnvs(0));
         }
+        if seeds.is_empty() {
+            bail!("a backend needs at least one run's seed");
+        }
         config.env_options.validate()?;
+        let runs = seeds.len();
         let max_groups = ctx.limits.max_compute_workgroups_per_dimension as usize;
-        if n > max_groups * WORKGROUP as usize {
+        if n * runs > max_groups * WORKGROUP as usize {
+            let what = if runs > 1 {
+                format!("{runs} runs of --envs {n}")
+            } else {
+                format!("--envs {n}")
+            };
             bail!(
-                "--envs {n} exceeds what one dispatch on {} can hold ({} instances)",
+                "{what} exceed what one dispatch on {} can hold ({} instances)",
                 ctx.describe(),
                 max_groups * WORKGROUP as usize
             );
         }
-        let rng = Philox::new(config.seed);
+        let rng = Philox::new(seeds[0]);
         let na = acrobot::N_ACTIONS;
         let mut base = Params {
             n: n as u32,
@@ -159,8 +192,14 @@ impl WgpuBackend {
             base.set_shape(shape);
             base.set_strategy(strategy, na);
             eps0 = Explorer::new(strategy.clone(), 1, na).epsilon[0];
-            weights = init_weights(shape, &Philox::new(config.seed));
+            let stride = shape.num_params().div_ceil(4) * 4;
+            weights = vec![0.0; stride * runs];
+            for (block, &seed) in weights.chunks_mut(stride).zip(seeds) {
+                let w = init_weights(shape, &Philox::new(seed));
+                block[..w.len()].copy_from_slice(&w);
+            }
         }
+        let w_stride = weights.len() / runs;
         if host {
             base.mode = 2;
         }
@@ -172,6 +211,7 @@ impl WgpuBackend {
                 ("RECORD", record),
                 ("STRATEGY", base.strategy as f64),
                 ("REWARD_KIND", base.reward_kind as f64),
+                ("MULTI_RUN", (runs > 1) as u32 as f64),
             ]
         };
         let fixed = match &config.policy {
@@ -196,11 +236,19 @@ impl WgpuBackend {
             fixed,
         )?;
         program.defer((FUSED_STATS, "fused_main", consts(0.0)));
-        let init: Vec<Inst> = (0..n)
-            .map(|i| Inst {
-                s: acrobot::reset_state(&rng, i as u32, 0),
-                eps: eps0,
-                ..Inst::default()
+        let init: Vec<Inst> = seeds
+            .iter()
+            .enumerate()
+            .flat_map(|(run, &seed)| {
+                let rng = Philox::new(seed);
+                (0..n).map(move |i| Inst {
+                    s: acrobot::reset_state(&rng, i as u32, 0),
+                    eps: eps0,
+                    key0: rng.key[0],
+                    key1: rng.key[1],
+                    run: run as u32,
+                    ..Inst::default()
+                })
             })
             .collect();
         let bufs = Buffers::new(&ctx, &program, &init, &weights)?;
@@ -211,11 +259,15 @@ impl WgpuBackend {
             config: config.clone(),
             base,
             bufs,
-            rollout: Rollout {
-                n,
-                obs_dim: acrobot::OBS_DIM,
-                ..Rollout::default()
-            },
+            rollouts: vec![
+                Rollout {
+                    n,
+                    obs_dim: acrobot::OBS_DIM,
+                    ..Rollout::default()
+                };
+                runs
+            ],
+            w_stride,
             total_steps: 0,
             loop_cap: loop_cap(&info, &config.policy),
         })
@@ -228,7 +280,7 @@ impl WgpuBackend {
 
     /// Steps per dispatch that fit the largest storage binding when recording rollouts.
     fn max_steps_per_dispatch(&self) -> usize {
-        let n = self.config.num_envs as u64;
+        let n = (self.config.num_envs * self.rollouts.len()) as u64;
         let row_bytes = (ROLLOUT_WORDS * 4) as u64;
         let cap = self
             .ctx
@@ -247,7 +299,11 @@ impl WgpuBackend {
             record: record as u32,
             total_lo: total as u32,
             total_hi: (total >> 32) as u32,
-            rows: if record { (k * n) as u32 } else { 0 },
+            rows: if record {
+                (k * n * self.rollouts.len()) as u32
+            } else {
+                0
+            },
             reset_counters: reset_counters as u32,
             ..self.base
         }
@@ -271,41 +327,46 @@ impl WgpuBackend {
         let a =
             crate::envs::check_discrete(env, actions, self.config.num_envs, acrobot::N_ACTIONS)?;
         self.bufs.write_aux(&self.ctx, &self.program, a)?;
-        self.record(1)
+        Ok(&self.record(1)?[0])
     }
 
-    /// K steps of every instance, their transitions read back (`Backend::collect`).
-    fn record(&mut self, k: usize) -> anyhow::Result<&Rollout> {
+    /// K steps of every instance of every run, their transitions read back
+    /// (`Backend::collect_runs`).
+    fn record(&mut self, k: usize) -> anyhow::Result<&[Rollout]> {
         if k == 0 {
             bail!("steps per collect must be at least 1");
         }
         let n = self.config.num_envs;
+        let runs = self.rollouts.len();
         let per_read = self.max_steps_per_dispatch().min(k);
         let per_dispatch = self.loop_cap;
-        self.rollout.k = k;
-        self.rollout.resize(k * n);
+        for r in &mut self.rollouts {
+            r.k = k;
+            r.resize(k * n);
+        }
         let mut t0 = 0;
         while t0 < k {
             let kc = per_read.min(k - t0);
-            self.bufs.ensure_rollout(&self.ctx, &self.program, kc * n);
+            self.bufs
+                .ensure_rollout(&self.ctx, &self.program, kc * n * runs);
             let mut ps = Vec::new();
             let mut s = 0;
             while s < kc {
                 let ks = per_dispatch.min(kc - s);
                 let total = self.total_steps + ((t0 + s) * n) as u64;
                 let mut p = self.params(ks, true, total, false);
-                p.rows = (kc * n) as u32;
+                p.rows = (kc * n * runs) as u32;
                 p.t_base = s as u32;
                 ps.push(p);
                 s += ks;
             }
             self.bufs.submit(&self.ctx, &self.program, &ps)?;
             self.bufs
-                .read_rollout(&self.ctx, kc * n, &mut self.rollout, t0 * n)?;
+                .read_rollout(&self.ctx, kc * n, &mut self.rollouts, t0 * n)?;
             t0 += kc;
         }
         self.total_steps += (k * n) as u64;
-        Ok(&self.rollout)
+        Ok(&self.rollouts)
     }
 
     /// Start a new episode on every instance from its current step counter, as
@@ -340,14 +401,30 @@ impl Backend for WgpuBackend {
         self.config.num_envs
     }
     fn set_weights(&mut self, flat: &[f32]) -> anyhow::Result<()> {
+        crate::backend::single_run(self.rollouts.len(), "set_weights")?;
+        self.set_run_weights(0, flat)
+    }
+    fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
+        crate::backend::single_run(self.rollouts.len(), "collect")?;
+        Ok(&self.collect_runs(k)?[0])
+    }
+    fn runs(&self) -> usize {
+        self.rollouts.len()
+    }
+    fn set_run_weights(&mut self, run: usize, flat: &[f32]) -> anyhow::Result<()> {
         let Policy::Mlp { shape, .. } = &self.config.policy else {
             bail!("set_weights: this backend runs the random policy, which has no network");
         };
+        let runs = self.rollouts.len();
+        if run >= runs {
+            bail!("run {run} asked of a backend holding {runs} runs");
+        }
         check_weights(shape, flat)?;
-        self.bufs.write_weights(&self.ctx, flat)?;
+        self.bufs
+            .write_weights(&self.ctx, run * self.w_stride, flat)?;
         Ok(())
     }
-    fn collect(&mut self, k: usize) -> anyhow::Result<&Rollout> {
+    fn collect_runs(&mut self, k: usize) -> anyhow::Result<&[Rollout]> {
         if self.base.mode == 2 {
             bail!("this batch steps with the host's actions (step_host), not its own");
         }
@@ -384,10 +461,20 @@ impl Backend for WgpuBackend {
         Ok(out)
     }
     fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
+        crate::backend::single_run(self.rollouts.len(), "exploration_stats")?;
+        self.run_exploration_stats(0)
+    }
+    fn run_exploration_stats(&mut self, run: usize) -> anyhow::Result<(f32, f32)> {
+        let runs = self.rollouts.len();
+        if run >= runs {
+            bail!("run {run} asked of a backend holding {runs} runs");
+        }
         if matches!(self.config.policy, Policy::Random) {
             return Ok((1.0, 0.0));
         }
-        let st = self.read_state()?;
+        let n = self.config.num_envs;
+        let all = self.read_state()?;
+        let st = &all[run * n..(run + 1) * n];
         let n = st.len().max(1) as f64;
         let eps = st.iter().map(|x| x.eps as f64).sum::<f64>() / n;
         let dr = st
