@@ -3,7 +3,8 @@
 # backend {wgpu, cpu} × policy {random (env-only), mlp (fused act-and-step, 6→64→64→3 + RBE-Softmax)}
 # × N ∈ {1024, 4096, 65536} × K ∈ {1, 32, 128}, Acrobot-v1, median of 3 repetitions each; then the
 # landers env-only (random actions; the WGSL lander program, shaders/lunar_lander/) on both
-# backends at N ∈ {4096, 65536, 262144}.
+# backends at N ∈ {4096, 65536, 262144}; then the fused Acrobot kernel as `sweep --batch-seeds`
+# steps it (docs/design.md §M): 1 and 20 runs of N = 4096 at the trainer's K = 8, in one dispatch.
 #
 # Usage: scripts/gpu-bench.sh [VEC_TRAIN_BINARY] [OUT_DIR]
 #   VEC_TRAIN_BINARY  a release build (default target/release/vec-train)
@@ -48,6 +49,13 @@ run() { # backend policy N K [env]
     fi
 }
 
+run_runs() { # backend runs: the fused kernel, N = 4096 per run, K = 8 (configs/acrobot-*.toml)
+    if ! timeout 90 "$BIN" bench --backend "$1" --policy mlp --envs 4096 --runs "$2" \
+        --steps-per-dispatch 8 --steps 256 --repeats 3 --json >>"$JSONL"; then
+        echo "bench --backend $1 --policy mlp --envs 4096 --runs $2 failed or timed out" >&2
+    fi
+}
+
 run_lander() { # backend env N: env-only, a few steps (a lander step costs ~100 Acrobot steps)
     if ! timeout 120 "$BIN" bench --env "$2" --backend "$1" --policy random --envs "$3" \
         --steps 16 --repeats 3 --json >>"$JSONL"; then
@@ -78,14 +86,20 @@ for env in LunarLanderContinuous-v3 LunarLander-v3; do
     done
 done
 
+for backend in wgpu cpu; do
+    for runs in 1 20; do
+        run_runs "$backend" "$runs"
+    done
+done
+
 python3 - "$JSONL" >"$MD" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
-print("| env | backend | adapter | policy | N | K | M env steps/s |")
-print("|---|---|---|---|---|---|---|")
+print("| env | backend | adapter | policy | N | runs | K | M env steps/s |")
+print("|---|---|---|---|---|---|---|---|")
 for r in rows:
     print(f"| {r.get('env', 'Acrobot-v1')} | {r['backend']} | {r['adapter']} | {r['policy']} | {r['envs']} | "
-          f"{r.get('steps_per_dispatch') or '-'} | {r['steps_per_sec'] / 1e6:.2f} |")
+          f"{r.get('runs', 1)} | {r.get('steps_per_dispatch') or '-'} | {r['steps_per_sec'] / 1e6:.2f} |")
 PY
 cat "$MD"
 echo "took $(( $(date +%s) - start )) s; raw results in $JSONL" >&2

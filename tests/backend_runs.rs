@@ -219,3 +219,42 @@ fn a_shared_backend_names_its_runs() {
     let e = CpuBackend::for_seeds(&cfg, &[]).err().unwrap();
     assert!(e.to_string().contains("at least one run"), "{e}");
 }
+
+/// `vec-train bench --runs S` steps S runs in one backend and counts the steps of all of them.
+#[test]
+fn bench_counts_every_run() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_vec-train"))
+        .args([
+            "bench",
+            "--backend",
+            "cpu",
+            "--policy",
+            "mlp",
+            "--envs",
+            "64",
+            "--runs",
+            "3",
+        ])
+        .args([
+            "--steps",
+            "4",
+            "--steps-per-dispatch",
+            "2",
+            "--repeats",
+            "1",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (v["envs"].as_u64(), v["runs"].as_u64()),
+        (Some(64), Some(3))
+    );
+    assert!(v["steps_per_sec"].as_f64().unwrap() > 0.0);
+}

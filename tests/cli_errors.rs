@@ -97,6 +97,14 @@ fn bench_zero_envs() {
 }
 
 #[test]
+fn bench_zero_runs() {
+    assert_bad_input(
+        &vec_train(&["bench", "--runs", "0"]),
+        &["--runs must be at least 1"],
+    );
+}
+
+#[test]
 fn bench_unknown_env_lists_known_ids() {
     let out = vec_train(&["bench", "--env", "Pendulum-v1", "--envs", "4"]);
     assert_bad_input(

@@ -26,11 +26,6 @@ impl RunGroup {
         self.of_run.len()
     }
 
-    /// Backends the runs are spread over (1 where one holds them all).
-    pub fn backends(&self) -> usize {
-        self.parts.len()
-    }
-
     /// The backend of run `run` and the run's index there.
     pub fn of(&mut self, run: usize) -> (&mut dyn Backend, usize) {
         let (p, r) = self.of_run[run];
@@ -50,6 +45,16 @@ impl RunGroup {
     pub fn exploration_stats(&mut self, run: usize) -> anyhow::Result<(f32, f32)> {
         let (b, r) = self.of(run);
         b.run_exploration_stats(r)
+    }
+
+    /// K steps of every run without recording transitions (`Backend::run_steps`, the env-only
+    /// benchmark): the counters of all runs together.
+    pub fn run_steps(&mut self, k: usize) -> anyhow::Result<super::StepStats> {
+        let mut stats = super::StepStats::default();
+        for b in &mut self.parts {
+            stats = stats.add(&b.run_steps(k)?);
+        }
+        Ok(stats)
     }
 
     /// K steps of every backend that holds a live run; per run its rollout, or `None` where the

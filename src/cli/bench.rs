@@ -51,9 +51,15 @@ pub struct BenchArgs {
     /// LunarLander solver position iterations (Gymnasium: 60).
     #[arg(long, default_value_t = 60)]
     pub position_iterations: u32,
-    /// Seed of the random actions and resets.
+    /// Seed of the random actions and resets (of the first run).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Runs of N instances each, seeds `--seed`, `--seed`+1, …, stepped side by side as
+    /// `sweep --batch-seeds` steps them (docs/design.md §M): one backend holding every run's
+    /// instances where the backend can (CPU, WGSL Acrobot), else one per run. The rate counts
+    /// the steps of all runs.
+    #[arg(long, default_value_t = 1)]
+    pub runs: usize,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -64,6 +70,8 @@ pub struct BenchResult {
     pub env: String,
     pub backend: String,
     pub envs: usize,
+    /// Runs of `envs` instances each (`--runs`).
+    pub runs: usize,
     pub steps_per_sec: f64,
     pub policy: String,
     pub steps_per_dispatch: Option<usize>,
@@ -87,6 +95,7 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
             .unwrap_or(if acrobot { 128 } else { 16 });
     anyhow::ensure!(args.envs > 0, "--envs must be at least 1 (got 0)");
     anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1 (got 0)");
+    anyhow::ensure!(args.runs > 0, "--runs must be at least 1 (got 0)");
     anyhow::ensure!(
         matches!(args.policy.as_str(), "random" | "mlp"),
         "unknown --policy `{}` (expected random or mlp)",
@@ -98,7 +107,7 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
         "--seconds must be a positive number of seconds (got {})",
         args.seconds
     );
-    let result = if args.backend == "cpu" && args.policy == "random" {
+    let result = if args.backend == "cpu" && args.policy == "random" && args.runs == 1 {
         bench_cpu_env(env, &args)?
     } else {
         bench_backend(env, &args)?
@@ -107,11 +116,16 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
         println!("{}", serde_json::to_string(&result)?);
     } else {
         println!(
-            "{} on {} ({}), N = {}, policy {}{}: {:.3} M env steps/s (median of {}; samples {})",
+            "{} on {} ({}), N = {}{}, policy {}{}: {:.3} M env steps/s (median of {}; samples {})",
             result.env,
             result.backend,
             result.adapter,
             result.envs,
+            if result.runs > 1 {
+                format!(" × {} runs", result.runs)
+            } else {
+                String::new()
+            },
             result.policy,
             result
                 .steps_per_dispatch
@@ -249,6 +263,7 @@ fn bench_cpu_env(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
         env: env.to_string(),
         backend: "cpu".into(),
         envs: args.envs,
+        runs: 1,
         steps_per_sec: median(&samples),
         policy: "random".into(),
         steps_per_dispatch: None,
@@ -267,7 +282,8 @@ fn bench_cpu_env(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
 /// for a continuous env a 64→64 actor and critic with RB-DDPG (16 critic-scored candidates)
 /// (`collect`: the whole K × N rollout is read back, as the trainer does).
 fn bench_backend(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
-    use crate::backend::{create, BackendChoice, BackendConfig, MlpShape, Policy};
+    use crate::backend::group::RunGroup;
+    use crate::backend::{BackendChoice, BackendConfig, MlpShape, Policy};
     use crate::explore::{RbeParams, StrategyConfig};
     let choice: BackendChoice = args.backend.parse().map_err(anyhow::Error::msg)?;
     let k = args.steps_per_dispatch;
@@ -306,30 +322,41 @@ fn bench_backend(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
         policy,
         gamma: 0.99,
     };
-    let mut backend = create(&config, choice)?;
+    let seeds: Vec<u64> = (0..args.runs as u64)
+        .map(|r| args.seed.wrapping_add(r))
+        .collect();
+    let (parts, line) = crate::backend::select::create_for_seeds(&config, &seeds, choice)?;
+    eprintln!("{line}");
+    let mut group = RunGroup::new(parts);
     let fused = args.policy == "mlp";
-    let run = |b: &mut dyn crate::backend::Backend, count: usize| -> anyhow::Result<()> {
+    let live = vec![true; args.runs];
+    let run = |g: &mut RunGroup, count: usize| -> anyhow::Result<()> {
         for _ in 0..count {
             if fused {
-                b.collect(k)?;
+                for r in g.collect(k, &live) {
+                    r.unwrap_or_else(|| Err(anyhow::anyhow!("a run was not stepped")))?;
+                }
             } else {
-                b.run_steps(k)?;
+                g.run_steps(k)?;
             }
         }
         Ok(())
     };
-    run(backend.as_mut(), 1)?; // pipeline compile, buffer allocation: not part of the sizing
-    let calls = size_repetition(args, k, |n| run(backend.as_mut(), n))?;
+    run(&mut group, 1)?; // pipeline compile, buffer allocation: not part of the sizing
+    let calls = size_repetition(args, k, |n| run(&mut group, n))?;
     let mut samples = Vec::with_capacity(args.repeats);
     for _ in 0..args.repeats {
         let start = Instant::now();
-        run(backend.as_mut(), calls)?;
-        samples.push((calls * k * args.envs) as f64 / start.elapsed().as_secs_f64());
+        run(&mut group, calls)?;
+        let steps = calls * k * args.envs * args.runs;
+        samples.push(steps as f64 / start.elapsed().as_secs_f64());
     }
+    let backend = group.first();
     Ok(BenchResult {
         env: env.to_string(),
         backend: backend.name().into(),
         envs: args.envs,
+        runs: args.runs,
         steps_per_sec: median(&samples),
         policy: args.policy.clone(),
         steps_per_dispatch: Some(k),
