@@ -16,11 +16,10 @@ struct Inst {
     done_count: u32,
     done_len: u32,
     done_ret: f32,
-    // The Philox key of the instance's run and the run's index among the dispatch's runs
-    // (fused.wgsl `enter_run`, docs/design.md §M).
+    // The Philox key of the instance's run (fused.wgsl `enter_run`, docs/design.md §M).
     key0: u32,
     key1: u32,
-    run: u32,
+    pad0: u32,
 }
 
 @group(0) @binding(2) var<storage, read_write> state: array<Inst>;

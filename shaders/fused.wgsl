@@ -16,18 +16,18 @@ override REWARD_KIND: u32 = 0u;
 override MULTI_RUN: u32 = 0u;
 
 // A dispatch holds the instances of one or more runs side by side (`sweep --batch-seeds`,
-// docs/design.md §M): invocation gi steps instance i = gi − run·n of run `run` (its `Inst`
-// says which), with that run's Philox key (also in its `Inst`), acting weights and rollout rows,
-// so each run's transitions are those it collects alone. `enter_run` sets these.
+// docs/design.md §M): instance i of run `run` is state entry gi = run·n + i, stepped with that
+// run's Philox key (in its `Inst`), acting weights and rollout rows, so each run's transitions
+// are those it collects alone. Each run's instances start on a workgroup boundary (the host
+// dispatches ⌈n/64⌉ workgroups per run), so every workgroup steps one run and the index of the
+// run's weights is the same in all its lanes. `enter_run` sets these.
 var<private> row_base: u32;
 
-// Enter the run of instance `gi` (state `st`): its key for every draw, the first of its rollout
-// rows (each run's rows are one block of `params.rows / runs`); returns i, its index in the run.
-fn enter_run(gi: u32, st: Inst) -> u32 {
+// Enter run `run` with instance state `st`: its key for every draw, the first of its rollout
+// rows (each run's rows are one block of `params.rows / runs`).
+fn enter_run(run: u32, runs: u32, st: Inst) {
     rng_key = vec2<u32>(st.key0, st.key1);
-    let runs = arrayLength(&state) / params.n;
-    row_base = st.run * (params.rows / runs);
-    return gi - st.run * params.n;
+    row_base = run * (params.rows / runs);
 }
 
 // Rollout row of step t of instance i of the current run.
@@ -232,13 +232,23 @@ fn load_inst(i: u32) -> Inst {
 }
 
 @compute @workgroup_size(64)
-fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let gi = gid.x;
-    if (gi >= arrayLength(&state)) {
+fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>,
+              @builtin(workgroup_id) wg: vec3<u32>) {
+    let groups = (params.n + 63u) / 64u;
+    let run = wg.x / groups;
+    let i = gid.x - run * groups * 64u;
+    let runs = arrayLength(&state) / params.n;
+    // The run's block of `weights`, in vec4s; the unrolled forward's weights, once per dispatch
+    // (software adapters: mlp_fixed.rs), read before any invocation returns: every lane of a
+    // workgroup reads the same addresses, which llvmpipe then loads once for all lanes.
+    let w_base4 = select(0u, min(run, runs - 1u) * mlp_run_stride4(), MULTI_RUN == 1u);
+    // @mlp-weights
+    if (i >= params.n || run >= runs) {
         return;
     }
+    let gi = run * params.n + i;
     var st = load_inst(gi);
-    let i = enter_run(gi, st);
+    enter_run(run, runs, st);
     if (MODE == 0u) {
         fused_random(gi, i, st);
         return;
@@ -247,10 +257,6 @@ fn fused_main(@builtin(global_invocation_id) gid: vec3<u32>) {
         fused_host(gi, i, st);
         return;
     }
-    // The run's block of `weights`, in vec4s; the unrolled forward's weights, once per dispatch
-    // (software adapters: mlp_fixed.rs).
-    let w_base4 = select(0u, st.run * mlp_run_stride4(), MULTI_RUN == 1u);
-    // @mlp-weights
     let n_act = params.n_actions;
     let total0 = f32(params.total_hi) * 4294967296.0 + f32(params.total_lo);
     var trig = acrobot_trig(st.s);

@@ -339,9 +339,11 @@ fn batched_seeds_write_what_each_run_writes_alone() {
     batched_equals_alone(&base, &config, "cpu", "256", "330000");
 }
 
-/// The same on the WGSL backend, whose one dispatch steps the three runs' instances side by
-/// side (docs/design.md §M). A small network, so the unrolled forward compiles quickly on
-/// llvmpipe; skips without an adapter unless VEC_TRAIN_REQUIRE_GPU=1.
+/// The same on the WGSL backend (on a hardware adapter one dispatch steps the three runs'
+/// instances side by side, on a software one each run has its own backend; docs/design.md §M;
+/// tests/wgpu_backend.rs holds the shared backend's runs to theirs alone). A small network, so
+/// the unrolled forward compiles quickly on llvmpipe; skips without an adapter unless
+/// VEC_TRAIN_REQUIRE_GPU=1.
 #[test]
 fn batched_wgpu_seeds_write_what_each_run_writes_alone() {
     if common::gpu().is_none() {

@@ -61,9 +61,9 @@ pub fn create_quiet(
 }
 
 /// The backends of runs of `config` with each of `seeds` (`sweep --batch-seeds`,
-/// docs/design.md §M) and the start-up line: the CPU backend and the Acrobot WGSL program hold
-/// every run's instances in one backend; the lander's WGSL program holds one run, so there each
-/// run gets its own (on the one shared device). Their [`Backend::runs`] add up to `seeds.len()`, in seed order.
+/// docs/design.md §M) and the start-up line: the CPU backend, and the Acrobot WGSL program on a
+/// hardware adapter, hold every run's instances in one backend; the lander's WGSL program holds
+/// one run, so there (and on a software adapter) each run gets its own, on the one shared device. Their [`Backend::runs`] add up to `seeds.len()`, in seed order.
 pub fn create_for_seeds(
     config: &BackendConfig,
     seeds: &[u64],
@@ -73,7 +73,11 @@ pub fn create_for_seeds(
         Ok(vec![Box::new(CpuBackend::for_seeds(config, seeds)?)])
     };
     let wgpu = |ctx: &GpuContext| -> anyhow::Result<Vec<Box<dyn Backend>>> {
-        if config.env == EnvId::Acrobot {
+        // On a software adapter one backend per run is the faster choice: llvmpipe reads the
+        // unrolled forward's weights once for all lanes only at constant indices, and a run's
+        // block of a shared buffer has a per-run index (BENCHMARKS.md, "Many seeds in one
+        // process").
+        if config.env == EnvId::Acrobot && (seeds.len() == 1 || !ctx.is_software()) {
             let b = WgpuBackend::for_seeds(ctx.clone(), config, seeds)?;
             return Ok(vec![Box::new(b)]);
         }

@@ -224,6 +224,8 @@ pub struct Buffers {
     staging: ::wgpu::Buffer,
     bind_group: ::wgpu::BindGroup,
     n: usize,
+    /// Invocations of a dispatch: each run's instances rounded up to whole workgroups.
+    invocations: usize,
 }
 
 impl Buffers {
@@ -232,6 +234,7 @@ impl Buffers {
         program: &Program,
         init: &[Inst],
         weights: &[f32],
+        invocations: usize,
     ) -> Result<Self, DeviceError> {
         let n = init.len();
         let params = ParamsSlots::new(ctx, 1);
@@ -279,6 +282,7 @@ impl Buffers {
             staging,
             bind_group,
             n,
+            invocations,
         })
     }
 
@@ -377,7 +381,7 @@ impl Buffers {
             program,
             &self.params,
             &self.bind_group,
-            self.n,
+            self.invocations,
             &passes,
         )
     }

@@ -89,11 +89,10 @@ pub struct Inst {
     pub done_count: u32,
     pub done_len: u32,
     pub done_ret: f32,
-    /// The Philox key of the instance's run and the run's index among the backend's runs
-    /// (shaders/fused.wgsl `enter_run`, docs/design.md §M).
+    /// The Philox key of the instance's run (shaders/fused.wgsl `enter_run`, docs/design.md §M).
     pub key0: u32,
     pub key1: u32,
-    pub run: u32,
+    pub pad0: u32,
 }
 
 /// The fields of a structure-of-arrays rollout row, in buffer order, with their widths in words

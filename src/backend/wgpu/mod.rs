@@ -140,7 +140,9 @@ impl WgpuBackend {
         config.env_options.validate()?;
         let runs = seeds.len();
         let max_groups = ctx.limits.max_compute_workgroups_per_dimension as usize;
-        if n * runs > max_groups * WORKGROUP as usize {
+        // Each run's instances start on a workgroup boundary (shaders/fused.wgsl `enter_run`).
+        let invocations = runs * n.div_ceil(WORKGROUP as usize) * WORKGROUP as usize;
+        if invocations > max_groups * WORKGROUP as usize {
             let what = if runs > 1 {
                 format!("{runs} runs of --envs {n}")
             } else {
@@ -238,20 +240,18 @@ impl WgpuBackend {
         program.defer((FUSED_STATS, "fused_main", consts(0.0)));
         let init: Vec<Inst> = seeds
             .iter()
-            .enumerate()
-            .flat_map(|(run, &seed)| {
+            .flat_map(|&seed| {
                 let rng = Philox::new(seed);
                 (0..n).map(move |i| Inst {
                     s: acrobot::reset_state(&rng, i as u32, 0),
                     eps: eps0,
                     key0: rng.key[0],
                     key1: rng.key[1],
-                    run: run as u32,
                     ..Inst::default()
                 })
             })
             .collect();
-        let bufs = Buffers::new(&ctx, &program, &init, &weights)?;
+        let bufs = Buffers::new(&ctx, &program, &init, &weights, invocations)?;
         let info = ctx.info.clone();
         Ok(Self {
             ctx,
