@@ -426,17 +426,7 @@ impl CpuBackend {
     /// exactly those of a backend built for `seeds[r]` alone. One collect steps every run, the
     /// fused Acrobot shards of all runs spread over one set of worker threads.
     pub fn for_seeds(config: &BackendConfig, seeds: &[u64]) -> anyhow::Result<Self> {
-        let n = config.num_envs;
-        if n == 0 {
-            bail!(crate::envs::EnvError::ZeroEnvs(0));
-        }
-        if seeds.is_empty() {
-            bail!("a backend needs at least one run's seed");
-        }
-        config.env_options.validate()?;
-        if u32::try_from(n).is_err() {
-            bail!("--envs {n} is more than the 2^32 instances the RNG counter can name");
-        }
+        let n = super::check_runs(config, seeds)?;
         let mut parts = Vec::with_capacity(seeds.len());
         let mut threads = 1;
         for &seed in seeds {

@@ -340,6 +340,24 @@ pub trait Backend {
     }
 }
 
+/// What every backend checks of its config and its runs' seeds before building them: at least
+/// one instance per run, no more than the RNG counter's 2^32, at least one seed, valid env
+/// options. Returns N, the instances of each run.
+pub(crate) fn check_runs(config: &BackendConfig, seeds: &[u64]) -> anyhow::Result<usize> {
+    let n = config.num_envs;
+    if n == 0 {
+        anyhow::bail!(crate::envs::EnvError::ZeroEnvs(0));
+    }
+    if u32::try_from(n).is_err() {
+        anyhow::bail!("--envs {n} is more than the 2^32 instances the RNG counter can name");
+    }
+    if seeds.is_empty() {
+        anyhow::bail!("a backend needs at least one run's seed");
+    }
+    config.env_options.validate()?;
+    Ok(n)
+}
+
 /// That a backend of `runs` runs holds one, for `what`, one of the methods that name no run.
 pub(crate) fn single_run(runs: usize, what: &str) -> anyhow::Result<()> {
     anyhow::ensure!(

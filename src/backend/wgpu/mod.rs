@@ -130,14 +130,7 @@ impl WgpuBackend {
                 config.env
             );
         }
-        let n = config.num_envs;
-        if n == 0 {
-            bail!(crate::envs::EnvError::ZeroEnvs(0));
-        }
-        if seeds.is_empty() {
-            bail!("a backend needs at least one run's seed");
-        }
-        config.env_options.validate()?;
+        let n = crate::backend::check_runs(config, seeds)?;
         let runs = seeds.len();
         let max_groups = ctx.limits.max_compute_workgroups_per_dimension as usize;
         // Each run's instances start on a workgroup boundary (shaders/fused.wgsl `enter_run`).
