@@ -6,7 +6,6 @@ mod common;
 
 use proptest::prelude::*;
 use serde_json::Value;
-use std::path::PathBuf;
 use vec_train::backend::{cpu::CpuBackend, Backend, BackendConfig, Policy};
 use vec_train::config::TrainConfig;
 use vec_train::envs::{EnvId, EnvOptions, Precision};
@@ -311,16 +310,18 @@ proptest! {
 
     #[test]
     fn checkpoints_load_or_fail_in_one_line(seed in any::<u64>()) {
-        thread_local!(static CASE: (PathBuf, Vec<u8>) = {
-            let d = common::tmp_dir("vt-fuzz", "ckpt");
+        // The folder goes with the test thread (`TmpDir`'s drop), not left in /tmp.
+        thread_local!(static CASE: (common::TmpDir, Vec<u8>) = {
+            let d = common::TmpDir(common::tmp_dir("vt-fuzz", "ckpt"));
             let shape = vec_train::backend::MlpShape::new(vec![6, 8, 3]);
             let w: Vec<f32> = (0..shape.num_params()).map(|i| i as f32 * 0.01).collect();
-            let p = d.join("base.safetensors");
+            let p = d.0.join("base.safetensors");
             vec_train::eval::save_checkpoint(&p, &[("q", &shape, &w), ("target", &shape, &w)]).unwrap();
-            (d, std::fs::read(&p).unwrap())
+            let bytes = std::fs::read(&p).unwrap();
+            (d, bytes)
         });
         let mut g = Gen(seed);
-        let (path, bytes) = CASE.with(|(d, b)| (d.join("case.safetensors"), mutate_bytes(b, &mut g)));
+        let (path, bytes) = CASE.with(|(d, b)| (d.0.join("case.safetensors"), mutate_bytes(b, &mut g)));
         std::fs::write(&path, &bytes).unwrap();
         let shape = vec_train::backend::MlpShape::new(vec![6, 8, 3]);
         for prefix in ["q", "target"] {

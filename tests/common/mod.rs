@@ -113,6 +113,15 @@ pub fn tmp_dir(prefix: &str, tag: &str) -> PathBuf {
     d
 }
 
+/// A scratch folder removed when dropped.
+pub struct TmpDir(pub PathBuf);
+
+impl Drop for TmpDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 /// The wgpu device, or `None` with the reason printed; with VEC_TRAIN_REQUIRE_GPU=1 (CI) a
 /// missing adapter fails the test instead.
 pub fn gpu() -> Option<vec_train::backend::wgpu::device::GpuContext> {
