@@ -437,8 +437,8 @@ impl CpuBackend {
             parts.push(part);
             threads = t;
         }
-        // The fused shards of every run share one pool of workers: as many as a run alone uses
-        // for all S·N instances together.
+        // The fused shards of every run share one pool of workers, as many as one run of S·N
+        // instances would have.
         if matches!(parts[0].engine, Engine::Fused(_)) {
             threads = crate::parallel::threads_for(n * seeds.len(), MIN_PER_THREAD);
         }
