@@ -527,10 +527,8 @@ impl CpuBackend {
 
     /// Run `run`'s part, or a clear error naming the runs there are.
     fn part(&mut self, run: usize) -> anyhow::Result<&mut RunPart> {
-        let runs = self.parts.len();
-        self.parts
-            .get_mut(run)
-            .ok_or_else(|| anyhow::anyhow!("run {run} asked of a backend holding {runs} runs"))
+        super::check_run(self.parts.len(), run)?;
+        Ok(&mut self.parts[run])
     }
 }
 

@@ -367,14 +367,20 @@ pub(crate) fn single_run(runs: usize, what: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// What the run-naming defaults of [`Backend`] check: that the backend holds one run and `run`
-/// is it.
-fn only_run(name: &str, runs: usize, run: usize) -> anyhow::Result<()> {
+/// That `run` names one of a backend's `runs` runs.
+pub(crate) fn check_run(runs: usize, run: usize) -> anyhow::Result<()> {
     anyhow::ensure!(
         run < runs,
         "run {run} asked of a backend holding {runs} run{}",
         if runs == 1 { "" } else { "s" }
     );
+    Ok(())
+}
+
+/// What the run-naming defaults of [`Backend`] check: that the backend holds one run and `run`
+/// is it.
+fn only_run(name: &str, runs: usize, run: usize) -> anyhow::Result<()> {
+    check_run(runs, run)?;
     anyhow::ensure!(
         runs == 1,
         "the {name} backend holds {runs} runs and cannot address run {run} alone here"

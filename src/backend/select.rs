@@ -63,7 +63,8 @@ pub fn create_quiet(
 /// The backends of runs of `config` with each of `seeds` (`sweep --batch-seeds`,
 /// docs/design.md §M) and the start-up line: the CPU backend, and the Acrobot WGSL program on a
 /// hardware adapter, hold every run's instances in one backend; the lander's WGSL program holds
-/// one run, so there (and on a software adapter) each run gets its own, on the one shared device. Their [`Backend::runs`] add up to `seeds.len()`, in seed order.
+/// one run, so there (and on a software adapter) each run gets its own, on the one shared
+/// device. Their [`Backend::runs`] add up to `seeds.len()`, in seed order.
 pub fn create_for_seeds(
     config: &BackendConfig,
     seeds: &[u64],

@@ -450,13 +450,24 @@ impl Buffers {
     }
 
     pub fn read_state(&mut self, ctx: &GpuContext) -> Result<Vec<Inst>, DeviceError> {
-        let bytes = (self.n * std::mem::size_of::<Inst>()) as u64;
+        self.read_state_range(ctx, 0, self.n)
+    }
+
+    /// The states of instances `first..first + count` (one run's of a shared buffer).
+    pub fn read_state_range(
+        &mut self,
+        ctx: &GpuContext,
+        first: usize,
+        count: usize,
+    ) -> Result<Vec<Inst>, DeviceError> {
+        let size = std::mem::size_of::<Inst>();
+        let bytes = (count * size) as u64;
         let mut enc = ctx
             .device
             .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
                 label: Some("state"),
             });
-        enc.copy_buffer_to_buffer(&self.state, 0, &self.staging, 0, bytes);
+        enc.copy_buffer_to_buffer(&self.state, (first * size) as u64, &self.staging, 0, bytes);
         read_with(ctx, enc, &self.staging, bytes, words::<Inst>)
     }
 }

@@ -408,10 +408,7 @@ impl Backend for WgpuBackend {
         let Policy::Mlp { shape, .. } = &self.config.policy else {
             bail!("set_weights: this backend runs the random policy, which has no network");
         };
-        let runs = self.rollouts.len();
-        if run >= runs {
-            bail!("run {run} asked of a backend holding {runs} runs");
-        }
+        crate::backend::check_run(self.rollouts.len(), run)?;
         check_weights(shape, flat)?;
         self.bufs
             .write_weights(&self.ctx, run * self.w_stride, flat)?;
@@ -458,16 +455,13 @@ impl Backend for WgpuBackend {
         self.run_exploration_stats(0)
     }
     fn run_exploration_stats(&mut self, run: usize) -> anyhow::Result<(f32, f32)> {
-        let runs = self.rollouts.len();
-        if run >= runs {
-            bail!("run {run} asked of a backend holding {runs} runs");
-        }
+        crate::backend::check_run(self.rollouts.len(), run)?;
         if matches!(self.config.policy, Policy::Random) {
             return Ok((1.0, 0.0));
         }
+        // This run's instances only: the trainer asks every run of a batch in turn.
         let n = self.config.num_envs;
-        let all = self.read_state()?;
-        let st = &all[run * n..(run + 1) * n];
+        let st = self.bufs.read_state_range(&self.ctx, run * n, n)?;
         let n = st.len().max(1) as f64;
         let eps = st.iter().map(|x| x.eps as f64).sum::<f64>() / n;
         let dr = st
