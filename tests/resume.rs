@@ -379,3 +379,68 @@ fn an_interrupted_sweep_continues_when_rerun() {
     assert_same_csvs(&d.join("alone"), &out.join("run-s0"));
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// `--batch-seeds`: an interrupted batch continues as one batch when the sweep is rerun, and each
+/// of its runs is the run it would have been alone.
+#[test]
+fn an_interrupted_batched_sweep_continues_as_a_batch() {
+    let d = tmp("sweep-batch");
+    let cfg = write_config(&d, ACROBOT);
+    let out = d.join("sweep");
+    let sweep = || {
+        let mut c = bin();
+        c.arg("sweep")
+            .arg("--configs")
+            .arg(&cfg)
+            .args(["--seeds", "2", "--batch-seeds", "2", "--out"])
+            .arg(&out);
+        c
+    };
+    let mut child = sweep()
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let states = ["run-s0", "run-s1"].map(|r| out.join(r).join("resume.bin"));
+    let t0 = Instant::now();
+    while !states.iter().all(|s| s.is_file()) {
+        assert!(child.try_wait().unwrap().is_none(), "the sweep ended first");
+        assert!(t0.elapsed() < Duration::from_secs(120));
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    signal(&child, "-INT");
+    let got = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&got.stderr);
+    assert_eq!(got.status.code(), Some(130), "{err}");
+    let cut = ["run-s0", "run-s1"].map(|r| summary(&out.join(r))["env_steps"].as_u64());
+    assert_eq!(cut[0], cut[1], "the runs of a batch stop at one iteration");
+    let again = sweep().output().unwrap();
+    common::assert_success(&again);
+    let text = String::from_utf8_lossy(&again.stdout);
+    assert!(
+        text.contains(&format!(
+            "run-s0, run-s1: 2 seeds resumed batched at env step {}",
+            cut[0].unwrap()
+        )),
+        "{text}"
+    );
+    for s in 0..2 {
+        let name = format!("alone-s{s}");
+        common::assert_success(
+            &train(&cfg, &d, &name)
+                .arg("--seed")
+                .arg(s.to_string())
+                .output()
+                .unwrap(),
+        );
+        let run = out.join(format!("run-s{s}"));
+        assert_eq!(summary(&run)["status"], "completed");
+        assert_same_csvs(&d.join(&name), &run);
+        assert_eq!(
+            std::fs::read(d.join(&name).join("checkpoint.safetensors")).unwrap(),
+            std::fs::read(run.join("checkpoint.safetensors")).unwrap(),
+            "run-s{s} checkpoint"
+        );
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -4,7 +4,7 @@
 //! candle-nn's `AdamW::step`, operation for operation, so its results are the same bits.
 
 use crate::snapshot::{Reader, SnapshotError, Writer};
-use candle_core::{Device, Tensor, Var};
+use candle_core::{Tensor, Var};
 
 /// Adam's hyper-parameters (β₁ 0.9, β₂ 0.999 are PyTorch's and SB3's defaults).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -80,15 +80,34 @@ impl Adam {
         Ok(())
     }
 
-    pub fn load(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+    /// Restore what [`Adam::save`] wrote into slot `slot` (0 for a network alone). The step
+    /// count is one for every slot of a stack: slot 0 sets it, and a later slot must bring the
+    /// same one (the runs of a batch step together).
+    pub fn load(&mut self, r: &mut Reader<'_>, slot: usize) -> Result<(), SnapshotError> {
         let t: u64 = r.get()?;
-        let n = self.m.as_tensor().elem_count();
+        if slot > 0 && t != self.step_t {
+            return Err(r.invalid(format!(
+                "Adam's step count {t} is not the {} of the batch's other runs",
+                self.step_t
+            )));
+        }
+        let m_all = self.m.as_tensor();
+        let slots = if m_all.rank() == 2 {
+            m_all.dims()[0]
+        } else {
+            1
+        };
+        let n = m_all.elem_count() / slots;
         let mut m = vec![0f32; n];
         let mut v = vec![0f32; n];
         r.fill(&mut m, "Adam's first moment")?;
         r.fill(&mut v, "Adam's second moment")?;
         let set = |var: &Var, x: &[f32]| -> candle_core::Result<()> {
-            var.set(&Tensor::from_slice(x, var.shape(), &Device::Cpu)?)
+            var.set(&crate::agents::nets::with_slot_row(
+                var.as_tensor(),
+                slot,
+                x,
+            )?)
         };
         set(&self.m, &m)
             .and_then(|_| set(&self.v, &v))
@@ -101,6 +120,7 @@ impl Adam {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use candle_core::Device;
     use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 
     #[test]
@@ -148,7 +168,7 @@ mod tests {
         let copy_p =
             Var::from_slice(&ours_p.as_tensor().to_vec1::<f32>().unwrap(), 37, &dev).unwrap();
         let mut copy = Adam::new(&copy_p, params).unwrap();
-        copy.load(&mut Reader::new(&w.buf)).unwrap();
+        copy.load(&mut Reader::new(&w.buf), 0).unwrap();
         for k in 5..8 {
             ours.step(&ours_p, &grad(k)).unwrap();
             copy.step(&copy_p, &grad(k)).unwrap();

@@ -14,8 +14,8 @@
 
 use super::dqn::{UpdateError, UpdateStats};
 use super::nets::{
-    forward_flat, load_network_state, polyak, save_network_state, slot_row, target_copy, NetError,
-    QNetwork,
+    check_same_updates, forward_flat, load_network_state, polyak, save_network_state, slot_row,
+    target_copy, NetError, QNetwork,
 };
 use super::replay_buffer::Batch;
 use super::slots::{
@@ -282,8 +282,13 @@ impl Trained {
         save_network_state(w, &self.net, &self.target, &self.opt, slot)
     }
 
-    fn load_state(&mut self, r: &mut Reader<'_>, what: &str) -> Result<(), SnapshotError> {
-        load_network_state(r, &self.net, &mut self.target, &mut self.opt, what)
+    fn load_state(
+        &mut self,
+        r: &mut Reader<'_>,
+        slot: usize,
+        what: &str,
+    ) -> Result<(), SnapshotError> {
+        load_network_state(r, &self.net, &mut self.target, &mut self.opt, slot, what)
     }
 
     fn polyak(&mut self, tau: f64) -> candle_core::Result<()> {
@@ -394,12 +399,14 @@ impl DdpgLearner {
         self.critic.save_state(w, slot)
     }
 
-    /// Restore what `save_state` wrote into a learner (of one slot) of the same shapes.
-    pub fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+    /// Restore what `save_state` wrote (a run alone, or one slot) into slot `slot` of a learner
+    /// of the same shapes; the slots of a stack are restored in order, from runs at one update.
+    pub fn load_state(&mut self, r: &mut Reader<'_>, slot: usize) -> Result<(), SnapshotError> {
         r.section("ddpg learner")?;
         let updates: u64 = r.get()?;
-        self.actor.load_state(r, "the actor")?;
-        self.critic.load_state(r, "the critic")?;
+        check_same_updates(r, slot, updates, self.updates)?;
+        self.actor.load_state(r, slot, "the actor")?;
+        self.critic.load_state(r, slot, "the critic")?;
         self.updates = updates;
         Ok(())
     }

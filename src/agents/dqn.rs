@@ -8,8 +8,8 @@
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
 
 use super::nets::{
-    forward_stacked, load_network_state, polyak, save_network_state, slot_row, target_copy,
-    NetError, QNetwork,
+    check_same_updates, forward_stacked, load_network_state, polyak, save_network_state, slot_row,
+    target_copy, NetError, QNetwork,
 };
 use super::replay_buffer::Batch;
 use super::slots::{
@@ -313,15 +313,18 @@ impl DqnLearner {
         save_network_state(w, &self.online, &self.target, &self.opt, slot)
     }
 
-    /// Restore what `save_state` wrote into a learner (of one slot) of the same shape.
-    pub fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+    /// Restore what `save_state` wrote (a run alone, or one slot) into slot `slot` of a learner
+    /// of the same shape; the slots of a stack are restored in order, from runs at one update.
+    pub fn load_state(&mut self, r: &mut Reader<'_>, slot: usize) -> Result<(), SnapshotError> {
         r.section("dqn learner")?;
         let updates: u64 = r.get()?;
+        check_same_updates(r, slot, updates, self.updates)?;
         load_network_state(
             r,
             &self.online,
             &mut self.target,
             &mut self.opt,
+            slot,
             "the Q-network",
         )?;
         self.updates = updates;
@@ -515,6 +518,68 @@ pub(crate) mod tests {
         l.update(&b).unwrap();
         assert_eq!(l.acting_weights(0).unwrap(), l.target_weights(0).unwrap());
         assert_ne!(l.acting_weights(0).unwrap(), l.online_weights(0).unwrap());
+    }
+
+    /// The states of two learners alone, loaded into the slots of a stack: the stack then holds
+    /// and keeps learning exactly their networks (a batch resumed, docs/design.md §S).
+    #[test]
+    fn states_saved_alone_load_into_the_slots_of_a_stack() {
+        let b = batch(
+            vec![0.1, 0.2, 0.3, 0.4],
+            vec![0.2, 0.1, 0.0, 0.3],
+            vec![0, 1],
+            vec![-1.0, -1.0],
+            vec![0.0, 1.0],
+        );
+        let mut c = cfg();
+        c.polyak_tau = Some(0.25);
+        let shape = MlpShape::new(vec![2, 8, 2]);
+        let mut alone: Vec<DqnLearner> = [5, 6]
+            .map(|s| DqnLearner::new(c.clone(), shape.clone(), &Philox::new(s)).unwrap())
+            .into();
+        let mut states = Vec::new();
+        for l in &mut alone {
+            for _ in 0..3 {
+                l.update(&b).unwrap();
+            }
+            let mut w = Writer::default();
+            l.save_state(&mut w, 0).unwrap();
+            states.push(w.buf);
+        }
+        let mut stack = DqnLearner::stacked(c, shape, &[Philox::new(7), Philox::new(8)]).unwrap();
+        for (slot, st) in states.iter().enumerate() {
+            stack.load_state(&mut Reader::new(st), slot).unwrap();
+        }
+        let both = [b.clone(), b.clone()];
+        for round in 0..2 {
+            for (slot, l) in alone.iter().enumerate() {
+                assert_eq!(
+                    stack.online_weights(slot).unwrap(),
+                    l.online_weights(0).unwrap()
+                );
+                assert_eq!(
+                    stack.target_weights(slot).unwrap(),
+                    l.target_weights(0).unwrap()
+                );
+                let (mut a, mut s) = (Writer::default(), Writer::default());
+                l.save_state(&mut a, 0).unwrap();
+                stack.save_state(&mut s, slot).unwrap();
+                assert_eq!(
+                    a.buf, s.buf,
+                    "slot {slot}, round {round}: the state, Adam's too"
+                );
+            }
+            stack.update_slots(&both).unwrap();
+            for l in &mut alone {
+                l.update(&b).unwrap();
+            }
+        }
+        // A state of another update count does not join the batch.
+        alone[0].update(&b).unwrap();
+        let mut w = Writer::default();
+        alone[0].save_state(&mut w, 0).unwrap();
+        let e = stack.load_state(&mut Reader::new(&w.buf), 1).unwrap_err();
+        assert!(e.to_string().contains("gradient update"), "{e}");
     }
 
     #[test]

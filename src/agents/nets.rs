@@ -231,6 +231,22 @@ pub fn slot_row(t: &Tensor, slot: usize) -> candle_core::Result<Vec<f32>> {
     }
 }
 
+/// `t` (one network's parameters `[P]`, or a stack's `[S, P]`) with the row of network `slot`
+/// replaced by `row`: how a resume state written by a run alone goes into its slot of a stack.
+pub fn with_slot_row(t: &Tensor, slot: usize, row: &[f32]) -> candle_core::Result<Tensor> {
+    let slots = if t.rank() == 2 { t.dims()[0] } else { 1 };
+    let mut all = t.flatten_all()?.to_vec1::<f32>()?;
+    if slot >= slots || all.len() != slots * row.len() {
+        return Err(candle_core::Error::Msg(format!(
+            "a row of {} values for slot {slot} of {slots} networks of {} parameters",
+            row.len(),
+            all.len() / slots
+        )));
+    }
+    all[slot * row.len()..][..row.len()].copy_from_slice(row);
+    Tensor::from_slice(&all, t.shape(), t.device())
+}
+
 /// A target network's parameters: a copy of `online` that tracks no gradient graph. (A copy that
 /// did — `Tensor::copy` of a variable records its op — would make every Polyak step keep the
 /// previous target alive through the graph: memory growing with every update.)
@@ -310,6 +326,21 @@ impl QNetwork {
         slot_row(self.params.as_tensor(), slot)
     }
 
+    /// Overwrite network `slot`'s parameters (the network's, unstacked) from a flat vector.
+    pub fn load_slot(&self, slot: usize, flat: &[f32]) -> Result<(), NetError> {
+        let want = self.shape.num_params();
+        if flat.len() != want {
+            return Err(NetError::ParamCount {
+                sizes: self.shape.sizes.clone(),
+                expected: want,
+                got: flat.len(),
+            });
+        }
+        self.params
+            .set(&with_slot_row(self.params.as_tensor(), slot, flat)?)?;
+        Ok(())
+    }
+
     /// Overwrite the parameters (all slots) from a flat vector.
     pub fn load_flat(&self, flat: &[f32]) -> Result<(), NetError> {
         let want = self.params.elem_count();
@@ -345,30 +376,41 @@ pub fn save_network_state(
     opt.save(w, slot)
 }
 
-/// Restore what [`save_network_state`] wrote into a network of the same shape (one network, or
-/// a stack of one); `what` names it in errors.
+/// The update count a resume state brings to slot `slot` must be the learner's own for a slot
+/// after the first: one counter serves every slot of a stack (the runs of a batch step together).
+pub fn check_same_updates(
+    r: &crate::snapshot::Reader<'_>,
+    slot: usize,
+    saved: u64,
+    current: u64,
+) -> Result<(), crate::snapshot::SnapshotError> {
+    if slot > 0 && saved != current {
+        return Err(r.invalid(format!(
+            "the run stopped at gradient update {saved}, the batch's other runs at {current}"
+        )));
+    }
+    Ok(())
+}
+
+/// Restore what [`save_network_state`] wrote (a network alone, or one slot of a stack) into
+/// network `slot` of a network or stack of the same shape; `what` names it in errors.
 pub fn load_network_state(
     r: &mut crate::snapshot::Reader<'_>,
     net: &QNetwork,
     target: &mut Tensor,
     opt: &mut crate::agents::adam::Adam,
+    slot: usize,
     what: &str,
 ) -> Result<(), crate::snapshot::SnapshotError> {
-    if net.slots() != 1 {
-        return Err(r.invalid(format!(
-            "{what}: a resume state restores one network, not a stack of {}",
-            net.slots()
-        )));
-    }
     let n = net.shape.num_params();
     let (mut online, mut tgt) = (vec![0f32; n], vec![0f32; n]);
     r.fill(&mut online, what)?;
     r.fill(&mut tgt, &format!("{what}'s target"))?;
-    net.load_flat(&online)
+    net.load_slot(slot, &online)
         .map_err(|e| r.invalid(format!("{what}: {e}")))?;
-    *target = Tensor::from_slice(&tgt, target.shape(), &Device::Cpu)
+    *target = with_slot_row(target, slot, &tgt)
         .map_err(|e| r.invalid(format!("{what}'s target: {e}")))?;
-    opt.load(r)
+    opt.load(r, slot)
 }
 
 #[cfg(test)]

@@ -184,8 +184,10 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     let mut first_error: Option<anyhow::Error> = None;
     for (v, variant) in plan.chunks(per_variant).enumerate() {
         // Runs of this variant still to train from the start: `--batch-seeds` trains them in
-        // groups of S; without it, one by one.
+        // groups of S; without it, one by one. Interrupted runs likewise continue in groups
+        // (those stopped at one iteration, as a batch stops), or one by one.
         let mut fresh = Vec::new();
+        let mut interrupted = Vec::new();
         for (j, (cfg, path, name)) in variant.iter().enumerate() {
             let i = v * per_variant + j;
             if args.task.is_some_and(|t| t != i) {
@@ -201,22 +203,52 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             let same_config = std::fs::read_to_string(dir.join("config.toml"))
                 .is_ok_and(|t| cfg.to_toml().is_ok_and(|c| c == t));
             if !args.force && same_config && dir.join(STATE_FILE).is_file() {
-                println!("[{}/{total}] {name}: resuming", i + 1);
                 let saved = crate::train::resumable_config(&dir)?;
-                let s = crate::train::resume(&dir, &saved, Progress::Quiet).map_err(sweep_hint)?;
-                print_run(i, total, name, &s);
+                if batch == 1 {
+                    resume_one(i, total, name, &dir, &saved)?;
+                } else {
+                    let at = crate::train::resume::saved_env_steps(&dir)?;
+                    interrupted.push((at, i, saved, dir, name));
+                }
             } else if batch == 1 {
                 let opts = RunOptions {
                     out: args.out.clone(),
                     name: Some(name.clone()),
                     force: true,
-                    progress: Progress::Quiet,
+                    progress: Progress::Sweep,
                     config_path: path.clone(),
                 };
                 let s = train(cfg, &opts).map_err(sweep_hint)?;
                 print_run(i, total, name, &s);
             } else {
                 fresh.push((i, cfg, path, name));
+            }
+        }
+        // Plan order within each iteration (the sort is stable).
+        interrupted.sort_by_key(|r| r.0);
+        for same in interrupted.chunk_by(|a, b| a.0 == b.0) {
+            for group in same.chunks(batch) {
+                if let [(_, i, saved, dir, name)] = group {
+                    resume_one(*i, total, name, dir, saved)?;
+                    continue;
+                }
+                let names: Vec<&str> = group.iter().map(|r| r.4.as_str()).collect();
+                println!(
+                    "[{}–{}/{total}] {}: {} seeds resumed batched at env step {}",
+                    group[0].1 + 1,
+                    group[group.len() - 1].1 + 1,
+                    names.join(", "),
+                    group.len(),
+                    group[0].0
+                );
+                let runs = group
+                    .iter()
+                    .map(|(_, _, cfg, dir, _)| (cfg.clone(), dir.clone()))
+                    .collect();
+                let results = crate::train::resume_batch(runs, Progress::Sweep)?;
+                for ((_, i, _, _, name), r) in group.iter().zip(results) {
+                    report_run(*i, total, name, r, &mut first_error);
+                }
             }
         }
         for group in fresh.chunks(batch) {
@@ -232,16 +264,9 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
                 .iter()
                 .map(|(_, cfg, _, name)| ((*cfg).clone(), args.out.join(name)))
                 .collect();
-            let results = crate::train::train_batch(runs, group[0].2, Progress::Quiet)?;
+            let results = crate::train::train_batch(runs, group[0].2, Progress::Sweep)?;
             for ((i, _, _, name), r) in group.iter().zip(results) {
-                match r {
-                    Ok(s) => print_run(*i, total, name, &s),
-                    Err(e) => {
-                        let e = sweep_hint(e);
-                        println!("[{}/{total}] {name}: {e:#}", i + 1);
-                        first_error.get_or_insert(e);
-                    }
-                }
+                report_run(*i, total, name, r, &mut first_error);
             }
         }
         if let Some(e) = first_error.take() {
@@ -267,6 +292,38 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     )?;
     print!("{md}");
     Ok(0)
+}
+
+/// Continue the interrupted run `name` in `dir` alone.
+fn resume_one(
+    i: usize,
+    total: usize,
+    name: &str,
+    dir: &Path,
+    saved: &TrainConfig,
+) -> anyhow::Result<()> {
+    println!("[{}/{total}] {name}: resuming", i + 1);
+    let s = crate::train::resume(dir, saved, Progress::Sweep).map_err(sweep_hint)?;
+    print_run(i, total, name, &s);
+    Ok(())
+}
+
+/// The line of a run of a batch; the first failure is kept for the sweep's exit.
+fn report_run(
+    i: usize,
+    total: usize,
+    name: &str,
+    r: anyhow::Result<crate::train::Summary>,
+    first_error: &mut Option<anyhow::Error>,
+) {
+    match r {
+        Ok(s) => print_run(i, total, name, &s),
+        Err(e) => {
+            let e = sweep_hint(e);
+            println!("[{}/{total}] {name}: {e:#}", i + 1);
+            first_error.get_or_insert(e);
+        }
+    }
 }
 
 /// One line per trained run.

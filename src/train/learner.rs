@@ -35,16 +35,17 @@ pub trait Learner: Send {
     /// Slot `slot`'s networks, targets, optimiser moments and counters, exactly (`--resume`),
     /// as the same run alone would write them.
     fn save_state(&self, slot: usize, w: &mut Writer) -> candle_core::Result<()>;
-    /// Restore a state file into a learner of one slot.
-    fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError>;
+    /// Restore a run's state file into slot `slot` (the slots of a batch in order, all saved
+    /// at the same update).
+    fn load_state(&mut self, slot: usize, r: &mut Reader<'_>) -> Result<(), SnapshotError>;
 }
 
 impl Learner for DqnLearner {
     fn save_state(&self, slot: usize, w: &mut Writer) -> candle_core::Result<()> {
         DqnLearner::save_state(self, w, slot)
     }
-    fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
-        DqnLearner::load_state(self, r)
+    fn load_state(&mut self, slot: usize, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        DqnLearner::load_state(self, r, slot)
     }
     fn algorithm(&self) -> Algorithm {
         Algorithm::Dqn
@@ -84,8 +85,8 @@ impl Learner for DdpgLearner {
     fn save_state(&self, slot: usize, w: &mut Writer) -> candle_core::Result<()> {
         DdpgLearner::save_state(self, w, slot)
     }
-    fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
-        DdpgLearner::load_state(self, r)
+    fn load_state(&mut self, slot: usize, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        DdpgLearner::load_state(self, r, slot)
     }
     fn algorithm(&self) -> Algorithm {
         Algorithm::Ddpg
@@ -137,18 +138,23 @@ struct Split {
 }
 
 impl Split {
-    /// The part holding `slot`, and the slot's index inside it.
-    fn part(&self, slot: usize) -> candle_core::Result<(&dyn Learner, usize)> {
+    /// The index of the part holding `slot`.
+    fn part_of(&self, slot: usize) -> candle_core::Result<usize> {
         let p = self.first.partition_point(|&f| f <= slot).saturating_sub(1);
-        match self.parts.get(p) {
-            Some(l) if slot < self.first[self.parts.len()] => {
-                Ok((l.as_ref(), slot - self.first[p]))
-            }
-            _ => Err(candle_core::Error::Msg(format!(
+        if p < self.parts.len() && slot < self.first[self.parts.len()] {
+            Ok(p)
+        } else {
+            Err(candle_core::Error::Msg(format!(
                 "slot {slot} of a learner of {} slots",
                 self.first[self.parts.len()]
-            ))),
+            )))
         }
+    }
+
+    /// The part holding `slot`, and the slot's index inside it.
+    fn part(&self, slot: usize) -> candle_core::Result<(&dyn Learner, usize)> {
+        let p = self.part_of(slot)?;
+        Ok((self.parts[p].as_ref(), slot - self.first[p]))
     }
 }
 
@@ -217,11 +223,10 @@ impl Learner for Split {
         let (l, i) = self.part(slot)?;
         l.save_state(i, w)
     }
-    fn load_state(&mut self, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
-        Err(r.invalid(format!(
-            "a resume state restores one run, not a batch of {}",
-            self.slots()
-        )))
+    fn load_state(&mut self, slot: usize, r: &mut Reader<'_>) -> Result<(), SnapshotError> {
+        let p = self.part_of(slot).map_err(|e| r.invalid(e.to_string()))?;
+        let first = self.first[p];
+        self.parts[p].load_state(slot - first, r)
     }
 }
 

@@ -185,6 +185,29 @@ pub fn train_batch(
     config_path: &str,
     progress: Progress,
 ) -> anyhow::Result<Vec<anyhow::Result<Summary>>> {
+    check_batch(&runs, config_path)?;
+    run_group(runs, progress, Start::Fresh { force: true })
+}
+
+/// Continue interrupted runs of a batch together from their `resume.bin` states (`sweep
+/// --batch-seeds` rerun, docs/design.md §S): `runs` are the configs [`resumable_config`] read,
+/// with their folders, and their states must be of one iteration, as an interrupted batch leaves
+/// them. Each run continues exactly as it would alone.
+pub fn resume_batch(
+    runs: Vec<(TrainConfig, PathBuf)>,
+    progress: Progress,
+) -> anyhow::Result<Vec<anyhow::Result<Summary>>> {
+    let Some((_, dir)) = runs.first() else {
+        anyhow::bail!("--batch-seeds: no runs to resume");
+    };
+    check_batch(&runs, &dir.join("config.toml").display().to_string())?;
+    run_group(runs, progress, Start::Resume)
+}
+
+/// What a batch must be: runs of one config that differ only in the seed, whose S replay buffers
+/// fit in memory (refused before anything is written, rather than have the kernel kill the
+/// process mid-sweep).
+fn check_batch(runs: &[(TrainConfig, PathBuf)], config_path: &str) -> anyhow::Result<()> {
     let Some((first, _)) = runs.first() else {
         anyhow::bail!("--batch-seeds: no runs to train");
     };
@@ -194,7 +217,7 @@ pub fn train_batch(
         c.to_toml()
     };
     let want = unseeded(first)?;
-    for (cfg, dir) in &runs {
+    for (cfg, dir) in runs {
         cfg.validate(config_path)?;
         anyhow::ensure!(
             unseeded(cfg)? == want,
@@ -203,8 +226,6 @@ pub fn train_batch(
             dir.display()
         );
     }
-    // S replay buffers at once: refuse a batch that cannot fit, before anything is written,
-    // rather than have the kernel kill the process mid-sweep.
     let (env, lp) = (first.env_id(), first.loop_params());
     let action_dim = env.action_space().as_box().map_or(0, |b| b.dim);
     let need =
@@ -222,7 +243,7 @@ pub fn train_batch(
             gb(avail)
         );
     }
-    run_group(runs, progress, Start::Fresh { force: true })
+    Ok(())
 }
 
 /// The config of the run in `dir`, if it can be resumed: the folder exists, the run did not
@@ -455,28 +476,39 @@ fn run_group(
             }
         }
         Start::Resume => {
-            let ([s], [replay]) = (&mut slots[..], &mut replays[..]) else {
-                anyhow::bail!("a resume continues one run");
-            };
-            let (backend, run) = backends.of(0);
-            resume::load(
-                &s.dir.clone(),
-                resume::Parts {
-                    config: &s.config_text,
-                    state: &mut s.st,
-                    record: &mut s.rec,
-                    learner: learner.as_mut(),
-                    slot: 0,
-                    replay,
-                    backend,
-                    run,
-                },
-            )?;
-            s.wall_before = s.st.wall;
+            for (i, (s, replay)) in slots.iter_mut().zip(&mut replays).enumerate() {
+                let (backend, run) = backends.of(i);
+                resume::load(
+                    &s.dir.clone(),
+                    resume::Parts {
+                        config: &s.config_text,
+                        state: &mut s.st,
+                        record: &mut s.rec,
+                        learner: learner.as_mut(),
+                        slot: i,
+                        replay,
+                        backend,
+                        run,
+                    },
+                )?;
+                s.wall_before = s.st.wall;
+            }
+            // The runs of a batch move in step (they share the loop's counters): their states
+            // must be of one iteration, as a batch writes them (docs/design.md §S).
+            let at = |s: &Slot| (s.st.env_steps, s.st.pending_updates);
+            if let Some(s) = slots.iter().find(|s| at(s) != at(&slots[0])) {
+                anyhow::bail!(
+                    "cannot resume {} and {} as one batch: their states are of env steps {} and                      {}",
+                    slots[0].dir.display(),
+                    s.dir.display(),
+                    slots[0].st.env_steps,
+                    s.st.env_steps
+                );
+            }
         }
     }
     let resumable = backends.first().can_save_state();
-    if progress != Progress::Quiet {
+    if progress.opening_line() {
         let seeds: Vec<String> = slots.iter().map(|s| s.cfg.seed.to_string()).collect();
         let (what, folders) = match &slots[..] {
             [s] => (format!("seed {}", s.cfg.seed), s.dir.display().to_string()),
@@ -645,15 +677,17 @@ fn run_group(
         }
         interrupted = interrupt::requested();
         if evaluated || interrupted.is_some() {
+            // One decision for the group, so that the runs of a batch keep states of the same
+            // iteration and resume as one batch.
+            let lead = &slots[lead];
+            let with_state = interrupted.is_some()
+                || lead
+                    .last_state
+                    .is_none_or(|t| lead.wall(start) - t >= resume::STATE_EVERY_S);
             for (i, slot) in slots.iter_mut().enumerate() {
                 if !live[i] || slot.end.is_some() {
                     continue;
                 }
-                let wall = slot.wall(start);
-                let with_state = interrupted.is_some()
-                    || slot
-                        .last_state
-                        .is_none_or(|t| wall - t >= resume::STATE_EVERY_S);
                 slot.save(
                     learner.as_mut(),
                     i,

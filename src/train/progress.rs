@@ -10,21 +10,55 @@ pub enum Progress {
     Auto,
     /// Periodic log lines on stdout.
     Log,
+    /// Long unattended work (each run or batch of `vec-train sweep`): a bar on a terminal,
+    /// otherwise a log line at an evaluation, at most one a minute, so that a log of an
+    /// hours-long batch says how far it is without a line every few seconds.
+    Sweep,
     /// Nothing but the final line.
     Quiet,
+}
+
+impl Progress {
+    /// Whether a run prints its opening line (backend, env, seeds): `sweep` prints its own.
+    pub(crate) fn opening_line(self) -> bool {
+        matches!(self, Progress::Auto | Progress::Log)
+    }
+}
+
+/// When log lines are written.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct LogCadence {
+    /// Seconds at least between two lines.
+    every_s: f64,
+    /// Only at an evaluation (a forced update), never between them.
+    at_evals_only: bool,
+}
+
+impl LogCadence {
+    /// Whether a line is due `since_s` seconds after the last one; `at_eval` for an update
+    /// right after an evaluation.
+    fn due(self, since_s: f64, at_eval: bool) -> bool {
+        if self.at_evals_only {
+            at_eval && since_s >= self.every_s
+        } else {
+            at_eval || since_s >= self.every_s
+        }
+    }
 }
 
 /// The display of one run.
 pub(crate) struct Reporter {
     bar: Option<indicatif::ProgressBar>,
-    log: bool,
+    log: Option<LogCadence>,
     last_log: Instant,
+    /// Clear the bar when the run ends (a sweep prints its own line per run instead).
+    clear_at_end: bool,
 }
 
 impl Reporter {
     pub(crate) fn new(mode: Progress, total: u64) -> Self {
         let term = std::io::stdout().is_terminal();
-        let bar = (mode == Progress::Auto && term).then(|| {
+        let bar = (matches!(mode, Progress::Auto | Progress::Sweep) && term).then(|| {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
                 indicatif::ProgressStyle::with_template(
@@ -35,27 +69,46 @@ impl Reporter {
             );
             b
         });
+        let log = match mode {
+            _ if bar.is_some() => None,
+            Progress::Auto | Progress::Log => Some(LogCadence {
+                every_s: 2.0,
+                at_evals_only: false,
+            }),
+            Progress::Sweep => Some(LogCadence {
+                every_s: 60.0,
+                at_evals_only: true,
+            }),
+            Progress::Quiet => None,
+        };
         Self {
-            log: bar.is_none() && mode != Progress::Quiet,
+            log,
             bar,
             last_log: Instant::now(),
+            clear_at_end: mode == Progress::Sweep,
         }
     }
 
-    /// Show the run at `steps`; a log line at most every 2 s unless `force`.
-    pub(crate) fn update(&mut self, steps: u64, sps: f64, wall: f64, status: &str, force: bool) {
+    /// Show the run at `steps`; `at_eval` right after an evaluation (a log line then, unless
+    /// the cadence of [`Progress::Sweep`] says it is too soon).
+    pub(crate) fn update(&mut self, steps: u64, sps: f64, wall: f64, status: &str, at_eval: bool) {
         if let Some(b) = &self.bar {
             b.set_position(steps);
             b.set_message(status.to_string());
-        } else if self.log && (force || self.last_log.elapsed().as_secs_f64() >= 2.0) {
+        } else if self
+            .log
+            .is_some_and(|c| c.due(self.last_log.elapsed().as_secs_f64(), at_eval))
+        {
             self.last_log = Instant::now();
             println!("[{wall:7.1}s] steps {steps} ({sps:.0}/s) {status}");
         }
     }
 
     pub(crate) fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish();
+        match &self.bar {
+            Some(b) if self.clear_at_end => b.finish_and_clear(),
+            Some(b) => b.finish(),
+            None => {}
         }
     }
 }
@@ -85,5 +138,34 @@ impl RecentReturns {
         } else {
             self.buf.iter().map(|&r| r as f64).sum::<f64>() / self.buf.len() as f64
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_lines_come_at_the_cadence_of_each_mode() {
+        let log = LogCadence {
+            every_s: 2.0,
+            at_evals_only: false,
+        };
+        assert!(log.due(0.1, true), "--log: a line at every evaluation");
+        assert!(log.due(2.5, false), "--log: a line every 2 s between them");
+        assert!(!log.due(1.0, false));
+        let sweep = LogCadence {
+            every_s: 60.0,
+            at_evals_only: true,
+        };
+        assert!(sweep.due(61.0, true));
+        assert!(!sweep.due(30.0, true), "sweep: at most one line a minute");
+        assert!(!sweep.due(600.0, false), "sweep: only at evaluations");
+    }
+
+    #[test]
+    fn only_a_run_of_its_own_prints_the_opening_line() {
+        assert!(Progress::Auto.opening_line() && Progress::Log.opening_line());
+        assert!(!Progress::Sweep.opening_line() && !Progress::Quiet.opening_line());
     }
 }

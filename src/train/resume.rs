@@ -85,6 +85,29 @@ pub(crate) fn save(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
     write_atomic(&path, &w.buf).with_context(|| format!("writing {}", path.display()))
 }
 
+/// The env step at which `dir/resume.bin` was written, read from the head of the file (the
+/// loop's counters come before the large parts): `sweep --batch-seeds` resumes together the
+/// runs whose states are of one iteration.
+pub fn saved_env_steps(dir: &Path) -> anyhow::Result<u64> {
+    use std::io::Read;
+    let path = dir.join(STATE_FILE);
+    let fail =
+        |e: &dyn std::fmt::Display| anyhow::anyhow!("cannot resume from {}: {e}", path.display());
+    let mut head = Vec::new();
+    std::fs::File::open(&path)
+        .and_then(|f| f.take(1 << 20).read_to_end(&mut head))
+        .map_err(|e| fail(&e))?;
+    let mut r = Reader::new(&head);
+    (|| -> Result<u64, crate::snapshot::SnapshotError> {
+        r.section(MAGIC)?;
+        let _config: String = r.get()?;
+        r.section("loop")?;
+        let st: LoopState = r.get()?;
+        Ok(st.env_steps)
+    })()
+    .map_err(|e| fail(&e))
+}
+
 /// Restore every part from `dir/resume.bin`; `p.config` must be the config text it was saved
 /// with.
 pub(crate) fn load(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
@@ -114,7 +137,7 @@ pub(crate) fn load(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
         r.section("loop")?;
         *p.state = r.get()?;
         p.record.load_state(&mut r)?;
-        p.learner.load_state(&mut r)?;
+        p.learner.load_state(p.slot, &mut r)?;
         p.replay.load_state(&mut r)?;
         p.backend.load_run_state(p.run, &mut r)?;
         r.finish()?;
