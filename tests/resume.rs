@@ -330,28 +330,28 @@ fn resume_refuses_what_it_cannot_continue_with_one_line_and_exit_2() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
-#[test]
-fn an_interrupted_sweep_continues_when_rerun() {
-    let d = tmp("sweep");
-    let cfg = write_config(&d, ACROBOT);
-    let out = d.join("sweep");
-    let sweep = || {
-        let mut c = bin();
-        c.arg("sweep")
-            .arg("--configs")
-            .arg(&cfg)
-            .args(["--seeds", "2", "--out"])
-            .arg(&out);
-        c
-    };
-    let mut child = sweep()
+/// `vec-train sweep` of `cfg` over seeds 0 and 1 into `out`, with `extra` flags.
+fn sweep(cfg: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut c = bin();
+    c.arg("sweep")
+        .arg("--configs")
+        .arg(cfg)
+        .args(["--seeds", "2", "--out"])
+        .arg(out)
+        .args(extra);
+    c
+}
+
+/// Start `cmd` (a sweep), wait until every file of `states` exists, and SIGINT it: it must exit
+/// 130, naming the command that continues it.
+fn interrupt_once_saved(mut cmd: Command, states: &[PathBuf]) {
+    let mut child = cmd
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let state = out.join("run-s0").join("resume.bin");
     let t0 = Instant::now();
-    while !state.is_file() {
+    while !states.iter().all(|s| s.is_file()) {
         assert!(child.try_wait().unwrap().is_none(), "the sweep ended first");
         assert!(t0.elapsed() < Duration::from_secs(120));
         std::thread::sleep(Duration::from_millis(5));
@@ -361,7 +361,29 @@ fn an_interrupted_sweep_continues_when_rerun() {
     let err = String::from_utf8_lossy(&got.stderr);
     assert_eq!(got.status.code(), Some(130), "{err}");
     assert!(err.contains("the same `vec-train sweep` command"), "{err}");
-    let again = sweep().output().unwrap();
+}
+
+/// Train `cfg` alone into `d/name` with `seed`.
+fn train_alone(cfg: &Path, d: &Path, name: &str, seed: u64) {
+    common::assert_success(
+        &train(cfg, d, name)
+            .arg("--seed")
+            .arg(seed.to_string())
+            .output()
+            .unwrap(),
+    );
+}
+
+#[test]
+fn an_interrupted_sweep_continues_when_rerun() {
+    let d = tmp("sweep");
+    let cfg = write_config(&d, ACROBOT);
+    let out = d.join("sweep");
+    interrupt_once_saved(
+        sweep(&cfg, &out, &[]),
+        &[out.join("run-s0").join("resume.bin")],
+    );
+    let again = sweep(&cfg, &out, &[]).output().unwrap();
     common::assert_success(&again);
     let text = String::from_utf8_lossy(&again.stdout);
     assert!(text.contains("run-s0: resuming"), "{text}");
@@ -369,13 +391,7 @@ fn an_interrupted_sweep_continues_when_rerun() {
         assert_eq!(summary(&out.join(s))["status"], "completed");
     }
     // The resumed run is the run it would have been.
-    common::assert_success(
-        &train(&cfg, &d, "alone")
-            .arg("--seed")
-            .arg("0")
-            .output()
-            .unwrap(),
-    );
+    train_alone(&cfg, &d, "alone", 0);
     assert_same_csvs(&d.join("alone"), &out.join("run-s0"));
     std::fs::remove_dir_all(&d).unwrap();
 }
@@ -387,34 +403,15 @@ fn an_interrupted_batched_sweep_continues_as_a_batch() {
     let d = tmp("sweep-batch");
     let cfg = write_config(&d, ACROBOT);
     let out = d.join("sweep");
-    let sweep = || {
-        let mut c = bin();
-        c.arg("sweep")
-            .arg("--configs")
-            .arg(&cfg)
-            .args(["--seeds", "2", "--batch-seeds", "2", "--out"])
-            .arg(&out);
-        c
-    };
-    let mut child = sweep()
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let states = ["run-s0", "run-s1"].map(|r| out.join(r).join("resume.bin"));
-    let t0 = Instant::now();
-    while !states.iter().all(|s| s.is_file()) {
-        assert!(child.try_wait().unwrap().is_none(), "the sweep ended first");
-        assert!(t0.elapsed() < Duration::from_secs(120));
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    signal(&child, "-INT");
-    let got = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&got.stderr);
-    assert_eq!(got.status.code(), Some(130), "{err}");
-    let cut = ["run-s0", "run-s1"].map(|r| summary(&out.join(r))["env_steps"].as_u64());
+    let batched = ["--batch-seeds", "2"];
+    let runs = ["run-s0", "run-s1"];
+    interrupt_once_saved(
+        sweep(&cfg, &out, &batched),
+        &runs.map(|r| out.join(r).join("resume.bin")),
+    );
+    let cut = runs.map(|r| summary(&out.join(r))["env_steps"].as_u64());
     assert_eq!(cut[0], cut[1], "the runs of a batch stop at one iteration");
-    let again = sweep().output().unwrap();
+    let again = sweep(&cfg, &out, &batched).output().unwrap();
     common::assert_success(&again);
     let text = String::from_utf8_lossy(&again.stdout);
     assert!(
@@ -424,22 +421,17 @@ fn an_interrupted_batched_sweep_continues_as_a_batch() {
         )),
         "{text}"
     );
-    for s in 0..2 {
+    for (s, run) in runs.iter().enumerate() {
         let name = format!("alone-s{s}");
-        common::assert_success(
-            &train(&cfg, &d, &name)
-                .arg("--seed")
-                .arg(s.to_string())
-                .output()
-                .unwrap(),
-        );
-        let run = out.join(format!("run-s{s}"));
+        train_alone(&cfg, &d, &name, s as u64);
+        let run = out.join(run);
         assert_eq!(summary(&run)["status"], "completed");
         assert_same_csvs(&d.join(&name), &run);
         assert_eq!(
             std::fs::read(d.join(&name).join("checkpoint.safetensors")).unwrap(),
             std::fs::read(run.join("checkpoint.safetensors")).unwrap(),
-            "run-s{s} checkpoint"
+            "{} checkpoint",
+            run.display()
         );
     }
     std::fs::remove_dir_all(&d).unwrap();

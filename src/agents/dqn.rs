@@ -435,6 +435,17 @@ pub(crate) mod tests {
         }
     }
 
+    /// Two transitions of a 2-dimensional env, the second terminating.
+    fn two_rows() -> Batch {
+        batch(
+            vec![0.1, 0.2, 0.3, 0.4],
+            vec![0.2, 0.1, 0.0, 0.3],
+            vec![0, 1],
+            vec![-1.0, -1.0],
+            vec![0.0, 1.0],
+        )
+    }
+
     /// A small learner's config the unit tests share.
     pub(crate) fn cfg() -> DqnConfig {
         DqnConfig {
@@ -479,13 +490,7 @@ pub(crate) mod tests {
 
     #[test]
     fn hard_target_update_copies_every_n_steps_and_polyak_blends() {
-        let b = batch(
-            vec![0.1, 0.2, 0.3, 0.4],
-            vec![0.2, 0.1, 0.0, 0.3],
-            vec![0, 1],
-            vec![-1.0, -1.0],
-            vec![0.0, 1.0],
-        );
+        let b = two_rows();
         let mut c = cfg();
         c.target_update = 3;
         let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(2)).unwrap();
@@ -524,13 +529,7 @@ pub(crate) mod tests {
     /// and keeps learning exactly their networks (a batch resumed, docs/design.md §S).
     #[test]
     fn states_saved_alone_load_into_the_slots_of_a_stack() {
-        let b = batch(
-            vec![0.1, 0.2, 0.3, 0.4],
-            vec![0.2, 0.1, 0.0, 0.3],
-            vec![0, 1],
-            vec![-1.0, -1.0],
-            vec![0.0, 1.0],
-        );
+        let b = two_rows();
         let mut c = cfg();
         c.polyak_tau = Some(0.25);
         let shape = MlpShape::new(vec![2, 8, 2]);
