@@ -578,6 +578,17 @@ pub(crate) mod tests {
         }
     }
 
+    /// Two transitions of a 2-dimensional env with one action, the second terminating.
+    fn two_rows() -> Batch {
+        batch(
+            vec![0.1, 0.2, 0.3, 0.4],
+            vec![0.2, 0.1, 0.0, 0.3],
+            vec![0.5, -0.5],
+            vec![-1.0, 2.0],
+            vec![0.0, 1.0],
+        )
+    }
+
     fn q_of(l: &DdpgLearner, s: &[f32], a: &[f32]) -> Vec<f32> {
         let dev = Device::Cpu;
         let n = a.len();
@@ -641,6 +652,47 @@ pub(crate) mod tests {
         assert!((mu - 0.4).abs() < 0.1, "μ(s) = {mu}");
     }
 
+    /// The states of two learners alone, loaded into the slots of a stack: the stack's state of
+    /// each slot is then theirs, bit for bit, also after further updates (a batch resumed,
+    /// docs/design.md §S).
+    #[test]
+    fn states_saved_alone_load_into_the_slots_of_a_stack() {
+        let b = two_rows();
+        let state = |l: &DdpgLearner, slot: usize| {
+            let mut w = Writer::default();
+            l.save_state(&mut w, slot).unwrap();
+            w.buf
+        };
+        let mut alone: Vec<DdpgLearner> = [11, 12]
+            .map(|s| DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(s)).unwrap())
+            .into();
+        for l in &mut alone {
+            for _ in 0..3 {
+                l.update(&b).unwrap();
+            }
+        }
+        let rngs = [Philox::new(13), Philox::new(14)];
+        let mut stack = DdpgLearner::stacked(cfg(), 2, BOX1, &rngs).unwrap();
+        for (slot, l) in alone.iter().enumerate() {
+            stack
+                .load_state(&mut Reader::new(&state(l, 0)), slot)
+                .unwrap();
+        }
+        for round in 0..2 {
+            for (slot, l) in alone.iter().enumerate() {
+                assert_eq!(
+                    state(&stack, slot),
+                    state(l, 0),
+                    "slot {slot}, round {round}"
+                );
+            }
+            stack.update_slots(&[b.clone(), b.clone()]).unwrap();
+            for l in &mut alone {
+                l.update(&b).unwrap();
+            }
+        }
+    }
+
     #[test]
     fn targets_follow_by_polyak_and_acting_weights_are_actor_then_critic() {
         let mut l = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(7)).unwrap();
@@ -649,13 +701,7 @@ pub(crate) mod tests {
         let w0 = l.acting_weights(0).unwrap();
         assert_eq!(w0.len(), na + nc);
         assert_eq!(l.target_weights(0).unwrap(), w0, "targets start as copies");
-        let b = batch(
-            vec![0.1, 0.2, 0.3, 0.4],
-            vec![0.2, 0.1, 0.0, 0.3],
-            vec![0.5, -0.5],
-            vec![-1.0, 2.0],
-            vec![0.0, 1.0],
-        );
+        let b = two_rows();
         l.update(&b).unwrap();
         let (on, tg) = (l.acting_weights(0).unwrap(), l.target_weights(0).unwrap());
         assert_ne!(on, w0, "both networks moved");
