@@ -92,12 +92,7 @@ impl Adam {
             )));
         }
         let m_all = self.m.as_tensor();
-        let slots = if m_all.rank() == 2 {
-            m_all.dims()[0]
-        } else {
-            1
-        };
-        let n = m_all.elem_count() / slots;
+        let n = m_all.elem_count() / crate::agents::nets::stack_len(m_all);
         let mut m = vec![0f32; n];
         let mut v = vec![0f32; n];
         r.fill(&mut m, "Adam's first moment")?;

@@ -231,10 +231,18 @@ pub fn slot_row(t: &Tensor, slot: usize) -> candle_core::Result<Vec<f32>> {
     }
 }
 
+/// The networks in `t`: S of a stack's `[S, P]`, 1 of a network's `[P]`.
+pub fn stack_len(t: &Tensor) -> usize {
+    match t.rank() {
+        2 => t.dims()[0],
+        _ => 1,
+    }
+}
+
 /// `t` (one network's parameters `[P]`, or a stack's `[S, P]`) with the row of network `slot`
 /// replaced by `row`: how a resume state written by a run alone goes into its slot of a stack.
 pub fn with_slot_row(t: &Tensor, slot: usize, row: &[f32]) -> candle_core::Result<Tensor> {
-    let slots = if t.rank() == 2 { t.dims()[0] } else { 1 };
+    let slots = stack_len(t);
     let mut all = t.flatten_all()?.to_vec1::<f32>()?;
     if slot >= slots || all.len() != slots * row.len() {
         return Err(candle_core::Error::Msg(format!(
@@ -299,10 +307,7 @@ impl QNetwork {
 
     /// Networks in the variable: 1, or S when stacked.
     pub fn slots(&self) -> usize {
-        match self.params.rank() {
-            2 => self.params.dims()[0],
-            _ => 1,
-        }
+        stack_len(self.params.as_tensor())
     }
 
     /// Q-values `[B, out]` of rows `x` `[B, in]`: of the network, or of network `slot` of a stack.
