@@ -101,6 +101,16 @@ pub struct TrainConfig {
     pub ddpg: Option<DdpgConfig>,
 }
 
+/// The largest n of n-step returns: each instance queues n steps, and a longer sum of rewards is
+/// mostly the behaviour policy's, not a TD target.
+pub const MAX_N_STEP: usize = 100;
+
+/// Whether `n_step` is the one-step default (left out of a written config, so configs and resume
+/// states written before n-step returns existed read the same).
+pub fn is_one_step(n: &usize) -> bool {
+    *n == 1
+}
+
 /// What the training loop needs from either learner's table: the keys `[dqn]` and `[ddpg]` share,
 /// checked and turned into U here for both.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,6 +120,8 @@ pub struct LoopParams {
     pub learning_starts: usize,
     pub batch_size: usize,
     pub gamma: f32,
+    /// n of the n-step returns (1: one-step TD targets; docs/method.md §3, "n-step returns").
+    pub n_step: usize,
     /// The table's `updates_per_collect` (exclusive with `replay_ratio`).
     pub updates_per_collect: Option<usize>,
     /// The table's `replay_ratio`: sampled transitions per collected transition.
@@ -133,6 +145,12 @@ impl LoopParams {
     pub fn validate(&self, table: &str) -> Result<(), String> {
         if !(0.0..=1.0).contains(&self.gamma) {
             return Err(format!("{table}.gamma = {} is outside [0, 1]", self.gamma));
+        }
+        if !(1..=MAX_N_STEP).contains(&self.n_step) {
+            return Err(format!(
+                "{table}.n_step = {} is outside 1..={MAX_N_STEP} (1 = one-step TD targets)",
+                self.n_step
+            ));
         }
         for (name, v) in [
             ("batch_size", Some(self.batch_size)),

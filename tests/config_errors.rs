@@ -269,6 +269,14 @@ fn the_loop_keys_are_checked_in_both_learner_tables() {
                 u_line("replay_ratio = -1.0"),
                 format!("{table}.replay_ratio = -1 must be a finite number > 0"),
             ),
+            (
+                u_line(&format!("{u} = 1\nn_step = 0")),
+                format!("{table}.n_step = 0 is outside 1..=100"),
+            ),
+            (
+                u_line(&format!("{u} = 1\nn_step = 101")),
+                format!("{table}.n_step = 101 is outside 1..=100"),
+            ),
         ];
         for (text, want) in cases {
             let e = check(&text).unwrap_err().to_string();

@@ -198,6 +198,13 @@ fn dqn_interrupted_by_sigint_exits_130_and_resumes_exactly() {
 }
 
 #[test]
+fn an_n_step_dqn_run_resumes_exactly_with_its_queued_steps() {
+    // The steps waiting in the n-step queues at the signal are part of the state: a resume
+    // that lost them would store other transitions and diverge.
+    interrupt_and_resume("dqn-n-step", &format!("{ACROBOT}n_step = 3\n"), "-INT", 130);
+}
+
+#[test]
 fn ddpg_interrupted_by_sigterm_exits_143_and_resumes_exactly() {
     interrupt_and_resume("ddpg-term", LANDER, "-TERM", 143);
 }

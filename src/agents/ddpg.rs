@@ -7,6 +7,8 @@
 //! Critic loss:               mean (Q(s, a) − y)²  (or Huber with `critic_huber_delta` > 0)
 //! Actor loss:                −mean Q(s, μ(s))   (the critic's parameters held fixed)
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
+//! With `n_step` > 1 the replay rows hold R = Σ_{k<m} γ^k r_{t+k} and γ^m, which replaces γ
+//! (`n_step.rs`).
 //!
 //! Both networks keep their parameters in one flat `Var` in the [`MlpShape`] layout, as the
 //! Q-network does (`nets.rs`): the acting weights the backends take are the actor's flat vector
@@ -19,12 +21,12 @@ use super::nets::{
 };
 use super::replay_buffer::Batch;
 use super::slots::{
-    huber_elements, minibatch_size, non_finite, only_slot, slot_results, step_slots, SlotResults,
-    Stepped,
+    discounted, huber_elements, minibatch_size, non_finite, only_slot, slot_results, step_slots,
+    SlotResults, Stepped,
 };
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
-use crate::config::{LoopParams, Updates};
+use crate::config::{is_one_step, LoopParams, Updates};
 use crate::envs::ActionBox;
 use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
@@ -56,6 +58,10 @@ pub struct DdpgConfig {
     pub critic_learning_rate_end: Option<f64>,
     /// Discount γ ∈ [0, 1].
     pub gamma: f32,
+    /// n of the n-step returns (docs/method.md §3, "n-step returns"): the target sums n rewards
+    /// and bootstraps with γ^n; 1 (the default) is the one-step target.
+    #[serde(skip_serializing_if = "is_one_step")]
+    pub n_step: usize,
     /// Polyak rate: target ← τ·online + (1 − τ)·target after every update, τ ∈ (0, 1].
     pub polyak_tau: f64,
     pub batch_size: usize,
@@ -104,6 +110,7 @@ impl Default for DdpgConfig {
             actor_learning_rate_end: None,
             critic_learning_rate_end: None,
             gamma: 0.99,
+            n_step: 1,
             polyak_tau: 0.005,
             batch_size: 256,
             buffer_size: 1_000_000,
@@ -202,6 +209,7 @@ impl DdpgConfig {
             learning_starts: self.learning_starts,
             batch_size: self.batch_size,
             gamma: self.gamma,
+            n_step: self.n_step,
             updates_per_collect: self.updates_per_collect,
             replay_ratio: self.replay_ratio,
             default_updates: Updates::Ratio(1.0),
@@ -494,7 +502,7 @@ impl DdpgLearner {
         // Critic: regress Q(s, a) on the target networks' one-step value (no gradient there).
         let a_next = actor_forward(&ashape, self.bounds, &self.actor.target, &next_obs)?;
         let q_next = critic_forward(&cshape, &self.critic.target, &next_obs, &a_next)?;
-        let y = (rewards + (not_term * q_next)?.affine(self.cfg.gamma as f64, 0.0)?)?.detach();
+        let y = (rewards + discounted(batches, (not_term * q_next)?, self.cfg.gamma)?)?.detach();
         let q = critic_forward(&cshape, self.critic.net.params.as_tensor(), &obs, &actions)?;
         let critic_losses = if self.cfg.critic_huber_delta > 0.0 {
             huber_elements(&q, &y, self.cfg.critic_huber_delta)?
@@ -575,6 +583,7 @@ pub(crate) mod tests {
             rewards: r,
             next_obs: next,
             terminated: t,
+            discounts: Vec::new(),
         }
     }
 
@@ -613,20 +622,26 @@ pub(crate) mod tests {
     }
 
     /// A one-state MDP, reward 1 on every action, s' = s: the critic's fixed point is
-    /// Q = 1/(1 − γ) = 10 without termination and Q = r = 1 when every row terminates.
+    /// Q = 1/(1 − γ) = 10 without termination and Q = r = 1 when every row terminates; with an
+    /// n-step discount of 0.5 on every row it is 1/(1 − 0.5) = 2.
     #[test]
     fn critic_converges_to_the_bellman_value_and_termination_cuts_the_bootstrap() {
-        for (term, want) in [(0.0f32, 10.0f32), (1.0, 1.0)] {
+        for (term, discounts, want) in [
+            (0.0f32, vec![], 10.0f32),
+            (1.0, vec![], 1.0),
+            (0.0, vec![0.5; 8], 2.0),
+        ] {
             let mut l = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(3)).unwrap();
             let s = [0.3f32, -0.6];
             let a: Vec<f32> = (0..8).map(|k| -0.9 + 0.25 * k as f32).collect();
-            let b = batch(
+            let mut b = batch(
                 s.repeat(8),
                 s.repeat(8),
                 a.clone(),
                 vec![1.0; 8],
                 vec![term; 8],
             );
+            b.discounts = discounts;
             for _ in 0..3000 {
                 l.update(&b).unwrap();
             }

@@ -6,6 +6,8 @@
 //!   a* = argmax_a Q_target(s', a)            (DQN)
 //!   a* = argmax_a Q_online(s', a)            (Double DQN)
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
+//! With `n_step` > 1 the replay rows hold R = Σ_{k<m} γ^k r_{t+k} and γ^m, which replaces γ
+//! (`n_step.rs`).
 
 use super::nets::{
     check_same_updates, forward_stacked, load_network_state, polyak, save_network_state, slot_row,
@@ -13,11 +15,12 @@ use super::nets::{
 };
 use super::replay_buffer::Batch;
 use super::slots::{
-    huber_elements, minibatch_size, non_finite, only_slot, slot_results, step_slots, SlotResults,
+    discounted, huber_elements, minibatch_size, non_finite, only_slot, slot_results, step_slots,
+    SlotResults,
 };
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
-use crate::config::{LoopParams, Updates};
+use crate::config::{is_one_step, LoopParams, Updates};
 use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor, D};
@@ -37,6 +40,10 @@ pub struct DqnConfig {
     pub learning_rate_end: Option<f64>,
     /// Discount γ ∈ [0, 1].
     pub gamma: f32,
+    /// n of the n-step returns (docs/method.md §3, "n-step returns"): the target sums n rewards
+    /// and bootstraps with γ^n; 1 (the default) is the one-step target.
+    #[serde(skip_serializing_if = "is_one_step")]
+    pub n_step: usize,
     pub batch_size: usize,
     pub buffer_size: usize,
     /// Transitions collected (all instances together) before the first gradient update.
@@ -96,6 +103,7 @@ impl Default for DqnConfig {
             learning_rate: 6.3e-4,
             learning_rate_end: None,
             gamma: 0.99,
+            n_step: 1,
             batch_size: 128,
             buffer_size: 50_000,
             learning_starts: 1_000,
@@ -178,6 +186,7 @@ impl DqnConfig {
             learning_starts: self.learning_starts,
             batch_size: self.batch_size,
             gamma: self.gamma,
+            n_step: self.n_step,
             updates_per_collect: self.updates_per_collect,
             replay_ratio: self.replay_ratio,
             default_updates: Updates::PerCollect(1),
@@ -380,7 +389,7 @@ impl DqnLearner {
         } else {
             q_next_t.max(1)?
         };
-        let y = (rewards + (not_term * next_v)?.affine(self.cfg.gamma as f64, 0.0)?)?.detach();
+        let y = (rewards + discounted(batches, (not_term * next_v)?, self.cfg.gamma)?)?.detach();
 
         let q = forward_stacked(&shape, online, &obs)?;
         let q_sa = q.gather(&actions, 1)?.squeeze(1)?;
@@ -432,6 +441,7 @@ pub(crate) mod tests {
             rewards: r,
             next_obs: next,
             terminated: t,
+            discounts: Vec::new(),
         }
     }
 
@@ -459,20 +469,27 @@ pub(crate) mod tests {
 
     /// A one-state MDP: s' = s, reward 1, never terminating → Q* = 1/(1 − γ) = 10 for every
     /// action (γ = 0.9). With termination flagged on every row the target is r alone → Q* = 1.
+    /// With an n-step discount of 0.5 on every row (the replay buffer's γ^m) the bootstrap takes
+    /// it instead of γ → Q* = 1/(1 − 0.5) = 2.
     #[test]
     fn q_converges_to_the_bellman_fixed_point_and_termination_cuts_the_bootstrap() {
-        for (term, want) in [(0.0f32, 10.0f32), (1.0, 1.0)] {
+        for (term, discounts, want) in [
+            (0.0f32, vec![], 10.0f32),
+            (1.0, vec![], 1.0),
+            (0.0, vec![0.5; 4], 2.0),
+        ] {
             let mut c = cfg();
             c.target_update = 20;
             let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(1)).unwrap();
             let s = vec![0.5f32, -0.5];
-            let b = batch(
+            let mut b = batch(
                 s.repeat(4),
                 s.repeat(4),
                 vec![0, 1, 0, 1],
                 vec![1.0; 4],
                 vec![term; 4],
             );
+            b.discounts = discounts;
             for _ in 0..3000 {
                 l.update(&b).unwrap();
             }

@@ -6,6 +6,7 @@
 pub mod adam;
 pub mod ddpg;
 pub mod dqn;
+pub mod n_step;
 pub mod nets;
 pub mod replay_buffer;
 pub mod slots;

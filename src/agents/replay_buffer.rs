@@ -1,7 +1,9 @@
 //! The host replay buffer (issue 5 §2): a ring of structure-of-arrays buffers, filled in bulk
 //! from a K × N [`Rollout`] with slice copies (no per-transition allocation), sampled uniformly
-//! with the run's Philox generator.
+//! with the run's Philox generator. With n-step returns (`n_step` > 1) the rollouts pass through
+//! per-instance queues first ([`NStep`]) and each row also keeps its bootstrap discount γ^m.
 
+use super::n_step::{NStep, Ready};
 use crate::backend::Rollout;
 use crate::memory::huge_zeroed;
 use crate::rng::{Philox, Purpose};
@@ -21,6 +23,9 @@ pub struct Batch {
     /// 1.0 where the episode terminated: no bootstrap. Truncation is 0 here, so it bootstraps
     /// from `next_obs`, the kept final observation (design.md §Data flow, method.md §3).
     pub terminated: Vec<f32>,
+    /// γ^m, the discount of each row's bootstrap, with n-step returns (docs/method.md §3,
+    /// "n-step returns"); empty with one-step returns, whose discount is the learner's γ.
+    pub discounts: Vec<f32>,
 }
 
 /// Ring buffer of transitions.
@@ -39,6 +44,10 @@ pub struct ReplayBuffer {
     actions_f32: Vec<f32>,
     rewards: Vec<f32>,
     terminated: Vec<f32>,
+    /// γ^m per row (empty with one-step returns).
+    discounts: Vec<f32>,
+    /// The queues of steps waiting for their n rewards (None with one-step returns).
+    n_step: Option<NStep>,
     rng: Philox,
     /// Sampling draws so far: the Philox step counter.
     draws: u64,
@@ -61,15 +70,27 @@ impl ReplayBuffer {
             actions_f32: huge_zeroed(capacity * action_dim),
             rewards: huge_zeroed(capacity),
             terminated: huge_zeroed(capacity),
+            discounts: Vec::new(),
+            n_step: None,
             rng,
             draws: 0,
         }
     }
 
+    /// The same buffer storing n-step transitions of a rollout of `envs` instances (n ≥ 2; with
+    /// n = 1 the buffer is unchanged).
+    pub fn with_n_step(mut self, n: usize, gamma: f32, envs: usize) -> Self {
+        if n > 1 {
+            self.discounts = huge_zeroed(self.capacity);
+            self.n_step = Some(NStep::new(n, gamma, envs, self.obs_dim, self.action_dim));
+        }
+        self
+    }
+
     /// Bytes a buffer of `capacity` rows of these widths holds (what [`ReplayBuffer::new`]
     /// allocates).
-    pub fn bytes_for(capacity: usize, obs_dim: usize, action_dim: usize) -> u64 {
-        let per_row = 2 * obs_dim + action_dim.max(1) + 2;
+    pub fn bytes_for(capacity: usize, obs_dim: usize, action_dim: usize, n_step: usize) -> u64 {
+        let per_row = 2 * obs_dim + action_dim.max(1) + 2 + (n_step > 1) as usize;
         (capacity * per_row * 4) as u64
     }
 
@@ -101,6 +122,10 @@ impl ReplayBuffer {
         }
         w.put_slice(&self.rewards[..l]);
         w.put_slice(&self.terminated[..l]);
+        if let Some(q) = &self.n_step {
+            w.put_slice(&self.discounts[..l]);
+            q.save_state(w);
+        }
     }
 
     /// Restore what `save_state` wrote into a buffer of the same capacity and widths.
@@ -135,17 +160,27 @@ impl ReplayBuffer {
             &mut self.terminated[..len],
             "the replayed termination flags",
         )?;
+        if let Some(q) = &mut self.n_step {
+            r.fill(&mut self.discounts[..len], "the replayed discounts")?;
+            q.load_state(r)?;
+        }
         (self.len, self.head, self.draws) = (len, head, draws);
         Ok(())
     }
 
     /// Append every row of `r` (row t·N + i), overwriting the oldest rows once full. When the
-    /// rollout alone exceeds the capacity, only its newest `capacity` rows are kept.
+    /// rollout alone exceeds the capacity, only its newest `capacity` rows are kept. With n-step
+    /// returns the rows go through the queues and what they release is appended instead.
     pub fn insert(&mut self, r: &Rollout) {
         assert_eq!(
             r.action_dim, self.action_dim,
             "rollout and replay buffer disagree on the action width"
         );
+        if let Some(mut q) = self.n_step.take() {
+            q.fold(r, |x| self.push_ready(x));
+            self.n_step = Some(q);
+            return;
+        }
         let rows = r.rows();
         let skip = rows.saturating_sub(self.capacity);
         let mut src = skip;
@@ -156,6 +191,23 @@ impl ReplayBuffer {
             self.head = (self.head + n) % self.capacity;
             self.len = (self.len + n).min(self.capacity);
         }
+    }
+
+    /// Append one n-step transition.
+    fn push_ready(&mut self, x: Ready<'_>) {
+        let (d, a, h) = (self.obs_dim, self.action_dim, self.head);
+        self.obs[h * d..(h + 1) * d].copy_from_slice(x.obs);
+        self.next_obs[h * d..(h + 1) * d].copy_from_slice(x.next_obs);
+        if a == 0 {
+            self.actions[h] = x.action;
+        } else {
+            self.actions_f32[h * a..(h + 1) * a].copy_from_slice(x.action_f32);
+        }
+        self.rewards[h] = x.reward;
+        self.terminated[h] = x.terminated as u32 as f32;
+        self.discounts[h] = x.discount;
+        self.head = (h + 1) % self.capacity;
+        self.len = (self.len + 1).min(self.capacity);
     }
 
     fn copy_rows(&mut self, r: &Rollout, src: usize, dst: usize, n: usize) {
@@ -190,6 +242,8 @@ impl ReplayBuffer {
         b.actions_f32.resize(size * ad, 0.0);
         b.rewards.resize(size, 0.0);
         b.terminated.resize(size, 0.0);
+        let discounted = self.n_step.is_some();
+        b.discounts.resize(if discounted { size } else { 0 }, 0.0);
         let len = self.len as u64;
         for block in 0..size.div_ceil(4) {
             let c = self.draws;
@@ -215,6 +269,9 @@ impl ReplayBuffer {
                 }
                 b.rewards[k] = self.rewards[idx];
                 b.terminated[k] = self.terminated[idx];
+                if discounted {
+                    b.discounts[k] = self.discounts[idx];
+                }
             }
         }
     }
@@ -266,6 +323,50 @@ mod tests {
             kept,
             (14..24).map(|r| 1000.0 + r as f32).collect::<Vec<_>>()
         );
+    }
+
+    /// n = 2, γ = 0.5, three instances, no episode ends: after two steps each instance releases
+    /// its first step with R = r₀ + 0.5·r₁, s′ the second step's next observation and γ² — in
+    /// the buffer and in what it samples; a saved state carries the queued steps on.
+    #[test]
+    fn an_n_step_buffer_stores_what_its_queues_release_and_resumes_them() {
+        let make = || ReplayBuffer::new(64, 2, 0, Philox::new(5)).with_n_step(2, 0.5, 3);
+        let mut rb = make();
+        let mut r = rollout(2, 3, 0.0);
+        r.terminated = vec![0; 6];
+        rb.insert(&r);
+        assert_eq!(rb.len(), 3);
+        for i in 0..3 {
+            let (first, second) = (i as f32, (3 + i) as f32);
+            assert_eq!(rb.obs[2 * i], first);
+            assert_eq!(rb.actions[i], i as u32 % 3);
+            assert_eq!(rb.rewards[i], first + 0.5 * second);
+            assert_eq!(rb.next_obs[2 * i], second + 0.5);
+            assert_eq!(rb.discounts[i], 0.25);
+        }
+        let mut b = Batch::default();
+        rb.sample(8, &mut b);
+        assert_eq!(b.discounts, vec![0.25; 8]);
+
+        let mut w = Writer::default();
+        rb.save_state(&mut w);
+        let mut back = make();
+        back.load_state(&mut Reader::new(&w.buf)).unwrap();
+        let next = rollout(2, 3, 100.0);
+        rb.insert(&next);
+        back.insert(&next);
+        assert_eq!((back.len, back.head), (rb.len, rb.head));
+        assert_eq!(back.rewards, rb.rewards);
+        assert_eq!(back.discounts, rb.discounts);
+        assert_eq!(back.next_obs, rb.next_obs);
+        // A one-step buffer leaves the queues unread (`resume::load` refuses such a file), and
+        // queues of another n are refused.
+        let mut one_step = ReplayBuffer::new(64, 2, 0, Philox::new(5));
+        let mut rd = Reader::new(&w.buf);
+        one_step.load_state(&mut rd).unwrap();
+        assert!(rd.finish().is_err());
+        let mut wrong = ReplayBuffer::new(64, 2, 0, Philox::new(5)).with_n_step(3, 0.5, 3);
+        assert!(wrong.load_state(&mut Reader::new(&w.buf)).is_err());
     }
 
     #[test]

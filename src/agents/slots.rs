@@ -7,6 +7,26 @@ use super::dqn::{UpdateError, UpdateStats};
 use super::replay_buffer::Batch;
 use candle_core::{Tensor, Var};
 
+/// The bootstrap term of the TD target from `live` = (1 − terminated)·v `[S, n]`: γ·live with
+/// one-step returns, each row's own γ^m·live with n-step returns (the minibatches' `discounts`,
+/// docs/method.md §3, "n-step returns").
+pub fn discounted(batches: &[Batch], live: Tensor, gamma: f32) -> candle_core::Result<Tensor> {
+    if batches.iter().all(|b| b.discounts.is_empty()) {
+        return live.affine(gamma as f64, 0.0);
+    }
+    if batches.iter().any(|b| b.discounts.len() != b.size) {
+        return Err(candle_core::Error::Msg(
+            "update_slots: minibatches with and without n-step discounts".into(),
+        ));
+    }
+    let d: Vec<f32> = batches
+        .iter()
+        .flat_map(|b| b.discounts.iter().copied())
+        .collect();
+    let d = Tensor::from_vec(d, live.dims(), live.device())?;
+    live * d
+}
+
 /// Every slot's outcome of one update.
 pub type SlotResults = Vec<Result<UpdateStats, UpdateError>>;
 

@@ -331,6 +331,7 @@ mod tests {
             rewards: vec![reward, -1.0, 0.5, -0.25],
             next_obs: (8..16).map(u).collect(),
             terminated: vec![0.0, 0.0, 1.0, 0.0],
+            discounts: Vec::new(),
         }
     }
 

@@ -228,8 +228,8 @@ fn check_batch(runs: &[(TrainConfig, PathBuf)], config_path: &str) -> anyhow::Re
     }
     let (env, lp) = (first.env_id(), first.loop_params());
     let action_dim = env.action_space().as_box().map_or(0, |b| b.dim);
-    let need =
-        runs.len() as u64 * ReplayBuffer::bytes_for(lp.buffer_size, env.obs_dim(), action_dim);
+    let need = runs.len() as u64
+        * ReplayBuffer::bytes_for(lp.buffer_size, env.obs_dim(), action_dim, lp.n_step);
     if let Some(avail) = crate::memory::available_bytes() {
         let gb = |b: u64| b as f64 / 1e9;
         anyhow::ensure!(
@@ -446,6 +446,7 @@ fn run_group(
                 action_dim,
                 r.derive(REPLAY_TAG),
             )
+            .with_n_step(lp.n_step, lp.gamma, cfg.num_envs)
         })
         .collect();
     let mut slots = Vec::with_capacity(runs.len());
