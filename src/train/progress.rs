@@ -48,6 +48,8 @@ impl LogCadence {
 
 /// The display of one run.
 pub(crate) struct Reporter {
+    /// The run's env steps in all.
+    total: u64,
     bar: Option<indicatif::ProgressBar>,
     log: Option<LogCadence>,
     last_log: Instant,
@@ -62,7 +64,7 @@ impl Reporter {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
                 indicatif::ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps {per_sec} {msg}",
+                    "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps {per_sec} eta {eta} {msg}",
                 )
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
                 .progress_chars("=> "),
@@ -82,6 +84,7 @@ impl Reporter {
             Progress::Quiet => None,
         };
         Self {
+            total,
             log,
             bar,
             last_log: Instant::now(),
@@ -100,7 +103,11 @@ impl Reporter {
             .is_some_and(|c| c.due(self.last_log.elapsed().as_secs_f64(), at_eval))
         {
             self.last_log = Instant::now();
-            println!("[{wall:7.1}s] steps {steps} ({sps:.0}/s) {status}");
+            let eta = eta(self.total.saturating_sub(steps), sps);
+            println!(
+                "[{wall:7.1}s] steps {steps}/{} ({sps:.0}/s, eta {eta}) {status}",
+                self.total
+            );
         }
     }
 
@@ -110,6 +117,20 @@ impl Reporter {
             Some(b) => b.finish(),
             None => {}
         }
+    }
+}
+
+/// The time `left` steps take at `sps` steps/s, as "1h05m", "7m30s" or "12s"; "?" before a
+/// rate is known.
+fn eta(left: u64, sps: f64) -> String {
+    if !(sps > 0.0 && sps.is_finite()) {
+        return "?".into();
+    }
+    let s = (left as f64 / sps).round() as u64;
+    match (s / 3600, s % 3600 / 60, s % 60) {
+        (0, 0, sec) => format!("{sec}s"),
+        (0, m, sec) => format!("{m}m{sec:02}s"),
+        (h, m, _) => format!("{h}h{m:02}m"),
     }
 }
 
@@ -161,6 +182,16 @@ mod tests {
         assert!(sweep.due(61.0, true));
         assert!(!sweep.due(30.0, true), "sweep: at most one line a minute");
         assert!(!sweep.due(600.0, false), "sweep: only at evaluations");
+    }
+
+    #[test]
+    fn the_eta_is_the_steps_left_at_the_rate_so_far() {
+        assert_eq!(eta(18_916_224, 3620.0), "1h27m");
+        assert_eq!(eta(450, 1.0), "7m30s");
+        assert_eq!(eta(12, 1.0), "12s");
+        assert_eq!(eta(0, 5.0), "0s");
+        assert_eq!(eta(100, 0.0), "?");
+        assert_eq!(eta(100, f64::NAN), "?");
     }
 
     #[test]
