@@ -78,6 +78,26 @@ fn sweep_trains_reports_and_resumes() {
         4,
         "{stdout}"
     );
+    // Another budget into the same folders: refused before anything is trained, nothing
+    // touched (the completed runs would otherwise be pooled into the report as of this config).
+    let before = std::fs::read(out.join("softmax-s1").join("summary.json")).unwrap();
+    let mut other_budget = args;
+    other_budget[8] = "300000";
+    let r = vec_train(&other_budget);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("rbe-softmax-s0 holds a run of another config")
+            && err.contains("`total_steps = 270000` there, `total_steps = 300000` in the plan")
+            && err.contains("--force"),
+        "{err}"
+    );
+    assert!(String::from_utf8_lossy(&r.stdout).is_empty());
+    assert_eq!(
+        std::fs::read(out.join("softmax-s1").join("summary.json")).unwrap(),
+        before
+    );
     let _ = std::fs::remove_dir_all(&out);
 }
 

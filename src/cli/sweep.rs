@@ -113,6 +113,32 @@ fn completed(dir: &Path) -> bool {
         .is_some_and(|v| v["status"] == "completed")
 }
 
+/// A run folder of the plan that holds a run (completed or interrupted) of another config than
+/// the plan's is refused before anything is trained: a completed run would be kept and pooled
+/// into the report as if of this config, an interrupted one trained anew over its results.
+fn check_same_config(dir: &Path, cfg: &TrainConfig, path: &str) -> anyhow::Result<()> {
+    let Ok(there) = std::fs::read_to_string(dir.join("config.toml")) else {
+        return Ok(());
+    };
+    let here = cfg.to_toml()?;
+    if there == here {
+        return Ok(());
+    }
+    let (a, b) = (there.lines(), here.lines());
+    let first = a
+        .zip(b)
+        .find(|(x, y)| x != y)
+        .map(|(x, y)| format!(" (`{}` there, `{}` in the plan)", x.trim(), y.trim()))
+        .unwrap_or_default();
+    anyhow::bail!(
+        "{} holds a run of another config than {} with seed {}{first}; rerun with the config it \
+         was trained with, or use another --out, or --force to train it anew",
+        dir.display(),
+        path,
+        cfg.seed
+    )
+}
+
 pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1 (got 0)");
     // Every variant's config is loaded and validated before anything is trained or written.
@@ -176,6 +202,13 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     }
     let batch = args.batch_seeds.unwrap_or(1);
     anyhow::ensure!(batch >= 1, "--batch-seeds must be at least 1 (got 0)");
+    if !args.force {
+        for (i, (cfg, path, name)) in plan.iter().enumerate() {
+            if args.task.is_none_or(|t| t == i) {
+                check_same_config(&args.out.join(name), cfg, path)?;
+            }
+        }
+    }
     std::fs::create_dir_all(&args.out)
         .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", args.out.display()))?;
     let total = plan.len();
