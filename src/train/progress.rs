@@ -50,6 +50,9 @@ impl LogCadence {
 pub(crate) struct Reporter {
     /// The run's env steps in all.
     total: u64,
+    /// When and at which env step this process first showed the run: the eta takes the rate
+    /// since then (a resumed run's overall rate counts its earlier sessions, on another load).
+    first: Option<(Instant, u64)>,
     bar: Option<indicatif::ProgressBar>,
     log: Option<LogCadence>,
     last_log: Instant,
@@ -85,6 +88,7 @@ impl Reporter {
         };
         Self {
             total,
+            first: None,
             log,
             bar,
             last_log: Instant::now(),
@@ -95,6 +99,7 @@ impl Reporter {
     /// Show the run at `steps`; `at_eval` right after an evaluation (a log line then, unless
     /// the cadence of [`Progress::Sweep`] says it is too soon).
     pub(crate) fn update(&mut self, steps: u64, sps: f64, wall: f64, status: &str, at_eval: bool) {
+        let (t0, s0) = *self.first.get_or_insert((Instant::now(), steps));
         if let Some(b) = &self.bar {
             b.set_position(steps);
             b.set_message(status.to_string());
@@ -103,7 +108,13 @@ impl Reporter {
             .is_some_and(|c| c.due(self.last_log.elapsed().as_secs_f64(), at_eval))
         {
             self.last_log = Instant::now();
-            let eta = eta(self.total.saturating_sub(steps), sps);
+            let here = t0.elapsed().as_secs_f64();
+            let rate = if here > 1.0 && steps > s0 {
+                (steps - s0) as f64 / here
+            } else {
+                sps
+            };
+            let eta = eta(self.total.saturating_sub(steps), rate);
             println!(
                 "[{wall:7.1}s] steps {steps}/{} ({sps:.0}/s, eta {eta}) {status}",
                 self.total
