@@ -232,10 +232,11 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
                 continue;
             }
             crate::train::set_learner_threads(cfg.learner_threads);
-            // An interrupted run of the same config continues where it stopped.
-            let same_config = std::fs::read_to_string(dir.join("config.toml"))
-                .is_ok_and(|t| cfg.to_toml().is_ok_and(|c| c == t));
-            if !args.force && same_config && dir.join(STATE_FILE).is_file() {
+            // An interrupted run continues where it stopped: `check_same_config` has already
+            // refused a folder of another config, so a state beside a config is this plan's.
+            let interrupted_here =
+                dir.join("config.toml").is_file() && dir.join(STATE_FILE).is_file();
+            if !args.force && interrupted_here {
                 let saved = crate::train::resumable_config(&dir)?;
                 if batch == 1 {
                     resume_one(i, total, name, &dir, &saved)?;
