@@ -403,12 +403,25 @@ fn an_interrupted_sweep_continues_when_rerun() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
-/// `--batch-seeds`: an interrupted batch continues as one batch when the sweep is rerun, and each
-/// of its runs is the run it would have been alone.
+/// `--batch-seeds`: an interrupted batch of DQN runs continues as one batch when the sweep is
+/// rerun, and each of its runs is the run it would have been alone.
 #[test]
 fn an_interrupted_batched_sweep_continues_as_a_batch() {
-    let d = tmp("sweep-batch");
-    let cfg = write_config(&d, ACROBOT);
+    interrupted_batch_continues("sweep-batch", ACROBOT);
+}
+
+/// The same for a batch of DDPG runs: the stacked actor, critic, their targets and both Adams
+/// are saved per run and stacked again on resume.
+#[test]
+fn an_interrupted_batched_ddpg_sweep_continues_as_a_batch() {
+    interrupted_batch_continues("sweep-batch-ddpg", LANDER);
+}
+
+/// Interrupt a 2-seed batched sweep of `config` once both runs have saved, rerun it, and compare
+/// each run with the same seed trained alone: CSVs and checkpoint.
+fn interrupted_batch_continues(tag: &str, config: &str) {
+    let d = tmp(tag);
+    let cfg = write_config(&d, config);
     let out = d.join("sweep");
     let batched = ["--batch-seeds", "2"];
     let runs = ["run-s0", "run-s1"];

@@ -7,7 +7,9 @@
 //!   a* = argmax_a Q_online(s', a)            (Double DQN)
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
 //! With `n_step` > 1 the replay rows hold R = Σ_{k<m} γ^k r_{t+k} and γ^m, which replaces γ
-//! (`n_step.rs`).
+//! (`n_step.rs`). With `advantage_alpha` = α > 0 the target is advantage learning's (Bellemare et
+//! al. 2016): y − α·(max_b Q_target(s, b) − Q_target(s, a)), which widens the gap between the best
+//! action and the others (docs/method.md §3, "Advantage learning").
 
 use super::nets::{
     check_same_updates, forward_stacked, load_network_state, polyak, save_network_state, slot_row,
@@ -25,6 +27,12 @@ use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor, D};
 use serde::{Deserialize, Serialize};
+
+/// Whether α is 0, advantage learning off (left out of a written config, so configs and resume
+/// states written before it existed read the same).
+fn is_zero(alpha: &f64) -> bool {
+    *alpha == 0.0
+}
 
 /// Learner and loop hyper-parameters (the `[dqn]` table of a config). A key left out takes its
 /// value from [`DqnConfig::default`].
@@ -66,6 +74,11 @@ pub struct DqnConfig {
     /// Clip the global gradient L2 norm to this (SB3 DQN: 10). 0 disables clipping.
     pub max_grad_norm: f64,
     pub double_dqn: bool,
+    /// α of advantage learning (docs/method.md §3, "Advantage learning"), in [0, 1): the target
+    /// loses α times the action's advantage gap under the target network. 0 (the default) is the
+    /// plain TD target.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub advantage_alpha: f64,
     /// Which network acts in the envs and is evaluated greedily: `online` (classic DQN) or
     /// `target`, the Polyak average of the online weights (docs/method.md §3, "Acting network").
     pub acting_network: ActingNetwork,
@@ -115,6 +128,7 @@ impl Default for DqnConfig {
             huber_delta: 1.0,
             max_grad_norm: 10.0,
             double_dqn: false,
+            advantage_alpha: 0.0,
             acting_network: ActingNetwork::Online,
             adam_eps: 1e-8,
         }
@@ -173,6 +187,12 @@ impl DqnConfig {
         }
         if !(self.adam_eps > 0.0 && self.adam_eps.is_finite()) {
             return Err(format!("dqn.adam_eps = {} must be > 0", self.adam_eps));
+        }
+        if !(self.advantage_alpha >= 0.0 && self.advantage_alpha < 1.0) {
+            return Err(format!(
+                "dqn.advantage_alpha = {} is outside [0, 1) (0 = the plain TD target)",
+                self.advantage_alpha
+            ));
         }
         Ok(())
     }
@@ -389,7 +409,15 @@ impl DqnLearner {
         } else {
             q_next_t.max(1)?
         };
-        let y = (rewards + discounted(batches, (not_term * next_v)?, self.cfg.gamma)?)?.detach();
+        let mut y = (rewards + discounted(batches, (not_term * next_v)?, self.cfg.gamma)?)?;
+        if self.cfg.advantage_alpha > 0.0 {
+            // Advantage learning: y − α·(V_target(s) − Q_target(s, a)), V = max_b (docs/method.md
+            // §3, "Advantage learning"). The gap is ≥ 0, so only non-greedy actions lose value.
+            let q_t = forward_stacked(&shape, &self.target, &obs)?;
+            let gap = (q_t.max(1)? - q_t.gather(&actions, 1)?.squeeze(1)?)?;
+            y = (y - gap.affine(self.cfg.advantage_alpha, 0.0)?)?;
+        }
+        let y = y.detach();
 
         let q = forward_stacked(&shape, online, &obs)?;
         let q_sa = q.gather(&actions, 1)?.squeeze(1)?;
@@ -501,6 +529,46 @@ pub(crate) mod tests {
                 .unwrap();
             for a in 0..2 {
                 assert!((q[0][a] - want).abs() < 0.3, "term={term}: Q={:?}", q[0]);
+            }
+        }
+    }
+
+    /// Advantage learning's fixed point in a one-state MDP (s' = s, never terminating) where
+    /// action 0 pays 1 and action 1 pays 0, γ = 0.9: the best action keeps the Bellman value
+    /// V = 1/(1 − γ) = 10, and the other's gap to it widens from (r₀ − r₁) = 1 to
+    /// (r₀ − r₁)/(1 − α) — Q₁ = 9 with α = 0 and 8 with α = 0.5 (docs/method.md §3).
+    #[test]
+    fn advantage_learning_widens_the_action_gap_and_keeps_the_best_value() {
+        for (alpha, want) in [(0.0, [10.0f32, 9.0]), (0.5, [10.0, 8.0])] {
+            let c = DqnConfig {
+                target_update: 20,
+                advantage_alpha: alpha,
+                ..cfg()
+            };
+            let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(3)).unwrap();
+            let s = vec![0.5f32, -0.5];
+            let b = batch(
+                s.repeat(4),
+                s.repeat(4),
+                vec![0, 1, 0, 1],
+                vec![1.0, 0.0, 1.0, 0.0],
+                vec![0.0; 4],
+            );
+            for _ in 0..4000 {
+                l.update(&b).unwrap();
+            }
+            let q = l
+                .online
+                .forward(&Tensor::from_slice(&s, (1, 2), &Device::Cpu).unwrap())
+                .unwrap()
+                .to_vec2::<f32>()
+                .unwrap();
+            for a in 0..2 {
+                assert!(
+                    (q[0][a] - want[a]).abs() < 0.3,
+                    "alpha={alpha}: Q={:?}, want {want:?}",
+                    q[0]
+                );
             }
         }
     }
@@ -676,5 +744,16 @@ pub(crate) mod tests {
             .validate()
             .unwrap_err()
             .contains("dqn.acting_network = \"target\" needs dqn.polyak_tau"));
+        for alpha in [-0.1, 1.0, f64::NAN] {
+            let c = DqnConfig {
+                advantage_alpha: alpha,
+                ..DqnConfig::default()
+            };
+            let e = c.validate().unwrap_err();
+            assert!(
+                e.contains("dqn.advantage_alpha") && e.contains("[0, 1)"),
+                "{e}"
+            );
+        }
     }
 }
