@@ -73,6 +73,13 @@ impl<'a> Reader<'a> {
         Ok(())
     }
 
+    /// Read the next section's name, whatever it is (a caller that knows several).
+    pub fn any_section(&mut self) -> Result<String, SnapshotError> {
+        let got = String::load(self)?;
+        self.at = format!("section `{}`", got.chars().take(40).collect::<String>());
+        Ok(got)
+    }
+
     pub fn get<T: Snapshot>(&mut self) -> Result<T, SnapshotError> {
         T::load(self)
     }

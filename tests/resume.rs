@@ -158,7 +158,9 @@ fn interrupt_and_resume(tag: &str, config: &str, sig: &str, code: i32) {
     assert_eq!(out.status.code(), Some(code), "{err}");
     let dir = d.join("cut");
     assert!(err.contains("--resume"), "{err}");
-    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    // One line (a software adapter's compile notice, `wgpu: …`, aside).
+    let lines = err.trim().lines().filter(|l| !l.starts_with("wgpu: "));
+    assert_eq!(lines.count(), 1, "one line: {err}");
     assert_eq!(summary(&dir)["status"], "interrupted");
     for f in [
         "checkpoint.safetensors",
@@ -190,6 +192,34 @@ fn interrupt_and_resume(tag: &str, config: &str, sig: &str, code: i32) {
         "a completed run keeps no state"
     );
     std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// The WGSL backends save their instances' device state too: a run interrupted on `wgpu`
+/// resumes there exactly. Small networks, so the unrolled forward compiles quickly on llvmpipe;
+/// skips without an adapter unless VEC_TRAIN_REQUIRE_GPU=1.
+#[test]
+fn a_wgpu_dqn_run_resumes_exactly() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let cfg = on_wgpu(ACROBOT).replace("hidden = [32, 32]", "hidden = [16]");
+    interrupt_and_resume("wgpu-dqn", &cfg, "-INT", 130);
+}
+
+#[test]
+fn a_wgpu_ddpg_lander_run_resumes_exactly() {
+    if common::gpu().is_none() {
+        return;
+    }
+    // Half the steps: each lander step is several dispatches on llvmpipe.
+    let cfg = on_wgpu(LANDER).replace("total_steps = 98_304", "total_steps = 49_152");
+    interrupt_and_resume("wgpu-ddpg", &cfg, "-TERM", 143);
+}
+
+fn on_wgpu(config: &str) -> String {
+    let c = config.replace("backend = \"cpu\"", "backend = \"wgpu\"");
+    assert_ne!(c, config);
+    c
 }
 
 #[test]

@@ -24,6 +24,9 @@ use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use anyhow::{bail, Context};
 
+/// The first section of this backend's saved state (`Backend::save_run_state`).
+pub const STATE_SECTION: &str = "cpu backend";
+
 /// Instances per chunk of the fused loop: the chunk's state, activations and Q-values stay in L1.
 pub const CHUNK: usize = 64;
 /// Fewest instances per worker thread (below this one thread is faster than forking).
@@ -731,7 +734,7 @@ impl Backend for CpuBackend {
         let n = self.config.num_envs;
         let part = self.part(run)?;
         // Instance order, not shard order: the shards depend on this machine's core count.
-        w.section("cpu backend");
+        w.section(STATE_SECTION);
         w.put(&(n as u64));
         w.put(&part.total_steps);
         let mut ex = [Vec::new(), Vec::new(), Vec::new()];
@@ -767,7 +770,7 @@ impl Backend for CpuBackend {
     fn load_run_state(&mut self, run: usize, r: &mut Reader<'_>) -> anyhow::Result<()> {
         let want_n = self.config.num_envs;
         let part = self.part(run)?;
-        r.section("cpu backend")?;
+        super::expect_state_section(r, STATE_SECTION)?;
         let n: u64 = r.get()?;
         if n != want_n as u64 {
             bail!(r.invalid(format!("{n} instances saved, the config has {want_n}")));

@@ -379,6 +379,38 @@ pub(crate) fn check_run(runs: usize, run: usize) -> anyhow::Result<()> {
 
 /// What the run-naming defaults of [`Backend`] check: that the backend holds one run and `run`
 /// is it.
+/// The first section of each backend's saved state (`Backend::save_run_state`) and the
+/// `backend` setting that reads it back.
+const STATE_SECTIONS: [(&str, &str); 3] = [
+    (cpu::STATE_SECTION, "cpu"),
+    (wgpu::STATE_SECTION, "wgpu"),
+    (wgpu::lunar::STATE_SECTION, "wgpu"),
+];
+
+/// Expect a backend's saved state to start with section `want`; a state another backend saved
+/// is named as such (a run resumed on another machine, docs/design.md §S).
+pub(crate) fn expect_state_section(
+    r: &mut crate::snapshot::Reader<'_>,
+    want: &str,
+) -> anyhow::Result<()> {
+    let got = r.any_section()?;
+    if got == want {
+        return Ok(());
+    }
+    let mine = STATE_SECTIONS.iter().find(|(s, _)| *s == want).map(|x| x.1);
+    match STATE_SECTIONS.iter().find(|(s, _)| *s == got) {
+        Some((_, by)) if Some(*by) != mine => anyhow::bail!(
+            "the instances' state was saved by the {by} backend and cannot continue on this one \
+             ({}); resume the run where backend = \"{by}\" runs",
+            mine.unwrap_or("?")
+        ),
+        _ => anyhow::bail!(r.invalid(format!(
+            "expected the instances' state `{want}`, found `{}`",
+            got.chars().take(40).collect::<String>()
+        ))),
+    }
+}
+
 fn only_run(name: &str, runs: usize, run: usize) -> anyhow::Result<()> {
     check_run(runs, run)?;
     anyhow::ensure!(
@@ -403,4 +435,31 @@ pub fn available_backends() -> Vec<(&'static str, String)> {
             },
         ),
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::snapshot::{Reader, Writer};
+
+    fn read_as(saved: &str, want: &str) -> anyhow::Result<()> {
+        let mut w = Writer::default();
+        w.section(saved);
+        expect_state_section(&mut Reader::new(&w.buf), want)
+    }
+
+    #[test]
+    fn a_state_of_another_backend_is_named_as_such() {
+        read_as(cpu::STATE_SECTION, cpu::STATE_SECTION).unwrap();
+        let e = read_as(cpu::STATE_SECTION, wgpu::STATE_SECTION).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("saved by the cpu backend and cannot continue on this one (wgpu)"),
+            "{e}"
+        );
+        let e = read_as(wgpu::lunar::STATE_SECTION, cpu::STATE_SECTION).unwrap_err();
+        assert!(e.to_string().contains("saved by the wgpu backend"), "{e}");
+        let e = read_as("something else", cpu::STATE_SECTION).unwrap_err();
+        assert!(e.to_string().contains("damaged"), "{e}");
+    }
 }

@@ -400,6 +400,19 @@ impl Slot {
     }
 }
 
+/// The backend whose state `dir/resume.bin` holds, as the run's `summary.json` names it (CPU
+/// when it names none: the only backend that saved states before the WGSL ones did).
+fn saved_backend(dir: &Path) -> BackendChoice {
+    let named = std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<Summary>(&t).ok())
+        .map(|s| s.backend);
+    match named.as_deref() {
+        Some("wgpu") => BackendChoice::Wgpu,
+        _ => BackendChoice::Cpu,
+    }
+}
+
 /// The loop of docs/design.md §D for a group of runs of one config (one run, or `--batch-seeds`
 /// seeds); one result per run.
 fn run_group(
@@ -416,10 +429,10 @@ fn run_group(
     let lp = cfg.loop_params();
     let policy = policy_of(&cfg)?;
     // The backends first: a missing adapter is bad input and must leave nothing behind. A
-    // resume state comes from the CPU backend (the only one that saves it), so `auto` resumes
-    // there.
+    // resume state holds the instances of the backend that saved it, so `auto` resumes on the
+    // one the run's summary names.
     let choice = match (&start_how, cfg.backend) {
-        (Start::Resume, BackendChoice::Auto) => BackendChoice::Cpu,
+        (Start::Resume, BackendChoice::Auto) => saved_backend(&runs[0].1),
         (_, c) => c,
     };
     let bcfg = BackendConfig {
@@ -531,7 +544,7 @@ fn run_group(
             if resumed {
                 format!(", resumed at env step {}", slots[0].st.env_steps)
             } else if !resumable {
-                " (not resumable: only the CPU backend saves its state)".into()
+                " (not resumable: this backend does not save its state)".into()
             } else {
                 String::new()
             }

@@ -303,8 +303,20 @@ impl Buffers {
 
     /// Replace every instance's state (a reset from the host).
     pub fn write_state(&mut self, ctx: &GpuContext, st: &[Inst]) -> Result<(), DeviceError> {
+        self.write_state_range(ctx, 0, st)
+    }
+
+    /// Overwrite the states of instances `first..first + st.len()` (one run's of a shared
+    /// buffer).
+    pub fn write_state_range(
+        &mut self,
+        ctx: &GpuContext,
+        first: usize,
+        st: &[Inst],
+    ) -> Result<(), DeviceError> {
+        let at = (first * std::mem::size_of::<Inst>()) as u64;
         ctx.queue
-            .write_buffer(&self.state, 0, bytemuck::cast_slice(st));
+            .write_buffer(&self.state, at, bytemuck::cast_slice(st));
         ctx.check()
     }
 

@@ -67,6 +67,9 @@ fn split_f64(x: f64) -> [u32; 2] {
     [hi.to_bits(), ((x - hi as f64) as f32).to_bits()]
 }
 
+/// The first section of this backend's saved state (`Backend::save_state`).
+pub const STATE_SECTION: &str = "wgpu lunar";
+
 /// One state buffer and its dispatch.
 struct Chunk {
     first: usize,
@@ -866,6 +869,62 @@ impl Backend for WgpuLunar {
         let mut out = self.read_counters()?.stats;
         out.steps = (k * self.config.num_envs) as u64;
         Ok(out)
+    }
+    fn can_save_state(&self) -> bool {
+        // Replays and host-stepped batches take their draws from outside: not training runs.
+        matches!(self.actions, LunarActions::Policy | LunarActions::Random)
+    }
+    fn save_state(&mut self, w: &mut crate::snapshot::Writer) -> anyhow::Result<()> {
+        if !self.can_save_state() {
+            bail!("a replay or a batch stepped with the host's actions has no state to save");
+        }
+        // Every lander's whole device state (bodies, contacts and their warm-start impulses,
+        // terrain, RBE traces, counters) as its words, in instance order whatever the chunks:
+        // the run continues with exactly these bits (docs/design.md §S).
+        let n = self.config.num_envs;
+        let mut all = Vec::with_capacity(n * INST_WORDS);
+        for ch in &self.chunks {
+            let bytes = (ch.n * INST_WORDS * 4) as u64;
+            let staging = plain(
+                &self.ctx,
+                "lunar state readback",
+                bytes,
+                ::wgpu::BufferUsages::MAP_READ | ::wgpu::BufferUsages::COPY_DST,
+            );
+            let mut enc =
+                self.ctx
+                    .device
+                    .create_command_encoder(&::wgpu::CommandEncoderDescriptor {
+                        label: Some("lunar state"),
+                    });
+            enc.copy_buffer_to_buffer(&ch.state, 0, &staging, 0, bytes);
+            all.extend(read_with(&self.ctx, enc, &staging, bytes, words::<u32>)?);
+        }
+        w.section(STATE_SECTION);
+        w.put(&(n as u64));
+        w.put(&self.total_steps);
+        w.put_slice(&all);
+        Ok(())
+    }
+    fn load_state(&mut self, r: &mut crate::snapshot::Reader<'_>) -> anyhow::Result<()> {
+        let n = self.config.num_envs;
+        crate::backend::expect_state_section(r, STATE_SECTION)?;
+        let saved: u64 = r.get()?;
+        if saved != n as u64 {
+            bail!(r.invalid(format!("{saved} instances saved, the config has {n}")));
+        }
+        let total_steps: u64 = r.get()?;
+        let mut words = vec![0u32; n * INST_WORDS];
+        r.fill(&mut words, "the landers' device state")?;
+        for ch in &self.chunks {
+            let span = ch.first * INST_WORDS..(ch.first + ch.n) * INST_WORDS;
+            self.ctx
+                .queue
+                .write_buffer(&ch.state, 0, bytemuck::cast_slice(&words[span]));
+        }
+        self.ctx.check()?;
+        self.total_steps = total_steps;
+        Ok(())
     }
     fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
         if self.actions != LunarActions::Policy {

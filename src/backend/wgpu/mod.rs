@@ -33,6 +33,9 @@ pub use self::probe::{replay_acrobot_f32_wgpu, AcrobotReplay};
 pub const FUSED_RECORD: &str = "fused_record";
 pub const FUSED_STATS: &str = "fused_stats";
 
+/// The first section of this backend's saved state (`Backend::save_run_state`).
+pub const STATE_SECTION: &str = "wgpu acrobot";
+
 /// Invocations per workgroup of every entry point (`@workgroup_size(64)`).
 pub const WORKGROUP: u32 = 64;
 
@@ -453,6 +456,58 @@ impl Backend for WgpuBackend {
     fn exploration_stats(&mut self) -> anyhow::Result<(f32, f32)> {
         crate::backend::single_run(self.rollouts.len(), "exploration_stats")?;
         self.run_exploration_stats(0)
+    }
+    fn can_save_state(&self) -> bool {
+        // A batch stepped with the host's actions (the Python API) is not a training run.
+        self.base.mode != 2
+    }
+    fn save_state(&mut self, w: &mut crate::snapshot::Writer) -> anyhow::Result<()> {
+        crate::backend::single_run(self.rollouts.len(), "save_state")?;
+        self.save_run_state(0, w)
+    }
+    fn load_state(&mut self, r: &mut crate::snapshot::Reader<'_>) -> anyhow::Result<()> {
+        crate::backend::single_run(self.rollouts.len(), "load_state")?;
+        self.load_run_state(0, r)
+    }
+    fn save_run_state(
+        &mut self,
+        run: usize,
+        w: &mut crate::snapshot::Writer,
+    ) -> anyhow::Result<()> {
+        crate::backend::check_run(self.rollouts.len(), run)?;
+        if !self.can_save_state() {
+            bail!("a batch stepped with the host's actions has no training state to save");
+        }
+        // Every instance's whole device state (env, RBE traces, ε, counters, its run's Philox
+        // key) as its words: the run continues with exactly these bits (docs/design.md §S).
+        let n = self.config.num_envs;
+        let st = self.bufs.read_state_range(&self.ctx, run * n, n)?;
+        w.section(STATE_SECTION);
+        w.put(&(n as u64));
+        w.put(&self.total_steps);
+        w.put_slice(bytemuck::cast_slice::<Inst, u32>(&st));
+        Ok(())
+    }
+    fn load_run_state(
+        &mut self,
+        run: usize,
+        r: &mut crate::snapshot::Reader<'_>,
+    ) -> anyhow::Result<()> {
+        crate::backend::check_run(self.rollouts.len(), run)?;
+        let n = self.config.num_envs;
+        crate::backend::expect_state_section(r, STATE_SECTION)?;
+        let saved: u64 = r.get()?;
+        if saved != n as u64 {
+            bail!(r.invalid(format!("{saved} instances saved, the config has {n}")));
+        }
+        let total_steps: u64 = r.get()?;
+        let mut words = vec![0u32; n * std::mem::size_of::<Inst>() / 4];
+        r.fill(&mut words, "the instances' device state")?;
+        let st: Vec<Inst> = bytemuck::pod_collect_to_vec(&words);
+        self.bufs.write_state_range(&self.ctx, run * n, &st)?;
+        // The runs of a batch move in step: they are resumed from states of one env step.
+        self.total_steps = total_steps;
+        Ok(())
     }
     fn run_exploration_stats(&mut self, run: usize) -> anyhow::Result<(f32, f32)> {
         crate::backend::check_run(self.rollouts.len(), run)?;
