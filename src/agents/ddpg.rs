@@ -14,7 +14,7 @@
 //! Q-network does (`nets.rs`): the acting weights the backends take are the actor's flat vector
 //! followed by the critic's (the critic scores the Softmax candidates, docs/method.md §2).
 
-use super::dqn::{UpdateError, UpdateStats};
+use super::dqn::{ActingNetwork, UpdateError, UpdateStats};
 use super::nets::{
     check_same_updates, forward_flat, load_network_state, polyak, save_network_state, slot_row,
     target_copy, NetError, QNetwork,
@@ -94,6 +94,11 @@ pub struct DdpgConfig {
     /// δ of a Huber critic loss (quadratic within ±δ of the target, linear beyond: one large TD
     /// error moves the critic no more than δ allows). 0 = the squared error of the original DDPG.
     pub critic_huber_delta: f64,
+    /// Which actor (and critic, scoring the Softmax candidates) acts in the envs and is
+    /// evaluated: `online` (the original DDPG) or `target`, the Polyak averages
+    /// (docs/method.md §3, "Acting network").
+    #[serde(skip_serializing_if = "ActingNetwork::is_online")]
+    pub acting_network: ActingNetwork,
 }
 
 impl Default for DdpgConfig {
@@ -125,6 +130,7 @@ impl Default for DdpgConfig {
             adam_eps: 1e-8,
             critic_weight_decay: 0.0,
             critic_huber_delta: 0.0,
+            acting_network: ActingNetwork::Online,
         }
     }
 }
@@ -384,8 +390,17 @@ impl DdpgLearner {
         self.updates
     }
 
-    /// Learner `slot`'s online actor ++ online critic, flat: what the backends act with.
+    /// The flat actor ++ critic learner `slot` acts with and its greedy evaluation scores: the
+    /// online networks or their Polyak averages (`acting_network`, docs/method.md §3).
     pub fn acting_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        match self.cfg.acting_network {
+            ActingNetwork::Online => self.online_weights(slot),
+            ActingNetwork::Target => self.target_weights(slot),
+        }
+    }
+
+    /// Learner `slot`'s online actor ++ online critic, flat.
+    pub fn online_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
         let mut w = self.actor.net.to_flat(slot)?;
         w.extend(self.critic.net.to_flat(slot)?);
         Ok(w)
@@ -713,12 +728,12 @@ pub(crate) mod tests {
         let mut l = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(7)).unwrap();
         let na = l.actor_shape().num_params();
         let nc = l.critic_shape().num_params();
-        let w0 = l.acting_weights(0).unwrap();
+        let w0 = l.online_weights(0).unwrap();
         assert_eq!(w0.len(), na + nc);
         assert_eq!(l.target_weights(0).unwrap(), w0, "targets start as copies");
         let b = two_rows();
         l.update(&b).unwrap();
-        let (on, tg) = (l.acting_weights(0).unwrap(), l.target_weights(0).unwrap());
+        let (on, tg) = (l.online_weights(0).unwrap(), l.target_weights(0).unwrap());
         assert_ne!(on, w0, "both networks moved");
         for ((t, t0), o) in tg.iter().zip(&w0).zip(&on) {
             assert!((t - (0.05 * o + 0.95 * t0)).abs() < 1e-6);
@@ -730,9 +745,18 @@ pub(crate) mod tests {
         // load() restores both exactly.
         let mut m = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(8)).unwrap();
         m.load(&on, &tg).unwrap();
-        assert_eq!(m.acting_weights(0).unwrap(), on);
+        assert_eq!(m.online_weights(0).unwrap(), on);
         assert_eq!(m.target_weights(0).unwrap(), tg);
         assert!(m.load(&on[1..], &tg).is_err());
+        // acting_network = "target": the Polyak averages act, the online networks learn.
+        let c = DdpgConfig {
+            acting_network: ActingNetwork::Target,
+            ..cfg()
+        };
+        let mut l = DdpgLearner::new(c, 2, BOX1, &Philox::new(7)).unwrap();
+        l.update(&b).unwrap();
+        assert_eq!(l.acting_weights(0).unwrap(), tg);
+        assert_eq!(l.online_weights(0).unwrap(), on);
     }
 
     #[test]
@@ -746,7 +770,7 @@ pub(crate) mod tests {
             vec![0.0; 2],
         );
         l.update(&good).unwrap();
-        let before = (l.acting_weights(0).unwrap(), l.target_weights(0).unwrap());
+        let before = (l.online_weights(0).unwrap(), l.target_weights(0).unwrap());
         let bad = batch(
             vec![0.1; 4],
             vec![0.1; 4],
@@ -759,7 +783,7 @@ pub(crate) mod tests {
             other => panic!("expected NonFinite, got {other:?}"),
         }
         assert_eq!(
-            (l.acting_weights(0).unwrap(), l.target_weights(0).unwrap()),
+            (l.online_weights(0).unwrap(), l.target_weights(0).unwrap()),
             before
         );
         assert_eq!(l.updates(), 1);

@@ -105,6 +105,20 @@ impl ActingNetwork {
             ActingNetwork::Target => "target",
         }
     }
+
+    /// DDPG's checkpoint entries of the actor and the critic these are.
+    pub fn actor_critic_prefixes(self) -> (&'static str, &'static str) {
+        match self {
+            ActingNetwork::Online => ("actor", "critic"),
+            ActingNetwork::Target => ("actor_target", "critic_target"),
+        }
+    }
+
+    /// Whether this is the default (left out of a written `[ddpg]` table, so configs and resume
+    /// states written before DDPG had the choice read the same).
+    pub fn is_online(&self) -> bool {
+        *self == ActingNetwork::Online
+    }
 }
 
 impl Default for DqnConfig {

@@ -29,7 +29,8 @@ pub struct EvalArgs {
 }
 
 /// The config of a checkpoint (`config` or the `config.toml` beside it), its policy and the
-/// flat weights the backends take (DQN's `q`; DDPG's `actor` ++ `critic`).
+/// flat weights the backends take (DQN's `q` or `target`; DDPG's `actor` ++ `critic` or their
+/// targets, as `acting_network` says).
 pub fn load_policy(
     checkpoint: &std::path::Path,
     config: Option<&std::path::Path>,
@@ -59,8 +60,9 @@ pub fn load_policy(
             cfg.dqn().acting_network.checkpoint_prefix(),
         )?,
         Policy::ActorCritic(ac) => {
-            let mut w = load_checkpoint(checkpoint, &ac.actor, "actor")?;
-            w.extend(load_checkpoint(checkpoint, &ac.critic, "critic")?);
+            let (actor, critic) = cfg.ddpg().acting_network.actor_critic_prefixes();
+            let mut w = load_checkpoint(checkpoint, &ac.actor, actor)?;
+            w.extend(load_checkpoint(checkpoint, &ac.critic, critic)?);
             w
         }
         Policy::Random => anyhow::bail!("a config without networks has no checkpoint to score"),

@@ -112,7 +112,7 @@ impl Learner for DdpgLearner {
     }
     fn save_checkpoint(&self, slot: usize, path: &Path) -> anyhow::Result<()> {
         let (a, c) = (self.actor_shape(), self.critic_shape());
-        let online = self.acting_weights(slot)?;
+        let online = self.online_weights(slot)?;
         let target = self.target_weights(slot)?;
         let na = a.num_params();
         save_checkpoint(
