@@ -85,6 +85,20 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
         assert!(err.contains(want), "{k}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{err}");
     }
+    // With acting_network = "target" the Polyak averages are what eval scores: the entries it
+    // reads are `actor_target` and `critic_target` ([ddpg] is the config's last table).
+    let other = small_config(&d, &[("actor_hidden", "[32]")]);
+    let mut text = std::fs::read_to_string(&other).unwrap();
+    text.push_str("\nacting_network = \"target\"\n");
+    std::fs::write(&other, text).unwrap();
+    let out = bin()
+        .args(["eval", "--checkpoint", ck.to_str().unwrap(), "--config"])
+        .arg(&other)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("actor_target.0.weight"), "{err}");
     // A DQN checkpoint is not a DDPG one.
     let dqn = std::fs::read_to_string(common::config("default.toml")).unwrap();
     let p = d.join("dqn.toml");
