@@ -74,16 +74,8 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
         ("actor_hidden", "[32]", "actor.0.weight"),
         ("critic_hidden", "[8, 8]", "critic.0.weight"),
     ] {
-        let other = small_config(&d, &[(k, v)]);
-        let out = bin()
-            .args(["eval", "--checkpoint", ck.to_str().unwrap(), "--config"])
-            .arg(&other)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{err}");
+        let err = eval_refused(&ck, &small_config(&d, &[(k, v)]));
         assert!(err.contains(want), "{k}: {err}");
-        assert_eq!(err.trim().lines().count(), 1, "{err}");
     }
     // With acting_network = "target" the Polyak averages are what eval scores: the entries it
     // reads are `actor_target` and `critic_target` ([ddpg] is the config's last table).
@@ -91,13 +83,7 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     let mut text = std::fs::read_to_string(&other).unwrap();
     text.push_str("\nacting_network = \"target\"\n");
     std::fs::write(&other, text).unwrap();
-    let out = bin()
-        .args(["eval", "--checkpoint", ck.to_str().unwrap(), "--config"])
-        .arg(&other)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let err = eval_refused(&ck, &other);
     assert!(err.contains("actor_target.0.weight"), "{err}");
     // A DQN checkpoint is not a DDPG one.
     let dqn = std::fs::read_to_string(common::config("default.toml")).unwrap();
@@ -112,6 +98,19 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     // default.toml acts with the target network: the entry it reads is `target`.
     assert!(String::from_utf8_lossy(&out.stderr).contains("target.0.weight"));
     std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// `vec-train eval` of checkpoint `ck` with `config`, which must refuse it: one line, exit 2.
+fn eval_refused(ck: &Path, config: &Path) -> String {
+    let out = bin()
+        .args(["eval", "--checkpoint", ck.to_str().unwrap(), "--config"])
+        .arg(config)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    err
 }
 
 #[test]

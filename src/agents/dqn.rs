@@ -509,6 +509,35 @@ pub(crate) mod tests {
         }
     }
 
+    /// Train a learner of config `c` (hard target copies every 20 updates) on a one-state MDP,
+    /// s' = s: four rows of actions 0, 1, 0, 1 with `rewards`, the termination flag `term` and
+    /// the n-step `discounts` (empty: γ); the Q-values it ends with.
+    fn one_state_q(c: DqnConfig, rewards: [f32; 4], term: f32, discounts: Vec<f32>) -> Vec<f32> {
+        let c = DqnConfig {
+            target_update: 20,
+            ..c
+        };
+        let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(1)).unwrap();
+        let s = vec![0.5f32, -0.5];
+        let mut b = batch(
+            s.repeat(4),
+            s.repeat(4),
+            vec![0, 1, 0, 1],
+            rewards.to_vec(),
+            vec![term; 4],
+        );
+        b.discounts = discounts;
+        for _ in 0..4000 {
+            l.update(&b).unwrap();
+        }
+        l.online
+            .forward(&Tensor::from_slice(&s, (1, 2), &Device::Cpu).unwrap())
+            .unwrap()
+            .to_vec2::<f32>()
+            .unwrap()
+            .remove(0)
+    }
+
     /// A one-state MDP: s' = s, reward 1, never terminating → Q* = 1/(1 − γ) = 10 for every
     /// action (γ = 0.9). With termination flagged on every row the target is r alone → Q* = 1.
     /// With an n-step discount of 0.5 on every row (the replay buffer's γ^m) the bootstrap takes
@@ -520,68 +549,29 @@ pub(crate) mod tests {
             (1.0, vec![], 1.0),
             (0.0, vec![0.5; 4], 2.0),
         ] {
-            let mut c = cfg();
-            c.target_update = 20;
-            let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(1)).unwrap();
-            let s = vec![0.5f32, -0.5];
-            let mut b = batch(
-                s.repeat(4),
-                s.repeat(4),
-                vec![0, 1, 0, 1],
-                vec![1.0; 4],
-                vec![term; 4],
-            );
-            b.discounts = discounts;
-            for _ in 0..3000 {
-                l.update(&b).unwrap();
-            }
-            let q = l
-                .online
-                .forward(&Tensor::from_slice(&s, (1, 2), &Device::Cpu).unwrap())
-                .unwrap()
-                .to_vec2::<f32>()
-                .unwrap();
+            let q = one_state_q(cfg(), [1.0; 4], term, discounts);
             for a in 0..2 {
-                assert!((q[0][a] - want).abs() < 0.3, "term={term}: Q={:?}", q[0]);
+                assert!((q[a] - want).abs() < 0.3, "term={term}: Q={q:?}");
             }
         }
     }
 
-    /// Advantage learning's fixed point in a one-state MDP (s' = s, never terminating) where
-    /// action 0 pays 1 and action 1 pays 0, γ = 0.9: the best action keeps the Bellman value
-    /// V = 1/(1 − γ) = 10, and the other's gap to it widens from (r₀ − r₁) = 1 to
-    /// (r₀ − r₁)/(1 − α) — Q₁ = 9 with α = 0 and 8 with α = 0.5 (docs/method.md §3).
+    /// Advantage learning's fixed point in the one-state MDP where action 0 pays 1 and action 1
+    /// pays 0, γ = 0.9: the best action keeps the Bellman value V = 1/(1 − γ) = 10, and the
+    /// other's gap to it widens from (r₀ − r₁) = 1 to (r₀ − r₁)/(1 − α) — Q₁ = 9 with α = 0 and
+    /// 8 with α = 0.5 (docs/method.md §3).
     #[test]
     fn advantage_learning_widens_the_action_gap_and_keeps_the_best_value() {
         for (alpha, want) in [(0.0, [10.0f32, 9.0]), (0.5, [10.0, 8.0])] {
             let c = DqnConfig {
-                target_update: 20,
                 advantage_alpha: alpha,
                 ..cfg()
             };
-            let mut l = DqnLearner::new(c, MlpShape::new(vec![2, 8, 2]), &Philox::new(3)).unwrap();
-            let s = vec![0.5f32, -0.5];
-            let b = batch(
-                s.repeat(4),
-                s.repeat(4),
-                vec![0, 1, 0, 1],
-                vec![1.0, 0.0, 1.0, 0.0],
-                vec![0.0; 4],
-            );
-            for _ in 0..4000 {
-                l.update(&b).unwrap();
-            }
-            let q = l
-                .online
-                .forward(&Tensor::from_slice(&s, (1, 2), &Device::Cpu).unwrap())
-                .unwrap()
-                .to_vec2::<f32>()
-                .unwrap();
+            let q = one_state_q(c, [1.0, 0.0, 1.0, 0.0], 0.0, vec![]);
             for a in 0..2 {
                 assert!(
-                    (q[0][a] - want[a]).abs() < 0.3,
-                    "alpha={alpha}: Q={:?}, want {want:?}",
-                    q[0]
+                    (q[a] - want[a]).abs() < 0.3,
+                    "alpha={alpha}: Q={q:?}, want {want:?}"
                 );
             }
         }

@@ -900,20 +900,13 @@ impl Backend for WgpuLunar {
             enc.copy_buffer_to_buffer(&ch.state, 0, &staging, 0, bytes);
             all.extend(read_with(&self.ctx, enc, &staging, bytes, words::<u32>)?);
         }
-        w.section(STATE_SECTION);
-        w.put(&(n as u64));
-        w.put(&self.total_steps);
+        super::write_state_head(w, STATE_SECTION, n, self.total_steps);
         w.put_slice(&all);
         Ok(())
     }
     fn load_state(&mut self, r: &mut crate::snapshot::Reader<'_>) -> anyhow::Result<()> {
         let n = self.config.num_envs;
-        crate::backend::expect_state_section(r, STATE_SECTION)?;
-        let saved: u64 = r.get()?;
-        if saved != n as u64 {
-            bail!(r.invalid(format!("{saved} instances saved, the config has {n}")));
-        }
-        let total_steps: u64 = r.get()?;
+        let total_steps = super::read_state_head(r, STATE_SECTION, n)?;
         let mut words = vec![0u32; n * INST_WORDS];
         r.fill(&mut words, "the landers' device state")?;
         for ch in &self.chunks {
