@@ -734,9 +734,7 @@ impl Backend for CpuBackend {
         let n = self.config.num_envs;
         let part = self.part(run)?;
         // Instance order, not shard order: the shards depend on this machine's core count.
-        w.section(STATE_SECTION);
-        w.put(&(n as u64));
-        w.put(&part.total_steps);
+        super::write_state_head(w, STATE_SECTION, n, part.total_steps);
         let mut ex = [Vec::new(), Vec::new(), Vec::new()];
         match &part.engine {
             Engine::Fused(shards) => {
@@ -768,26 +766,21 @@ impl Backend for CpuBackend {
         Ok(())
     }
     fn load_run_state(&mut self, run: usize, r: &mut Reader<'_>) -> anyhow::Result<()> {
-        let want_n = self.config.num_envs;
+        let n = self.config.num_envs;
         let part = self.part(run)?;
-        super::expect_state_section(r, STATE_SECTION)?;
-        let n: u64 = r.get()?;
-        if n != want_n as u64 {
-            bail!(r.invalid(format!("{n} instances saved, the config has {want_n}")));
-        }
-        let total_steps: u64 = r.get()?;
+        let total_steps = super::read_state_head(r, STATE_SECTION, n)?;
         let has_explorer = match &mut part.engine {
             Engine::Fused(shards) => {
                 r.section("fused acrobot")?;
                 let mut get = |what: &str| -> Result<Vec<f32>, SnapshotError> {
-                    let mut v = vec![0f32; n as usize];
+                    let mut v = vec![0f32; n];
                     r.fill(&mut v, what)?;
                     Ok(v)
                 };
                 let (th1, th2, dth1, dth2) = (get("θ1")?, get("θ2")?, get("θ1'")?, get("θ2'")?);
-                let mut gs = vec![0u32; n as usize];
-                let mut es = vec![0u32; n as usize];
-                let mut er = vec![0f32; n as usize];
+                let mut gs = vec![0u32; n];
+                let mut es = vec![0u32; n];
+                let mut er = vec![0f32; n];
                 r.fill(&mut gs, "the step counters")?;
                 r.fill(&mut es, "the episode steps")?;
                 r.fill(&mut er, "the episode returns")?;
@@ -812,7 +805,7 @@ impl Backend for CpuBackend {
             }
         };
         let ex: [Vec<f32>; 3] = r.get()?;
-        let want = if has_explorer { n as usize } else { 0 };
+        let want = if has_explorer { n } else { 0 };
         if ex.iter().any(|v| v.len() != want) {
             bail!(r.invalid(format!(
                 "exploration state for {} instances, expected {want}",

@@ -377,8 +377,6 @@ pub(crate) fn check_run(runs: usize, run: usize) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// What the run-naming defaults of [`Backend`] check: that the backend holds one run and `run`
-/// is it.
 /// The first section of each backend's saved state (`Backend::save_run_state`) and the
 /// `backend` setting that reads it back.
 const STATE_SECTIONS: [(&str, &str); 3] = [
@@ -386,6 +384,33 @@ const STATE_SECTIONS: [(&str, &str); 3] = [
     (wgpu::STATE_SECTION, "wgpu"),
     (wgpu::lunar::STATE_SECTION, "wgpu"),
 ];
+
+/// The head of every backend's saved state: its section, the instance count and the env-step
+/// counter; the instances' state follows.
+pub(crate) fn write_state_head(
+    w: &mut crate::snapshot::Writer,
+    section: &str,
+    n: usize,
+    steps: u64,
+) {
+    w.section(section);
+    w.put(&(n as u64));
+    w.put(&steps);
+}
+
+/// Read what [`write_state_head`] wrote for a backend of `n` instances; the env-step counter.
+pub(crate) fn read_state_head(
+    r: &mut crate::snapshot::Reader<'_>,
+    section: &str,
+    n: usize,
+) -> anyhow::Result<u64> {
+    expect_state_section(r, section)?;
+    let saved: u64 = r.get()?;
+    if saved != n as u64 {
+        anyhow::bail!(r.invalid(format!("{saved} instances saved, the config has {n}")));
+    }
+    Ok(r.get()?)
+}
 
 /// Expect a backend's saved state to start with section `want`; a state another backend saved
 /// is named as such (a run resumed on another machine, docs/design.md §S).
@@ -411,6 +436,8 @@ pub(crate) fn expect_state_section(
     }
 }
 
+/// What the run-naming defaults of [`Backend`] check: that the backend holds one run and `run`
+/// is it.
 fn only_run(name: &str, runs: usize, run: usize) -> anyhow::Result<()> {
     check_run(runs, run)?;
     anyhow::ensure!(

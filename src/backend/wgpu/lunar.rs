@@ -900,13 +900,13 @@ impl Backend for WgpuLunar {
             enc.copy_buffer_to_buffer(&ch.state, 0, &staging, 0, bytes);
             all.extend(read_with(&self.ctx, enc, &staging, bytes, words::<u32>)?);
         }
-        super::write_state_head(w, STATE_SECTION, n, self.total_steps);
+        crate::backend::write_state_head(w, STATE_SECTION, n, self.total_steps);
         w.put_slice(&all);
         Ok(())
     }
     fn load_state(&mut self, r: &mut crate::snapshot::Reader<'_>) -> anyhow::Result<()> {
         let n = self.config.num_envs;
-        let total_steps = super::read_state_head(r, STATE_SECTION, n)?;
+        let total_steps = crate::backend::read_state_head(r, STATE_SECTION, n)?;
         let mut words = vec![0u32; n * INST_WORDS];
         r.fill(&mut words, "the landers' device state")?;
         for ch in &self.chunks {

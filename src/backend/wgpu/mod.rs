@@ -36,33 +36,6 @@ pub const FUSED_STATS: &str = "fused_stats";
 /// The first section of this backend's saved state (`Backend::save_run_state`).
 pub const STATE_SECTION: &str = "wgpu acrobot";
 
-/// The head of a WGSL backend's saved state: its section, the instance count and the env-step
-/// counter; the device words follow.
-pub(crate) fn write_state_head(
-    w: &mut crate::snapshot::Writer,
-    section: &str,
-    n: usize,
-    steps: u64,
-) {
-    w.section(section);
-    w.put(&(n as u64));
-    w.put(&steps);
-}
-
-/// Read what [`write_state_head`] wrote for a backend of `n` instances; the env-step counter.
-pub(crate) fn read_state_head(
-    r: &mut crate::snapshot::Reader<'_>,
-    section: &str,
-    n: usize,
-) -> anyhow::Result<u64> {
-    crate::backend::expect_state_section(r, section)?;
-    let saved: u64 = r.get()?;
-    if saved != n as u64 {
-        bail!(r.invalid(format!("{saved} instances saved, the config has {n}")));
-    }
-    Ok(r.get()?)
-}
-
 /// Invocations per workgroup of every entry point (`@workgroup_size(64)`).
 pub const WORKGROUP: u32 = 64;
 
@@ -509,7 +482,7 @@ impl Backend for WgpuBackend {
         // key) as its words: the run continues with exactly these bits (docs/design.md §S).
         let n = self.config.num_envs;
         let st = self.bufs.read_state_range(&self.ctx, run * n, n)?;
-        write_state_head(w, STATE_SECTION, n, self.total_steps);
+        crate::backend::write_state_head(w, STATE_SECTION, n, self.total_steps);
         w.put_slice(bytemuck::cast_slice::<Inst, u32>(&st));
         Ok(())
     }
@@ -520,7 +493,7 @@ impl Backend for WgpuBackend {
     ) -> anyhow::Result<()> {
         crate::backend::check_run(self.rollouts.len(), run)?;
         let n = self.config.num_envs;
-        let total_steps = read_state_head(r, STATE_SECTION, n)?;
+        let total_steps = crate::backend::read_state_head(r, STATE_SECTION, n)?;
         let mut words = vec![0u32; n * std::mem::size_of::<Inst>() / 4];
         r.fill(&mut words, "the instances' device state")?;
         let st: Vec<Inst> = bytemuck::pod_collect_to_vec(&words);
