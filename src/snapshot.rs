@@ -76,7 +76,8 @@ impl<'a> Reader<'a> {
     /// Read the next section's name, whatever it is (a caller that knows several).
     pub fn any_section(&mut self) -> Result<String, SnapshotError> {
         let got = String::load(self)?;
-        self.at = format!("section `{}`", got.chars().take(40).collect::<String>());
+        // Debug-quoted: a damaged name may hold line breaks, and errors are one line.
+        self.at = format!("section {:?}", got.chars().take(40).collect::<String>());
         Ok(got)
     }
 

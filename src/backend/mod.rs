@@ -430,7 +430,7 @@ pub(crate) fn expect_state_section(
             mine.unwrap_or("?")
         ),
         _ => anyhow::bail!(r.invalid(format!(
-            "expected the instances' state `{want}`, found `{}`",
+            "expected the instances' state `{want}`, found {:?}",
             got.chars().take(40).collect::<String>()
         ))),
     }
