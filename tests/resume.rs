@@ -240,6 +240,18 @@ fn ddpg_interrupted_by_sigterm_exits_143_and_resumes_exactly() {
 }
 
 #[test]
+fn a_twin_critic_ddpg_run_resumes_exactly_with_its_second_critic() {
+    // The second critic and its target are learner state outside the checkpoint: a resume that
+    // re-initialised them would bootstrap from other values and diverge.
+    interrupt_and_resume(
+        "ddpg-twin",
+        &format!("{LANDER}twin_critics = true\n"),
+        "-TERM",
+        143,
+    );
+}
+
+#[test]
 fn a_killed_run_resumes_from_its_last_checkpoint_exactly() {
     // SIGKILL leaves no chance to write: the state of the last evaluation is what remains.
     let d = tmp("kill");

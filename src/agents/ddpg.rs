@@ -5,6 +5,9 @@
 //!
 //! Critic target (one step):  y = r + γ · (1 − terminated) · Q'(s', μ'(s'))
 //! Critic loss:               mean (Q(s, a) − y)²  (or Huber with `critic_huber_delta` > 0)
+//! With `twin_critics` a second critic Q₂ learns on the same target, which bootstraps from
+//! min(Q'₁, Q'₂)(s', μ'(s')) (Fujimoto et al. 2018's clipped double Q); Q₁ alone trains the
+//! actor and is the critic the backends take.
 //! Actor loss:                −mean Q(s, μ(s))   (the critic's parameters held fixed)
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
 //! With `n_step` > 1 the replay rows hold R = Σ_{k<m} γ^k r_{t+k} and γ^m, which replaces γ
@@ -36,6 +39,11 @@ use serde::{Deserialize, Serialize};
 /// Sub-stream tags of the two networks' initialisations.
 const ACTOR_INIT_TAG: u32 = 0xAC70_0000;
 const CRITIC_INIT_TAG: u32 = 0xC217_0000;
+const CRITIC2_INIT_TAG: u32 = 0xC217_0002;
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
 
 /// Learner and loop hyper-parameters (the `[ddpg]` table of a config). Every key may be omitted;
 /// the defaults are the ones measured to learn LunarLanderContinuous-v3 fastest in wall time on
@@ -99,6 +107,10 @@ pub struct DdpgConfig {
     /// (docs/method.md §3, "Acting network").
     #[serde(skip_serializing_if = "ActingNetwork::is_online")]
     pub acting_network: ActingNetwork,
+    /// A second critic and the clipped double-Q target min(Q'₁, Q'₂) (docs/method.md §3,
+    /// "Twin critics"); false (the default) is the original DDPG's single critic.
+    #[serde(skip_serializing_if = "is_false")]
+    pub twin_critics: bool,
 }
 
 impl Default for DdpgConfig {
@@ -131,6 +143,7 @@ impl Default for DdpgConfig {
             critic_weight_decay: 0.0,
             critic_huber_delta: 0.0,
             acting_network: ActingNetwork::Online,
+            twin_critics: false,
         }
     }
 }
@@ -322,6 +335,8 @@ pub struct DdpgLearner {
     pub bounds: ActionBox,
     actor: Trained,
     critic: Trained,
+    /// Q₂ with `twin_critics`: trained beside Q₁, read only by the target (clipped double Q).
+    critic2: Option<Trained>,
     updates: u64,
 }
 
@@ -355,18 +370,25 @@ impl DdpgLearner {
             cfg.actor_shape(obs_dim, bounds.dim),
             &derive(ACTOR_INIT_TAG),
         )?;
-        let critic = QNetwork::stacked(
-            cfg.critic_shape(obs_dim, bounds.dim),
-            &derive(CRITIC_INIT_TAG),
-        )?;
-        Ok(Self {
-            actor: Trained::new(actor, cfg.actor_learning_rate, cfg.adam_eps, 0.0)?,
-            critic: Trained::new(
-                critic,
+        let new_critic = |tag: u32| -> Result<Trained, NetError> {
+            let net = QNetwork::stacked(cfg.critic_shape(obs_dim, bounds.dim), &derive(tag))?;
+            Ok(Trained::new(
+                net,
                 cfg.critic_learning_rate,
                 cfg.adam_eps,
                 cfg.critic_weight_decay,
-            )?,
+            )?)
+        };
+        let critic = new_critic(CRITIC_INIT_TAG)?;
+        let critic2 = if cfg.twin_critics {
+            Some(new_critic(CRITIC2_INIT_TAG)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            actor: Trained::new(actor, cfg.actor_learning_rate, cfg.adam_eps, 0.0)?,
+            critic,
+            critic2,
             cfg,
             bounds,
             updates: 0,
@@ -419,7 +441,11 @@ impl DdpgLearner {
         w.section("ddpg learner");
         w.put(&self.updates);
         self.actor.save_state(w, slot)?;
-        self.critic.save_state(w, slot)
+        self.critic.save_state(w, slot)?;
+        match &self.critic2 {
+            Some(c2) => c2.save_state(w, slot),
+            None => Ok(()),
+        }
     }
 
     /// Restore what `save_state` wrote (a run alone, or one slot) into slot `slot` of a learner
@@ -430,6 +456,9 @@ impl DdpgLearner {
         check_same_updates(r, slot, updates, self.updates)?;
         self.actor.load_state(r, slot, "the actor")?;
         self.critic.load_state(r, slot, "the critic")?;
+        if let Some(c2) = &mut self.critic2 {
+            c2.load_state(r, slot, "the second critic")?;
+        }
         self.updates = updates;
         Ok(())
     }
@@ -483,6 +512,27 @@ impl DdpgLearner {
     pub fn set_learning_rates(&mut self, (actor, critic): (f64, f64)) {
         self.actor.opt.set_learning_rate(actor);
         self.critic.opt.set_learning_rate(critic);
+        if let Some(c2) = &mut self.critic2 {
+            c2.opt.set_learning_rate(critic);
+        }
+    }
+
+    /// The target networks' value of `next_obs` (`[S, B, obs]` → `[S, B]`): Q'(s', μ'(s')), or
+    /// with twin critics min(Q'₁, Q'₂)(s', μ'(s')), the clipped double Q of Fujimoto et al. 2018
+    /// (docs/method.md §3, "Twin critics").
+    fn bootstrap(&self, next_obs: &Tensor) -> candle_core::Result<Tensor> {
+        let cshape = &self.critic.net.shape;
+        let a_next = actor_forward(
+            &self.actor.net.shape,
+            self.bounds,
+            &self.actor.target,
+            next_obs,
+        )?;
+        let q1 = critic_forward(cshape, &self.critic.target, next_obs, &a_next)?;
+        match &self.critic2 {
+            Some(c2) => q1.minimum(&critic_forward(cshape, &c2.target, next_obs, &a_next)?),
+            None => Ok(q1),
+        }
     }
 
     /// One update of a single learner on `b` (see [`DdpgLearner::update_slots`]).
@@ -515,22 +565,35 @@ impl DdpgLearner {
         let mut bad: Vec<Option<f32>> = vec![None; s];
 
         // Critic: regress Q(s, a) on the target networks' one-step value (no gradient there).
-        let a_next = actor_forward(&ashape, self.bounds, &self.actor.target, &next_obs)?;
-        let q_next = critic_forward(&cshape, &self.critic.target, &next_obs, &a_next)?;
+        let q_next = self.bootstrap(&next_obs)?;
         let y = (rewards + discounted(batches, (not_term * q_next)?, self.cfg.gamma)?)?.detach();
-        let q = critic_forward(&cshape, self.critic.net.params.as_tensor(), &obs, &actions)?;
-        let critic_losses = if self.cfg.critic_huber_delta > 0.0 {
-            huber_elements(&q, &y, self.cfg.critic_huber_delta)?
-        } else {
-            (&q - &y)?.sqr()?
-        }
-        .mean(D::Minus1)?;
+        let huber_delta = self.cfg.critic_huber_delta;
+        let critic_losses = |net: &Trained| -> candle_core::Result<(Tensor, Tensor)> {
+            let q = critic_forward(&cshape, net.net.params.as_tensor(), &obs, &actions)?;
+            let losses = if huber_delta > 0.0 {
+                huber_elements(&q, &y, huber_delta)?
+            } else {
+                (&q - &y)?.sqr()?
+            }
+            .mean(D::Minus1)?;
+            Ok((q, losses))
+        };
+        let (q, losses) = critic_losses(&self.critic)?;
         let Some(critic) = self
             .critic
-            .step(&critic_losses, &mut bad, self.cfg.max_grad_norm)?
+            .step(&losses, &mut bad, self.cfg.max_grad_norm)?
         else {
             return Ok(non_finite(&bad, step));
         };
+        if let Some(c2) = &mut self.critic2 {
+            let (_, losses2) = critic_losses(c2)?;
+            if c2
+                .step(&losses2, &mut bad, self.cfg.max_grad_norm)?
+                .is_none()
+            {
+                return Ok(non_finite(&bad, step));
+            }
+        }
 
         // Actor: ascend Q(s, μ(s)) with the (just updated) critic held fixed.
         let mu = actor_forward(
@@ -552,6 +615,9 @@ impl DdpgLearner {
         }
 
         self.critic.polyak(self.cfg.polyak_tau)?;
+        if let Some(c2) = &mut self.critic2 {
+            c2.polyak(self.cfg.polyak_tau)?;
+        }
         self.actor.polyak(self.cfg.polyak_tau)?;
         self.updates = step;
         let q_mean = q.mean(D::Minus1)?.to_vec1::<f32>()?;
@@ -721,6 +787,60 @@ pub(crate) mod tests {
                 l.update(&b).unwrap();
             }
         }
+    }
+
+    /// Twin critics: the bootstrap is the smaller of the two target critics' values row by row
+    /// (so below Q'₁ where Q'₂ is lower), Q₂ is initialised apart from Q₁ and trained, its state
+    /// is saved and restored, and the acting weights are still actor ++ Q₁.
+    #[test]
+    fn twin_critics_bootstrap_from_the_smaller_target_value() {
+        let twin = DdpgConfig {
+            twin_critics: true,
+            ..cfg()
+        };
+        let mut l = DdpgLearner::new(twin.clone(), 2, BOX1, &Philox::new(5)).unwrap();
+        let single = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(5)).unwrap();
+        assert_eq!(
+            l.online_weights(0).unwrap(),
+            single.online_weights(0).unwrap()
+        );
+        let dev = Device::Cpu;
+        let s: Vec<f32> = (0..32).map(|k| (k as f32 * 0.37).sin()).collect();
+        let next = Tensor::from_slice(&s, (1, 16, 2), &dev).unwrap();
+        let row = |t: Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let q1 = row(single.bootstrap(&next).unwrap());
+        let c2 = l.critic2.as_ref().unwrap();
+        let a_next = actor_forward(l.actor_shape(), l.bounds, &l.actor.target, &next).unwrap();
+        let q2 = row(critic_forward(l.critic_shape(), &c2.target, &next, &a_next).unwrap());
+        let both = row(l.bootstrap(&next).unwrap());
+        for ((b, x), y) in both.iter().zip(&q1).zip(&q2) {
+            assert_eq!(*b, x.min(*y));
+        }
+        assert!(
+            q1.iter().zip(&q2).any(|(x, y)| y < x),
+            "Q'₂ below Q'₁ somewhere"
+        );
+
+        let c2_before = l.critic2.as_ref().unwrap().net.to_flat(0).unwrap();
+        l.update(&two_rows()).unwrap();
+        let c2 = l.critic2.as_ref().unwrap();
+        assert_ne!(c2.net.to_flat(0).unwrap(), c2_before, "Q₂ is trained");
+        let na = l.actor_shape().num_params();
+        let acting = l.acting_weights(0).unwrap();
+        assert_eq!(acting[na..], l.critic.net.to_flat(0).unwrap()[..]);
+
+        let mut w = Writer::default();
+        l.save_state(&mut w, 0).unwrap();
+        let mut m = DdpgLearner::new(twin, 2, BOX1, &Philox::new(6)).unwrap();
+        m.load_state(&mut Reader::new(&w.buf), 0).unwrap();
+        assert_eq!(
+            row(m.bootstrap(&next).unwrap()),
+            row(l.bootstrap(&next).unwrap())
+        );
+        // A single-critic learner refuses a twin state rather than reading part of it.
+        let mut one = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(6)).unwrap();
+        let mut r = Reader::new(&w.buf);
+        assert!(one.load_state(&mut r, 0).is_err() || r.finish().is_err());
     }
 
     #[test]
