@@ -146,6 +146,12 @@ fn resume(dir: &Path) -> std::process::Output {
 
 /// Interrupt a run with `sig` (expecting `code`), resume it, compare with an uninterrupted run.
 fn interrupt_and_resume(tag: &str, config: &str, sig: &str, code: i32) {
+    interrupt_edit_and_resume(tag, config, sig, code, |_| {});
+}
+
+/// [`interrupt_and_resume`], with `edit` applied to the interrupted run's folder before it is
+/// resumed.
+fn interrupt_edit_and_resume(tag: &str, config: &str, sig: &str, code: i32, edit: fn(&Path)) {
     let d = tmp(tag);
     let cfg = write_config(&d, config);
     let whole = train(&cfg, &d, "whole").output().unwrap();
@@ -173,6 +179,7 @@ fn interrupt_and_resume(tag: &str, config: &str, sig: &str, code: i32) {
     let cut_at = summary(&dir)["env_steps"].as_u64().unwrap();
     assert!(cut_at < summary(&d.join("whole"))["env_steps"].as_u64().unwrap());
 
+    edit(&dir);
     let out = resume(&dir);
     common::assert_success(&out);
     assert_same_csvs(&d.join("whole"), &dir);
@@ -214,6 +221,31 @@ fn a_wgpu_ddpg_lander_run_resumes_exactly() {
     // Half the steps: each lander step is several dispatches on llvmpipe.
     let cfg = on_wgpu(LANDER).replace("total_steps = 98_304", "total_steps = 49_152");
     interrupt_and_resume("wgpu-ddpg", &cfg, "-TERM", 143);
+}
+
+/// A run started with `backend = "auto"` on a machine where auto took the GPU resumes on the
+/// backend its summary names, since its state holds that backend's instances. Auto never takes
+/// a software adapter, so the run here starts on `wgpu` and its saved config (in `config.toml`
+/// and in the state, which must agree) is then made `auto`: the two names have the same length.
+#[test]
+fn an_auto_run_that_ran_on_wgpu_resumes_on_wgpu() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let cfg = on_wgpu(ACROBOT).replace("hidden = [32, 32]", "hidden = [16]");
+    interrupt_edit_and_resume("wgpu-auto", &cfg, "-INT", 130, |dir| {
+        let (from, to) = (b"backend = \"wgpu\"", b"backend = \"auto\"");
+        for f in ["config.toml", "resume.bin"] {
+            let path = dir.join(f);
+            let mut bytes = std::fs::read(&path).unwrap();
+            let at = bytes
+                .windows(from.len())
+                .position(|w| w == from)
+                .unwrap_or_else(|| panic!("{f} names no wgpu backend"));
+            bytes[at..at + to.len()].copy_from_slice(to);
+            std::fs::write(&path, bytes).unwrap();
+        }
+    });
 }
 
 fn on_wgpu(config: &str) -> String {
