@@ -5,10 +5,10 @@
 //!
 //! Critic target (one step):  y = r + γ · (1 − terminated) · Q'(s', μ'(s'))
 //! Critic loss:               mean (Q(s, a) − y)²  (or Huber with `critic_huber_delta` > 0)
+//! Actor loss:                −mean Q(s, μ(s))   (the critic's parameters held fixed)
 //! With `twin_critics` a second critic Q₂ learns on the same target, which bootstraps from
 //! min(Q'₁, Q'₂)(s', μ'(s')) (Fujimoto et al. 2018's clipped double Q); Q₁ alone trains the
 //! actor and is the critic the backends take.
-//! Actor loss:                −mean Q(s, μ(s))   (the critic's parameters held fixed)
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
 //! With `n_step` > 1 the replay rows hold R = Σ_{k<m} γ^k r_{t+k} and γ^m, which replaces γ
 //! (`n_step.rs`).
@@ -441,11 +441,10 @@ impl DdpgLearner {
         w.section("ddpg learner");
         w.put(&self.updates);
         self.actor.save_state(w, slot)?;
-        self.critic.save_state(w, slot)?;
-        match &self.critic2 {
-            Some(c2) => c2.save_state(w, slot),
-            None => Ok(()),
+        for c in std::iter::once(&self.critic).chain(&self.critic2) {
+            c.save_state(w, slot)?;
         }
+        Ok(())
     }
 
     /// Restore what `save_state` wrote (a run alone, or one slot) into slot `slot` of a learner
@@ -455,9 +454,8 @@ impl DdpgLearner {
         let updates: u64 = r.get()?;
         check_same_updates(r, slot, updates, self.updates)?;
         self.actor.load_state(r, slot, "the actor")?;
-        self.critic.load_state(r, slot, "the critic")?;
-        if let Some(c2) = &mut self.critic2 {
-            c2.load_state(r, slot, "the second critic")?;
+        for (c, what) in self.critics_mut().zip(["the critic", "the second critic"]) {
+            c.load_state(r, slot, what)?;
         }
         self.updates = updates;
         Ok(())
@@ -511,10 +509,15 @@ impl DdpgLearner {
     /// Set both optimisers' step sizes (the schedule calls this once per collect).
     pub fn set_learning_rates(&mut self, (actor, critic): (f64, f64)) {
         self.actor.opt.set_learning_rate(actor);
-        self.critic.opt.set_learning_rate(critic);
-        if let Some(c2) = &mut self.critic2 {
-            c2.opt.set_learning_rate(critic);
+        for c in self.critics_mut() {
+            c.opt.set_learning_rate(critic);
         }
+    }
+
+    /// Q₁, then Q₂ with twin critics: what every critic gets alike (learning rate, Polyak move,
+    /// state).
+    fn critics_mut(&mut self) -> impl Iterator<Item = &mut Trained> {
+        std::iter::once(&mut self.critic).chain(self.critic2.as_mut())
     }
 
     /// The target networks' value of `next_obs` (`[S, B, obs]` → `[S, B]`): Q'(s', μ'(s')), or
@@ -614,11 +617,11 @@ impl DdpgLearner {
             return Ok(non_finite(&bad, step));
         }
 
-        self.critic.polyak(self.cfg.polyak_tau)?;
-        if let Some(c2) = &mut self.critic2 {
-            c2.polyak(self.cfg.polyak_tau)?;
+        let tau = self.cfg.polyak_tau;
+        for c in self.critics_mut() {
+            c.polyak(tau)?;
         }
-        self.actor.polyak(self.cfg.polyak_tau)?;
+        self.actor.polyak(tau)?;
         self.updates = step;
         let q_mean = q.mean(D::Minus1)?.to_vec1::<f32>()?;
         Ok(slot_results(&bad, step, |i| UpdateStats {
