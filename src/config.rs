@@ -111,6 +111,41 @@ pub fn is_one_step(n: &usize) -> bool {
     *n == 1
 }
 
+/// How a learning rate with an `_end` value moves from its start to its end over a run
+/// (`learning_rate_schedule` in `[dqn]` and `[ddpg]`; docs/method.md §3, "Learning-rate
+/// schedule").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LrSchedule {
+    /// lr0 + f·(end − lr0) at run progress f.
+    #[default]
+    Linear,
+    /// end + (lr0 − end)·(1 + cos πf)/2 (Loshchilov & Hutter 2017 without restarts): near lr0
+    /// for longer at the start and near `end` for longer at the finish.
+    Cosine,
+}
+
+impl LrSchedule {
+    /// Whether this is the linear default (left out of a written config, so configs and resume
+    /// states written before the key existed read the same).
+    pub fn is_linear(&self) -> bool {
+        *self == LrSchedule::Linear
+    }
+
+    /// The rate at run progress `frac` (clamped to [0, 1]) from `lr0` to `end`; `lr0` throughout
+    /// without an end.
+    pub fn at(self, lr0: f64, end: Option<f64>, frac: f64) -> f64 {
+        let Some(end) = end else { return lr0 };
+        let f = frac.clamp(0.0, 1.0);
+        match self {
+            LrSchedule::Linear => (1.0 - f) * lr0 + f * end,
+            LrSchedule::Cosine => {
+                end + (lr0 - end) * 0.5 * (1.0 + (std::f64::consts::PI * f).cos())
+            }
+        }
+    }
+}
+
 /// What the training loop needs from either learner's table: the keys `[dqn]` and `[ddpg]` share,
 /// checked and turned into U here for both.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -478,6 +513,36 @@ huber_delta = 1.0
 max_grad_norm = 10.0
 double_dqn = false
 "#;
+
+    /// Both schedules start at lr0 and end at `end`, meet halfway; cosine stays above the line
+    /// in the first half and below it in the second; no end, no schedule.
+    #[test]
+    fn learning_rate_schedules_run_from_the_start_rate_to_the_end_rate() {
+        let (lr0, end) = (1e-3, 1e-5);
+        for s in [LrSchedule::Linear, LrSchedule::Cosine] {
+            assert_eq!(s.at(lr0, Some(end), 0.0), lr0);
+            assert!((s.at(lr0, Some(end), 1.0) - end).abs() < 1e-18);
+            assert_eq!(s.at(lr0, Some(end), 2.0), s.at(lr0, Some(end), 1.0));
+            assert!((s.at(lr0, Some(end), 0.5) - (lr0 + end) / 2.0).abs() < 1e-15);
+            assert_eq!(s.at(lr0, None, 0.7), lr0);
+        }
+        let (lin, cos) = (LrSchedule::Linear, LrSchedule::Cosine);
+        assert!(cos.at(lr0, Some(end), 0.25) > lin.at(lr0, Some(end), 0.25));
+        assert!(cos.at(lr0, Some(end), 0.9) < lin.at(lr0, Some(end), 0.9) / 3.0);
+
+        let with =
+            |v: &str| MIN.replace("[dqn]\n", &format!("[dqn]\nlearning_rate_schedule = {v}\n"));
+        let c = TrainConfig::parse("c.toml", &with("\"cosine\"")).unwrap();
+        assert_eq!(c.dqn().learning_rate_schedule, LrSchedule::Cosine);
+        let e = TrainConfig::parse("c.toml", &with("\"step\""))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("learning_rate_schedule") || e.contains("step"),
+            "{e}"
+        );
+        assert!(!e.contains('\n'), "one line: {e}");
+    }
 
     #[test]
     fn minimal_config_parses_with_defaults_and_round_trips() {

@@ -36,11 +36,14 @@ pub enum Purpose {
     Replay = 7,
     /// Network initialisation.
     Init = 8,
+    /// The target policy smoothing noise of DDPG's critic target (`target_noise`,
+    /// docs/method.md §3): normal j of (batch row, update, TargetNoise) for action dimension j.
+    TargetNoise = 9,
 }
 
 impl Purpose {
     /// Every purpose, for the constants the shaders are given (`backend::wgpu::layout`).
-    pub const ALL: [Purpose; 8] = [
+    pub const ALL: [Purpose; 9] = [
         Purpose::Reset,
         Purpose::RandomAction,
         Purpose::ExploreTest,
@@ -49,6 +52,7 @@ impl Purpose {
         Purpose::CandidateNoise,
         Purpose::Replay,
         Purpose::Init,
+        Purpose::TargetNoise,
     ];
 }
 

@@ -272,12 +272,13 @@ fn ddpg_interrupted_by_sigterm_exits_143_and_resumes_exactly() {
 }
 
 #[test]
-fn a_twin_critic_ddpg_run_resumes_exactly_with_its_second_critic() {
+fn a_td3_ddpg_run_resumes_exactly_with_its_second_critic_and_its_update_schedule() {
     // The second critic and its target are learner state outside the checkpoint: a resume that
-    // re-initialised them would bootstrap from other values and diverge.
+    // re-initialised them would bootstrap from other values and diverge. The smoothing noise and
+    // the delayed actor steps follow the update count, which the state must carry too.
     interrupt_and_resume(
-        "ddpg-twin",
-        &format!("{LANDER}twin_critics = true\n"),
+        "ddpg-td3",
+        &format!("{LANDER}twin_critics = true\ntarget_noise = 0.2\npolicy_delay = 2\n"),
         "-TERM",
         143,
     );

@@ -9,6 +9,10 @@
 //! With `twin_critics` a second critic Q₂ learns on the same target, which bootstraps from
 //! min(Q'₁, Q'₂)(s', μ'(s')) (Fujimoto et al. 2018's clipped double Q); Q₁ alone trains the
 //! actor and is the critic the backends take.
+//! With `target_noise` σ > 0 the target's action is smoothed (Fujimoto et al.'s target policy
+//! smoothing): μ'(s') + clip(σ·h·n, −c·h, c·h), n ~ N(0, 1) per action dimension, h the box's
+//! half-width and c `target_noise_clip`, then clipped to the box. With `policy_delay` d > 1 the
+//! actor steps and the targets move after every d-th critic step only.
 //! Termination does not bootstrap; truncation does, from the kept final observation `s'`.
 //! With `n_step` > 1 the replay rows hold R = Σ_{k<m} γ^k r_{t+k} and γ^m, which replaces γ
 //! (`n_step.rs`).
@@ -29,9 +33,9 @@ use super::slots::{
 };
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
-use crate::config::{is_one_step, LoopParams, Updates};
+use crate::config::{is_one_step, LoopParams, LrSchedule, Updates};
 use crate::envs::ActionBox;
-use crate::rng::Philox;
+use crate::rng::{Philox, Purpose};
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor, D};
 use serde::{Deserialize, Serialize};
@@ -44,6 +48,25 @@ const CRITIC2_INIT_TAG: u32 = 0xC217_0002;
 fn is_false(b: &bool) -> bool {
     !*b
 }
+
+fn is_zero(x: &f32) -> bool {
+    *x == 0.0
+}
+
+fn is_one(x: &usize) -> bool {
+    *x == 1
+}
+
+fn default_target_noise_clip() -> f32 {
+    0.5
+}
+
+fn is_default_target_noise_clip(x: &f32) -> bool {
+    *x == default_target_noise_clip()
+}
+
+/// Sub-stream tag of the target policy smoothing noise (one per learner, from its run's seed).
+const TARGET_NOISE_TAG: u32 = 0x7A26_0000;
 
 /// Learner and loop hyper-parameters (the `[ddpg]` table of a config). Every key may be omitted;
 /// the defaults are the ones measured to learn LunarLanderContinuous-v3 fastest in wall time on
@@ -64,6 +87,9 @@ pub struct DdpgConfig {
     /// The same for the critic.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub critic_learning_rate_end: Option<f64>,
+    /// The shape of both falls: `linear` (the default) or `cosine`.
+    #[serde(skip_serializing_if = "LrSchedule::is_linear")]
+    pub learning_rate_schedule: LrSchedule,
     /// Discount γ ∈ [0, 1].
     pub gamma: f32,
     /// n of the n-step returns (docs/method.md §3, "n-step returns"): the target sums n rewards
@@ -111,6 +137,18 @@ pub struct DdpgConfig {
     /// "Twin critics"); false (the default) is the original DDPG's single critic.
     #[serde(skip_serializing_if = "is_false")]
     pub twin_critics: bool,
+    /// σ of the target policy smoothing noise, in units of the action box's half-width
+    /// (docs/method.md §3, "Target policy smoothing"); 0 (the default) is the original DDPG's
+    /// unsmoothed target, TD3 uses 0.2.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub target_noise: f32,
+    /// c: the smoothing noise is clipped to ±c half-widths before it is added (TD3: 0.5).
+    #[serde(skip_serializing_if = "is_default_target_noise_clip")]
+    pub target_noise_clip: f32,
+    /// d: the actor steps and every target moves once per d critic steps (TD3's delayed policy
+    /// updates: 2); 1 (the default) is the original DDPG.
+    #[serde(skip_serializing_if = "is_one")]
+    pub policy_delay: usize,
 }
 
 impl Default for DdpgConfig {
@@ -126,6 +164,7 @@ impl Default for DdpgConfig {
             critic_learning_rate: 3e-4,
             actor_learning_rate_end: None,
             critic_learning_rate_end: None,
+            learning_rate_schedule: LrSchedule::Linear,
             gamma: 0.99,
             n_step: 1,
             polyak_tau: 0.005,
@@ -144,6 +183,9 @@ impl Default for DdpgConfig {
             critic_huber_delta: 0.0,
             acting_network: ActingNetwork::Online,
             twin_critics: false,
+            target_noise: 0.0,
+            target_noise_clip: default_target_noise_clip(),
+            policy_delay: 1,
         }
     }
 }
@@ -209,6 +251,21 @@ impl DdpgConfig {
                 "ddpg.critic_weight_decay = {} must be ≥ 0",
                 self.critic_weight_decay
             ));
+        }
+        if !(self.target_noise >= 0.0 && self.target_noise.is_finite()) {
+            return Err(format!(
+                "ddpg.target_noise = {} must be ≥ 0 (0 = off)",
+                self.target_noise
+            ));
+        }
+        if !(self.target_noise_clip > 0.0 && self.target_noise_clip.is_finite()) {
+            return Err(format!(
+                "ddpg.target_noise_clip = {} must be a finite number > 0",
+                self.target_noise_clip
+            ));
+        }
+        if self.policy_delay == 0 {
+            return Err("ddpg.policy_delay = 0 must be ≥ 1 (1 = every update)".into());
         }
         if !(self.candidate_sigma >= 0.0 && self.candidate_sigma.is_finite()) {
             return Err(format!(
@@ -337,6 +394,8 @@ pub struct DdpgLearner {
     critic: Trained,
     /// Q₂ with `twin_critics`: trained beside Q₁, read only by the target (clipped double Q).
     critic2: Option<Trained>,
+    /// Slot s's stream of target policy smoothing noise (`target_noise`).
+    target_noise_rngs: Vec<Philox>,
     updates: u64,
 }
 
@@ -389,6 +448,7 @@ impl DdpgLearner {
             actor: Trained::new(actor, cfg.actor_learning_rate, cfg.adam_eps, 0.0)?,
             critic,
             critic2,
+            target_noise_rngs: derive(TARGET_NOISE_TAG),
             cfg,
             bounds,
             updates: 0,
@@ -489,20 +549,14 @@ impl DdpgLearner {
         Ok(())
     }
 
-    /// The (actor, critic) learning rates at run progress `frac` ∈ [0, 1]: linear from the
+    /// The (actor, critic) learning rates at run progress `frac` ∈ [0, 1]: the schedule from the
     /// configured rate to its `_end` value where one is set.
     pub fn learning_rates_at(&self, frac: f64) -> (f64, f64) {
-        let f = frac.clamp(0.0, 1.0);
-        let at = |lr0: f64, end: Option<f64>| end.map_or(lr0, |e| (1.0 - f) * lr0 + f * e);
+        let c = &self.cfg;
+        let at = |lr0: f64, end: Option<f64>| c.learning_rate_schedule.at(lr0, end, frac);
         (
-            at(
-                self.cfg.actor_learning_rate,
-                self.cfg.actor_learning_rate_end,
-            ),
-            at(
-                self.cfg.critic_learning_rate,
-                self.cfg.critic_learning_rate_end,
-            ),
+            at(c.actor_learning_rate, c.actor_learning_rate_end),
+            at(c.critic_learning_rate, c.critic_learning_rate_end),
         )
     }
 
@@ -520,22 +574,51 @@ impl DdpgLearner {
         std::iter::once(&mut self.critic).chain(self.critic2.as_mut())
     }
 
-    /// The target networks' value of `next_obs` (`[S, B, obs]` → `[S, B]`): Q'(s', μ'(s')), or
-    /// with twin critics min(Q'₁, Q'₂)(s', μ'(s')), the clipped double Q of Fujimoto et al. 2018
-    /// (docs/method.md §3, "Twin critics").
-    fn bootstrap(&self, next_obs: &Tensor) -> candle_core::Result<Tensor> {
+    /// The target networks' value of `next_obs` (`[S, B, obs]` → `[S, B]`) at update `step`:
+    /// Q'(s', μ'(s')), or with twin critics min(Q'₁, Q'₂)(s', μ'(s')), the clipped double Q of
+    /// Fujimoto et al. 2018 (docs/method.md §3, "Twin critics"); with `target_noise` the action
+    /// is μ'(s') smoothed ([`DdpgLearner::target_noise`]) and clipped to the box.
+    fn bootstrap(&self, next_obs: &Tensor, step: u64) -> candle_core::Result<Tensor> {
         let cshape = &self.critic.net.shape;
-        let a_next = actor_forward(
+        let mut a_next = actor_forward(
             &self.actor.net.shape,
             self.bounds,
             &self.actor.target,
             next_obs,
         )?;
+        if self.cfg.target_noise > 0.0 {
+            let noise = self.target_noise(next_obs.dim(1)?, step)?;
+            a_next = (a_next + noise)?.clamp(self.bounds.low, self.bounds.high)?;
+        }
         let q1 = critic_forward(cshape, &self.critic.target, next_obs, &a_next)?;
         match &self.critic2 {
             Some(c2) => q1.minimum(&critic_forward(cshape, &c2.target, next_obs, &a_next)?),
             None => Ok(q1),
         }
+    }
+
+    /// The smoothing noise `[S, n, action_dim]` of update `step`: clip(σ·h·n, −c·h, c·h) with
+    /// n ~ N(0, 1) normal j = dimension of (batch row, update, TargetNoise) in slot s's own
+    /// stream (as `Philox::normals4` numbers them), so a learner in a stack draws what it would
+    /// alone and a resumed run what the uninterrupted one did. The update's counter word is its
+    /// number mod 2³².
+    fn target_noise(&self, n: usize, step: u64) -> candle_core::Result<Tensor> {
+        let ad = self.bounds.dim;
+        let half = (self.bounds.high - self.bounds.low) / 2.0;
+        let (sigma, clip) = (
+            self.cfg.target_noise * half,
+            self.cfg.target_noise_clip * half,
+        );
+        let mut v = Vec::with_capacity(self.target_noise_rngs.len() * n * ad);
+        for rng in &self.target_noise_rngs {
+            for row in 0..n as u32 {
+                for j in 0..ad {
+                    let z = rng.normals4(row, step as u32, Purpose::TargetNoise, (j / 4) as u32);
+                    v.push((sigma * z[j % 4]).clamp(-clip, clip));
+                }
+            }
+        }
+        Tensor::from_vec(v, (self.target_noise_rngs.len(), n, ad), &Device::Cpu)
     }
 
     /// One update of a single learner on `b` (see [`DdpgLearner::update_slots`]).
@@ -568,7 +651,7 @@ impl DdpgLearner {
         let mut bad: Vec<Option<f32>> = vec![None; s];
 
         // Critic: regress Q(s, a) on the target networks' one-step value (no gradient there).
-        let q_next = self.bootstrap(&next_obs)?;
+        let q_next = self.bootstrap(&next_obs, step)?;
         let y = (rewards + discounted(batches, (not_term * q_next)?, self.cfg.gamma)?)?.detach();
         let huber_delta = self.cfg.critic_huber_delta;
         let critic_losses = |net: &Trained| -> candle_core::Result<(Tensor, Tensor)> {
@@ -598,6 +681,18 @@ impl DdpgLearner {
             }
         }
 
+        let q_mean = q.mean(D::Minus1)?.to_vec1::<f32>()?;
+        let stats = |i: usize| UpdateStats {
+            loss: critic.losses[i],
+            grad_norm: critic.norms[i],
+            q_mean: q_mean[i],
+        };
+        // Delayed policy updates: the actor and the targets wait for `policy_delay` critic steps.
+        if !step.is_multiple_of(self.cfg.policy_delay as u64) {
+            self.updates = step;
+            return Ok(slot_results(&bad, step, stats));
+        }
+
         // Actor: ascend Q(s, μ(s)) with the (just updated) critic held fixed.
         let mu = actor_forward(
             &ashape,
@@ -623,12 +718,7 @@ impl DdpgLearner {
         }
         self.actor.polyak(tau)?;
         self.updates = step;
-        let q_mean = q.mean(D::Minus1)?.to_vec1::<f32>()?;
-        Ok(slot_results(&bad, step, |i| UpdateStats {
-            loss: critic.losses[i],
-            grad_norm: critic.norms[i],
-            q_mean: q_mean[i],
-        }))
+        Ok(slot_results(&bad, step, stats))
     }
 }
 
@@ -811,11 +901,11 @@ pub(crate) mod tests {
         let s: Vec<f32> = (0..32).map(|k| (k as f32 * 0.37).sin()).collect();
         let next = Tensor::from_slice(&s, (1, 16, 2), &dev).unwrap();
         let row = |t: Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        let q1 = row(single.bootstrap(&next).unwrap());
+        let q1 = row(single.bootstrap(&next, 1).unwrap());
         let c2 = l.critic2.as_ref().unwrap();
         let a_next = actor_forward(l.actor_shape(), l.bounds, &l.actor.target, &next).unwrap();
         let q2 = row(critic_forward(l.critic_shape(), &c2.target, &next, &a_next).unwrap());
-        let both = row(l.bootstrap(&next).unwrap());
+        let both = row(l.bootstrap(&next, 1).unwrap());
         for ((b, x), y) in both.iter().zip(&q1).zip(&q2) {
             assert_eq!(*b, x.min(*y));
         }
@@ -837,13 +927,117 @@ pub(crate) mod tests {
         let mut m = DdpgLearner::new(twin, 2, BOX1, &Philox::new(6)).unwrap();
         m.load_state(&mut Reader::new(&w.buf), 0).unwrap();
         assert_eq!(
-            row(m.bootstrap(&next).unwrap()),
-            row(l.bootstrap(&next).unwrap())
+            row(m.bootstrap(&next, 1).unwrap()),
+            row(l.bootstrap(&next, 1).unwrap())
         );
         // A single-critic learner refuses a twin state rather than reading part of it.
         let mut one = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(6)).unwrap();
         let mut r = Reader::new(&w.buf);
         assert!(one.load_state(&mut r, 0).is_err() || r.finish().is_err());
+    }
+
+    /// Target policy smoothing: the noise of one update is N(0, σ·h) clipped to ±c·h (h the box's
+    /// half-width), its own per update and per slot (a stacked slot draws what it would alone),
+    /// and it moves the bootstrap, while σ = 0 leaves the target unsmoothed.
+    #[test]
+    fn target_policy_smoothing_draws_clipped_noise_per_update_and_slot() {
+        let wide = ActionBox {
+            dim: 2,
+            low: -2.0,
+            high: 2.0,
+        };
+        let smooth = DdpgConfig {
+            target_noise: 0.2,
+            target_noise_clip: 0.5,
+            ..cfg()
+        };
+        let l = DdpgLearner::new(smooth.clone(), 2, wide, &Philox::new(14)).unwrap();
+        let flat = |t: Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let n = 4000;
+        let z = flat(l.target_noise(n, 7).unwrap());
+        assert_eq!(z.len(), n * 2);
+        assert!(z.iter().all(|x| x.abs() <= 1.0), "clipped to ±c·h = ±1");
+        let clipped = z.iter().filter(|x| x.abs() == 1.0).count();
+        // P(|N(0, 0.4)| > 1) = P(|N(0, 1)| > 2.5) ≈ 1.2 %.
+        assert!(
+            (40..=160).contains(&clipped),
+            "{clipped} of {} clipped",
+            z.len()
+        );
+        let inner: Vec<f64> = z
+            .iter()
+            .filter(|x| x.abs() < 1.0)
+            .map(|&x| x as f64)
+            .collect();
+        let mean = inner.iter().sum::<f64>() / inner.len() as f64;
+        let sd =
+            (inner.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / inner.len() as f64).sqrt();
+        assert!(
+            mean.abs() < 0.03 && (0.36..0.41).contains(&sd),
+            "mean {mean}, sd {sd}"
+        );
+        assert_eq!(
+            flat(l.target_noise(n, 7).unwrap()),
+            z,
+            "one update, one draw"
+        );
+        assert_ne!(
+            flat(l.target_noise(n, 8).unwrap()),
+            z,
+            "a new draw per update"
+        );
+
+        let stack =
+            DdpgLearner::stacked(smooth, 2, wide, &[Philox::new(13), Philox::new(14)]).unwrap();
+        let both = flat(stack.target_noise(n, 7).unwrap());
+        assert_eq!(
+            both[n * 2..],
+            z[..],
+            "slot 1 draws what its learner alone does"
+        );
+        assert_ne!(both[..n * 2], z[..]);
+
+        let plain = DdpgLearner::new(cfg(), 2, wide, &Philox::new(14)).unwrap();
+        let s: Vec<f32> = (0..32).map(|k| (k as f32 * 0.37).sin()).collect();
+        let next = Tensor::from_slice(&s, (1, 16, 2), &Device::Cpu).unwrap();
+        let (q_smooth, q_plain) = (
+            flat(l.bootstrap(&next, 1).unwrap()),
+            flat(plain.bootstrap(&next, 1).unwrap()),
+        );
+        assert_eq!(
+            l.online_weights(0).unwrap(),
+            plain.online_weights(0).unwrap()
+        );
+        assert!(q_smooth.iter().zip(&q_plain).all(|(a, b)| a != b));
+    }
+
+    /// Delayed policy updates: with d = 2 the first update steps the critic only (actor and every
+    /// target stay), the second steps the actor and moves the targets.
+    #[test]
+    fn a_policy_delay_steps_the_actor_and_targets_every_dth_update() {
+        let delayed = DdpgConfig {
+            policy_delay: 2,
+            ..cfg()
+        };
+        let mut l = DdpgLearner::new(delayed, 2, BOX1, &Philox::new(4)).unwrap();
+        let (online0, target0) = (l.online_weights(0).unwrap(), l.target_weights(0).unwrap());
+        let na = l.actor_shape().num_params();
+        l.update(&two_rows()).unwrap();
+        let (online1, target1) = (l.online_weights(0).unwrap(), l.target_weights(0).unwrap());
+        assert_eq!(online1[..na], online0[..na], "the actor waits");
+        assert_ne!(online1[na..], online0[na..], "the critic steps");
+        assert_eq!(target1, target0, "the targets wait");
+        assert_eq!(l.updates(), 1);
+        l.update(&two_rows()).unwrap();
+        let (online2, target2) = (l.online_weights(0).unwrap(), l.target_weights(0).unwrap());
+        assert_ne!(online2[..na], online1[..na], "the actor steps");
+        assert_ne!(target2[..na], target1[..na]);
+        assert_ne!(target2[na..], target1[na..]);
+        assert_eq!(l.updates(), 2);
+
+        let mut every = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(4)).unwrap();
+        every.update(&two_rows()).unwrap();
+        assert_ne!(every.online_weights(0).unwrap()[..na], online0[..na]);
     }
 
     #[test]
@@ -960,6 +1154,31 @@ pub(crate) mod tests {
             ..DdpgConfig::default()
         })
         .contains("ddpg.critic_learning_rate_end = -1"));
+        for (c, want) in [
+            (
+                DdpgConfig {
+                    target_noise: -0.1,
+                    ..DdpgConfig::default()
+                },
+                "ddpg.target_noise = -0.1",
+            ),
+            (
+                DdpgConfig {
+                    target_noise_clip: 0.0,
+                    ..DdpgConfig::default()
+                },
+                "ddpg.target_noise_clip = 0",
+            ),
+            (
+                DdpgConfig {
+                    policy_delay: 0,
+                    ..DdpgConfig::default()
+                },
+                "ddpg.policy_delay = 0",
+            ),
+        ] {
+            assert!(bad(c).contains(want), "{want}");
+        }
         DdpgConfig::default().validate().unwrap();
         let l = DdpgLearner::new(
             DdpgConfig {

@@ -22,7 +22,7 @@ use super::slots::{
 };
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
-use crate::config::{is_one_step, LoopParams, Updates};
+use crate::config::{is_one_step, LoopParams, LrSchedule, Updates};
 use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor, D};
@@ -46,6 +46,9 @@ pub struct DqnConfig {
     /// `total_steps` (steadier final greedy policy).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub learning_rate_end: Option<f64>,
+    /// The shape of that fall: `linear` (the default) or `cosine`.
+    #[serde(skip_serializing_if = "LrSchedule::is_linear")]
+    pub learning_rate_schedule: LrSchedule,
     /// Discount γ ∈ [0, 1].
     pub gamma: f32,
     /// n of the n-step returns (docs/method.md §3, "n-step returns"): the target sums n rewards
@@ -129,6 +132,7 @@ impl Default for DqnConfig {
             hidden: vec![64, 64],
             learning_rate: 6.3e-4,
             learning_rate_end: None,
+            learning_rate_schedule: LrSchedule::Linear,
             gamma: 0.99,
             n_step: 1,
             batch_size: 128,
@@ -305,16 +309,12 @@ impl DqnLearner {
         self.online.slots()
     }
 
-    /// The learning rate at run progress `frac` ∈ [0, 1] (linear schedule, if configured).
+    /// The learning rate at run progress `frac` ∈ [0, 1] (the schedule to `learning_rate_end`,
+    /// if one is set).
     pub fn learning_rate_at(&self, frac: f64) -> f64 {
-        let lr0 = self.cfg.learning_rate;
-        match self.cfg.learning_rate_end {
-            Some(end) => {
-                let f = frac.clamp(0.0, 1.0);
-                (1.0 - f) * lr0 + f * end
-            }
-            None => lr0,
-        }
+        let c = &self.cfg;
+        c.learning_rate_schedule
+            .at(c.learning_rate, c.learning_rate_end, frac)
     }
 
     /// Set Adam's step size (the schedule calls this once per collect).
