@@ -612,9 +612,11 @@ impl DdpgLearner {
         let mut v = Vec::with_capacity(self.target_noise_rngs.len() * n * ad);
         for rng in &self.target_noise_rngs {
             for row in 0..n as u32 {
-                for j in 0..ad {
-                    let z = rng.normals4(row, step as u32, Purpose::TargetNoise, (j / 4) as u32);
-                    v.push((sigma * z[j % 4]).clamp(-clip, clip));
+                // One Philox call gives the normals of four dimensions.
+                for block in 0..ad.div_ceil(4) {
+                    let z = rng.normals4(row, step as u32, Purpose::TargetNoise, block as u32);
+                    let dims = (ad - 4 * block).min(4);
+                    v.extend(z[..dims].iter().map(|x| (sigma * x).clamp(-clip, clip)));
                 }
             }
         }
@@ -681,44 +683,40 @@ impl DdpgLearner {
             }
         }
 
+        // Delayed policy updates: the actor and the targets wait for `policy_delay` critic steps.
+        if step.is_multiple_of(self.cfg.policy_delay as u64) {
+            // Actor: ascend Q(s, μ(s)) with the (just updated) critic held fixed.
+            let mu = actor_forward(
+                &ashape,
+                self.bounds,
+                self.actor.net.params.as_tensor(),
+                &obs,
+            )?;
+            let critic_fixed = self.critic.net.params.as_tensor().detach();
+            let actor_losses = critic_forward(&cshape, &critic_fixed, &obs, &mu)?
+                .mean(D::Minus1)?
+                .neg()?;
+            if self
+                .actor
+                .step(&actor_losses, &mut bad, self.cfg.max_grad_norm)?
+                .is_none()
+            {
+                return Ok(non_finite(&bad, step));
+            }
+
+            let tau = self.cfg.polyak_tau;
+            for c in self.critics_mut() {
+                c.polyak(tau)?;
+            }
+            self.actor.polyak(tau)?;
+        }
+        self.updates = step;
         let q_mean = q.mean(D::Minus1)?.to_vec1::<f32>()?;
-        let stats = |i: usize| UpdateStats {
+        Ok(slot_results(&bad, step, |i| UpdateStats {
             loss: critic.losses[i],
             grad_norm: critic.norms[i],
             q_mean: q_mean[i],
-        };
-        // Delayed policy updates: the actor and the targets wait for `policy_delay` critic steps.
-        if !step.is_multiple_of(self.cfg.policy_delay as u64) {
-            self.updates = step;
-            return Ok(slot_results(&bad, step, stats));
-        }
-
-        // Actor: ascend Q(s, μ(s)) with the (just updated) critic held fixed.
-        let mu = actor_forward(
-            &ashape,
-            self.bounds,
-            self.actor.net.params.as_tensor(),
-            &obs,
-        )?;
-        let critic_fixed = self.critic.net.params.as_tensor().detach();
-        let actor_losses = critic_forward(&cshape, &critic_fixed, &obs, &mu)?
-            .mean(D::Minus1)?
-            .neg()?;
-        if self
-            .actor
-            .step(&actor_losses, &mut bad, self.cfg.max_grad_norm)?
-            .is_none()
-        {
-            return Ok(non_finite(&bad, step));
-        }
-
-        let tau = self.cfg.polyak_tau;
-        for c in self.critics_mut() {
-            c.polyak(tau)?;
-        }
-        self.actor.polyak(tau)?;
-        self.updates = step;
-        Ok(slot_results(&bad, step, stats))
+        }))
     }
 }
 
