@@ -105,9 +105,9 @@ pub struct TrainConfig {
 /// mostly the behaviour policy's, not a TD target.
 pub const MAX_N_STEP: usize = 100;
 
-/// Whether `n_step` is the one-step default (left out of a written config, so configs and resume
-/// states written before n-step returns existed read the same).
-pub fn is_one_step(n: &usize) -> bool {
+/// Whether a count whose default is 1 (`n_step`, `policy_delay`) is at it: such a key is left out
+/// of a written config, so configs and resume states written before it existed read the same.
+pub fn is_one(n: &usize) -> bool {
     *n == 1
 }
 

@@ -33,7 +33,7 @@ use super::slots::{
 };
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
-use crate::config::{is_one_step, LoopParams, LrSchedule, Updates};
+use crate::config::{is_one, LoopParams, LrSchedule, Updates};
 use crate::envs::ActionBox;
 use crate::rng::{Philox, Purpose};
 use crate::snapshot::{Reader, SnapshotError, Writer};
@@ -51,10 +51,6 @@ fn is_false(b: &bool) -> bool {
 
 fn is_zero(x: &f32) -> bool {
     *x == 0.0
-}
-
-fn is_one(x: &usize) -> bool {
-    *x == 1
 }
 
 fn default_target_noise_clip() -> f32 {
@@ -94,7 +90,7 @@ pub struct DdpgConfig {
     pub gamma: f32,
     /// n of the n-step returns (docs/method.md §3, "n-step returns"): the target sums n rewards
     /// and bootstraps with γ^n; 1 (the default) is the one-step target.
-    #[serde(skip_serializing_if = "is_one_step")]
+    #[serde(skip_serializing_if = "is_one")]
     pub n_step: usize,
     /// Polyak rate: target ← τ·online + (1 − τ)·target after every update, τ ∈ (0, 1].
     pub polyak_tau: f64,

@@ -22,7 +22,7 @@ use super::slots::{
 };
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
-use crate::config::{is_one_step, LoopParams, LrSchedule, Updates};
+use crate::config::{is_one, LoopParams, LrSchedule, Updates};
 use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor, D};
@@ -53,7 +53,7 @@ pub struct DqnConfig {
     pub gamma: f32,
     /// n of the n-step returns (docs/method.md §3, "n-step returns"): the target sums n rewards
     /// and bootstraps with γ^n; 1 (the default) is the one-step target.
-    #[serde(skip_serializing_if = "is_one_step")]
+    #[serde(skip_serializing_if = "is_one")]
     pub n_step: usize,
     pub batch_size: usize,
     pub buffer_size: usize,
