@@ -105,6 +105,12 @@ pub struct TrainConfig {
 /// mostly the behaviour policy's, not a TD target.
 pub const MAX_N_STEP: usize = 100;
 
+/// Whether a value is its type's default (0, 0.0, false): for a key that is off at that value, left
+/// out of a written config, so configs and resume states written before it existed read the same.
+pub fn is_default<T: Default + PartialEq>(x: &T) -> bool {
+    *x == T::default()
+}
+
 /// Whether a count whose default is 1 (`n_step`, `policy_delay`) is at it: such a key is left out
 /// of a written config, so configs and resume states written before it existed read the same.
 pub fn is_one(n: &usize) -> bool {

@@ -33,7 +33,7 @@ use super::slots::{
 };
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
-use crate::config::{is_one, LoopParams, LrSchedule, Updates};
+use crate::config::{is_default, is_one, LoopParams, LrSchedule, Updates};
 use crate::envs::ActionBox;
 use crate::rng::{Philox, Purpose};
 use crate::snapshot::{Reader, SnapshotError, Writer};
@@ -44,14 +44,6 @@ use serde::{Deserialize, Serialize};
 const ACTOR_INIT_TAG: u32 = 0xAC70_0000;
 const CRITIC_INIT_TAG: u32 = 0xC217_0000;
 const CRITIC2_INIT_TAG: u32 = 0xC217_0002;
-
-fn is_false(b: &bool) -> bool {
-    !*b
-}
-
-fn is_zero(x: &f32) -> bool {
-    *x == 0.0
-}
 
 fn default_target_noise_clip() -> f32 {
     0.5
@@ -131,12 +123,12 @@ pub struct DdpgConfig {
     pub acting_network: ActingNetwork,
     /// A second critic and the clipped double-Q target min(Q'₁, Q'₂) (docs/method.md §3,
     /// "Twin critics"); false (the default) is the original DDPG's single critic.
-    #[serde(skip_serializing_if = "is_false")]
+    #[serde(skip_serializing_if = "is_default")]
     pub twin_critics: bool,
     /// σ of the target policy smoothing noise, in units of the action box's half-width
     /// (docs/method.md §3, "Target policy smoothing"); 0 (the default) is the original DDPG's
     /// unsmoothed target, TD3 uses 0.2.
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "is_default")]
     pub target_noise: f32,
     /// c: the smoothing noise is clipped to ±c half-widths before it is added (TD3: 0.5).
     #[serde(skip_serializing_if = "is_default_target_noise_clip")]

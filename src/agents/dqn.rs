@@ -22,17 +22,11 @@ use super::slots::{
 };
 use crate::agents::adam::{Adam, AdamParams};
 use crate::backend::MlpShape;
-use crate::config::{is_one, LoopParams, LrSchedule, Updates};
+use crate::config::{is_default, is_one, LoopParams, LrSchedule, Updates};
 use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor, D};
 use serde::{Deserialize, Serialize};
-
-/// Whether α is 0, advantage learning off (left out of a written config, so configs and resume
-/// states written before it existed read the same).
-fn is_zero(alpha: &f64) -> bool {
-    *alpha == 0.0
-}
 
 /// Learner and loop hyper-parameters (the `[dqn]` table of a config). A key left out takes its
 /// value from [`DqnConfig::default`].
@@ -80,7 +74,7 @@ pub struct DqnConfig {
     /// α of advantage learning (docs/method.md §3, "Advantage learning"), in [0, 1): the target
     /// loses α times the action's advantage gap under the target network. 0 (the default) is the
     /// plain TD target.
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "is_default")]
     pub advantage_alpha: f64,
     /// Which network acts in the envs and is evaluated greedily: `online` (classic DQN) or
     /// `target`, the Polyak average of the online weights (docs/method.md §3, "Acting network").
