@@ -126,7 +126,7 @@ pub struct DdpgConfig {
     #[serde(skip_serializing_if = "is_default")]
     pub twin_critics: bool,
     /// σ of the target policy smoothing noise, in units of the action box's half-width
-    /// (docs/method.md §3, "Target policy smoothing"); 0 (the default) is the original DDPG's
+    /// (docs/method.md §3, "Target policy smoothing and delayed actor updates"); 0 (the default) is the original DDPG's
     /// unsmoothed target, TD3 uses 0.2.
     #[serde(skip_serializing_if = "is_default")]
     pub target_noise: f32,
