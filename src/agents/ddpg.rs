@@ -126,8 +126,8 @@ pub struct DdpgConfig {
     #[serde(skip_serializing_if = "is_default")]
     pub twin_critics: bool,
     /// σ of the target policy smoothing noise, in units of the action box's half-width
-    /// (docs/method.md §3, "Target policy smoothing and delayed actor updates"); 0 (the default) is the original DDPG's
-    /// unsmoothed target, TD3 uses 0.2.
+    /// (docs/method.md §3, "Target policy smoothing and delayed actor updates"); 0 (the default)
+    /// is the original DDPG's unsmoothed target, TD3 uses 0.2.
     #[serde(skip_serializing_if = "is_default")]
     pub target_noise: f32,
     /// c: the smoothing noise is clipped to ±c half-widths before it is added (TD3: 0.5).
