@@ -42,14 +42,14 @@ fn acrobot_dsdt(s: vec4<f32>, trig: vec4<f32>, a: f32) -> vec4<f32> {
     let grav1 = trig.x;
     let grav12 = trig.x * cos_t2 + trig.y * sin_t2;
     let phi2 = m2 * lc2 * g * grav12;
-    let phi1 = -m2 * l1 * lc2 * dtheta2 * dtheta2 * sin_t2
+    let phi1 = -m2 * l1 * lc2 * square(dtheta2) * sin_t2
         - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin_t2
         + (m1 * lc1 + m2 * l1) * g * grav1
         + phi2;
     // The divisions by d1 as products with 1/d1 (`Real::div_by` for f32).
     let inv_d1 = 1.0 / d1;
-    let ddtheta2 = (a + d2 * inv_d1 * phi1 - m2 * l1 * lc2 * dtheta1 * dtheta1 * sin_t2 - phi2)
-        / (m2 * lc2 * lc2 + i2 - d2 * d2 * inv_d1);
+    let ddtheta2 = (a + d2 * inv_d1 * phi1 - m2 * l1 * lc2 * square(dtheta1) * sin_t2 - phi2)
+        / (m2 * lc2 * lc2 + i2 - square(d2) * inv_d1);
     let ddtheta1 = -(d2 * ddtheta2 + phi1) * inv_d1;
     return vec4<f32>(dtheta1, dtheta2, ddtheta1, ddtheta2);
 }

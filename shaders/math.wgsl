@@ -6,6 +6,11 @@ const PIO2_1: f32 = 1.5703125f;
 const PIO2_2: f32 = 4.837512969970703e-4f;
 const PIO2_3: f32 = 7.549789954891882e-8f;
 
+// x² (`Real::square` for f32; the f64 path squares with libm's pow, as Gymnasium does).
+fn square(x: f32) -> f32 {
+    return x * x;
+}
+
 fn sin_cos_f32(x: f32) -> vec2<f32> {
     // Quadrant q = round(x·2/π), ties to even, and r = x − q·π/2 in three parts.
     let q = round(x * FRAC_2_PI);

@@ -26,6 +26,10 @@ pub trait Real:
 {
     fn lit(x: f64) -> Self;
     fn sin_cos(self) -> (Self, Self);
+    /// x², as Gymnasium's `x**2` computes it. f64: libm's `pow(x, 2)`, which is not always the
+    /// correctly rounded x·x (about one input in 1250 differs by an ulp), so Acrobot's chaotic
+    /// swing-up stays on Gymnasium's trajectory bit for bit. f32 (and the shaders): x·x.
+    fn square(self) -> Self;
     fn cos(self) -> Self {
         self.sin_cos().1
     }
@@ -52,6 +56,11 @@ impl Real for f64 {
     #[inline(always)]
     fn lit(x: f64) -> Self {
         x
+    }
+    #[inline(always)]
+    fn square(self) -> Self {
+        // `black_box` keeps LLVM from folding pow(x, 2.0) into x·x.
+        self.powf(std::hint::black_box(2.0))
     }
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
@@ -94,6 +103,10 @@ impl Real for f32 {
     #[inline(always)]
     fn lit(x: f64) -> Self {
         x as f32
+    }
+    #[inline(always)]
+    fn square(self) -> Self {
+        self * self
     }
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {

@@ -184,3 +184,22 @@ pub mod json {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A trace's numbers are Python's shortest round-trip reprs; each must parse to the very
+    /// f64 it was written from. This one is a recorded Acrobot velocity that a fast float
+    /// parser (serde_json without `float_roundtrip`) reads one ulp off, which starts a chaotic
+    /// episode's replay on another trajectory.
+    #[test]
+    fn numbers_parse_to_the_f64_they_were_written_from() {
+        let text = r#"{"format": "vec-train-trace/1", "env": "Acrobot-v1",
+            "episodes": [{"x": -0.050580854660036076}]}"#;
+        let t = Trace::parse("t.json", text).unwrap();
+        let x = t.episodes[0]["x"].as_f64().unwrap();
+        let want: f64 = "-0.050580854660036076".parse().unwrap();
+        assert_eq!(x.to_bits(), want.to_bits(), "{x:e} vs {want:e}");
+    }
+}

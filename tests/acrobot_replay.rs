@@ -3,7 +3,9 @@
 
 mod common;
 
+use vec_train::envs::acrobot;
 use vec_train::envs::Precision;
+use vec_train::replay::acrobot::AcrobotEpisode;
 use vec_train::replay::{replay_cpu, Tolerance};
 use vec_train::trace::Trace;
 
@@ -41,6 +43,32 @@ fn f64_matches_gymnasium_within_1e9_over_whole_episodes() {
         assert_eq!(e.flag_mismatches, 0, "episode {}: flags", e.index);
     }
     assert!(r.pass);
+}
+
+/// Stronger than the tolerance: one f64 step from each recorded state gives the next recorded
+/// state to the bit, on every step of every episode. This holds with glibc's libm, which numpy
+/// calls on Linux for Gymnasium's `sin`, `cos` and `x**2` (docs/envs.md §A.5).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+#[test]
+fn f64_steps_reproduce_gymnasium_to_the_bit() {
+    let t = trace();
+    let mut steps = 0;
+    for (i, ep) in t.episodes.iter().enumerate() {
+        let e = AcrobotEpisode::parse(ep).unwrap();
+        let mut prev = e.reset_state;
+        for (k, &a) in e.actions.iter().enumerate() {
+            let next = acrobot::step_state(prev, acrobot::AVAIL_TORQUE[a as usize]);
+            let want: [f64; 4] = e.states[k].clone().try_into().unwrap();
+            assert_eq!(
+                next.map(f64::to_bits),
+                want.map(f64::to_bits),
+                "episode {i} step {k}: {next:?} vs Gymnasium's {want:?}"
+            );
+            prev = want;
+            steps += 1;
+        }
+    }
+    assert!(steps > 4000, "{steps} steps compared");
 }
 
 /// f32 (the shader's arithmetic) within 1e-4 over the first 100 steps for the `fixed` and `random`

@@ -67,15 +67,15 @@ fn dsdt<R: Real>(s: [R; 4], a: R) -> [R; 4] {
     let d2 = m2 * (lc2 * lc2 + l1 * lc2 * cos_t2) + i2;
     let (grav1, grav12) = R::gravity_terms(theta1, theta2, sin_t2, cos_t2);
     let phi2 = m2 * lc2 * g * grav12;
-    let phi1 = -m2 * l1 * lc2 * dtheta2 * dtheta2 * sin_t2
+    let phi1 = -m2 * l1 * lc2 * dtheta2.square() * sin_t2
         - R::lit(2.0) * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin_t2
         + (m1 * lc1 + m2 * l1) * g * grav1
         + phi2;
     // The divisions by d1 (`Real::div_by`: f64 divides, f32 multiplies by 1/d1).
     let inv_d1 = R::lit(1.0) / d1;
     let ddtheta2 =
-        (a + R::div_by(d2, d1, inv_d1) * phi1 - m2 * l1 * lc2 * dtheta1 * dtheta1 * sin_t2 - phi2)
-            / (m2 * lc2 * lc2 + i2 - R::div_by(d2 * d2, d1, inv_d1));
+        (a + R::div_by(d2, d1, inv_d1) * phi1 - m2 * l1 * lc2 * dtheta1.square() * sin_t2 - phi2)
+            / (m2 * lc2 * lc2 + i2 - R::div_by(d2.square(), d1, inv_d1));
     let ddtheta1 = R::div_by(-(d2 * ddtheta2 + phi1), d1, inv_d1);
     [dtheta1, dtheta2, ddtheta1, ddtheta2]
 }
