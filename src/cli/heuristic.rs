@@ -21,11 +21,11 @@ pub struct HeuristicArgs {
     /// Position iterations of the solver (Gymnasium: 60).
     #[arg(long, default_value_t = 60)]
     pub position_iterations: u32,
-    /// Print one JSON object instead of text.
     /// cpu (the default), or wgpu: the WGSL lander (shaders/lunar_lander/) with the heuristic
     /// in the kernel.
     #[arg(long, default_value = "cpu")]
     pub backend: String,
+    /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
 }
