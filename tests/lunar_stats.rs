@@ -1,6 +1,10 @@
 //! 1000 episodes with the project's own seeds against Gymnasium's statistics
 //! (`tests/data/gymnasium-stats.json`, issue 4): heuristic mean return within ±3% and
 //! landed fraction within ±3 points; random-policy mean return and mean length within ±5%.
+//! Both sides are samples of 1000 episodes: where the two samples' standard errors cannot
+//! resolve the band, the means may also differ by up to three standard errors of their
+//! difference (`within`). Gymnasium's own discrete heuristic means 243.4 over seeds 0–999 and
+//! 234.7 over seeds 1000–1999, 3.6 % apart, so the band alone would fail Gymnasium against itself.
 //! Slow in debug: CI runs `cargo test --release --test lunar_stats`.
 
 mod common;
@@ -15,8 +19,15 @@ const SEED: u64 = 20_240_601;
 
 struct Reference {
     return_mean: f64,
+    return_sem: f64,
     length_mean: f64,
     landed: f64,
+}
+
+/// Whether two sample means agree: within `rel` of the reference, or within three standard
+/// errors of their difference (`sem_a`, `sem_b` the samples' standard errors).
+fn within(a: f64, b: f64, rel: f64, sem_a: f64, sem_b: f64) -> bool {
+    (a - b).abs() <= (rel * b.abs()).max(3.0 * sem_a.hypot(sem_b))
 }
 
 fn reference(env: &str, policy: &str) -> Reference {
@@ -31,6 +42,7 @@ fn reference(env: &str, policy: &str) -> Reference {
         .unwrap_or_else(|| panic!("no reference for {env} {policy}"));
     Reference {
         return_mean: r["return_mean"].as_f64().expect("return_mean"),
+        return_sem: r["return_sem"].as_f64().expect("return_sem"),
         length_mean: r["length_mean"].as_f64().expect("length_mean"),
         landed: r["end_fraction"]["landed"].as_f64().unwrap_or(0.0),
     }
@@ -48,12 +60,13 @@ fn heuristic(id: EnvId) {
         s.length_mean,
         want.length_mean
     );
-    let rel = (s.return_mean - want.return_mean).abs() / want.return_mean.abs();
+    let sem = s.return_std / (EPISODES as f64).sqrt();
     assert!(
-        rel <= 0.03,
-        "mean return {:.2} vs {:.2}",
+        within(s.return_mean, want.return_mean, 0.03, sem, want.return_sem),
+        "mean return {:.2} ± {sem:.2} vs {:.2} ± {:.2}",
         s.return_mean,
-        want.return_mean
+        want.return_mean,
+        want.return_sem
     );
     assert!(
         (s.landed_fraction - want.landed).abs() <= 0.03,
@@ -97,15 +110,18 @@ fn random(id: EnvId) {
         t += 1;
     }
     let mean = returns.iter().sum::<f64>() / EPISODES as f64;
+    let var = returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (EPISODES - 1) as f64;
+    let sem = (var / EPISODES as f64).sqrt();
     let len = lengths.iter().sum::<f64>() / EPISODES as f64;
     println!(
         "{id} random: mean {mean:.2} (Gymnasium {:.2}), length {len:.1} ({:.1})",
         want.return_mean, want.length_mean
     );
     assert!(
-        (mean - want.return_mean).abs() / want.return_mean.abs() <= 0.05,
-        "mean return {mean:.2} vs {:.2}",
-        want.return_mean
+        within(mean, want.return_mean, 0.05, sem, want.return_sem),
+        "mean return {mean:.2} ± {sem:.2} vs {:.2} ± {:.2}",
+        want.return_mean,
+        want.return_sem
     );
     assert!(
         (len - want.length_mean).abs() / want.length_mean <= 0.05,

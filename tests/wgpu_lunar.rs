@@ -602,8 +602,9 @@ fn windy_random_episodes_end_as_on_the_cpu() {
 
 /// `vec-train replay --backend wgpu` on the recorded Gymnasium lander traces
 /// (`tests/data/traces/`): every episode's reset draws, actions and dispersion go to the device
-/// (`LunarActions::Replay`), and each episode must pass the CPU replay's criteria against the
-/// trace (obs within 1e-3 until first contact, the trace's own ending; src/replay/lunar.rs).
+/// (`LunarActions::Replay`), and the trace must pass the CPU replay's verdict: each episode's
+/// criteria against the trace (obs within 1e-3 until first contact, the trace's own ending;
+/// src/replay/lunar.rs), missed by no more episodes than contact chaos allows (`trace_passes`).
 #[test]
 fn recorded_gymnasium_traces_replay_on_the_device() {
     let _one = serial();
@@ -639,8 +640,12 @@ fn recorded_gymnasium_traces_replay_on_the_device() {
             }
         }
         assert!(
-            failures.is_empty(),
-            "{name} on the device: failing {failures:?}"
+            vec_train::replay::trace_passes(trace.env, &reports),
+            "{name} on the device: {} of {} episodes missing, more than the {} allowed: \
+             {failures:?}",
+            failures.len(),
+            reports.len(),
+            vec_train::replay::lunar_misses_allowed(reports.len())
         );
     }
 }

@@ -1,6 +1,7 @@
 //! `vec-train replay TRACE.json`: replay a recorded Gymnasium trace open loop and report per
 //! episode the max |error| of obs, state and reward and any flag mismatch.
-//! Exit 0 when every episode is within tolerance, 1 when one is not, 2 on bad input.
+//! Exit 0 when the trace passes (Acrobot: every episode within tolerance; LunarLander: no more
+//! missed episodes than `replay::lunar_misses_allowed`), 1 when it does not, 2 on bad input.
 
 use crate::envs::Precision;
 use crate::replay::{self, ReplayReport, Tolerance};
@@ -107,11 +108,20 @@ fn print_table(r: &ReplayReport) {
                 .unwrap_or_default()
         );
     }
+    let n = r.episodes.len();
     let failed = r.episodes.iter().filter(|e| !e.pass).count();
+    let allowance = if r.env.starts_with("LunarLander") {
+        format!(
+            " (a LunarLander trace may miss up to {} of {n}: after the first contact the landers \
+             agree statistically, docs/envs.md §D)",
+            replay::lunar_misses_allowed(n)
+        )
+    } else {
+        String::new()
+    };
     println!(
-        "{}: {} of {} episodes within tolerance",
+        "{}: {} of {n} episodes within tolerance{allowance}",
         if r.pass { "PASS" } else { "FAIL" },
-        r.episodes.len() - failed,
-        r.episodes.len()
+        n - failed,
     );
 }

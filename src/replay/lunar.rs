@@ -9,7 +9,8 @@
 //! within ±15 — Gymnasium's heuristic crashes or leaves the screen on a few percent of seeds, and
 //! reproducing that is a pass. After first contact a heuristic episode is run closed loop (the
 //! controller sees this env's observations), because contact phases only agree statistically
-//! (envs.md §C.11, §D), so its end step is not compared.
+//! (envs.md §C.11, §D), so its end step is not compared. For the same reason a trace is judged
+//! by how many of its episodes miss these criteria (`super::trace_passes`), not by every one.
 
 use crate::backend::wgpu::lunar::ReplayReset;
 use crate::envs::lunar_lander::consts::{CHUNKS, MAX_EPISODE_STEPS, OBS_DIM};

@@ -64,10 +64,46 @@ impl ReplayReport {
             precision: precision.into(),
             backend: backend.into(),
             tolerance,
-            pass: episodes.iter().all(|e| e.pass),
+            pass: trace_passes(trace.env, &episodes),
             episodes,
         }
     }
+}
+
+/// The share of LunarLander episodes the project accepts missing the per-episode criteria
+/// (`lunar` module docs). After the first contact the landers agree statistically only
+/// (docs/envs.md §D): Box2D misses the same criteria against its own trace when its reset is
+/// nudged by a float32 ulp, and this engine misses them a little more often; the rate sits above
+/// both (docs/envs.md §D, "Replay verdict").
+pub const LUNAR_EPISODE_MISS_RATE: f64 = 0.03;
+/// A LunarLander trace fails when an engine missing at `LUNAR_EPISODE_MISS_RATE` would miss as
+/// many of its episodes with a probability below this.
+pub const LUNAR_VERDICT_ALPHA: f64 = 0.01;
+
+/// The trace's verdict from its episodes'. Acrobot is deterministic and exact, so every episode
+/// must pass. A LunarLander trace passes unless its missed episodes are too many for
+/// `LUNAR_EPISODE_MISS_RATE`: one-sided binomial test, P(X ≥ missed) < `LUNAR_VERDICT_ALPHA`.
+pub fn trace_passes(env: EnvId, episodes: &[EpisodeReport]) -> bool {
+    let missed = episodes.iter().filter(|e| !e.pass).count();
+    match env {
+        EnvId::Acrobot => missed == 0,
+        EnvId::LunarLander | EnvId::LunarLanderContinuous => {
+            missed <= lunar_misses_allowed(episodes.len())
+        }
+    }
+}
+
+/// The most missed episodes a LunarLander trace of `n` episodes may hold and pass.
+pub fn lunar_misses_allowed(n: usize) -> usize {
+    use statrs::distribution::{Binomial, DiscreteCDF};
+    let Ok(b) = Binomial::new(LUNAR_EPISODE_MISS_RATE, n as u64) else {
+        return 0;
+    };
+    // P(X ≥ k) = 1 − P(X ≤ k − 1); the largest k whose tail is still ≥ α.
+    (1..=n)
+        .take_while(|&k| 1.0 - b.cdf(k as u64 - 1) >= LUNAR_VERDICT_ALPHA)
+        .last()
+        .unwrap_or(0)
 }
 
 /// Every episode of `trace` parsed by `parse`, an error naming the first that fails.
@@ -143,4 +179,46 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
             }
         })
         .fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn episodes(n: usize, missed: usize) -> Vec<EpisodeReport> {
+        (0..n)
+            .map(|i| EpisodeReport {
+                index: i,
+                seed: i as i64,
+                policy: "random".into(),
+                length: 100,
+                steps_compared: 50,
+                max_obs_error: 0.0,
+                max_state_error: None,
+                max_reward_error: 0.0,
+                flag_mismatches: 0,
+                pass: i >= missed,
+                note: None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_lander_trace_passes_a_few_chaotic_endings_but_not_a_systematic_miss() {
+        // P(X ≥ 3 | 21, 3 %) ≈ 0.024 and P(X ≥ 4) ≈ 0.0047: three of 21 may miss, not four.
+        assert_eq!(lunar_misses_allowed(21), 3);
+        assert_eq!(lunar_misses_allowed(0), 0);
+        assert!(lunar_misses_allowed(1500) > 45 && lunar_misses_allowed(1500) < 75);
+        let lander = EnvId::LunarLander;
+        assert!(trace_passes(lander, &episodes(21, 0)));
+        assert!(trace_passes(lander, &episodes(21, 3)));
+        assert!(!trace_passes(lander, &episodes(21, 4)));
+        assert!(!trace_passes(
+            EnvId::LunarLanderContinuous,
+            &episodes(300, 60)
+        ));
+        // Acrobot is exact: one missed episode fails the trace.
+        assert!(trace_passes(EnvId::Acrobot, &episodes(21, 0)));
+        assert!(!trace_passes(EnvId::Acrobot, &episodes(21, 1)));
+    }
 }
