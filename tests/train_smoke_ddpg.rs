@@ -1,24 +1,33 @@
-//! CI learning smoke test for DDPG: a short fixed-budget RB-DDPG run on LunarLanderContinuous-v3
-//! with the shipped config's learner must end clearly above the random policy (final greedy
-//! evaluation ≥ −50; random play scores ≈ −212, `tests/data/gymnasium-stats.json`).
-//! About two minutes on 2 cores in release: `cargo test --release --test train_smoke_ddpg`.
+//! CI learning smoke test for DDPG: a fixed-budget RB-DDPG run on LunarLanderContinuous-v3 with
+//! the shipped config must end clearly above the random policy (final greedy evaluation ≥ −50;
+//! random play scores ≈ −212, `tests/data/gymnasium-stats.json`).
+//!
+//! The run is the first `SMOKE_STEPS` of the shipped 30 M-step run itself: its learning rates end
+//! where the shipped linear schedule stands at `SMOKE_STEPS`, so every collect and update is the
+//! shipped run's (its evaluations match Table 2's to the digit). Early DDPG on the lander is too
+//! noisy for a shorter budget to hold on every seed: at 3.5 M steps six of ten seeds were below
+//! −50; in Table 2 every one of the 20 RB-DDPG seeds evaluates at ≥ −20 between 11 M and 12.6 M
+//! (BENCHMARKS.md, "The DDPG smoke test's budget").
+//! About two and a half minutes on 2 cores in release: `cargo test --release --test train_smoke_ddpg`.
 
 mod common;
 
-use vec_train::config::TrainConfig;
+use vec_train::config::{LrSchedule, TrainConfig};
 
 #[test]
 fn rb_ddpg_lands_clear_of_the_random_policy_within_a_fixed_budget() {
     let path = common::config("lunar-rb-ddpg.toml");
     let mut cfg = TrainConfig::load(&path).unwrap();
+    let mut d = cfg.ddpg();
+    assert_eq!(d.learning_rate_schedule, LrSchedule::Linear);
+    let frac = SMOKE_STEPS as f64 / cfg.total_steps as f64;
+    let cut = |lr0: f64, end: Option<f64>| Some(LrSchedule::Linear.at(lr0, end, frac));
+    d.actor_learning_rate_end = cut(d.actor_learning_rate, d.actor_learning_rate_end);
+    d.critic_learning_rate_end = cut(d.critic_learning_rate, d.critic_learning_rate_end);
+    cfg.ddpg = Some(d);
     cfg.seed = SMOKE_SEED;
     cfg.total_steps = SMOKE_STEPS;
-    cfg.eval_every_steps = 1_000_000;
-    let mut d = cfg.ddpg();
-    // The schedule's end comes with the shorter budget: the final policy is the settled one.
-    d.actor_learning_rate_end = Some(d.actor_learning_rate / 10.0);
-    d.critic_learning_rate_end = Some(d.critic_learning_rate / 10.0);
-    cfg.ddpg = Some(d);
+    cfg.eval_every_steps = 4_000_000;
     cfg.validate(&path.display().to_string()).unwrap();
     let s = common::train_scratch(&cfg, &path, "smoke-ddpg");
     let fin = s.final_eval_mean.expect("evaluations ran");
@@ -38,4 +47,4 @@ fn rb_ddpg_lands_clear_of_the_random_policy_within_a_fixed_budget() {
 }
 
 const SMOKE_SEED: u64 = 7;
-const SMOKE_STEPS: u64 = 3_500_000;
+const SMOKE_STEPS: u64 = 12_000_000;
