@@ -27,8 +27,8 @@ pub trait Real:
     fn lit(x: f64) -> Self;
     fn sin_cos(self) -> (Self, Self);
     /// x², as Gymnasium's `x**2` computes it. f64: libm's `pow(x, 2)`, which is not always the
-    /// correctly rounded x·x (about one input in 1250 differs by an ulp), so Acrobot's chaotic
-    /// swing-up stays on Gymnasium's trajectory bit for bit. f32 (and the shaders): x·x.
+    /// correctly rounded x·x (docs/envs.md §A.5), so Acrobot's chaotic swing-up stays on
+    /// Gymnasium's trajectory bit for bit. f32 (and the shaders): x·x.
     fn square(self) -> Self;
     fn cos(self) -> Self {
         self.sin_cos().1
