@@ -3,8 +3,8 @@
 //! landed fraction within ±3 points; random-policy mean return and mean length within ±5%.
 //! Both sides are samples of 1000 episodes: where the two samples' standard errors cannot
 //! resolve the band, the means may also differ by up to three standard errors of their
-//! difference (`within`). Gymnasium's own discrete heuristic means 243.4 over seeds 0–999 and
-//! 234.7 over seeds 1000–1999, 3.6 % apart, so the band alone would fail Gymnasium against itself.
+//! difference (`within`): two 1000-episode samples of Gymnasium's own discrete heuristic differ
+//! by more than the ±3 % band (docs/envs.md §D).
 //! Slow in debug: CI runs `cargo test --release --test lunar_stats`.
 
 mod common;

@@ -5,10 +5,10 @@
 //! The run is the first `SMOKE_STEPS` of the shipped 30 M-step run itself: its learning rates end
 //! where the shipped linear schedule stands at `SMOKE_STEPS`, so every collect and update is the
 //! shipped run's (its evaluations match Table 2's to the digit). Early DDPG on the lander is too
-//! noisy for a shorter budget to hold on every seed: at 3.5 M steps six of ten seeds were below
-//! −50; in Table 2 every one of the 20 RB-DDPG seeds evaluates at ≥ −20 between 11 M and 12.6 M
-//! (BENCHMARKS.md, "The DDPG smoke test's budget").
-//! About two and a half minutes on 2 cores in release: `cargo test --release --test train_smoke_ddpg`.
+//! noisy for a shorter budget to hold on every seed, while by `SMOKE_STEPS` every RB-DDPG seed of
+//! Table 2 evaluates well clear of −50 (the figures: BENCHMARKS.md, "The DDPG smoke test's
+//! budget"). About two minutes on 2 cores in release:
+//! `cargo test --release --test train_smoke_ddpg`.
 
 mod common;
 

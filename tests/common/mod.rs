@@ -62,7 +62,8 @@ pub fn train_scratch(
 ) -> vec_train::train::Summary {
     let out = std::env::temp_dir().join(format!("vt-{tag}-{}", std::process::id()));
     // As the CLI does: candle's matmuls on the config's learner threads, the other core left to
-    // the collection (on 2 cores both matmul threads made a DDPG run 2.4 times as slow).
+    // the collection (both cores for the matmuls slow a DDPG run down several times on 2 cores;
+    // BENCHMARKS.md, "The DDPG smoke test's budget").
     vec_train::train::set_learner_threads(cfg.learner_threads);
     let s = vec_train::train::train(
         cfg,
