@@ -110,3 +110,83 @@ fn heuristic_endings_are_judged_against_the_trace() {
         "the trace holds a heuristic episode that does not land"
     );
 }
+
+/// The first contact impulse is Box2D's: on the random / fixed-action episodes of both traces
+/// (the trace's actions, open loop), the observation on the two steps after the first contact
+/// event — the first steps whose contacts push back — stays as close to Gymnasium's as it was in
+/// flight, near a few-ulp-nudged Box2D's own spread. Where a time of impact stops within its
+/// tolerance band decides that impulse, so a search that stops elsewhere in the band than
+/// `b2TimeOfImpact` fails here (docs/envs.md §D, "Where the gap to Box2D lies", has the figures).
+#[test]
+fn first_contact_impulses_match_box2d() {
+    use vec_train::envs::lunar_lander::lander::Lander;
+    use vec_train::envs::lunar_lander::physics::{Model, Terrain};
+    use vec_train::replay::lunar::EpisodeReplay;
+    let opts = LunarOptions::default();
+    let model = Model::new();
+    let mut errors = Vec::new();
+    for (name, continuous) in [
+        ("lunar-lander-v3.json", false),
+        ("lunar-lander-continuous-v3.json", true),
+    ] {
+        let trace =
+            Trace::load(&common::reference("traces").join(name)).unwrap_or_else(|e| panic!("{e}"));
+        for ep in trace
+            .episodes
+            .iter()
+            .filter(|ep| ep["policy"] != "heuristic")
+        {
+            let obs = |k: usize| -> Vec<f64> {
+                ep["steps"]["obs"][k]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect()
+            };
+            let n = ep["length"].as_u64().unwrap() as usize;
+            let terminated = |k: usize| ep["steps"]["terminated"][k].as_bool().unwrap();
+            let Some(w) = (0..n).find(|&k| {
+                let o = obs(k);
+                o[6] != 0.0 || o[7] != 0.0 || (terminated(k) && o[0].abs() < 1.0)
+            }) else {
+                continue;
+            };
+            if w + 2 >= n {
+                continue;
+            }
+            let mut rep = EpisodeReplay::new(continuous, ep).unwrap();
+            let draws = rep.reset_draws();
+            let terrain = Terrain::from_heights(&draws.heights).unwrap();
+            let mut lander = Lander::new(&model, terrain, draws.force, None);
+            rep.start(lander.reset_step(&model, &opts, continuous, draws.dispersion));
+            let mut worst = 0.0f64;
+            for k in 0..=w + 2 {
+                let (action, dispersion) = rep.next_input().unwrap();
+                let res = lander.step(&model, &opts, action, dispersion);
+                if k > w {
+                    let want = obs(k);
+                    for (a, b) in res.obs[..6].iter().zip(&want) {
+                        worst = worst.max((f64::from(*a) - b).abs());
+                    }
+                }
+                rep.record(res.obs, res.reward, res.terminated, None);
+            }
+            errors.push(worst);
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    let shown: Vec<String> = errors.iter().map(|e| format!("{e:.2e}")).collect();
+    println!("obs error on the two steps after first contact: {shown:?}");
+    assert!(
+        errors.len() >= 5,
+        "too few contact episodes: {}",
+        errors.len()
+    );
+    let median = errors[errors.len() / 2];
+    assert!(
+        median < 5e-5,
+        "median observation error after first contact {median:.2e}: the contact impulses are not \
+         Box2D's (docs/envs.md §D)"
+    );
+}

@@ -6,14 +6,12 @@
 // contacts (no joints, no warm start: Box2D's `b2Island::SolveTOI`). This is what stops a leg that
 // would otherwise sink ~0.2 m into the ground in one 0.02 s step at impact.
 //
-// Box2D finds the time of impact with GJK and separating-axis root finding (`b2TimeOfImpact`);
-// here the exact core-shape distance of the swept polygon to the edge is bracketed and bisected
-// to the same target (core distance 0.005 ± 0.00125), so the time agrees within Box2D's own
-// tolerance.
+// The time of impact is Box2D's own `b2TimeOfImpact`: GJK distances (distance.wgsl) and
+// separating-axis root finding.
 //
-// The constants toi.rs defines (`TARGET`, `TOLERANCE`, `SAMPLES`, `TOI_POSITION_ITERATIONS`,
-// `MAX_TOI_CONTACTS`) are generated as TOI_TARGET, TOI_TOLERANCE, TOI_SAMPLES,
-// TOI_POSITION_ITERATIONS and MAX_TOI_CONTACTS.
+// The constants toi.rs defines (`TARGET`, `TOLERANCE`, `TOI_ITERATIONS`, `ROOT_ITERATIONS`,
+// `TOI_POSITION_ITERATIONS`, `MAX_TOI_CONTACTS`) are generated as TOI_TARGET, TOI_TOLERANCE,
+// TOI_ITERATIONS, ROOT_ITERATIONS, TOI_POSITION_ITERATIONS and MAX_TOI_CONTACTS.
 // Rust's `f32::min` / `f32::max` are written as `select(a, b, b < a)` / `select(a, b, b > a)`,
 // the same value for non-NaN inputs (see world.wgsl).
 
@@ -30,13 +28,15 @@ struct Sweep {
     alpha0: f32,
 }
 
-fn sweep_transform(s: Sweep, b: u32, beta: f32) -> Transform {
+// `b2Sweep::GetTransform(beta)` of a body whose centre of mass is at `local_center`
+// (`Sweep::transform_at`).
+fn sweep_transform_at(s: Sweep, local_center: vec2<f32>, beta: f32) -> Transform {
     let c = vec2<f32>(
         (1.0 - beta) * s.c0.x + beta * s.c.x,
         (1.0 - beta) * s.c0.y + beta * s.c.y,
     );
     let a = (1.0 - beta) * s.a0 + beta * s.a;
-    return transform_from_center(c, a, MASS_LOCAL_CENTER[b]);
+    return transform_from_center(c, a, local_center);
 }
 
 // `b2Sweep::Advance(alpha)`.
@@ -50,71 +50,140 @@ fn sweep_advance(s: ptr<function, Sweep>, alpha: f32) {
     (*s).alpha0 = alpha;
 }
 
-fn point_segment_distance(p: vec2<f32>, a: vec2<f32>, b: vec2<f32>) -> f32 {
-    let ab = b - a;
-    let len2 = b2_dot(ab, ab);
-    var t = 0.0;
-    if (len2 > 0.0) {
-        // Rust's `f32::clamp(0.0, 1.0)`: `if x < min { min }`, then `if x > max { max }`.
-        t = b2_dot(p - a, ab) / len2;
-        t = select(t, 0.0, t < 0.0);
-        t = select(t, 1.0, t > 1.0);
-    }
-    let q = vec2<f32>(a.x + t * ab.x, a.y + t * ab.y);
-    let d = p - q;
-    return sqrt(b2_dot(d, d));
+// `b2Sweep::Normalize`: the angles shifted by a whole number of turns so that a0 ∈ [0, 2π) (Box2D
+// does this on its copies of the sweeps, because large angles make the root finder fail).
+fn sweep_normalize(s: ptr<function, Sweep>) {
+    let two_pi = 2.0 * PI_F32;
+    let d = two_pi * floor((*s).a0 / two_pi);
+    (*s).a0 = (*s).a0 - d;
+    (*s).a = (*s).a - d;
 }
 
-// Distance between the core (skin-less) polygon of body `b` at `xf` and the edge (0 if they
-// overlap).
-fn core_distance(b: u32, xf: Transform, v1: vec2<f32>, v2: vec2<f32>) -> f32 {
-    let n_verts = polygon_count(b);
-    var verts: array<vec2<f32>, 6>;
-    for (var i = 0u; i < n_verts; i += 1u) {
-        verts[i] = transform_apply(xf, polygon_vertex(b, i));
-    }
-    // Separating axis test: polygon normals, then the edge normal (both sides).
-    var separated = false;
-    for (var i = 0u; i < n_verts; i += 1u) {
-        let n = rot_apply(xf.q, polygon_normal(b, i));
-        let s1 = b2_dot(n, v1 - verts[i]);
-        let s2 = b2_dot(n, v2 - verts[i]);
-        // f32::min.
-        let s = select(s1, s2, s2 < s1);
-        if (s > 0.0) {
-            separated = true;
+// Which features the separating axis comes from (`SeparationKind`, `b2SeparationFunction::Type`):
+// one vertex on each shape, a face of the edge (proxy A), a face of the body (proxy B).
+const SEPARATION_POINTS: u32 = 0u;
+const SEPARATION_FACE_A: u32 = 1u;
+const SEPARATION_FACE_B: u32 = 2u;
+
+// `b2SeparationFunction`: the separation of the ground edge (A, at the identity) and body B along
+// an axis fixed by the closest features at `t1`, as a function of the sweep time.
+struct SeparationFunction {
+    proxy_a: Proxy,
+    proxy_b: Proxy,
+    sweep_b: Sweep,
+    local_center: vec2<f32>,
+    kind: u32,
+    local_point: vec2<f32>,
+    axis: vec2<f32>,
+}
+
+// `b2SeparationFunction::Initialize` from the simplex GJK left in `cache` at `t1`
+// (`SeparationFunction::new`).
+fn separation_function_new(
+    cache: SimplexCache,
+    proxy_a: Proxy,
+    proxy_b: Proxy,
+    sweep_b: Sweep,
+    local_center: vec2<f32>,
+    t1: f32,
+) -> SeparationFunction {
+    let xf_b = sweep_transform_at(sweep_b, local_center, t1);
+    var f = SeparationFunction(
+        proxy_a,
+        proxy_b,
+        sweep_b,
+        local_center,
+        SEPARATION_POINTS,
+        vec2<f32>(0.0, 0.0),
+        vec2<f32>(0.0, 0.0),
+    );
+    if (cache.count == 1u) {
+        let point_a = proxy_a.vertices[cache.index_a[0]];
+        let point_b = transform_apply(xf_b, proxy_b.vertices[cache.index_b[0]]);
+        f.axis = b2_normalize(point_b - point_a);
+    } else if (cache.index_a[0] == cache.index_a[1]) {
+        // Two points on B and one on A.
+        f.kind = SEPARATION_FACE_B;
+        let b1 = proxy_b.vertices[cache.index_b[0]];
+        let b2 = proxy_b.vertices[cache.index_b[1]];
+        let e = b2 - b1;
+        f.axis = b2_normalize(vec2<f32>(e.y, -e.x));
+        let normal = rot_apply(xf_b.q, f.axis);
+        f.local_point = vec2<f32>(0.5 * (b1.x + b2.x), 0.5 * (b1.y + b2.y));
+        let point_b = transform_apply(xf_b, f.local_point);
+        let point_a = proxy_a.vertices[cache.index_a[0]];
+        if (b2_dot(point_a - point_b, normal) < 0.0) {
+            f.axis = vec2<f32>(-f.axis.x, -f.axis.y);
+        }
+    } else {
+        // Two points on A and one or two on B.
+        f.kind = SEPARATION_FACE_A;
+        let a1 = proxy_a.vertices[cache.index_a[0]];
+        let a2 = proxy_a.vertices[cache.index_a[1]];
+        let e = a2 - a1;
+        f.axis = b2_normalize(vec2<f32>(e.y, -e.x));
+        let normal = f.axis;
+        f.local_point = vec2<f32>(0.5 * (a1.x + a2.x), 0.5 * (a1.y + a2.y));
+        let point_a = f.local_point;
+        let point_b = transform_apply(xf_b, proxy_b.vertices[cache.index_b[0]]);
+        if (b2_dot(point_b - point_a, normal) < 0.0) {
+            f.axis = vec2<f32>(-f.axis.x, -f.axis.y);
         }
     }
-    let e = v2 - v1;
-    let n = vec2<f32>(e.y, -e.x);
-    // (f32::MAX, f32::MIN).
-    var lo = F32_MAX;
-    var hi = -F32_MAX;
-    for (var i = 0u; i < n_verts; i += 1u) {
-        let s = b2_dot(n, verts[i] - v1);
-        // f32::min / f32::max.
-        lo = select(lo, s, s < lo);
-        hi = select(hi, s, s > hi);
+    return f;
+}
+
+// `(separation, index_a, index_b)` of `find_min_separation`.
+struct MinSeparation {
+    s: f32,
+    index_a: u32,
+    index_b: u32,
+}
+
+// `FindMinSeparation`: the deepest points along the axis at `t` (their indices; the index on a
+// face's own shape is unused) and their separation.
+fn separation_find_min(f: SeparationFunction, t: f32) -> MinSeparation {
+    let xf_b = sweep_transform_at(f.sweep_b, f.local_center, t);
+    let axis = f.axis;
+    if (f.kind == SEPARATION_POINTS) {
+        let index_a = proxy_support(f.proxy_a, axis);
+        let index_b = proxy_support(f.proxy_b, rot_apply_t(xf_b.q, vec2<f32>(-axis.x, -axis.y)));
+        let point_a = f.proxy_a.vertices[index_a];
+        let point_b = transform_apply(xf_b, f.proxy_b.vertices[index_b]);
+        return MinSeparation(b2_dot(point_b - point_a, axis), index_a, index_b);
     }
-    if (lo > 0.0 || hi < 0.0) {
-        separated = true;
+    if (f.kind == SEPARATION_FACE_A) {
+        let normal = axis;
+        let point_a = f.local_point;
+        let index_b =
+            proxy_support(f.proxy_b, rot_apply_t(xf_b.q, vec2<f32>(-normal.x, -normal.y)));
+        let point_b = transform_apply(xf_b, f.proxy_b.vertices[index_b]);
+        return MinSeparation(b2_dot(point_b - point_a, normal), 0u, index_b);
     }
-    if (!separated) {
-        return 0.0;
+    let normal = rot_apply(xf_b.q, axis);
+    let point_b = transform_apply(xf_b, f.local_point);
+    let index_a = proxy_support(f.proxy_a, vec2<f32>(-normal.x, -normal.y));
+    let point_a = f.proxy_a.vertices[index_a];
+    return MinSeparation(b2_dot(point_a - point_b, normal), index_a, 0u);
+}
+
+// `Evaluate`: the separation of the given points along the axis at `t`.
+fn separation_evaluate(f: SeparationFunction, index_a: u32, index_b: u32, t: f32) -> f32 {
+    let xf_b = sweep_transform_at(f.sweep_b, f.local_center, t);
+    let axis = f.axis;
+    if (f.kind == SEPARATION_POINTS) {
+        let point_a = f.proxy_a.vertices[index_a];
+        let point_b = transform_apply(xf_b, f.proxy_b.vertices[index_b]);
+        return b2_dot(point_b - point_a, axis);
     }
-    var d = F32_MAX;
-    for (var i = 0u; i < n_verts; i += 1u) {
-        // f32::min.
-        let d1 = point_segment_distance(verts[i], v1, v2);
-        d = select(d, d1, d1 < d);
-        let a = verts[i];
-        let bb = verts[(i + 1u) % n_verts];
-        let d2 = point_segment_distance(v1, a, bb);
-        d = select(d, d2, d2 < d);
-        let d3 = point_segment_distance(v2, a, bb);
-        d = select(d, d3, d3 < d);
+    if (f.kind == SEPARATION_FACE_A) {
+        let point_b = transform_apply(xf_b, f.proxy_b.vertices[index_b]);
+        return b2_dot(point_b - f.local_point, axis);
     }
-    return d;
+    let normal = rot_apply(xf_b.q, axis);
+    let point_b = transform_apply(xf_b, f.local_point);
+    let point_a = f.proxy_a.vertices[index_a];
+    return b2_dot(point_a - point_b, normal);
 }
 
 // `Option<f32>` of `time_of_impact`: `hit` false is None, otherwise Some(t).
@@ -123,55 +192,94 @@ struct ToiResult {
     t: f32,
 }
 
-// The distance closure `dist(beta)` of `time_of_impact`.
-fn toi_dist(b: u32, sweep: Sweep, v1: vec2<f32>, v2: vec2<f32>, beta: f32) -> f32 {
-    return core_distance(b, sweep_transform(sweep, b, beta), v1, v2);
-}
-
-// The sweep fraction β ∈ [0, 1] at which body `b` first comes within the target distance of the
-// edge, or None (separated all along, or already overlapping: Box2D gives up then).
+// `b2TimeOfImpact` for body `b` against the edge `v1`–`v2`: the sweep fraction β ∈ [0, 1] at which
+// the core shapes come within `TARGET ± TOLERANCE`, or None where Box2D's state is not
+// `e_touching` (separated all along, overlapping at the start, or the root finder failed).
+//
+// Conservative advancement: GJK gives the closest features at t1, the separating axis they define
+// is followed to the time its deepest points reach the target (bisection alternating with the
+// secant rule), t1 moves there, and the loop repeats until GJK's distance is within the band.
 fn time_of_impact(b: u32, sweep: Sweep, v1: vec2<f32>, v2: vec2<f32>) -> ToiResult {
-    let d0 = toi_dist(b, sweep, v1, v2, 0.0);
-    if (d0 <= 0.0) {
-        return ToiResult(false, 0.0);
-    }
-    if (d0 < TOI_TARGET + TOI_TOLERANCE) {
-        return ToiResult(true, 0.0);
-    }
-    // No point of the body moves further than |Δc| + |Δa|·r_max during the sweep, so a body that
-    // starts further away than that cannot reach the target (cheap exit for most contacts).
-    let dc = sweep.c - sweep.c0;
-    let motion = sqrt(b2_dot(dc, dc)) + abs(sweep.a - sweep.a0) * MAX_RADIUS[b];
-    if (d0 - motion > TOI_TARGET + TOI_TOLERANCE) {
-        return ToiResult(false, 0.0);
-    }
-    // Box2D stops advancing once the separation at the end of the sweep is within the tolerance
-    // band (touching at t = 1, which is no event), so an impact needs a pose strictly inside
-    // `TARGET − TOLERANCE` (or overlapping, which also catches tunnelling through the edge).
-    var lo = 0.0;
-    for (var k = 1u; k <= TOI_SAMPLES; k += 1u) {
-        let hi = f32(k) / f32(TOI_SAMPLES);
-        if (toi_dist(b, sweep, v1, v2, hi) >= TOI_TARGET - TOI_TOLERANCE) {
-            lo = hi;
-            continue;
+    let proxy_a = proxy_edge(v1, v2);
+    let proxy_b = proxy_polygon(b);
+    let local_center = MASS_LOCAL_CENTER[b];
+    var sweep_b = sweep;
+    sweep_normalize(&sweep_b);
+    var cache: SimplexCache;
+    var t1 = 0.0;
+    for (var iter = 0u; iter < TOI_ITERATIONS; iter += 1u) {
+        let d = distance(&cache, proxy_a, proxy_b, sweep_transform_at(sweep_b, local_center, t1));
+        if (d <= 0.0) {
+            // Overlapping: Box2D gives up on continuous collision.
+            return ToiResult(false, 0.0);
         }
-        // Bisect for distance = target within the tolerance.
-        var a = lo;
-        var c = hi;
-        for (var i = 0u; i < 40u; i += 1u) {
-            let m = 0.5 * (a + c);
-            let d = toi_dist(b, sweep, v1, v2, m);
-            if (abs(d - TOI_TARGET) < TOI_TOLERANCE) {
-                return ToiResult(true, m);
-            }
-            if (d > TOI_TARGET) {
-                a = m;
-            } else {
-                c = m;
+        if (d < TOI_TARGET + TOI_TOLERANCE) {
+            return ToiResult(true, t1);
+        }
+        if (iter == 0u) {
+            // No point of the body moves further than |Δc| + |Δa|·r_max during the sweep, so a
+            // body that starts further away than that never comes within the band (a shortcut
+            // with Box2D's answer, "separated", for most contacts).
+            let dc = sweep_b.c - sweep_b.c0;
+            let motion = sqrt(b2_dot(dc, dc)) + abs(sweep_b.a - sweep_b.a0) * MAX_RADIUS[b];
+            if (d - motion > TOI_TARGET + TOI_TOLERANCE) {
+                return ToiResult(false, 0.0);
             }
         }
-        return ToiResult(true, a);
+        let fcn = separation_function_new(cache, proxy_a, proxy_b, sweep_b, local_center, t1);
+        // Resolve the deepest point at t2, at most once per polygon vertex.
+        var t2 = 1.0;
+        for (var push_back = 0u; push_back < MAX_POLYGON_VERTICES; push_back += 1u) {
+            let min_sep = separation_find_min(fcn, t2);
+            var s2 = min_sep.s;
+            let index_a = min_sep.index_a;
+            let index_b = min_sep.index_b;
+            if (s2 > TOI_TARGET + TOI_TOLERANCE) {
+                // Separated at the end of the sweep.
+                return ToiResult(false, 0.0);
+            }
+            if (s2 > TOI_TARGET - TOI_TOLERANCE) {
+                // Advance the sweep to t2 and look for a new axis there.
+                t1 = t2;
+                break;
+            }
+            var s1 = separation_evaluate(fcn, index_a, index_b, t1);
+            if (s1 < TOI_TARGET - TOI_TOLERANCE) {
+                // Box2D's `e_failed`: the root finder ran out of iterations earlier.
+                return ToiResult(false, 0.0);
+            }
+            if (s1 <= TOI_TARGET + TOI_TOLERANCE) {
+                // Touching at t1.
+                return ToiResult(true, t1);
+            }
+            // The root of s(t) = target on [t1, t2].
+            var a1 = t1;
+            var a2 = t2;
+            for (var root_iter = 0u; root_iter < ROOT_ITERATIONS; root_iter += 1u) {
+                var t: f32;
+                if ((root_iter & 1u) == 1u) {
+                    // Secant rule, for convergence.
+                    t = a1 + (TOI_TARGET - s1) * (a2 - a1) / (s2 - s1);
+                } else {
+                    // Bisection, for progress.
+                    t = 0.5 * (a1 + a2);
+                }
+                let s = separation_evaluate(fcn, index_a, index_b, t);
+                if (abs(s - TOI_TARGET) < TOI_TOLERANCE) {
+                    t2 = t;
+                    break;
+                }
+                if (s > TOI_TARGET) {
+                    a1 = t;
+                    s1 = s;
+                } else {
+                    a2 = t;
+                    s2 = s;
+                }
+            }
+        }
     }
+    // The root finder got stuck (`e_failed`).
     return ToiResult(false, 0.0);
 }
 

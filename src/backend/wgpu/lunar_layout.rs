@@ -6,7 +6,7 @@
 use super::layout::{field_offset, fields_words};
 use super::lunar::LunarActions;
 use crate::envs::lunar_lander::consts as c;
-use crate::envs::lunar_lander::physics::{island, shapes, toi, world, Model};
+use crate::envs::lunar_lander::physics::{distance, island, shapes, toi, world, Model};
 
 /// Rollout fields of the lander program in buffer order, with their widths in words; the kernel
 /// gets their `LRO_*` offsets (in rows) from this table.
@@ -92,6 +92,8 @@ pub fn lunar_constants() -> String {
         |name: &str, v: f32| s.push_str(&format!("const {name}: f32 = {};\n", f32_lit(v)));
     f32c("F32_EPSILON", f32::EPSILON);
     f32c("F32_MAX", f32::MAX);
+    // `b2_pi` (the same f32 as Rust's), for `b2Sweep::Normalize` in toi.wgsl.
+    f32c("PI_F32", std::f32::consts::PI);
     f32c("LINEAR_SLOP", shapes::LINEAR_SLOP);
     f32c("POLYGON_RADIUS", shapes::POLYGON_RADIUS);
     f32c("ANGULAR_SLOP", shapes::ANGULAR_SLOP);
@@ -127,7 +129,9 @@ pub fn lunar_constants() -> String {
     u32c("SLOTS_PER_BODY", island::SLOTS_PER_BODY);
     u32c("NUM_SLOTS", island::NUM_SLOTS);
     u32c("NO_EDGE", island::NO_EDGE as usize);
-    u32c("TOI_SAMPLES", toi::SAMPLES as usize);
+    u32c("TOI_ITERATIONS", toi::TOI_ITERATIONS as usize);
+    u32c("ROOT_ITERATIONS", toi::ROOT_ITERATIONS as usize);
+    u32c("MAX_POLYGON_VERTICES", distance::MAX_POLYGON_VERTICES);
     u32c(
         "TOI_POSITION_ITERATIONS",
         toi::TOI_POSITION_ITERATIONS as usize,
@@ -287,6 +291,7 @@ pub fn lunar_shader_source() -> String {
         include_str!("../../../shaders/lunar_lander/physics/joint.wgsl"),
         include_str!("../../../shaders/lunar_lander/physics/world.wgsl"),
         include_str!("../../../shaders/lunar_lander/physics/island.wgsl"),
+        include_str!("../../../shaders/lunar_lander/physics/distance.wgsl"),
         include_str!("../../../shaders/lunar_lander/physics/toi.wgsl"),
         include_str!("../../../shaders/lunar_lander/physics/mod.wgsl"),
         include_str!("../../../shaders/lunar_lander/terrain.wgsl"),

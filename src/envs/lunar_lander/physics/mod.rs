@@ -10,6 +10,7 @@
 pub mod b2;
 pub mod collide;
 pub mod contact_solver;
+pub mod distance;
 pub mod island;
 pub mod joint;
 pub mod lanes;

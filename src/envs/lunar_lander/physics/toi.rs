@@ -5,13 +5,14 @@
 //! ground contacts (no joints, no warm start: Box2D's `b2Island::SolveTOI`). This is what stops a
 //! leg that would otherwise sink ~0.2 m into the ground in one 0.02 s step at impact.
 //!
-//! Box2D finds the time of impact with GJK and separating-axis root finding
-//! (`b2TimeOfImpact`); here the exact core-shape distance of the swept polygon to the edge is
-//! bracketed and bisected to the same target (core distance 0.005 ± 0.00125), so the time
-//! agrees within Box2D's own tolerance.
+//! The time of impact is Box2D's own `b2TimeOfImpact`: GJK distances ([`super::distance`]) and
+//! separating-axis root finding. Any time whose separation is within the target's tolerance band
+//! would do, and where in the band the search stops decides the first contact impulse, so the
+//! search itself is Box2D's, step for step (docs/envs.md §C.10).
 
-use super::b2::{dot, sub, Transform, Vec2};
+use super::b2::{dot, normalize, sub, Transform, Vec2};
 use super::contact_solver::{ContactInput, ContactLanes};
+use super::distance::{distance, Proxy, SimplexCache, MAX_POLYGON_VERTICES};
 use super::joint::{Pos, Vel};
 use super::lanes::V;
 use super::shapes::{
@@ -26,8 +27,10 @@ pub const TARGET: f32 = if LINEAR_SLOP > 2.0 * POLYGON_RADIUS - 3.0 * LINEAR_SLO
     2.0 * POLYGON_RADIUS - 3.0 * LINEAR_SLOP
 };
 pub const TOLERANCE: f32 = 0.25 * LINEAR_SLOP;
-/// Brackets searched along the sweep before bisecting.
-pub const SAMPLES: u32 = 32;
+/// `b2TimeOfImpact`'s iteration limits: separating axes (`k_maxIterations`) and root-finder
+/// steps per axis.
+pub const TOI_ITERATIONS: u32 = 20;
+pub const ROOT_ITERATIONS: u32 = 50;
 /// Position iterations of the TOI sub-step (Box2D: 20).
 pub const TOI_POSITION_ITERATIONS: u32 = 20;
 /// Touching contacts of one body in a TOI island.
@@ -44,13 +47,14 @@ struct Sweep {
 }
 
 impl Sweep {
-    fn transform(&self, model: &Model, b: usize, beta: f32) -> Transform {
+    /// `b2Sweep::GetTransform(beta)` of a body whose centre of mass is at `local_center`.
+    fn transform_at(&self, local_center: Vec2, beta: f32) -> Transform {
         let c = [
             (1.0 - beta) * self.c0[0] + beta * self.c[0],
             (1.0 - beta) * self.c0[1] + beta * self.c[1],
         ];
         let a = (1.0 - beta) * self.a0 + beta * self.a;
-        Transform::from_center(c, a, model.shapes.mass[b].local_center)
+        Transform::from_center(c, a, local_center)
     }
 
     /// `b2Sweep::Advance(alpha)`.
@@ -65,112 +69,245 @@ impl Sweep {
     }
 }
 
-fn point_segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f32 {
-    let ab = sub(b, a);
-    let len2 = dot(ab, ab);
-    let t = if len2 > 0.0 {
-        (dot(sub(p, a), ab) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let q = [a[0] + t * ab[0], a[1] + t * ab[1]];
-    let d = sub(p, q);
-    dot(d, d).sqrt()
+/// `b2Sweep::Normalize`: the angles shifted by a whole number of turns so that a0 ∈ [0, 2π)
+/// (Box2D does this on its copies of the sweeps, because large angles make the root finder fail).
+impl Sweep {
+    fn normalize(&mut self) {
+        let two_pi = 2.0 * std::f32::consts::PI;
+        let d = two_pi * (self.a0 / two_pi).floor();
+        self.a0 -= d;
+        self.a -= d;
+    }
 }
 
-/// Distance between the core (skin-less) polygon of body `b` at `xf` and the edge (0 if they
-/// overlap).
-fn core_distance(model: &Model, b: usize, xf: Transform, v1: Vec2, v2: Vec2) -> f32 {
-    fn go<const N: usize>(
-        poly: &super::shapes::Polygon<N>,
-        xf: Transform,
-        v1: Vec2,
-        v2: Vec2,
-    ) -> f32 {
-        let verts: [Vec2; N] = std::array::from_fn(|i| xf.apply(poly.vertices[i]));
-        // Separating axis test: polygon normals, then the edge normal (both sides).
-        let mut separated = false;
-        for i in 0..N {
-            let n = xf.q.apply(poly.normals[i]);
-            let s = dot(n, sub(v1, verts[i])).min(dot(n, sub(v2, verts[i])));
-            if s > 0.0 {
-                separated = true;
+/// Which features the separating axis comes from (`b2SeparationFunction::Type`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum SeparationKind {
+    /// One vertex on each shape: the axis joins them.
+    Points,
+    /// A face of the edge (proxy A) against a vertex of the body.
+    FaceA,
+    /// A face of the body (proxy B) against a vertex of the edge.
+    FaceB,
+}
+
+/// `b2SeparationFunction`: the separation of the ground edge (A, at the identity) and body B
+/// along an axis fixed by the closest features at `t1`, as a function of the sweep time.
+struct SeparationFunction<'a> {
+    proxy_a: &'a Proxy,
+    proxy_b: &'a Proxy,
+    sweep_b: Sweep,
+    local_center: Vec2,
+    kind: SeparationKind,
+    local_point: Vec2,
+    axis: Vec2,
+}
+
+impl<'a> SeparationFunction<'a> {
+    /// `b2SeparationFunction::Initialize` from the simplex GJK left in `cache` at `t1`.
+    fn new(
+        cache: &SimplexCache,
+        proxy_a: &'a Proxy,
+        proxy_b: &'a Proxy,
+        sweep_b: Sweep,
+        local_center: Vec2,
+        t1: f32,
+    ) -> Self {
+        let xf_b = sweep_b.transform_at(local_center, t1);
+        let mut f = SeparationFunction {
+            proxy_a,
+            proxy_b,
+            sweep_b,
+            local_center,
+            kind: SeparationKind::Points,
+            local_point: [0.0, 0.0],
+            axis: [0.0, 0.0],
+        };
+        if cache.count == 1 {
+            let point_a = proxy_a.vertices[cache.index_a[0]];
+            let point_b = xf_b.apply(proxy_b.vertices[cache.index_b[0]]);
+            f.axis = normalize(sub(point_b, point_a));
+        } else if cache.index_a[0] == cache.index_a[1] {
+            // Two points on B and one on A.
+            f.kind = SeparationKind::FaceB;
+            let b1 = proxy_b.vertices[cache.index_b[0]];
+            let b2 = proxy_b.vertices[cache.index_b[1]];
+            let e = sub(b2, b1);
+            f.axis = normalize([e[1], -e[0]]);
+            let normal = xf_b.q.apply(f.axis);
+            f.local_point = [0.5 * (b1[0] + b2[0]), 0.5 * (b1[1] + b2[1])];
+            let point_b = xf_b.apply(f.local_point);
+            let point_a = proxy_a.vertices[cache.index_a[0]];
+            if dot(sub(point_a, point_b), normal) < 0.0 {
+                f.axis = [-f.axis[0], -f.axis[1]];
+            }
+        } else {
+            // Two points on A and one or two on B.
+            f.kind = SeparationKind::FaceA;
+            let a1 = proxy_a.vertices[cache.index_a[0]];
+            let a2 = proxy_a.vertices[cache.index_a[1]];
+            let e = sub(a2, a1);
+            f.axis = normalize([e[1], -e[0]]);
+            let normal = f.axis;
+            f.local_point = [0.5 * (a1[0] + a2[0]), 0.5 * (a1[1] + a2[1])];
+            let point_a = f.local_point;
+            let point_b = xf_b.apply(proxy_b.vertices[cache.index_b[0]]);
+            if dot(sub(point_b, point_a), normal) < 0.0 {
+                f.axis = [-f.axis[0], -f.axis[1]];
             }
         }
-        let e = sub(v2, v1);
-        let n = [e[1], -e[0]];
-        let (mut lo, mut hi) = (f32::MAX, f32::MIN);
-        for v in &verts {
-            let s = dot(n, sub(*v, v1));
-            lo = lo.min(s);
-            hi = hi.max(s);
-        }
-        if lo > 0.0 || hi < 0.0 {
-            separated = true;
-        }
-        if !separated {
-            return 0.0;
-        }
-        let mut d = f32::MAX;
-        for i in 0..N {
-            d = d.min(point_segment_distance(verts[i], v1, v2));
-            let (a, b) = (verts[i], verts[(i + 1) % N]);
-            d = d.min(point_segment_distance(v1, a, b));
-            d = d.min(point_segment_distance(v2, a, b));
-        }
-        d
+        f
     }
-    if b == HULL {
-        go(&model.shapes.hull, xf, v1, v2)
-    } else {
-        go(&model.shapes.leg, xf, v1, v2)
+
+    /// `FindMinSeparation`: the deepest points along the axis at `t` (their indices; the index on
+    /// a face's own shape is unused) and their separation.
+    fn find_min_separation(&self, t: f32) -> (f32, usize, usize) {
+        let xf_b = self.sweep_b.transform_at(self.local_center, t);
+        let axis = self.axis;
+        match self.kind {
+            SeparationKind::Points => {
+                let index_a = self.proxy_a.support(axis);
+                let index_b = self.proxy_b.support(xf_b.q.apply_t([-axis[0], -axis[1]]));
+                let point_a = self.proxy_a.vertices[index_a];
+                let point_b = xf_b.apply(self.proxy_b.vertices[index_b]);
+                (dot(sub(point_b, point_a), axis), index_a, index_b)
+            }
+            SeparationKind::FaceA => {
+                let normal = axis;
+                let point_a = self.local_point;
+                let index_b = self
+                    .proxy_b
+                    .support(xf_b.q.apply_t([-normal[0], -normal[1]]));
+                let point_b = xf_b.apply(self.proxy_b.vertices[index_b]);
+                (dot(sub(point_b, point_a), normal), 0, index_b)
+            }
+            SeparationKind::FaceB => {
+                let normal = xf_b.q.apply(axis);
+                let point_b = xf_b.apply(self.local_point);
+                let index_a = self.proxy_a.support([-normal[0], -normal[1]]);
+                let point_a = self.proxy_a.vertices[index_a];
+                (dot(sub(point_a, point_b), normal), index_a, 0)
+            }
+        }
+    }
+
+    /// `Evaluate`: the separation of the given points along the axis at `t`.
+    fn evaluate(&self, index_a: usize, index_b: usize, t: f32) -> f32 {
+        let xf_b = self.sweep_b.transform_at(self.local_center, t);
+        let axis = self.axis;
+        match self.kind {
+            SeparationKind::Points => {
+                let point_a = self.proxy_a.vertices[index_a];
+                let point_b = xf_b.apply(self.proxy_b.vertices[index_b]);
+                dot(sub(point_b, point_a), axis)
+            }
+            SeparationKind::FaceA => {
+                let point_b = xf_b.apply(self.proxy_b.vertices[index_b]);
+                dot(sub(point_b, self.local_point), axis)
+            }
+            SeparationKind::FaceB => {
+                let normal = xf_b.q.apply(axis);
+                let point_b = xf_b.apply(self.local_point);
+                let point_a = self.proxy_a.vertices[index_a];
+                dot(sub(point_a, point_b), normal)
+            }
+        }
     }
 }
 
-/// The sweep fraction β ∈ [0, 1] at which body `b` first comes within the target distance of the
-/// edge, or None (separated all along, or already overlapping: Box2D gives up then).
+/// `b2TimeOfImpact` for body `b` against the edge `v1`–`v2`: the sweep fraction β ∈ [0, 1] at
+/// which the core shapes come within `TARGET ± TOLERANCE`, or None where Box2D's state is not
+/// `e_touching` (separated all along, overlapping at the start, or the root finder failed).
+///
+/// Conservative advancement: GJK gives the closest features at t1, the separating axis they
+/// define is followed to the time its deepest points reach the target (bisection alternating with
+/// the secant rule), t1 moves there, and the loop repeats until GJK's distance is within the band.
 fn time_of_impact(model: &Model, b: usize, sweep: &Sweep, v1: Vec2, v2: Vec2) -> Option<f32> {
-    let dist = |beta: f32| core_distance(model, b, sweep.transform(model, b, beta), v1, v2);
-    let d0 = dist(0.0);
-    if d0 <= 0.0 {
-        return None;
-    }
-    if d0 < TARGET + TOLERANCE {
-        return Some(0.0);
-    }
-    // No point of the body moves further than |Δc| + |Δa|·r_max during the sweep, so a body that
-    // starts further away than that cannot reach the target (cheap exit for most contacts).
-    let dc = sub(sweep.c, sweep.c0);
-    let motion = dot(dc, dc).sqrt() + (sweep.a - sweep.a0).abs() * model.shapes.max_radius[b];
-    if d0 - motion > TARGET + TOLERANCE {
-        return None;
-    }
-    // Box2D stops advancing once the separation at the end of the sweep is within the tolerance
-    // band (touching at t = 1, which is no event), so an impact needs a pose strictly inside
-    // `TARGET − TOLERANCE` (or overlapping, which also catches tunnelling through the edge).
-    let mut lo = 0.0f32;
-    for k in 1..=SAMPLES {
-        let hi = k as f32 / SAMPLES as f32;
-        if dist(hi) >= TARGET - TOLERANCE {
-            lo = hi;
-            continue;
+    let proxy_a = Proxy::edge(v1, v2);
+    let proxy_b = if b == HULL {
+        Proxy::polygon(&model.shapes.hull.vertices)
+    } else {
+        Proxy::polygon(&model.shapes.leg.vertices)
+    };
+    let local_center = model.shapes.mass[b].local_center;
+    let mut sweep_b = *sweep;
+    sweep_b.normalize();
+    let mut cache = SimplexCache::default();
+    let mut t1 = 0.0f32;
+    for iter in 0..TOI_ITERATIONS {
+        let d = distance(
+            &mut cache,
+            &proxy_a,
+            &proxy_b,
+            sweep_b.transform_at(local_center, t1),
+        );
+        if d <= 0.0 {
+            // Overlapping: Box2D gives up on continuous collision.
+            return None;
         }
-        // Bisect for distance = target within the tolerance.
-        let (mut a, mut c) = (lo, hi);
-        for _ in 0..40 {
-            let m = 0.5 * (a + c);
-            let d = dist(m);
-            if (d - TARGET).abs() < TOLERANCE {
-                return Some(m);
-            }
-            if d > TARGET {
-                a = m;
-            } else {
-                c = m;
+        if d < TARGET + TOLERANCE {
+            return Some(t1);
+        }
+        if iter == 0 {
+            // No point of the body moves further than |Δc| + |Δa|·r_max during the sweep, so a
+            // body that starts further away than that never comes within the band (a shortcut
+            // with Box2D's answer, "separated", for most contacts).
+            let dc = sub(sweep_b.c, sweep_b.c0);
+            let motion =
+                dot(dc, dc).sqrt() + (sweep_b.a - sweep_b.a0).abs() * model.shapes.max_radius[b];
+            if d - motion > TARGET + TOLERANCE {
+                return None;
             }
         }
-        return Some(a);
+        let fcn = SeparationFunction::new(&cache, &proxy_a, &proxy_b, sweep_b, local_center, t1);
+        // Resolve the deepest point at t2, at most once per polygon vertex.
+        let mut t2 = 1.0f32;
+        for _ in 0..MAX_POLYGON_VERTICES {
+            let (mut s2, index_a, index_b) = fcn.find_min_separation(t2);
+            if s2 > TARGET + TOLERANCE {
+                // Separated at the end of the sweep.
+                return None;
+            }
+            if s2 > TARGET - TOLERANCE {
+                // Advance the sweep to t2 and look for a new axis there.
+                t1 = t2;
+                break;
+            }
+            let mut s1 = fcn.evaluate(index_a, index_b, t1);
+            if s1 < TARGET - TOLERANCE {
+                // Box2D's `e_failed`: the root finder ran out of iterations earlier.
+                return None;
+            }
+            if s1 <= TARGET + TOLERANCE {
+                // Touching at t1.
+                return Some(t1);
+            }
+            // The root of s(t) = target on [t1, t2].
+            let (mut a1, mut a2) = (t1, t2);
+            for root_iter in 0..ROOT_ITERATIONS {
+                let t = if root_iter & 1 == 1 {
+                    // Secant rule, for convergence.
+                    a1 + (TARGET - s1) * (a2 - a1) / (s2 - s1)
+                } else {
+                    // Bisection, for progress.
+                    0.5 * (a1 + a2)
+                };
+                let s = fcn.evaluate(index_a, index_b, t);
+                if (s - TARGET).abs() < TOLERANCE {
+                    t2 = t;
+                    break;
+                }
+                if s > TARGET {
+                    a1 = t;
+                    s1 = s;
+                } else {
+                    a2 = t;
+                    s2 = s;
+                }
+            }
+        }
     }
+    // The root finder got stuck (`e_failed`).
     None
 }
 
