@@ -12,37 +12,43 @@
 // GJK's iteration limit (`k_maxIters`).
 const MAX_GJK_ITERATIONS: u32 = 20u;
 
-// `b2DistanceProxy` without the radius: a convex set of at most six vertices.
+// `b2DistanceProxy` without the radius: a convex set of vertices. It names its shape (body `body`'s
+// polygon, or the edge v1–v2 where `body` is EDGE_PROXY) instead of holding a vertex array as the
+// Rust does, so that no invocation copies arrays around: `proxy_vertex` is the Rust's
+// `vertices[i]`.
 struct Proxy {
-    vertices: array<vec2<f32>, 6>,
+    body: u32,
+    v1: vec2<f32>,
+    v2: vec2<f32>,
     count: u32,
 }
 
+const EDGE_PROXY: u32 = 0xffffffffu;
+
 // An edge shape's proxy: its two vertices (`Proxy::edge`).
 fn proxy_edge(v1: vec2<f32>, v2: vec2<f32>) -> Proxy {
-    var p: Proxy;
-    p.vertices[0] = v1;
-    p.vertices[1] = v2;
-    p.count = 2u;
-    return p;
+    return Proxy(EDGE_PROXY, v1, v2, 2u);
 }
 
 // Body `b`'s polygon's proxy: its vertices in `b2PolygonShape` order (`Proxy::polygon`).
 fn proxy_polygon(b: u32) -> Proxy {
-    var p: Proxy;
-    p.count = polygon_count(b);
-    for (var i = 0u; i < p.count; i += 1u) {
-        p.vertices[i] = polygon_vertex(b, i);
+    return Proxy(b, vec2<f32>(0.0, 0.0), vec2<f32>(0.0, 0.0), polygon_count(b));
+}
+
+// Vertex `i` of the proxy (`Proxy::vertex`).
+fn proxy_vertex(p: Proxy, i: u32) -> vec2<f32> {
+    if (p.body == EDGE_PROXY) {
+        return select(p.v1, p.v2, i == 1u);
     }
-    return p;
+    return polygon_vertex(p.body, i);
 }
 
 // `b2DistanceProxy::GetSupport`: the first vertex furthest along `d` (`Proxy::support`).
 fn proxy_support(p: Proxy, d: vec2<f32>) -> u32 {
     var best = 0u;
-    var best_value = b2_dot(p.vertices[0], d);
+    var best_value = b2_dot(proxy_vertex(p, 0), d);
     for (var i = 1u; i < p.count; i += 1u) {
-        let value = b2_dot(p.vertices[i], d);
+        let value = b2_dot(proxy_vertex(p, i), d);
         if (value > best_value) {
             best = i;
             best_value = value;
@@ -72,8 +78,8 @@ struct SimplexVertex {
 // `SimplexVertex::new`.
 fn simplex_vertex_new(a: Proxy, b: Proxy, xf_b: Transform, index_a: u32, index_b: u32)
     -> SimplexVertex {
-    let w_a = a.vertices[index_a];
-    let w_b = transform_apply(xf_b, b.vertices[index_b]);
+    let w_a = proxy_vertex(a, index_a);
+    let w_b = transform_apply(xf_b, proxy_vertex(b, index_b));
     return SimplexVertex(w_a, w_b, w_b - w_a, 0.0, index_a, index_b);
 }
 

@@ -98,34 +98,34 @@ fn separation_function_new(
         vec2<f32>(0.0, 0.0),
     );
     if (cache.count == 1u) {
-        let point_a = proxy_a.vertices[cache.index_a[0]];
-        let point_b = transform_apply(xf_b, proxy_b.vertices[cache.index_b[0]]);
+        let point_a = proxy_vertex(proxy_a, cache.index_a[0]);
+        let point_b = transform_apply(xf_b, proxy_vertex(proxy_b, cache.index_b[0]));
         f.axis = b2_normalize(point_b - point_a);
     } else if (cache.index_a[0] == cache.index_a[1]) {
         // Two points on B and one on A.
         f.kind = SEPARATION_FACE_B;
-        let b1 = proxy_b.vertices[cache.index_b[0]];
-        let b2 = proxy_b.vertices[cache.index_b[1]];
+        let b1 = proxy_vertex(proxy_b, cache.index_b[0]);
+        let b2 = proxy_vertex(proxy_b, cache.index_b[1]);
         let e = b2 - b1;
         f.axis = b2_normalize(vec2<f32>(e.y, -e.x));
         let normal = rot_apply(xf_b.q, f.axis);
         f.local_point = vec2<f32>(0.5 * (b1.x + b2.x), 0.5 * (b1.y + b2.y));
         let point_b = transform_apply(xf_b, f.local_point);
-        let point_a = proxy_a.vertices[cache.index_a[0]];
+        let point_a = proxy_vertex(proxy_a, cache.index_a[0]);
         if (b2_dot(point_a - point_b, normal) < 0.0) {
             f.axis = vec2<f32>(-f.axis.x, -f.axis.y);
         }
     } else {
         // Two points on A and one or two on B.
         f.kind = SEPARATION_FACE_A;
-        let a1 = proxy_a.vertices[cache.index_a[0]];
-        let a2 = proxy_a.vertices[cache.index_a[1]];
+        let a1 = proxy_vertex(proxy_a, cache.index_a[0]);
+        let a2 = proxy_vertex(proxy_a, cache.index_a[1]);
         let e = a2 - a1;
         f.axis = b2_normalize(vec2<f32>(e.y, -e.x));
         let normal = f.axis;
         f.local_point = vec2<f32>(0.5 * (a1.x + a2.x), 0.5 * (a1.y + a2.y));
         let point_a = f.local_point;
-        let point_b = transform_apply(xf_b, proxy_b.vertices[cache.index_b[0]]);
+        let point_b = transform_apply(xf_b, proxy_vertex(proxy_b, cache.index_b[0]));
         if (b2_dot(point_b - point_a, normal) < 0.0) {
             f.axis = vec2<f32>(-f.axis.x, -f.axis.y);
         }
@@ -148,8 +148,8 @@ fn separation_find_min(f: SeparationFunction, t: f32) -> MinSeparation {
     if (f.kind == SEPARATION_POINTS) {
         let index_a = proxy_support(f.proxy_a, axis);
         let index_b = proxy_support(f.proxy_b, rot_apply_t(xf_b.q, vec2<f32>(-axis.x, -axis.y)));
-        let point_a = f.proxy_a.vertices[index_a];
-        let point_b = transform_apply(xf_b, f.proxy_b.vertices[index_b]);
+        let point_a = proxy_vertex(f.proxy_a, index_a);
+        let point_b = transform_apply(xf_b, proxy_vertex(f.proxy_b, index_b));
         return MinSeparation(b2_dot(point_b - point_a, axis), index_a, index_b);
     }
     if (f.kind == SEPARATION_FACE_A) {
@@ -157,13 +157,13 @@ fn separation_find_min(f: SeparationFunction, t: f32) -> MinSeparation {
         let point_a = f.local_point;
         let index_b =
             proxy_support(f.proxy_b, rot_apply_t(xf_b.q, vec2<f32>(-normal.x, -normal.y)));
-        let point_b = transform_apply(xf_b, f.proxy_b.vertices[index_b]);
+        let point_b = transform_apply(xf_b, proxy_vertex(f.proxy_b, index_b));
         return MinSeparation(b2_dot(point_b - point_a, normal), 0u, index_b);
     }
     let normal = rot_apply(xf_b.q, axis);
     let point_b = transform_apply(xf_b, f.local_point);
     let index_a = proxy_support(f.proxy_a, vec2<f32>(-normal.x, -normal.y));
-    let point_a = f.proxy_a.vertices[index_a];
+    let point_a = proxy_vertex(f.proxy_a, index_a);
     return MinSeparation(b2_dot(point_a - point_b, normal), index_a, 0u);
 }
 
@@ -172,17 +172,17 @@ fn separation_evaluate(f: SeparationFunction, index_a: u32, index_b: u32, t: f32
     let xf_b = sweep_transform_at(f.sweep_b, f.local_center, t);
     let axis = f.axis;
     if (f.kind == SEPARATION_POINTS) {
-        let point_a = f.proxy_a.vertices[index_a];
-        let point_b = transform_apply(xf_b, f.proxy_b.vertices[index_b]);
+        let point_a = proxy_vertex(f.proxy_a, index_a);
+        let point_b = transform_apply(xf_b, proxy_vertex(f.proxy_b, index_b));
         return b2_dot(point_b - point_a, axis);
     }
     if (f.kind == SEPARATION_FACE_A) {
-        let point_b = transform_apply(xf_b, f.proxy_b.vertices[index_b]);
+        let point_b = transform_apply(xf_b, proxy_vertex(f.proxy_b, index_b));
         return b2_dot(point_b - f.local_point, axis);
     }
     let normal = rot_apply(xf_b.q, axis);
     let point_b = transform_apply(xf_b, f.local_point);
-    let point_a = f.proxy_a.vertices[index_a];
+    let point_a = proxy_vertex(f.proxy_a, index_a);
     return b2_dot(point_a - point_b, normal);
 }
 

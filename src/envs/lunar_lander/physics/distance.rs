@@ -39,12 +39,17 @@ impl Proxy {
         }
     }
 
+    /// Vertex `i` (`b2DistanceProxy::GetVertex`).
+    pub fn vertex(&self, i: usize) -> Vec2 {
+        self.vertices[i]
+    }
+
     /// `b2DistanceProxy::GetSupport`: the first vertex furthest along `d`.
     pub fn support(&self, d: Vec2) -> usize {
         let mut best = 0;
-        let mut best_value = dot(self.vertices[0], d);
+        let mut best_value = dot(self.vertex(0), d);
         for i in 1..self.count {
-            let value = dot(self.vertices[i], d);
+            let value = dot(self.vertex(i), d);
             if value > best_value {
                 best = i;
                 best_value = value;
@@ -77,8 +82,8 @@ struct SimplexVertex {
 
 impl SimplexVertex {
     fn new(a: &Proxy, b: &Proxy, xf_b: Transform, index_a: usize, index_b: usize) -> Self {
-        let w_a = a.vertices[index_a];
-        let w_b = xf_b.apply(b.vertices[index_b]);
+        let w_a = a.vertex(index_a);
+        let w_b = xf_b.apply(b.vertex(index_b));
         SimplexVertex {
             w_a,
             w_b,

@@ -124,34 +124,34 @@ impl<'a> SeparationFunction<'a> {
             axis: [0.0, 0.0],
         };
         if cache.count == 1 {
-            let point_a = proxy_a.vertices[cache.index_a[0]];
-            let point_b = xf_b.apply(proxy_b.vertices[cache.index_b[0]]);
+            let point_a = proxy_a.vertex(cache.index_a[0]);
+            let point_b = xf_b.apply(proxy_b.vertex(cache.index_b[0]));
             f.axis = normalize(sub(point_b, point_a));
         } else if cache.index_a[0] == cache.index_a[1] {
             // Two points on B and one on A.
             f.kind = SeparationKind::FaceB;
-            let b1 = proxy_b.vertices[cache.index_b[0]];
-            let b2 = proxy_b.vertices[cache.index_b[1]];
+            let b1 = proxy_b.vertex(cache.index_b[0]);
+            let b2 = proxy_b.vertex(cache.index_b[1]);
             let e = sub(b2, b1);
             f.axis = normalize([e[1], -e[0]]);
             let normal = xf_b.q.apply(f.axis);
             f.local_point = [0.5 * (b1[0] + b2[0]), 0.5 * (b1[1] + b2[1])];
             let point_b = xf_b.apply(f.local_point);
-            let point_a = proxy_a.vertices[cache.index_a[0]];
+            let point_a = proxy_a.vertex(cache.index_a[0]);
             if dot(sub(point_a, point_b), normal) < 0.0 {
                 f.axis = [-f.axis[0], -f.axis[1]];
             }
         } else {
             // Two points on A and one or two on B.
             f.kind = SeparationKind::FaceA;
-            let a1 = proxy_a.vertices[cache.index_a[0]];
-            let a2 = proxy_a.vertices[cache.index_a[1]];
+            let a1 = proxy_a.vertex(cache.index_a[0]);
+            let a2 = proxy_a.vertex(cache.index_a[1]);
             let e = sub(a2, a1);
             f.axis = normalize([e[1], -e[0]]);
             let normal = f.axis;
             f.local_point = [0.5 * (a1[0] + a2[0]), 0.5 * (a1[1] + a2[1])];
             let point_a = f.local_point;
-            let point_b = xf_b.apply(proxy_b.vertices[cache.index_b[0]]);
+            let point_b = xf_b.apply(proxy_b.vertex(cache.index_b[0]));
             if dot(sub(point_b, point_a), normal) < 0.0 {
                 f.axis = [-f.axis[0], -f.axis[1]];
             }
@@ -168,8 +168,8 @@ impl<'a> SeparationFunction<'a> {
             SeparationKind::Points => {
                 let index_a = self.proxy_a.support(axis);
                 let index_b = self.proxy_b.support(xf_b.q.apply_t([-axis[0], -axis[1]]));
-                let point_a = self.proxy_a.vertices[index_a];
-                let point_b = xf_b.apply(self.proxy_b.vertices[index_b]);
+                let point_a = self.proxy_a.vertex(index_a);
+                let point_b = xf_b.apply(self.proxy_b.vertex(index_b));
                 (dot(sub(point_b, point_a), axis), index_a, index_b)
             }
             SeparationKind::FaceA => {
@@ -178,14 +178,14 @@ impl<'a> SeparationFunction<'a> {
                 let index_b = self
                     .proxy_b
                     .support(xf_b.q.apply_t([-normal[0], -normal[1]]));
-                let point_b = xf_b.apply(self.proxy_b.vertices[index_b]);
+                let point_b = xf_b.apply(self.proxy_b.vertex(index_b));
                 (dot(sub(point_b, point_a), normal), 0, index_b)
             }
             SeparationKind::FaceB => {
                 let normal = xf_b.q.apply(axis);
                 let point_b = xf_b.apply(self.local_point);
                 let index_a = self.proxy_a.support([-normal[0], -normal[1]]);
-                let point_a = self.proxy_a.vertices[index_a];
+                let point_a = self.proxy_a.vertex(index_a);
                 (dot(sub(point_a, point_b), normal), index_a, 0)
             }
         }
@@ -197,18 +197,18 @@ impl<'a> SeparationFunction<'a> {
         let axis = self.axis;
         match self.kind {
             SeparationKind::Points => {
-                let point_a = self.proxy_a.vertices[index_a];
-                let point_b = xf_b.apply(self.proxy_b.vertices[index_b]);
+                let point_a = self.proxy_a.vertex(index_a);
+                let point_b = xf_b.apply(self.proxy_b.vertex(index_b));
                 dot(sub(point_b, point_a), axis)
             }
             SeparationKind::FaceA => {
-                let point_b = xf_b.apply(self.proxy_b.vertices[index_b]);
+                let point_b = xf_b.apply(self.proxy_b.vertex(index_b));
                 dot(sub(point_b, self.local_point), axis)
             }
             SeparationKind::FaceB => {
                 let normal = xf_b.q.apply(axis);
                 let point_b = xf_b.apply(self.local_point);
-                let point_a = self.proxy_a.vertices[index_a];
+                let point_a = self.proxy_a.vertex(index_a);
                 dot(sub(point_a, point_b), normal)
             }
         }
