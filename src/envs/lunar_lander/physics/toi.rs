@@ -67,11 +67,10 @@ impl Sweep {
         self.a0 += beta * (self.a - self.a0);
         self.alpha0 = alpha;
     }
-}
 
-/// `b2Sweep::Normalize`: the angles shifted by a whole number of turns so that a0 ∈ [0, 2π)
-/// (Box2D does this on its copies of the sweeps, because large angles make the root finder fail).
-impl Sweep {
+    /// `b2Sweep::Normalize`: the angles shifted by a whole number of turns so that a0 ∈ [0, 2π)
+    /// (Box2D does this on its copies of the sweeps, because large angles make the root finder
+    /// fail).
     fn normalize(&mut self) {
         let two_pi = 2.0 * std::f32::consts::PI;
         let d = two_pi * (self.a0 / two_pi).floor();
