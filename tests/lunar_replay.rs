@@ -145,17 +145,11 @@ fn first_contact_impulses_match_box2d() {
                     .collect()
             };
             let n = ep["length"].as_u64().unwrap() as usize;
-            let terminated = |k: usize| ep["steps"]["terminated"][k].as_bool().unwrap();
-            let Some(w) = (0..n).find(|&k| {
-                let o = obs(k);
-                o[6] != 0.0 || o[7] != 0.0 || (terminated(k) && o[0].abs() < 1.0)
-            }) else {
-                continue;
-            };
+            let mut rep = EpisodeReplay::new(continuous, ep).unwrap();
+            let w = rep.first_contact();
             if w + 2 >= n {
                 continue;
             }
-            let mut rep = EpisodeReplay::new(continuous, ep).unwrap();
             let draws = rep.reset_draws();
             let terrain = Terrain::from_heights(&draws.heights).unwrap();
             let mut lander = Lander::new(&model, terrain, draws.force, None);

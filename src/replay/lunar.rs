@@ -255,6 +255,11 @@ impl EpisodeReplay {
         }
     }
 
+    /// The trace's first step with a contact event (its length if none).
+    pub fn first_contact(&self) -> usize {
+        self.window
+    }
+
     /// The env's first observation, compared with the trace's.
     pub fn start(&mut self, obs0: [f32; OBS_DIM]) {
         self.max_obs = obs0
