@@ -152,6 +152,41 @@ impl LrSchedule {
     }
 }
 
+/// The network whose argmax acts and is evaluated (docs/method.md §3, "Acting network").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ActingNetwork {
+    #[default]
+    Online,
+    /// The Polyak-averaged target: the minibatch noise of single updates averaged out, so near-tied
+    /// actions do not flip the greedy policy from one update to the next.
+    Target,
+}
+
+impl ActingNetwork {
+    /// The checkpoint entry holding these weights (`eval.rs: save_checkpoint`).
+    pub fn checkpoint_prefix(self) -> &'static str {
+        match self {
+            ActingNetwork::Online => "q",
+            ActingNetwork::Target => "target",
+        }
+    }
+
+    /// DDPG's checkpoint entries of the actor and the critic these are.
+    pub fn actor_critic_prefixes(self) -> (&'static str, &'static str) {
+        match self {
+            ActingNetwork::Online => ("actor", "critic"),
+            ActingNetwork::Target => ("actor_target", "critic_target"),
+        }
+    }
+
+    /// Whether this is the default (left out of a written `[ddpg]` table, so configs and resume
+    /// states written before DDPG had the choice read the same).
+    pub fn is_online(&self) -> bool {
+        *self == ActingNetwork::Online
+    }
+}
+
 /// What the training loop needs from either learner's table: the keys `[dqn]` and `[ddpg]` share,
 /// checked and turned into U here for both.
 #[derive(Clone, Copy, Debug, PartialEq)]

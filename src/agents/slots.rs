@@ -1,9 +1,8 @@
 //! What the two stacked learners (DQN and DDPG) share: S runs' networks as the rows of one
 //! `[S, P]` variable each (`sweep --batch-seeds`, docs/design.md §M), one loss per row, and the
-//! bookkeeping of which rows failed. A single run is a stack of one and takes the same code.
+//! bookkeeping of which rows failed ([`UpdateStats`], [`UpdateError`]). A single run is a stack of one and takes the same code.
 
 use super::adam::Adam;
-use super::dqn::{UpdateError, UpdateStats};
 use super::replay_buffer::Batch;
 use candle_core::{Tensor, Var};
 
@@ -25,6 +24,25 @@ pub fn discounted(batches: &[Batch], live: Tensor, gamma: f32) -> candle_core::R
         .collect();
     let d = Tensor::from_vec(d, live.dims(), live.device())?;
     live * d
+}
+
+/// What one gradient update measured.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct UpdateStats {
+    pub loss: f32,
+    /// Global gradient L2 norm before clipping.
+    pub grad_norm: f32,
+    pub q_mean: f32,
+}
+
+/// Why an update could not be applied.
+#[derive(Debug, thiserror::Error)]
+pub enum UpdateError {
+    /// The loss (or gradient norm) is NaN or infinite: the update was NOT applied.
+    #[error("the loss is {value} at gradient update {step}; stopped before applying it")]
+    NonFinite { step: u64, value: f32 },
+    #[error(transparent)]
+    Candle(#[from] candle_core::Error),
 }
 
 /// Every slot's outcome of one update.

@@ -316,7 +316,7 @@ mod tests {
     use super::*;
     use crate::agents::ddpg::DdpgConfig;
     use crate::agents::dqn::DqnConfig;
-    use crate::agents::dqn::UpdateError;
+    use crate::agents::slots::UpdateError;
     use crate::backend::MlpShape;
 
     /// Minibatch `k` of four transitions with two observations, both a discrete action (DQN

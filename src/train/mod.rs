@@ -24,8 +24,8 @@ pub use learner::{build_learner, policy_of, Learner};
 pub use progress::Progress;
 pub use run_dir::{prepare_run_dir, write_atomic, Interrupted, RunDirError, RunFailure, Summary};
 
-use crate::agents::dqn::{UpdateError, UpdateStats};
 use crate::agents::replay_buffer::{Batch, ReplayBuffer};
+use crate::agents::slots::{UpdateError, UpdateStats};
 use crate::backend::group::RunGroup;
 use crate::backend::{Backend, BackendChoice, BackendConfig};
 use crate::config::TrainConfig;
