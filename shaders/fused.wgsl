@@ -1,7 +1,7 @@
 // The fused act-and-step kernel (design.md §Data flow): one invocation per instance runs K steps
 // of obs → MLP → strategy → env step → exploration update → rollout row → auto-reset, with the
 // instance's state read once and written once. Same sequence as `Shard::chunk_step` in
-// src/backend/cpu.rs; with random actions (MODE 0) the same steps run as `fused_random`.
+// src/backend/cpu/fused.rs; with random actions (MODE 0) the same steps run as `fused_random`.
 
 // Pipeline constants (one pipeline per combination): LLVM drops the code of the other modes,
 // which a SIMD-per-lane driver such as llvmpipe would otherwise execute under a mask.
@@ -153,7 +153,7 @@ fn random_substep(i: u32, lane: ptr<function, RandomLane>, w: u32) {
 // Why this shape: llvmpipe runs 8 invocations per SIMD register and executes every branch
 // under a mask, so a per-step loop paid ten Philox rounds per step for the action and ten more
 // for the rarely taken reset (BENCHMARKS.md has the figures). Step for step the transitions,
-// actions, resets and counters are those of `Shard::chunk_step` in src/backend/cpu.rs: a reset
+// actions, resets and counters are those of `Shard::chunk_step` in src/backend/cpu/fused.rs: a reset
 // keeps the counter of the step after the episode end and is computed before the instance's
 // next step (design.md §Data flow).
 fn fused_random(gi: u32, i: u32, st: Inst) {

@@ -1,6 +1,6 @@
 // The lander's acting and exploring passes (design.md §L), one invocation per instance, on the
 // `LunarMeta` of its state only (the world is not touched). Same sequence as the CPU backend's
-// generic loop (`Generic::run` in src/backend/cpu.rs) and, for DDPG, `ActorCriticCpu::act`
+// generic loop (`Generic::run` in src/backend/cpu/generic.rs) and, for DDPG, `ActorCriticCpu::act`
 // (src/backend/actor_critic.rs):
 // - LUNAR_OP_AGENT, before `lunar_solve`: obs → network → strategy → the action of this step
 //   (kept in the meta, where `lunar_solve` reads it with params.mode = LUNAR_ACTIONS_NET);

@@ -1,6 +1,6 @@
 // The lander's act-and-step loop (design.md §D), one invocation per instance, the instance's world
 // in the private `w` and its `LunarMeta` in storage between dispatches. Same sequence as
-// `step_chunk` in src/envs/lunar_lander/env.rs driven by the CPU backend (src/backend/cpu.rs):
+// `step_chunk` in src/envs/lunar_lander/env.rs driven by the CPU backend (src/backend/cpu/generic.rs):
 // action → dispersion → engines → `world.Step` → observation, reward, termination → rollout row
 // → same-step auto-reset.
 //

@@ -64,6 +64,14 @@ impl MlpShape {
     pub fn new(sizes: Vec<usize>) -> Self {
         Self { sizes }
     }
+    /// `input` → each of `hidden` → `output`.
+    pub fn with_hidden(input: usize, hidden: &[usize], output: usize) -> Self {
+        let mut sizes = Vec::with_capacity(hidden.len() + 2);
+        sizes.push(input);
+        sizes.extend_from_slice(hidden);
+        sizes.push(output);
+        Self { sizes }
+    }
     pub fn input(&self) -> usize {
         self.sizes[0]
     }

@@ -239,17 +239,11 @@ impl DdpgConfig {
 
     /// The actor's shape: obs → hidden → action_dim.
     pub fn actor_shape(&self, obs_dim: usize, action_dim: usize) -> MlpShape {
-        let mut sizes = vec![obs_dim];
-        sizes.extend_from_slice(&self.actor_hidden);
-        sizes.push(action_dim);
-        MlpShape::new(sizes)
+        MlpShape::with_hidden(obs_dim, &self.actor_hidden, action_dim)
     }
 
     /// The critic's shape: (obs ++ action) → hidden → 1.
     pub fn critic_shape(&self, obs_dim: usize, action_dim: usize) -> MlpShape {
-        let mut sizes = vec![obs_dim + action_dim];
-        sizes.extend_from_slice(&self.critic_hidden);
-        sizes.push(1);
-        MlpShape::new(sizes)
+        MlpShape::with_hidden(obs_dim + action_dim, &self.critic_hidden, 1)
     }
 }

@@ -169,9 +169,6 @@ impl DqnConfig {
 
     /// The Q-network shape for an env with `obs_dim` inputs and `n_actions` outputs.
     pub fn shape(&self, obs_dim: usize, n_actions: usize) -> MlpShape {
-        let mut sizes = vec![obs_dim];
-        sizes.extend_from_slice(&self.hidden);
-        sizes.push(n_actions);
-        MlpShape::new(sizes)
+        MlpShape::with_hidden(obs_dim, &self.hidden, n_actions)
     }
 }
