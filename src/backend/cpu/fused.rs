@@ -11,34 +11,6 @@ use crate::explore::{Explorer, StrategyConfig};
 use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 
-/// Rollout rows of one shard, `[K × len]`, scattered into the global rollout after the join.
-#[derive(Default)]
-struct LocalRollout {
-    obs: Vec<f32>,
-    actions: Vec<u32>,
-    rewards: Vec<f32>,
-    next_obs: Vec<f32>,
-    terminated: Vec<u32>,
-    truncated: Vec<u32>,
-    episode_return: Vec<f32>,
-    episode_length: Vec<u32>,
-    epsilon: Vec<f32>,
-}
-
-impl LocalRollout {
-    fn resize(&mut self, rows: usize, obs_dim: usize) {
-        self.obs.resize(rows * obs_dim, 0.0);
-        self.actions.resize(rows, 0);
-        self.rewards.resize(rows, 0.0);
-        self.next_obs.resize(rows * obs_dim, 0.0);
-        self.terminated.resize(rows, 0);
-        self.truncated.resize(rows, 0);
-        self.episode_return.resize(rows, 0.0);
-        self.episode_length.resize(rows, 0);
-        self.epsilon.resize(rows, 0.0);
-    }
-}
-
 /// One worker's contiguous range of Acrobot instances.
 pub(super) struct Shard {
     start: usize,
@@ -52,7 +24,9 @@ pub(super) struct Shard {
     ep_step: Vec<u32>,
     ep_return: Vec<f32>,
     pub(super) explorer: Option<Explorer>,
-    local: LocalRollout,
+    /// Rollout rows of this shard, `[K × len]` (discrete actions), scattered into the global
+    /// rollout after the join.
+    local: Rollout,
     /// What the last `run` stepped.
     pub(super) stats: StepStats,
     scratch: Scratch,
@@ -74,7 +48,10 @@ impl Shard {
             ep_step: vec![0; len],
             ep_return: vec![0.0; len],
             explorer,
-            local: LocalRollout::default(),
+            local: Rollout {
+                obs_dim: OBS,
+                ..Rollout::default()
+            },
             stats: StepStats::default(),
             scratch: Scratch::default(),
         };
@@ -100,7 +77,7 @@ impl Shard {
     /// K steps of every instance of the shard.
     pub(super) fn run(&mut self, k: usize, ctx: StepCtx<'_>) {
         if ctx.record {
-            self.local.resize(k * self.len, OBS);
+            self.local.resize(k * self.len);
         }
         self.stats = StepStats::default();
         #[cfg(target_arch = "x86_64")]
