@@ -4,9 +4,9 @@
 
 use super::adam::Adam;
 use super::replay_buffer::Batch;
-use candle_core::{Tensor, Var};
+use candle_core::{Tensor, Var, D};
 
-/// The bootstrap term of the TD target from `live` = (1 − terminated)·v `[S, n]`: γ·live with
+/// The bootstrap term of the TD target from `live` = (1 − terminated)·v `[S, n]` (or `[S, K, n]`): γ·live with
 /// one-step returns, each row's own γ^m·live with n-step returns (the minibatches' `discounts`,
 /// docs/method.md §3, "n-step returns").
 pub fn discounted(batches: &[Batch], live: Tensor, gamma: f32) -> candle_core::Result<Tensor> {
@@ -22,8 +22,12 @@ pub fn discounted(batches: &[Batch], live: Tensor, gamma: f32) -> candle_core::R
         .iter()
         .flat_map(|b| b.discounts.iter().copied())
         .collect();
-    let d = Tensor::from_vec(d, live.dims(), live.device())?;
-    live * d
+    // `live` is `[S, n]`, or `[S, K, n]` for K quantiles, which share their row's discount.
+    let mut dims = vec![1; live.rank()];
+    dims[0] = live.dim(0)?;
+    dims[live.rank() - 1] = live.dim(D::Minus1)?;
+    let d = Tensor::from_vec(d, dims, live.device())?;
+    live.broadcast_mul(&d)
 }
 
 /// What one gradient update measured.
@@ -175,10 +179,14 @@ pub fn only_slot(out: Result<SlotResults, candle_core::Error>) -> Result<UpdateS
 /// The elementwise Huber loss (candle-nn's `huber` before its mean over all elements, which
 /// would mix the stacked learners' rows): ½d² where |d| ≤ δ, else δ(|d| − ½δ).
 pub fn huber_elements(inp: &Tensor, target: &Tensor, delta: f64) -> candle_core::Result<Tensor> {
-    let diff = (inp - target)?;
+    huber(&(inp - target)?, delta)
+}
+
+/// The elementwise Huber loss of the errors `diff` (see [`huber_elements`]).
+pub fn huber(diff: &Tensor, delta: f64) -> candle_core::Result<Tensor> {
     let abs_diff = diff.abs()?;
     let mask = abs_diff.le(delta)?;
-    let squared_loss = ((&diff * &diff)? * 0.5)?;
+    let squared_loss = ((diff * diff)? * 0.5)?;
     let linear_loss = ((abs_diff * delta)? - 0.5 * delta.powi(2))?;
     mask.where_cond(&squared_loss, &linear_loss)
 }

@@ -5,6 +5,9 @@ use crate::backend::MlpShape;
 use crate::config::{is_default, is_one, ActingNetwork, LoopParams, LrSchedule, Updates};
 use serde::{Deserialize, Serialize};
 
+/// The most quantiles `dqn.quantiles` takes (the loss compares every pair, K² per transition).
+pub const MAX_QUANTILES: usize = 256;
+
 /// Learner and loop hyper-parameters (the `[dqn]` table of a config). A key left out takes its
 /// value from [`DqnConfig::default`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -53,6 +56,12 @@ pub struct DqnConfig {
     /// plain TD target.
     #[serde(skip_serializing_if = "is_default")]
     pub advantage_alpha: f64,
+    /// Quantiles of the return the network estimates per action (QR-DQN, Dabney et al. 2018;
+    /// docs/method.md §3, "Quantile regression"): K > 1 learns K quantiles of each action's
+    /// return with the quantile Huber loss, and acts on their mean. 1 (the default) is the
+    /// expected-value DQN of the paper.
+    #[serde(skip_serializing_if = "is_one")]
+    pub quantiles: usize,
     /// Which network acts in the envs and is evaluated greedily: `online` (classic DQN) or
     /// `target`, the Polyak average of the online weights (docs/method.md §3, "Acting network").
     pub acting_network: ActingNetwork,
@@ -83,6 +92,7 @@ impl Default for DqnConfig {
             max_grad_norm: 10.0,
             double_dqn: false,
             advantage_alpha: 0.0,
+            quantiles: 1,
             acting_network: ActingNetwork::Online,
             adam_eps: 1e-8,
         }
@@ -142,6 +152,19 @@ impl DqnConfig {
         if !(self.adam_eps > 0.0 && self.adam_eps.is_finite()) {
             return Err(format!("dqn.adam_eps = {} must be > 0", self.adam_eps));
         }
+        if !(1..=MAX_QUANTILES).contains(&self.quantiles) {
+            return Err(format!(
+                "dqn.quantiles = {} is outside 1..={MAX_QUANTILES} (1 = the expected-value DQN)",
+                self.quantiles
+            ));
+        }
+        if self.quantiles > 1 && self.advantage_alpha > 0.0 {
+            return Err(format!(
+                "dqn.advantage_alpha = {} and dqn.quantiles = {} cannot be combined: advantage \
+                 learning shifts expected values, not quantiles; set one of them",
+                self.advantage_alpha, self.quantiles
+            ));
+        }
         if !(self.advantage_alpha >= 0.0 && self.advantage_alpha < 1.0) {
             return Err(format!(
                 "dqn.advantage_alpha = {} is outside [0, 1) (0 = the plain TD target)",
@@ -167,7 +190,9 @@ impl DqnConfig {
         }
     }
 
-    /// The Q-network shape for an env with `obs_dim` inputs and `n_actions` outputs.
+    /// The acting Q-network's shape for an env with `obs_dim` inputs and `n_actions` outputs
+    /// (with `quantiles` > 1 the learner's own network has `n_actions · quantiles` outputs and
+    /// is folded to this one, `DqnLearner::acting_weights`).
     pub fn shape(&self, obs_dim: usize, n_actions: usize) -> MlpShape {
         MlpShape::with_hidden(obs_dim, &self.hidden, n_actions)
     }

@@ -9,13 +9,15 @@
 //! With `n_step` > 1 the replay rows hold R = Σ_{k<m} γ^k r_{t+k} and γ^m, which replaces γ
 //! (`n_step.rs`). With `advantage_alpha` = α > 0 the target is advantage learning's (Bellemare et
 //! al. 2016): y − α·(max_b Q_target(s, b) − Q_target(s, a)), which widens the gap between the best
-//! action and the others (docs/method.md §3, "Advantage learning").
+//! action and the others (docs/method.md §3, "Advantage learning"). With `quantiles` = K > 1
+//! the network learns K quantiles of each action's return instead (QR-DQN, `quantiles.rs`).
 
 mod config;
+mod quantiles;
 #[cfg(test)]
 pub(crate) mod tests;
 
-pub use config::DqnConfig;
+pub use config::{DqnConfig, MAX_QUANTILES};
 
 use super::nets::{
     check_same_updates, forward_stacked, load_network_state, polyak, save_network_state, slot_row,
@@ -42,7 +44,10 @@ use candle_core::{Device, Tensor, D};
 /// operation mixes rows.
 pub struct DqnLearner {
     pub cfg: DqnConfig,
+    /// The learner's network: the acting shape, or with K quantiles K outputs per action.
     pub online: QNetwork,
+    /// The network the backends act with and a checkpoint holds (`quantiles::fold`).
+    acting_shape: MlpShape,
     /// Target parameters: a plain tensor (no gradient tracking), same stacked flat layout.
     target: Tensor,
     opt: Adam,
@@ -62,7 +67,8 @@ impl DqnLearner {
                 "a stacked learner needs at least one network".into(),
             )));
         }
-        let online = QNetwork::stacked(shape, rngs)?;
+        let acting_shape = shape.clone();
+        let online = QNetwork::stacked(quantiles::learner_shape(&shape, cfg.quantiles), rngs)?;
         let target = target_copy(online.params.as_tensor())?;
         // Plain Adam (Kingma & Ba 2015, no weight decay), as SB3/CleanRL use.
         let opt = Adam::new(
@@ -72,6 +78,7 @@ impl DqnLearner {
         Ok(Self {
             cfg,
             online,
+            acting_shape,
             target,
             opt,
             updates: 0,
@@ -101,8 +108,9 @@ impl DqnLearner {
         self.updates
     }
 
+    /// The acting network's shape (what [`Self::acting_weights`] fills).
     pub fn shape(&self) -> &MlpShape {
-        &self.online.shape
+        &self.acting_shape
     }
 
     /// The flat weights learner `slot` acts with and its greedy evaluation scores: the online
@@ -114,12 +122,18 @@ impl DqnLearner {
         }
     }
 
+    /// The online network as an acting network (`quantiles::fold`).
     pub fn online_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
-        self.online.to_flat(slot)
+        Ok(self.fold(self.online.to_flat(slot)?))
     }
 
+    /// The target network as an acting network (`quantiles::fold`).
     pub fn target_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
-        slot_row(&self.target, slot)
+        Ok(self.fold(slot_row(&self.target, slot)?))
+    }
+
+    fn fold(&self, flat: Vec<f32>) -> Vec<f32> {
+        quantiles::fold(&self.online.shape, self.cfg.quantiles, flat)
     }
 
     /// Learner `slot`'s online and target parameters, Adam's state and the update count
@@ -186,31 +200,11 @@ impl DqnLearner {
         let rewards = Tensor::from_vec(cat(|b| &b.rewards), (s, n), &dev)?;
         let not_term = Tensor::from_vec(cat(|b| &b.terminated), (s, n), &dev)?.affine(-1.0, 1.0)?;
 
-        // Target side: no gradient (the target tensor is not a Var; the online forward on s'
-        // for Double DQN is detached).
-        let online = self.online.params.as_tensor();
-        let q_next_t = forward_stacked(&shape, &self.target, &next_obs)?;
-        let next_v = if self.cfg.double_dqn {
-            let q_next_online = forward_stacked(&shape, online, &next_obs)?.detach();
-            let a_star = q_next_online.argmax_keepdim(1)?;
-            q_next_t.gather(&a_star, 1)?.squeeze(1)?
+        let (losses, q_sa) = if self.cfg.quantiles > 1 {
+            self.quantile_losses(batches, &obs, &next_obs, &actions, &rewards, &not_term)?
         } else {
-            q_next_t.max(1)?
+            self.expected_losses(batches, &obs, &next_obs, &actions, &rewards, &not_term)?
         };
-        let mut y = (rewards + discounted(batches, (not_term * next_v)?, self.cfg.gamma)?)?;
-        if self.cfg.advantage_alpha > 0.0 {
-            // Advantage learning: y − α·(V_target(s) − Q_target(s, a)), V = max_b (docs/method.md
-            // §3, "Advantage learning"). The gap is ≥ 0, so only non-greedy actions lose value.
-            let q_t = forward_stacked(&shape, &self.target, &obs)?;
-            let gap = (q_t.max(1)? - q_t.gather(&actions, 1)?.squeeze(1)?)?;
-            y = (y - gap.affine(self.cfg.advantage_alpha, 0.0)?)?;
-        }
-        let y = y.detach();
-
-        let q = forward_stacked(&shape, online, &obs)?;
-        let q_sa = q.gather(&actions, 1)?.squeeze(1)?;
-        // Each slot's loss is the mean over its own minibatch.
-        let losses = huber_elements(&q_sa, &y, self.cfg.huber_delta)?.mean(D::Minus1)?;
         let step = self.updates + 1;
         let mut bad = vec![None; s];
         let Some(stepped) = step_slots(
@@ -241,5 +235,83 @@ impl DqnLearner {
             grad_norm: stepped.norms[i],
             q_mean: q_mean[i],
         }))
+    }
+
+    /// Each slot's loss `[S]` and Q(s, a) `[S, n]` of the expected-value DQN: the Huber loss
+    /// between Q_online(s, a) and the TD target (the module comment).
+    fn expected_losses(
+        &self,
+        batches: &[Batch],
+        obs: &Tensor,
+        next_obs: &Tensor,
+        actions: &Tensor,
+        rewards: &Tensor,
+        not_term: &Tensor,
+    ) -> candle_core::Result<(Tensor, Tensor)> {
+        // Target side: no gradient (the target tensor is not a Var; the online forward on s'
+        // for Double DQN is detached).
+        let shape = &self.online.shape;
+        let online = self.online.params.as_tensor();
+        let q_next_t = forward_stacked(shape, &self.target, next_obs)?;
+        let next_v = if self.cfg.double_dqn {
+            let q_next_online = forward_stacked(shape, online, next_obs)?.detach();
+            let a_star = q_next_online.argmax_keepdim(1)?;
+            q_next_t.gather(&a_star, 1)?.squeeze(1)?
+        } else {
+            q_next_t.max(1)?
+        };
+        let mut y = (rewards + discounted(batches, (not_term * next_v)?, self.cfg.gamma)?)?;
+        if self.cfg.advantage_alpha > 0.0 {
+            // Advantage learning: y − α·(V_target(s) − Q_target(s, a)), V = max_b (docs/method.md
+            // §3, "Advantage learning"). The gap is ≥ 0, so only non-greedy actions lose value.
+            let q_t = forward_stacked(shape, &self.target, obs)?;
+            let gap = (q_t.max(1)? - q_t.gather(actions, 1)?.squeeze(1)?)?;
+            y = (y - gap.affine(self.cfg.advantage_alpha, 0.0)?)?;
+        }
+        let y = y.detach();
+
+        let q = forward_stacked(shape, online, obs)?;
+        let q_sa = q.gather(actions, 1)?.squeeze(1)?;
+        // Each slot's loss is the mean over its own minibatch.
+        let losses = huber_elements(&q_sa, &y, self.cfg.huber_delta)?.mean(D::Minus1)?;
+        Ok((losses, q_sa))
+    }
+
+    /// Each slot's loss `[S]` and mean quantile at (s, a) `[S, n]` of QR-DQN (`quantiles.rs`):
+    /// the K target samples y_j = r + γ·(1 − terminated)·z_j(s', a*) of the target network, a*
+    /// the action of the largest mean (under the online network for Double DQN), against the
+    /// online network's K quantiles at (s, a), with the quantile Huber loss at κ = `huber_delta`.
+    fn quantile_losses(
+        &self,
+        batches: &[Batch],
+        obs: &Tensor,
+        next_obs: &Tensor,
+        actions: &Tensor,
+        rewards: &Tensor,
+        not_term: &Tensor,
+    ) -> candle_core::Result<(Tensor, Tensor)> {
+        let shape = &self.online.shape;
+        let online = self.online.params.as_tensor();
+        let (s, k) = (self.slots(), self.cfg.quantiles);
+        let (a, n) = (self.acting_shape.output(), rewards.dim(1)?);
+        let per_action = |z: Tensor| z.reshape((s, a, k, n));
+        let z_next_t = per_action(forward_stacked(shape, &self.target, next_obs)?)?;
+        let a_star = if self.cfg.double_dqn {
+            let z_next_online = per_action(forward_stacked(shape, online, next_obs)?.detach())?;
+            z_next_online.mean(2)?.argmax_keepdim(1)?
+        } else {
+            z_next_t.mean(2)?.argmax_keepdim(1)?
+        };
+        let z_next = quantiles::at_actions(&z_next_t, &a_star)?;
+        let live = not_term.unsqueeze(1)?.broadcast_mul(&z_next)?;
+        let y = rewards
+            .unsqueeze(1)?
+            .broadcast_add(&discounted(batches, live, self.cfg.gamma)?)?
+            .detach();
+
+        let z = per_action(forward_stacked(shape, online, obs)?)?;
+        let z_sa = quantiles::at_actions(&z, actions)?;
+        let losses = quantiles::quantile_huber_losses(&z_sa, &y, self.cfg.huber_delta)?;
+        Ok((losses, z_sa.mean(1)?))
     }
 }

@@ -144,9 +144,17 @@ fn hard_target_update_copies_every_n_steps_and_polyak_blends() {
 /// and keeps learning exactly their networks (a batch resumed, docs/design.md §S).
 #[test]
 fn states_saved_alone_load_into_the_slots_of_a_stack() {
+    for k in [1, 3] {
+        stack_of_states_saved_alone(k);
+    }
+}
+
+/// The test above for a learner of `k` quantiles per action.
+fn stack_of_states_saved_alone(k: usize) {
     let b = two_rows();
     let mut c = cfg();
     c.polyak_tau = Some(0.25);
+    c.quantiles = k;
     let shape = MlpShape::new(vec![2, 8, 2]);
     let mut alone: Vec<DqnLearner> = [5, 6]
         .map(|s| DqnLearner::new(c.clone(), shape.clone(), &Philox::new(s)).unwrap())
@@ -194,6 +202,16 @@ fn states_saved_alone_load_into_the_slots_of_a_stack() {
     alone[0].save_state(&mut w, 0).unwrap();
     let e = stack.load_state(&mut Reader::new(&w.buf), 1).unwrap_err();
     assert!(e.to_string().contains("gradient update"), "{e}");
+    // Nor does a state of another number of quantiles (another network).
+    let other = DqnConfig {
+        quantiles: k + 1,
+        ..stack.cfg.clone()
+    };
+    let mut l = DqnLearner::new(other, MlpShape::new(vec![2, 8, 2]), &Philox::new(9)).unwrap();
+    let mut w = Writer::default();
+    stack.save_state(&mut w, 0).unwrap();
+    let e = l.load_state(&mut Reader::new(&w.buf), 0).unwrap_err();
+    assert!(e.to_string().contains("Q-network"), "{e}");
 }
 
 #[test]
@@ -285,4 +303,105 @@ fn validation_names_field_and_range() {
             "{e}"
         );
     }
+    for k in [0, MAX_QUANTILES + 1] {
+        let c = DqnConfig {
+            quantiles: k,
+            ..DqnConfig::default()
+        };
+        let e = c.validate().unwrap_err();
+        assert!(
+            e.contains(&format!("dqn.quantiles = {k} is outside")),
+            "{e}"
+        );
+    }
+    let c = DqnConfig {
+        quantiles: 8,
+        advantage_alpha: 0.5,
+        ..DqnConfig::default()
+    };
+    let e = c.validate().unwrap_err();
+    assert!(e.contains("cannot be combined"), "{e}");
+}
+
+/// QR-DQN in a one-state MDP whose episodes end at once: action 0 pays 0 or 10 with equal
+/// frequency, action 1 pays 4. The quantiles of action 0 split between the two outcomes (the
+/// lower half near 0, the upper near 10, where the quantile Huber loss puts them), those of action 1 gather at 4, and the acting network
+/// (the quantiles' mean, folded into one output per action) values them 5 and 4 — so the greedy
+/// action is the one of the larger mean, not of the larger median or mode.
+#[test]
+fn quantile_regression_learns_the_return_distribution_and_acts_on_its_mean() {
+    let k = 8;
+    let c = DqnConfig {
+        quantiles: k,
+        ..cfg()
+    };
+    let shape = MlpShape::new(vec![2, 8, 2]);
+    let mut l = DqnLearner::new(c, shape.clone(), &Philox::new(1)).unwrap();
+    let s = vec![0.5f32, -0.5];
+    let b = batch(
+        s.repeat(4),
+        s.repeat(4),
+        vec![0, 1, 0, 1],
+        vec![0.0, 4.0, 10.0, 4.0],
+        vec![1.0; 4],
+    );
+    for _ in 0..4000 {
+        l.update(&b).unwrap();
+    }
+    let x = Tensor::from_slice(&s, (1, 2), &Device::Cpu).unwrap();
+    let z = l
+        .online
+        .forward(&x)
+        .unwrap()
+        .to_vec2::<f32>()
+        .unwrap()
+        .remove(0);
+    assert_eq!(z.len(), 2 * k, "K outputs per action");
+    let (z0, z1) = z.split_at(k);
+    // The quantile Huber loss (κ = 1) has its minimum for the τ-quantile of {0, 10} where the
+    // quadratic pull of the near outcome, (1 − τ)·θ, meets the linear pull τ of the far one:
+    // θ = τ/(1 − τ) below the median, 10 − (1 − τ)/τ above it.
+    for (i, z) in z0.iter().enumerate() {
+        let t = (2 * i + 1) as f32 / (2 * k) as f32;
+        let want = if t < 0.5 {
+            t / (1.0 - t)
+        } else {
+            10.0 - (1.0 - t) / t
+        };
+        assert!(
+            (z - want).abs() < 0.1,
+            "quantile {i}: {z} against {want}: {z0:?}"
+        );
+    }
+    assert!(z1.iter().all(|q| (q - 4.0).abs() < 0.3), "{z1:?}");
+    let acting = QNetwork::from_flat(shape, &l.online_weights(0).unwrap()).unwrap();
+    let q = acting
+        .forward(&x)
+        .unwrap()
+        .to_vec2::<f32>()
+        .unwrap()
+        .remove(0);
+    let mean = |z: &[f32]| z.iter().sum::<f32>() / k as f32;
+    assert!(
+        (q[0] - mean(z0)).abs() < 1e-4 && (q[1] - mean(z1)).abs() < 1e-4,
+        "{q:?} {z:?}"
+    );
+    assert!(
+        (q[0] - 5.0).abs() < 0.3 && (q[1] - 4.0).abs() < 0.3,
+        "{q:?}"
+    );
+}
+
+/// With K quantiles the target bootstraps from the next state's quantiles of the action with
+/// the largest mean: in the one-state MDP of reward 1 that never ends, every quantile of every
+/// action reaches the Bellman value 1/(1 − γ) = 10, as the expected-value DQN's Q does.
+#[test]
+fn quantile_targets_bootstrap_to_the_bellman_value() {
+    let c = DqnConfig {
+        quantiles: 4,
+        ..cfg()
+    };
+    let z = one_state_q(c, [1.0; 4], 0.0, vec![]);
+    assert_eq!(z.len(), 8);
+    assert!(z.iter().all(|q| (q - 10.0).abs() < 0.3), "{z:?}");
 }
