@@ -85,6 +85,13 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     std::fs::write(&other, text).unwrap();
     let err = eval_refused(&ck, &other);
     assert!(err.contains("actor_target.0.weight"), "{err}");
+    // With eval_polyak_tau the evaluated average is what eval scores: `actor_average`.
+    let other = small_config(&d, &[("actor_hidden", "[32]")]);
+    let mut text = std::fs::read_to_string(&other).unwrap();
+    text.push_str("\neval_polyak_tau = 0.01\n");
+    std::fs::write(&other, text).unwrap();
+    let err = eval_refused(&ck, &other);
+    assert!(err.contains("actor_average.0.weight"), "{err}");
     // A DQN checkpoint is not a DDPG one.
     let dqn = std::fs::read_to_string(common::config("default.toml")).unwrap();
     let p = d.join("dqn.toml");
@@ -97,6 +104,41 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     assert_eq!(out.status.code(), Some(2));
     // default.toml acts with the target network: the entry it reads is `target`.
     assert!(String::from_utf8_lossy(&out.stderr).contains("target.0.weight"));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// A run with `eval_polyak_tau` keeps the evaluated average actor in its checkpoint beside the
+/// online and target networks, and `vec-train eval` scores it from there.
+#[test]
+fn a_run_with_an_evaluated_average_checkpoints_it_and_eval_scores_it() {
+    let d = tmp("average");
+    let cfg = small_config(&d, &[]);
+    let mut text = std::fs::read_to_string(&cfg).unwrap();
+    text.push_str("\neval_polyak_tau = 0.05\n");
+    std::fs::write(&cfg, text).unwrap();
+    let runs = d.join("runs");
+    let out = bin()
+        .args(["--config", cfg.to_str().unwrap(), "--backend", "cpu"])
+        .args(["--name", "r", "--out"])
+        .arg(&runs)
+        .output()
+        .unwrap();
+    common::assert_success(&out);
+    let ck = runs.join("r").join("checkpoint.safetensors");
+    let tensors = candle_core::safetensors::load(&ck, &candle_core::Device::Cpu).unwrap();
+    for name in [
+        "actor.0.weight",
+        "actor_target.0.weight",
+        "actor_average.0.weight",
+    ] {
+        assert!(tensors.contains_key(name), "{name} missing");
+    }
+    let out = bin()
+        .args(["eval", "--checkpoint", ck.to_str().unwrap()])
+        .args(["--episodes", "2", "--json"])
+        .output()
+        .unwrap();
+    common::assert_success(&out);
     std::fs::remove_dir_all(&d).unwrap();
 }
 

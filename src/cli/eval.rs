@@ -2,6 +2,7 @@
 //! on fresh instances. The network shape and env come from the run's `config.toml` beside the
 //! checkpoint, or from `--config`.
 
+use crate::agents::ddpg::EVAL_AVERAGE_ACTOR;
 use crate::backend::Policy;
 use crate::config::TrainConfig;
 use crate::eval::{load_checkpoint, Evaluator};
@@ -60,7 +61,12 @@ pub fn load_policy(
             cfg.dqn().acting_network.checkpoint_prefix(),
         )?,
         Policy::ActorCritic(ac) => {
-            let (actor, critic) = cfg.ddpg().acting_network.actor_critic_prefixes();
+            let d = cfg.ddpg();
+            let (mut actor, critic) = d.acting_network.actor_critic_prefixes();
+            if d.eval_polyak_tau.is_some() {
+                // What the run's own evaluations scored (`eval_polyak_tau`).
+                actor = EVAL_AVERAGE_ACTOR;
+            }
             let mut w = load_checkpoint(checkpoint, &ac.actor, actor)?;
             w.extend(load_checkpoint(checkpoint, &ac.critic, critic)?);
             w

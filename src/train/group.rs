@@ -69,7 +69,7 @@ impl Slot {
         self.end = Some(End::Failed(message));
     }
 
-    /// Score slot `i`'s acting weights greedily and record the evaluation.
+    /// Score slot `i`'s evaluated weights greedily and record the evaluation.
     fn evaluate(
         &mut self,
         policy: &Policy,
@@ -77,7 +77,7 @@ impl Slot {
         i: usize,
         start: Instant,
     ) -> anyhow::Result<()> {
-        let w = learner.acting_weights(i)?;
+        let w = learner.eval_weights(i)?;
         let e = self
             .evaluator
             .evaluate(policy, &w, self.rec.results.len() as u32)?;

@@ -1,7 +1,7 @@
 //! The learner interface of the training loop (docs/design.md §D): the loop collects, inserts,
 //! runs U updates and pushes the acting weights without knowing whether DQN or DDPG learns.
 
-use crate::agents::ddpg::DdpgLearner;
+use crate::agents::ddpg::{DdpgLearner, EVAL_AVERAGE_ACTOR};
 use crate::agents::dqn::DqnLearner;
 use crate::agents::replay_buffer::Batch;
 use crate::agents::slots::SlotResults;
@@ -30,6 +30,11 @@ pub trait Learner: Send {
     fn set_progress(&mut self, frac: f64);
     /// The flat weights slot `slot` acts with (`Policy::num_params` long).
     fn acting_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>>;
+    /// The flat weights slot `slot`'s greedy evaluations score: the acting ones unless the
+    /// learner keeps a separate average for them (DDPG's `eval_polyak_tau`).
+    fn eval_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        self.acting_weights(slot)
+    }
     /// Write slot `slot`'s online and target networks to `path` (atomically).
     fn save_checkpoint(&self, slot: usize, path: &Path) -> anyhow::Result<()>;
     /// Slot `slot`'s networks, targets, optimiser moments and counters, exactly (`--resume`),
@@ -110,20 +115,25 @@ impl Learner for DdpgLearner {
     fn acting_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
         DdpgLearner::acting_weights(self, slot)
     }
+    fn eval_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        DdpgLearner::eval_weights(self, slot)
+    }
     fn save_checkpoint(&self, slot: usize, path: &Path) -> anyhow::Result<()> {
         let (a, c) = (self.actor_shape(), self.critic_shape());
         let online = self.online_weights(slot)?;
         let target = self.target_weights(slot)?;
         let na = a.num_params();
-        save_checkpoint(
-            path,
-            &[
-                ("actor", a, &online[..na]),
-                ("critic", c, &online[na..]),
-                ("actor_target", a, &target[..na]),
-                ("critic_target", c, &target[na..]),
-            ],
-        )
+        let average = self.eval_actor_weights(slot)?;
+        let mut entries = vec![
+            ("actor", a, &online[..na]),
+            ("critic", c, &online[na..]),
+            ("actor_target", a, &target[..na]),
+            ("critic_target", c, &target[na..]),
+        ];
+        if let Some(avg) = &average {
+            entries.push((EVAL_AVERAGE_ACTOR, a, avg));
+        }
+        save_checkpoint(path, &entries)
     }
 }
 
@@ -214,6 +224,10 @@ impl Learner for Split {
     fn acting_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
         let (l, i) = self.part(slot)?;
         l.acting_weights(i)
+    }
+    fn eval_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        let (l, i) = self.part(slot)?;
+        l.eval_weights(i)
     }
     fn save_checkpoint(&self, slot: usize, path: &Path) -> anyhow::Result<()> {
         let (l, i) = self.part(slot)?;

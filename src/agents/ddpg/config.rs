@@ -43,6 +43,11 @@ pub struct DdpgConfig {
     pub n_step: usize,
     /// Polyak rate: target ← τ·online + (1 − τ)·target after every update, τ ∈ (0, 1].
     pub polyak_tau: f64,
+    /// If set, the greedy evaluations score a slow average of the online actor, moved by this
+    /// Polyak rate after every actor step, instead of the acting actor (docs/method.md §3,
+    /// "Evaluated average"). Acting, learning and the run's data are unchanged by it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eval_polyak_tau: Option<f64>,
     pub batch_size: usize,
     pub buffer_size: usize,
     /// Transitions collected (all instances together) before the first gradient update.
@@ -113,6 +118,7 @@ impl Default for DdpgConfig {
             gamma: 0.99,
             n_step: 1,
             polyak_tau: 0.005,
+            eval_polyak_tau: None,
             batch_size: 256,
             buffer_size: 1_000_000,
             learning_starts: 20_000,
@@ -166,6 +172,11 @@ impl DdpgConfig {
                 "ddpg.polyak_tau = {} is outside (0, 1]",
                 self.polyak_tau
             ));
+        }
+        if let Some(t) = self.eval_polyak_tau {
+            if !(t > 0.0 && t <= 1.0) {
+                return Err(format!("ddpg.eval_polyak_tau = {t} is outside (0, 1]"));
+            }
         }
         if !(self.max_grad_norm >= 0.0 && self.max_grad_norm.is_finite()) {
             return Err(format!(

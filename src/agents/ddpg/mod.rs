@@ -29,7 +29,7 @@ pub use config::DdpgConfig;
 
 use super::nets::{
     check_same_updates, forward_flat, load_network_state, polyak, save_network_state, slot_row,
-    target_copy, NetError, QNetwork,
+    target_copy, with_slot_row, NetError, QNetwork,
 };
 use super::replay_buffer::Batch;
 use super::slots::{
@@ -43,6 +43,9 @@ use crate::envs::ActionBox;
 use crate::rng::{Philox, Purpose};
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor, D};
+
+/// The checkpoint entry of the evaluated average actor (`eval_polyak_tau`).
+pub const EVAL_AVERAGE_ACTOR: &str = "actor_average";
 
 /// Sub-stream tags of the two networks' initialisations.
 const ACTOR_INIT_TAG: u32 = 0xAC70_0000;
@@ -139,6 +142,8 @@ pub struct DdpgLearner {
     critic2: Option<Trained>,
     /// Slot s's stream of target policy smoothing noise (`target_noise`).
     target_noise_rngs: Vec<Philox>,
+    /// With `eval_polyak_tau`: the slow average of the online actor that evaluations score.
+    eval_actor: Option<Tensor>,
     updates: u64,
 }
 
@@ -187,7 +192,12 @@ impl DdpgLearner {
         } else {
             None
         };
+        let eval_actor = match cfg.eval_polyak_tau {
+            Some(_) => Some(target_copy(actor.params.as_tensor())?),
+            None => None,
+        };
         Ok(Self {
+            eval_actor,
             actor: Trained::new(actor, cfg.actor_learning_rate, cfg.adam_eps, 0.0)?,
             critic,
             critic2,
@@ -224,6 +234,24 @@ impl DdpgLearner {
         }
     }
 
+    /// The flat actor ++ critic that learner `slot`'s greedy evaluations score: the acting
+    /// weights, or with `eval_polyak_tau` the slow average of the actor beside the acting critic.
+    pub fn eval_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
+        let mut w = self.acting_weights(slot)?;
+        if let Some(avg) = self.eval_actor_weights(slot)? {
+            w[..avg.len()].copy_from_slice(&avg);
+        }
+        Ok(w)
+    }
+
+    /// Learner `slot`'s evaluated average actor, flat (with `eval_polyak_tau`).
+    pub fn eval_actor_weights(&self, slot: usize) -> candle_core::Result<Option<Vec<f32>>> {
+        self.eval_actor
+            .as_ref()
+            .map(|t| slot_row(t, slot))
+            .transpose()
+    }
+
     /// Learner `slot`'s online actor ++ online critic, flat.
     pub fn online_weights(&self, slot: usize) -> candle_core::Result<Vec<f32>> {
         let mut w = self.actor.net.to_flat(slot)?;
@@ -247,6 +275,9 @@ impl DdpgLearner {
         for c in std::iter::once(&self.critic).chain(&self.critic2) {
             c.save_state(w, slot)?;
         }
+        if let Some(avg) = self.eval_actor_weights(slot)? {
+            w.put(&avg);
+        }
         Ok(())
     }
 
@@ -259,6 +290,13 @@ impl DdpgLearner {
         self.actor.load_state(r, slot, "the actor")?;
         for (c, what) in self.critics_mut().zip(["the critic", "the second critic"]) {
             c.load_state(r, slot, what)?;
+        }
+        let na = self.actor.net.shape.num_params();
+        if let Some(avg) = &mut self.eval_actor {
+            let mut row = vec![0f32; na];
+            r.fill(&mut row, "the evaluated average actor")?;
+            *avg = with_slot_row(avg, slot, &row)
+                .map_err(|e| r.invalid(format!("the evaluated average actor: {e}")))?;
         }
         self.updates = updates;
         Ok(())
@@ -452,6 +490,9 @@ impl DdpgLearner {
                 c.polyak(tau)?;
             }
             self.actor.polyak(tau)?;
+            if let (Some(avg), Some(tau_e)) = (&mut self.eval_actor, self.cfg.eval_polyak_tau) {
+                *avg = polyak(avg, self.actor.net.params.as_tensor(), tau_e)?;
+            }
         }
         self.updates = step;
         let q_mean = q.mean(D::Minus1)?.to_vec1::<f32>()?;

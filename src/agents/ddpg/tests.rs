@@ -120,6 +120,16 @@ fn actor_ascends_the_critic_to_the_best_action() {
 /// docs/design.md §S).
 #[test]
 fn states_saved_alone_load_into_the_slots_of_a_stack() {
+    for eval_polyak_tau in [None, Some(0.1)] {
+        stack_of_states_saved_alone(DdpgConfig {
+            eval_polyak_tau,
+            ..cfg()
+        });
+    }
+}
+
+/// The test above for learners of config `cfg`.
+fn stack_of_states_saved_alone(cfg: DdpgConfig) {
     let b = two_rows();
     let state = |l: &DdpgLearner, slot: usize| {
         let mut w = Writer::default();
@@ -127,7 +137,7 @@ fn states_saved_alone_load_into_the_slots_of_a_stack() {
         w.buf
     };
     let mut alone: Vec<DdpgLearner> = [11, 12]
-        .map(|s| DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(s)).unwrap())
+        .map(|s| DdpgLearner::new(cfg.clone(), 2, BOX1, &Philox::new(s)).unwrap())
         .into();
     for l in &mut alone {
         for _ in 0..3 {
@@ -135,7 +145,7 @@ fn states_saved_alone_load_into_the_slots_of_a_stack() {
         }
     }
     let rngs = [Philox::new(13), Philox::new(14)];
-    let mut stack = DdpgLearner::stacked(cfg(), 2, BOX1, &rngs).unwrap();
+    let mut stack = DdpgLearner::stacked(cfg, 2, BOX1, &rngs).unwrap();
     for (slot, l) in alone.iter().enumerate() {
         stack
             .load_state(&mut Reader::new(&state(l, 0)), slot)
@@ -149,11 +159,62 @@ fn states_saved_alone_load_into_the_slots_of_a_stack() {
                 "slot {slot}, round {round}"
             );
         }
+        for (slot, l) in alone.iter().enumerate() {
+            assert_eq!(
+                stack.eval_weights(slot).unwrap(),
+                l.eval_weights(0).unwrap()
+            );
+        }
         stack.update_slots(&[b.clone(), b.clone()]).unwrap();
         for l in &mut alone {
             l.update(&b).unwrap();
         }
     }
+}
+
+/// `eval_polyak_tau`: the evaluations score a Polyak average of the online actor, moved after
+/// every actor step, beside the acting critic; the learning itself is the same to the bit as
+/// without it, and without it the evaluated weights are the acting ones.
+#[test]
+fn the_evaluated_average_follows_the_actor_and_leaves_learning_alone() {
+    let b = two_rows();
+    let mut plain = DdpgLearner::new(cfg(), 2, BOX1, &Philox::new(7)).unwrap();
+    let c = DdpgConfig {
+        eval_polyak_tau: Some(0.1),
+        ..cfg()
+    };
+    let mut l = DdpgLearner::new(c, 2, BOX1, &Philox::new(7)).unwrap();
+    let na = l.actor_shape().num_params();
+    let w0 = l.online_weights(0).unwrap();
+    assert_eq!(
+        l.eval_weights(0).unwrap(),
+        w0,
+        "the average starts as the actor"
+    );
+    for _ in 0..3 {
+        l.update(&b).unwrap();
+        plain.update(&b).unwrap();
+    }
+    assert_eq!(
+        l.online_weights(0).unwrap(),
+        plain.online_weights(0).unwrap()
+    );
+    assert_eq!(
+        l.target_weights(0).unwrap(),
+        plain.target_weights(0).unwrap()
+    );
+    assert_eq!(
+        plain.eval_weights(0).unwrap(),
+        plain.acting_weights(0).unwrap()
+    );
+    let before = l.eval_weights(0).unwrap();
+    l.update(&b).unwrap();
+    let (ev, on) = (l.eval_weights(0).unwrap(), l.online_weights(0).unwrap());
+    for ((e, e0), o) in ev[..na].iter().zip(&before[..na]).zip(&on[..na]) {
+        assert!((e - (0.1 * o + 0.9 * e0)).abs() < 1e-6);
+    }
+    assert_eq!(ev[na..], on[na..], "beside the acting critic");
+    assert_ne!(ev[..na], on[..na]);
 }
 
 /// Twin critics: the bootstrap is the smaller of the two target critics' values row by row
@@ -405,6 +466,13 @@ fn validation_names_field_and_range() {
         ..DdpgConfig::default()
     })
     .contains("ddpg.polyak_tau"));
+    for t in [0.0, 1.5, f64::NAN] {
+        assert!(bad(DdpgConfig {
+            eval_polyak_tau: Some(t),
+            ..DdpgConfig::default()
+        })
+        .contains("ddpg.eval_polyak_tau"));
+    }
     assert!(bad(DdpgConfig {
         candidates: 0,
         ..DdpgConfig::default()
