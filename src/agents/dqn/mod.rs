@@ -35,6 +35,18 @@ use crate::rng::Philox;
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor, D};
 
+/// The S minibatches of an update as the stacked tensors both losses read (`update_slots`):
+/// observations feature-major `[S, d, n]`, actions `[S, 1, n]`, rewards and 1 − terminated
+/// `[S, n]`.
+struct Minibatches<'a> {
+    batches: &'a [Batch],
+    obs: Tensor,
+    next_obs: Tensor,
+    actions: Tensor,
+    rewards: Tensor,
+    not_term: Tensor,
+}
+
 /// The DQN learner: online network + target parameters + Adam, for S runs at once.
 ///
 /// The parameters of S independent learners (`sweep --batch-seeds`, docs/design.md §M; S = 1 for
@@ -193,17 +205,19 @@ impl DqnLearner {
         let cat = |f: fn(&Batch) -> &[f32]| -> Vec<f32> {
             batches.iter().flat_map(|b| f(b).iter().copied()).collect()
         };
-        let obs = Tensor::from_vec(features(|b| &b.obs), (s, d, n), &dev)?;
-        let next_obs = Tensor::from_vec(features(|b| &b.next_obs), (s, d, n), &dev)?;
         let actions: Vec<u32> = batches.iter().flat_map(|b| b.actions.clone()).collect();
-        let actions = Tensor::from_vec(actions, (s, 1, n), &dev)?;
-        let rewards = Tensor::from_vec(cat(|b| &b.rewards), (s, n), &dev)?;
-        let not_term = Tensor::from_vec(cat(|b| &b.terminated), (s, n), &dev)?.affine(-1.0, 1.0)?;
-
+        let m = Minibatches {
+            batches,
+            obs: Tensor::from_vec(features(|b| &b.obs), (s, d, n), &dev)?,
+            next_obs: Tensor::from_vec(features(|b| &b.next_obs), (s, d, n), &dev)?,
+            actions: Tensor::from_vec(actions, (s, 1, n), &dev)?,
+            rewards: Tensor::from_vec(cat(|b| &b.rewards), (s, n), &dev)?,
+            not_term: Tensor::from_vec(cat(|b| &b.terminated), (s, n), &dev)?.affine(-1.0, 1.0)?,
+        };
         let (losses, q_sa) = if self.cfg.quantiles > 1 {
-            self.quantile_losses(batches, &obs, &next_obs, &actions, &rewards, &not_term)?
+            self.quantile_losses(&m)?
         } else {
-            self.expected_losses(batches, &obs, &next_obs, &actions, &rewards, &not_term)?
+            self.expected_losses(&m)?
         };
         let step = self.updates + 1;
         let mut bad = vec![None; s];
@@ -239,39 +253,31 @@ impl DqnLearner {
 
     /// Each slot's loss `[S]` and Q(s, a) `[S, n]` of the expected-value DQN: the Huber loss
     /// between Q_online(s, a) and the TD target (the module comment).
-    fn expected_losses(
-        &self,
-        batches: &[Batch],
-        obs: &Tensor,
-        next_obs: &Tensor,
-        actions: &Tensor,
-        rewards: &Tensor,
-        not_term: &Tensor,
-    ) -> candle_core::Result<(Tensor, Tensor)> {
+    fn expected_losses(&self, m: &Minibatches) -> candle_core::Result<(Tensor, Tensor)> {
         // Target side: no gradient (the target tensor is not a Var; the online forward on s'
         // for Double DQN is detached).
         let shape = &self.online.shape;
         let online = self.online.params.as_tensor();
-        let q_next_t = forward_stacked(shape, &self.target, next_obs)?;
+        let q_next_t = forward_stacked(shape, &self.target, &m.next_obs)?;
         let next_v = if self.cfg.double_dqn {
-            let q_next_online = forward_stacked(shape, online, next_obs)?.detach();
+            let q_next_online = forward_stacked(shape, online, &m.next_obs)?.detach();
             let a_star = q_next_online.argmax_keepdim(1)?;
             q_next_t.gather(&a_star, 1)?.squeeze(1)?
         } else {
             q_next_t.max(1)?
         };
-        let mut y = (rewards + discounted(batches, (not_term * next_v)?, self.cfg.gamma)?)?;
+        let mut y = (&m.rewards + discounted(m.batches, (&m.not_term * next_v)?, self.cfg.gamma)?)?;
         if self.cfg.advantage_alpha > 0.0 {
             // Advantage learning: y − α·(V_target(s) − Q_target(s, a)), V = max_b (docs/method.md
             // §3, "Advantage learning"). The gap is ≥ 0, so only non-greedy actions lose value.
-            let q_t = forward_stacked(shape, &self.target, obs)?;
-            let gap = (q_t.max(1)? - q_t.gather(actions, 1)?.squeeze(1)?)?;
+            let q_t = forward_stacked(shape, &self.target, &m.obs)?;
+            let gap = (q_t.max(1)? - q_t.gather(&m.actions, 1)?.squeeze(1)?)?;
             y = (y - gap.affine(self.cfg.advantage_alpha, 0.0)?)?;
         }
         let y = y.detach();
 
-        let q = forward_stacked(shape, online, obs)?;
-        let q_sa = q.gather(actions, 1)?.squeeze(1)?;
+        let q = forward_stacked(shape, online, &m.obs)?;
+        let q_sa = q.gather(&m.actions, 1)?.squeeze(1)?;
         // Each slot's loss is the mean over its own minibatch.
         let losses = huber_elements(&q_sa, &y, self.cfg.huber_delta)?.mean(D::Minus1)?;
         Ok((losses, q_sa))
@@ -281,36 +287,29 @@ impl DqnLearner {
     /// the K target samples y_j = r + γ·(1 − terminated)·z_j(s', a*) of the target network, a*
     /// the action of the largest mean (under the online network for Double DQN), against the
     /// online network's K quantiles at (s, a), with the quantile Huber loss at κ = `huber_delta`.
-    fn quantile_losses(
-        &self,
-        batches: &[Batch],
-        obs: &Tensor,
-        next_obs: &Tensor,
-        actions: &Tensor,
-        rewards: &Tensor,
-        not_term: &Tensor,
-    ) -> candle_core::Result<(Tensor, Tensor)> {
+    fn quantile_losses(&self, m: &Minibatches) -> candle_core::Result<(Tensor, Tensor)> {
         let shape = &self.online.shape;
         let online = self.online.params.as_tensor();
         let (s, k) = (self.slots(), self.cfg.quantiles);
-        let (a, n) = (self.acting_shape.output(), rewards.dim(1)?);
+        let (a, n) = (self.acting_shape.output(), m.rewards.dim(1)?);
         let per_action = |z: Tensor| z.reshape((s, a, k, n));
-        let z_next_t = per_action(forward_stacked(shape, &self.target, next_obs)?)?;
+        let z_next_t = per_action(forward_stacked(shape, &self.target, &m.next_obs)?)?;
         let a_star = if self.cfg.double_dqn {
-            let z_next_online = per_action(forward_stacked(shape, online, next_obs)?.detach())?;
+            let z_next_online = per_action(forward_stacked(shape, online, &m.next_obs)?.detach())?;
             z_next_online.mean(2)?.argmax_keepdim(1)?
         } else {
             z_next_t.mean(2)?.argmax_keepdim(1)?
         };
         let z_next = quantiles::at_actions(&z_next_t, &a_star)?;
-        let live = not_term.unsqueeze(1)?.broadcast_mul(&z_next)?;
-        let y = rewards
+        let live = m.not_term.unsqueeze(1)?.broadcast_mul(&z_next)?;
+        let y = m
+            .rewards
             .unsqueeze(1)?
-            .broadcast_add(&discounted(batches, live, self.cfg.gamma)?)?
+            .broadcast_add(&discounted(m.batches, live, self.cfg.gamma)?)?
             .detach();
 
-        let z = per_action(forward_stacked(shape, online, obs)?)?;
-        let z_sa = quantiles::at_actions(&z, actions)?;
+        let z = per_action(forward_stacked(shape, online, &m.obs)?)?;
+        let z_sa = quantiles::at_actions(&z, &m.actions)?;
         let losses = quantiles::quantile_huber_losses(&z_sa, &y, self.cfg.huber_delta)?;
         Ok((losses, z_sa.mean(1)?))
     }
