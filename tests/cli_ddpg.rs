@@ -31,19 +31,30 @@ fn small_config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
     common::edited_config("lunar-rb-ddpg.toml", dir, &all)
 }
 
+/// Add `line` to `cfg`'s `[ddpg]` table, the file's last.
+fn append_to_ddpg(cfg: &Path, line: &str) {
+    let mut text = std::fs::read_to_string(cfg).unwrap();
+    text.push_str(&format!("\n{line}\n"));
+    std::fs::write(cfg, text).unwrap();
+}
+
+/// Train `cfg` on the CPU as run `r` under `runs`, which must succeed; the run's folder.
+fn train(cfg: &Path, runs: &Path) -> PathBuf {
+    let out = bin()
+        .args(["--config", cfg.to_str().unwrap(), "--backend", "cpu"])
+        .args(["--name", "r", "--out"])
+        .arg(runs)
+        .output()
+        .unwrap();
+    common::assert_success(&out);
+    runs.join("r")
+}
+
 #[test]
 fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     let d = tmp("run");
     let cfg = small_config(&d, &[]);
-    let runs = d.join("runs");
-    let out = bin()
-        .args(["--config", cfg.to_str().unwrap(), "--backend", "cpu"])
-        .args(["--name", "r", "--out"])
-        .arg(&runs)
-        .output()
-        .unwrap();
-    common::assert_success(&out);
-    let dir = runs.join("r");
+    let dir = train(&cfg, &d.join("runs"));
     for f in vec_train::train::run_dir::RUN_FILES {
         assert!(dir.join(f).is_file(), "{f} missing");
     }
@@ -80,16 +91,12 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     // With acting_network = "target" the Polyak averages are what eval scores: the entries it
     // reads are `actor_target` and `critic_target` ([ddpg] is the config's last table).
     let other = small_config(&d, &[("actor_hidden", "[32]")]);
-    let mut text = std::fs::read_to_string(&other).unwrap();
-    text.push_str("\nacting_network = \"target\"\n");
-    std::fs::write(&other, text).unwrap();
+    append_to_ddpg(&other, "acting_network = \"target\"");
     let err = eval_refused(&ck, &other);
     assert!(err.contains("actor_target.0.weight"), "{err}");
     // With eval_polyak_tau the evaluated average is what eval scores: `actor_average`.
     let other = small_config(&d, &[("actor_hidden", "[32]")]);
-    let mut text = std::fs::read_to_string(&other).unwrap();
-    text.push_str("\neval_polyak_tau = 0.01\n");
-    std::fs::write(&other, text).unwrap();
+    append_to_ddpg(&other, "eval_polyak_tau = 0.01");
     let err = eval_refused(&ck, &other);
     assert!(err.contains("actor_average.0.weight"), "{err}");
     // A DQN checkpoint is not a DDPG one.
@@ -113,18 +120,8 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
 fn a_run_with_an_evaluated_average_checkpoints_it_and_eval_scores_it() {
     let d = tmp("average");
     let cfg = small_config(&d, &[]);
-    let mut text = std::fs::read_to_string(&cfg).unwrap();
-    text.push_str("\neval_polyak_tau = 0.05\n");
-    std::fs::write(&cfg, text).unwrap();
-    let runs = d.join("runs");
-    let out = bin()
-        .args(["--config", cfg.to_str().unwrap(), "--backend", "cpu"])
-        .args(["--name", "r", "--out"])
-        .arg(&runs)
-        .output()
-        .unwrap();
-    common::assert_success(&out);
-    let ck = runs.join("r").join("checkpoint.safetensors");
+    append_to_ddpg(&cfg, "eval_polyak_tau = 0.05");
+    let ck = train(&cfg, &d.join("runs")).join("checkpoint.safetensors");
     let tensors = candle_core::safetensors::load(&ck, &candle_core::Device::Cpu).unwrap();
     for name in [
         "actor.0.weight",
