@@ -38,6 +38,18 @@ fn append_to_ddpg(cfg: &Path, line: &str) {
     std::fs::write(cfg, text).unwrap();
 }
 
+/// Drop the shipped `eval_polyak_tau` line from `cfg`: its evaluations score the online actor.
+fn score_online(cfg: &Path) -> &Path {
+    let text = std::fs::read_to_string(cfg).unwrap();
+    let kept: Vec<&str> = text
+        .lines()
+        .filter(|l| !l.starts_with("eval_polyak_tau ="))
+        .collect();
+    assert!(kept.len() < text.lines().count(), "no eval_polyak_tau line");
+    std::fs::write(cfg, kept.join("\n")).unwrap();
+    cfg
+}
+
 /// Train `cfg` on the CPU as run `r` under `runs`, which must succeed; the run's folder.
 fn train(cfg: &Path, runs: &Path) -> PathBuf {
     let out = bin()
@@ -80,25 +92,23 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     assert_eq!(v["algorithm"], "ddpg");
     assert_eq!(v["returns"].as_array().unwrap().len(), 3);
 
-    // Networks of another shape than the checkpoint's: one line naming the tensor, exit 2.
+    // Networks of another shape than the checkpoint's: one line naming the tensor, exit 2. The
+    // shipped config sets eval_polyak_tau, so the actor eval scores is the evaluated average.
     for (k, v, want) in [
-        ("actor_hidden", "[32]", "actor.0.weight"),
+        ("actor_hidden", "[32]", "actor_average.0.weight"),
         ("critic_hidden", "[8, 8]", "critic.0.weight"),
     ] {
         let err = eval_refused(&ck, &small_config(&d, &[(k, v)]));
         assert!(err.contains(want), "{k}: {err}");
     }
-    // With acting_network = "target" the Polyak averages are what eval scores: the entries it
-    // reads are `actor_target` and `critic_target` ([ddpg] is the config's last table).
+    // Without it eval scores the online actor, `actor`; with acting_network = "target" as well
+    // the Polyak averages, `actor_target` and `critic_target` ([ddpg] is the config's last table).
     let other = small_config(&d, &[("actor_hidden", "[32]")]);
+    let err = eval_refused(&ck, score_online(&other));
+    assert!(err.contains(": `actor.0.weight`"), "{err}");
     append_to_ddpg(&other, "acting_network = \"target\"");
     let err = eval_refused(&ck, &other);
     assert!(err.contains("actor_target.0.weight"), "{err}");
-    // With eval_polyak_tau the evaluated average is what eval scores: `actor_average`.
-    let other = small_config(&d, &[("actor_hidden", "[32]")]);
-    append_to_ddpg(&other, "eval_polyak_tau = 0.01");
-    let err = eval_refused(&ck, &other);
-    assert!(err.contains("actor_average.0.weight"), "{err}");
     // A DQN checkpoint is not a DDPG one.
     let dqn = std::fs::read_to_string(common::config("default.toml")).unwrap();
     let p = d.join("dqn.toml");
@@ -119,8 +129,7 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
 #[test]
 fn a_run_with_an_evaluated_average_checkpoints_it_and_eval_scores_it() {
     let d = tmp("average");
-    let cfg = small_config(&d, &[]);
-    append_to_ddpg(&cfg, "eval_polyak_tau = 0.05");
+    let cfg = small_config(&d, &[("eval_polyak_tau", "0.05")]);
     let ck = train(&cfg, &d.join("runs")).join("checkpoint.safetensors");
     let tensors = candle_core::safetensors::load(&ck, &candle_core::Device::Cpu).unwrap();
     for name in [
@@ -136,6 +145,12 @@ fn a_run_with_an_evaluated_average_checkpoints_it_and_eval_scores_it() {
         .output()
         .unwrap();
     common::assert_success(&out);
+    // A run that scores the online actor keeps no average.
+    let online = small_config(&d, &[]);
+    let ck = train(score_online(&online), &d.join("online")).join("checkpoint.safetensors");
+    let tensors = candle_core::safetensors::load(&ck, &candle_core::Device::Cpu).unwrap();
+    assert!(tensors.contains_key("actor.0.weight"));
+    assert!(!tensors.keys().any(|k| k.starts_with("actor_average")));
     std::fs::remove_dir_all(&d).unwrap();
 }
 
