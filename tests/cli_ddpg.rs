@@ -81,19 +81,23 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     assert_eq!(resolved.algorithm(), vec_train::agents::Algorithm::Ddpg);
     assert_eq!(resolved.ddpg().actor_hidden, vec![16]);
 
+    // The shipped config sets eval_polyak_tau: the checkpoint keeps the evaluated average
+    // beside the online and target networks.
     let ck = dir.join("checkpoint.safetensors");
-    let out = bin()
-        .args(["eval", "--checkpoint", ck.to_str().unwrap()])
-        .args(["--episodes", "3", "--json"])
-        .output()
-        .unwrap();
-    common::assert_success(&out);
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let tensors = candle_core::safetensors::load(&ck, &candle_core::Device::Cpu).unwrap();
+    for name in [
+        "actor.0.weight",
+        "actor_target.0.weight",
+        "actor_average.0.weight",
+    ] {
+        assert!(tensors.contains_key(name), "{name} missing");
+    }
+    let v = eval_scores(&ck, 3);
     assert_eq!(v["algorithm"], "ddpg");
     assert_eq!(v["returns"].as_array().unwrap().len(), 3);
 
     // Networks of another shape than the checkpoint's: one line naming the tensor, exit 2. The
-    // shipped config sets eval_polyak_tau, so the actor eval scores is the evaluated average.
+    // shipped config sets eval_polyak_tau, so the actor that eval scores is the evaluated average.
     for (k, v, want) in [
         ("actor_hidden", "[32]", "actor_average.0.weight"),
         ("critic_hidden", "[8, 8]", "critic.0.weight"),
@@ -124,34 +128,29 @@ fn a_short_ddpg_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
-/// A run with `eval_polyak_tau` keeps the evaluated average actor in its checkpoint beside the
-/// online and target networks, and `vec-train eval` scores it from there.
+/// A run that scores the online actor (no `eval_polyak_tau`) keeps no average in its checkpoint,
+/// and `vec-train eval` scores the online actor from there.
 #[test]
-fn a_run_with_an_evaluated_average_checkpoints_it_and_eval_scores_it() {
-    let d = tmp("average");
-    let cfg = small_config(&d, &[("eval_polyak_tau", "0.05")]);
-    let ck = train(&cfg, &d.join("runs")).join("checkpoint.safetensors");
-    let tensors = candle_core::safetensors::load(&ck, &candle_core::Device::Cpu).unwrap();
-    for name in [
-        "actor.0.weight",
-        "actor_target.0.weight",
-        "actor_average.0.weight",
-    ] {
-        assert!(tensors.contains_key(name), "{name} missing");
-    }
-    let out = bin()
-        .args(["eval", "--checkpoint", ck.to_str().unwrap()])
-        .args(["--episodes", "2", "--json"])
-        .output()
-        .unwrap();
-    common::assert_success(&out);
-    // A run that scores the online actor keeps no average.
-    let online = small_config(&d, &[]);
-    let ck = train(score_online(&online), &d.join("online")).join("checkpoint.safetensors");
+fn a_run_scoring_the_online_actor_keeps_no_average_and_eval_scores_it() {
+    let d = tmp("online");
+    let cfg = small_config(&d, &[]);
+    let ck = train(score_online(&cfg), &d.join("runs")).join("checkpoint.safetensors");
     let tensors = candle_core::safetensors::load(&ck, &candle_core::Device::Cpu).unwrap();
     assert!(tensors.contains_key("actor.0.weight"));
     assert!(!tensors.keys().any(|k| k.starts_with("actor_average")));
+    assert_eq!(eval_scores(&ck, 2)["returns"].as_array().unwrap().len(), 2);
     std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// `vec-train eval --json` of checkpoint `ck` over `episodes` episodes, which must succeed.
+fn eval_scores(ck: &Path, episodes: u32) -> serde_json::Value {
+    let out = bin()
+        .args(["eval", "--checkpoint", ck.to_str().unwrap()])
+        .args(["--episodes", &episodes.to_string(), "--json"])
+        .output()
+        .unwrap();
+    common::assert_success(&out);
+    serde_json::from_slice(&out.stdout).unwrap()
 }
 
 /// `vec-train eval` of checkpoint `ck` with `config`, which must refuse it: one line, exit 2.
