@@ -2,7 +2,6 @@
 //! on fresh instances. The network shape and env come from the run's `config.toml` beside the
 //! checkpoint, or from `--config`.
 
-use crate::agents::ddpg::EVAL_AVERAGE_ACTOR;
 use crate::backend::Policy;
 use crate::config::TrainConfig;
 use crate::eval::{load_checkpoint, Evaluator};
@@ -31,7 +30,8 @@ pub struct EvalArgs {
 
 /// The config of a checkpoint (`config` or the `config.toml` beside it), its policy and the
 /// flat weights the backends take (DQN's `q` or `target`; DDPG's `actor` ++ `critic` or their
-/// targets, as `acting_network` says).
+/// targets, as `acting_network` says, with `eval_polyak_tau` the average actor: what the run's
+/// own evaluations scored).
 pub fn load_policy(
     checkpoint: &std::path::Path,
     config: Option<&std::path::Path>,
@@ -61,12 +61,7 @@ pub fn load_policy(
             cfg.dqn().acting_network.checkpoint_prefix(),
         )?,
         Policy::ActorCritic(ac) => {
-            let d = cfg.ddpg();
-            let (mut actor, critic) = d.acting_network.actor_critic_prefixes();
-            if d.eval_polyak_tau.is_some() {
-                // What the run's own evaluations scored (`eval_polyak_tau`).
-                actor = EVAL_AVERAGE_ACTOR;
-            }
+            let (actor, critic) = cfg.ddpg().eval_checkpoint_prefixes();
             let mut w = load_checkpoint(checkpoint, &ac.actor, actor)?;
             w.extend(load_checkpoint(checkpoint, &ac.critic, critic)?);
             w

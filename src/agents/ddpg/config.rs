@@ -5,6 +5,9 @@ use crate::backend::MlpShape;
 use crate::config::{is_default, is_one, ActingNetwork, LoopParams, LrSchedule, Updates};
 use serde::{Deserialize, Serialize};
 
+/// The checkpoint entry of the evaluated average actor (`eval_polyak_tau`).
+pub const EVAL_AVERAGE_ACTOR: &str = "actor_average";
+
 fn default_target_noise_clip() -> f32 {
     0.5
 }
@@ -245,6 +248,17 @@ impl DdpgConfig {
             updates_per_collect: self.updates_per_collect,
             replay_ratio: self.replay_ratio,
             default_updates: Updates::Ratio(1.0),
+        }
+    }
+
+    /// The checkpoint entries of the actor and the critic that this run's greedy evaluations
+    /// scored: the acting pair, or with `eval_polyak_tau` the average actor beside the acting
+    /// critic (`DdpgLearner::eval_weights`).
+    pub fn eval_checkpoint_prefixes(&self) -> (&'static str, &'static str) {
+        let (actor, critic) = self.acting_network.actor_critic_prefixes();
+        match self.eval_polyak_tau {
+            Some(_) => (EVAL_AVERAGE_ACTOR, critic),
+            None => (actor, critic),
         }
     }
 

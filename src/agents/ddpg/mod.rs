@@ -25,7 +25,7 @@ mod config;
 #[cfg(test)]
 pub(crate) mod tests;
 
-pub use config::DdpgConfig;
+pub use config::{DdpgConfig, EVAL_AVERAGE_ACTOR};
 
 use super::nets::{
     check_same_updates, forward_flat, load_network_state, polyak, save_network_state, slot_row,
@@ -43,9 +43,6 @@ use crate::envs::ActionBox;
 use crate::rng::{Philox, Purpose};
 use crate::snapshot::{Reader, SnapshotError, Writer};
 use candle_core::{Device, Tensor, D};
-
-/// The checkpoint entry of the evaluated average actor (`eval_polyak_tau`).
-pub const EVAL_AVERAGE_ACTOR: &str = "actor_average";
 
 /// Sub-stream tags of the two networks' initialisations.
 const ACTOR_INIT_TAG: u32 = 0xAC70_0000;

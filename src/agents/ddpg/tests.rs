@@ -453,6 +453,33 @@ fn the_tanh_output_is_scaled_to_the_box() {
     assert!((-2.0..=6.0).contains(&mu), "{mu}");
 }
 
+/// `vec-train eval` loads what the run's evaluations scored: the acting pair, or the average
+/// actor beside the acting critic.
+#[test]
+fn eval_checkpoint_prefixes_follow_the_evaluated_networks() {
+    let with = |acting_network, eval_polyak_tau| {
+        DdpgConfig {
+            acting_network,
+            eval_polyak_tau,
+            ..DdpgConfig::default()
+        }
+        .eval_checkpoint_prefixes()
+    };
+    assert_eq!(with(ActingNetwork::Online, None), ("actor", "critic"));
+    assert_eq!(
+        with(ActingNetwork::Target, None),
+        ("actor_target", "critic_target")
+    );
+    assert_eq!(
+        with(ActingNetwork::Online, Some(1e-4)),
+        (EVAL_AVERAGE_ACTOR, "critic")
+    );
+    assert_eq!(
+        with(ActingNetwork::Target, Some(1e-4)),
+        (EVAL_AVERAGE_ACTOR, "critic_target")
+    );
+}
+
 #[test]
 fn validation_names_field_and_range() {
     let bad = |c: DdpgConfig| c.validate().unwrap_err();
