@@ -640,20 +640,19 @@ pub(super) fn run_group(
         start,
         ..
     } = g;
-    let mut results = Vec::with_capacity(slots.len());
-    for (i, slot) in slots.into_iter().enumerate() {
-        results.push(finish(
-            slot,
-            learner.as_mut(),
-            i,
-            &policy,
-            backends.first(),
-            interrupted,
-            resumable,
-            start,
-        ));
-    }
-    Ok(results)
+    let mut ending = Ending {
+        learner: learner.as_mut(),
+        policy: &policy,
+        backend: backends.first(),
+        interrupted,
+        resumable,
+        start,
+    };
+    Ok(slots
+        .into_iter()
+        .enumerate()
+        .map(|(i, slot)| ending.finish(slot, i))
+        .collect())
 }
 
 /// The progress line of a group: one run's episodes, last evaluation, mean ε and updates, or
@@ -686,89 +685,97 @@ fn group_status(slots: &[Slot], eps_now: &[Option<f32>], updates: u64) -> String
     )
 }
 
-/// After the loop, for one run: the final evaluation (the parameters training ended with,
-/// unless the last iteration just evaluated them, or training failed or was interrupted), the
-/// files, `summary.json`, and the run's result.
-#[allow(clippy::too_many_arguments)]
-fn finish(
-    mut slot: Slot,
-    learner: &mut dyn Learner,
-    i: usize,
-    policy: &Policy,
-    backend: &dyn Backend,
+/// What the runs of a group share once its loop has ended: the learner and backend they ran on,
+/// why the loop stopped, and the group's clock.
+struct Ending<'a> {
+    learner: &'a mut dyn Learner,
+    policy: &'a Policy,
+    backend: &'a dyn Backend,
+    /// The signal that stopped the loop, if one did.
     interrupted: Option<i32>,
     resumable: bool,
     start: Instant,
-) -> anyhow::Result<Summary> {
-    let failure = match slot.end.take() {
-        Some(End::Error(e)) => return Err(e),
-        Some(End::Failed(m)) => Some(m),
-        None => None,
-    };
-    let interrupted = interrupted.filter(|_| failure.is_none());
-    let finished = failure.is_none() && interrupted.is_none();
-    let last_eval_steps = slot.rec.results.last().map(|(s, _, _)| *s);
-    if finished && last_eval_steps != Some(slot.st.env_steps) && learner.updates() > 0 {
-        slot.evaluate(policy, learner, i, start)?;
-        learner.save_checkpoint(i, &slot.dir.join("checkpoint.safetensors"))?;
-    }
-    let (updates, wall) = slot
-        .ended_at
-        .unwrap_or_else(|| (learner.updates(), slot.wall(start)));
-    slot.rec.flush()?;
-    let dir = &slot.dir;
-    if finished {
-        // A completed run has nothing to resume; the state file would only take disk space.
-        let _ = std::fs::remove_file(dir.join(resume::STATE_FILE));
-    }
-    let (cfg, st) = (&slot.cfg, &slot.st);
-    let env = cfg.env_id();
-    let last = slot.rec.results.last().map(|(_, _, e)| e);
-    let summary = Summary {
-        status: match (&failure, interrupted) {
-            (Some(f), _) => format!("failed: {f}"),
-            (None, Some(_)) => "interrupted".into(),
-            (None, None) => "completed".into(),
-        },
-        algorithm: learner.algorithm().to_string(),
-        env: env.to_string(),
-        strategy: cfg.strategy.name().into(),
-        seed: cfg.seed,
-        num_envs: cfg.num_envs,
-        env_steps: st.env_steps,
-        gradient_updates: updates,
-        episodes: st.episodes,
-        wall_seconds: wall,
-        evaluations: slot.rec.results.len(),
-        eval_cadence: eval_cadence(cfg),
-        final_eval_mean: last.map(|e| e.mean),
-        final_eval_std: last.map(|e| e.std),
-        best_eval_mean: st.best,
-        converged_eval_mean: slot.rec.converged(cfg.converged_evals),
-        solved_threshold: env.reward_threshold(),
-        first_solved_env_steps: st.first_solved.map(|(s, _)| s),
-        first_solved_wall_seconds: st.first_solved.map(|(_, w)| w),
-        backend: backend.name().into(),
-        adapter: backend.adapter(),
-        run_dir: dir.display().to_string(),
-    };
-    write_atomic(
-        &dir.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    if let Some(f) = failure {
-        return Err(RunFailure(format!("{f} (run folder {})", dir.display())).into());
-    }
-    if let Some(signal) = interrupted {
-        return Err(Interrupted {
-            signal,
-            env_steps: st.env_steps,
-            dir: dir.display().to_string(),
-            continue_with: resumable.then(|| format!("vec-train --resume {}", dir.display())),
+}
+
+impl Ending<'_> {
+    /// After the loop, for run `i`: the final evaluation (the parameters training ended with,
+    /// unless the last iteration just evaluated them, or training failed or was interrupted),
+    /// the files, `summary.json`, and the run's result.
+    fn finish(&mut self, mut slot: Slot, i: usize) -> anyhow::Result<Summary> {
+        let learner: &mut dyn Learner = &mut *self.learner;
+        let (policy, backend, start) = (self.policy, self.backend, self.start);
+        let failure = match slot.end.take() {
+            Some(End::Error(e)) => return Err(e),
+            Some(End::Failed(m)) => Some(m),
+            None => None,
+        };
+        let interrupted = self.interrupted.filter(|_| failure.is_none());
+        let finished = failure.is_none() && interrupted.is_none();
+        let last_eval_steps = slot.rec.results.last().map(|(s, _, _)| *s);
+        if finished && last_eval_steps != Some(slot.st.env_steps) && learner.updates() > 0 {
+            slot.evaluate(policy, learner, i, start)?;
+            learner.save_checkpoint(i, &slot.dir.join("checkpoint.safetensors"))?;
         }
-        .into());
+        let (updates, wall) = slot
+            .ended_at
+            .unwrap_or_else(|| (learner.updates(), slot.wall(start)));
+        slot.rec.flush()?;
+        let dir = &slot.dir;
+        if finished {
+            // A completed run has nothing to resume; the state file would only take disk space.
+            let _ = std::fs::remove_file(dir.join(resume::STATE_FILE));
+        }
+        let (cfg, st) = (&slot.cfg, &slot.st);
+        let env = cfg.env_id();
+        let last = slot.rec.results.last().map(|(_, _, e)| e);
+        let summary = Summary {
+            status: match (&failure, interrupted) {
+                (Some(f), _) => format!("failed: {f}"),
+                (None, Some(_)) => "interrupted".into(),
+                (None, None) => "completed".into(),
+            },
+            algorithm: learner.algorithm().to_string(),
+            env: env.to_string(),
+            strategy: cfg.strategy.name().into(),
+            seed: cfg.seed,
+            num_envs: cfg.num_envs,
+            env_steps: st.env_steps,
+            gradient_updates: updates,
+            episodes: st.episodes,
+            wall_seconds: wall,
+            evaluations: slot.rec.results.len(),
+            eval_cadence: eval_cadence(cfg),
+            final_eval_mean: last.map(|e| e.mean),
+            final_eval_std: last.map(|e| e.std),
+            best_eval_mean: st.best,
+            converged_eval_mean: slot.rec.converged(cfg.converged_evals),
+            solved_threshold: env.reward_threshold(),
+            first_solved_env_steps: st.first_solved.map(|(s, _)| s),
+            first_solved_wall_seconds: st.first_solved.map(|(_, w)| w),
+            backend: backend.name().into(),
+            adapter: backend.adapter(),
+            run_dir: dir.display().to_string(),
+        };
+        write_atomic(
+            &dir.join("summary.json"),
+            serde_json::to_string_pretty(&summary)?.as_bytes(),
+        )?;
+        if let Some(f) = failure {
+            return Err(RunFailure(format!("{f} (run folder {})", dir.display())).into());
+        }
+        if let Some(signal) = interrupted {
+            return Err(Interrupted {
+                signal,
+                env_steps: st.env_steps,
+                dir: dir.display().to_string(),
+                continue_with: self
+                    .resumable
+                    .then(|| format!("vec-train --resume {}", dir.display())),
+            }
+            .into());
+        }
+        Ok(summary)
     }
-    Ok(summary)
 }
 
 fn eval_cadence(cfg: &TrainConfig) -> String {
