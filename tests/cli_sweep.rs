@@ -169,6 +169,110 @@ fn sweep_bad_input_is_exit_2() {
     assert_eq!(r.status.code(), Some(2));
 }
 
+/// A run folder as a finished run leaves it, as far as the report reads one: `summary.json`.
+fn fake_run(dir: &std::path::Path, env: &str, strategy: &str, score: f64) {
+    std::fs::create_dir_all(dir).unwrap();
+    let summary = serde_json::json!({
+        "status": "completed",
+        "env": env,
+        "strategy": strategy,
+        "seed": 0,
+        "converged_eval_mean": score,
+        "final_eval_mean": score,
+    });
+    std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+}
+
+/// `vec_train(args)`, which must refuse with one line naming `what`, exit 2.
+fn refused(args: &[&str], what: &str) {
+    let r = vec_train(args);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+    assert!(err.contains(what), "{args:?}: {err}");
+}
+
+/// A report over runs of two envs, or over a folder holding a run without its summary, is one
+/// line and exit 2, and `--out` is not written; a sweep whose report would be refused so is
+/// refused before it trains anything.
+#[test]
+fn report_and_sweep_refuse_mixed_envs_and_unfinished_runs() {
+    let root = std::env::temp_dir().join(format!("vec-train-mixed-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let (acro, lander) = (root.join("acrobot"), root.join("lander"));
+    fake_run(&acro.join("a-s0"), "Acrobot-v1", "rbe-softmax", -80.0);
+    fake_run(&acro.join("b-s0"), "Acrobot-v1", "softmax", -90.0);
+    fake_run(
+        &lander.join("c-s0"),
+        "LunarLanderContinuous-v3",
+        "rbe-softmax",
+        250.0,
+    );
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let md = root.join("report.md");
+    vec_train_ok(&["report", &s(&acro)]);
+    refused(
+        &["report", &s(&acro), &s(&lander), "--out", &s(&md)],
+        "more than one env (Acrobot-v1: 2 run(s)",
+    );
+    assert!(!md.exists(), "a refused report wrote its --out");
+
+    // A run that has written its config but not yet its summary (training, or killed).
+    let unfinished = acro.join("a-s1");
+    std::fs::create_dir_all(&unfinished).unwrap();
+    std::fs::write(unfinished.join("config.toml"), "env = \"Acrobot-v1\"\n").unwrap();
+    refused(
+        &["report", &s(&acro)],
+        "a-s1` is a run without a summary.json",
+    );
+    refused(
+        &["report", &s(&unfinished)],
+        "a-s1` is a run without a summary.json",
+    );
+    std::fs::remove_dir_all(&unfinished).unwrap();
+
+    let config = |name: &str| format!("{}/configs/{name}", env!("CARGO_MANIFEST_DIR"));
+    let fresh = root.join("fresh");
+    let two_envs = format!(
+        "{},{}",
+        config("acrobot-rb-dqn.toml"),
+        config("lunar-rb-ddpg.toml")
+    );
+    refused(
+        &[
+            "sweep",
+            "--configs",
+            &two_envs,
+            "--seeds",
+            "1",
+            "--out",
+            &s(&fresh),
+        ],
+        "the sweep's variants are of more than one env",
+    );
+    assert!(!fresh.exists(), "a refused sweep created its --out");
+    // Into a folder that holds another env's run: the sweep's report would mix them.
+    let acrobot = config("acrobot-rb-dqn.toml");
+    refused(
+        &[
+            "sweep",
+            "--configs",
+            &acrobot,
+            "--seeds",
+            "1",
+            "--out",
+            &s(&lander),
+        ],
+        "c-s0` holds a run of LunarLanderContinuous-v3",
+    );
+    assert_eq!(
+        std::fs::read_dir(&lander).unwrap().count(),
+        1,
+        "the sweep wrote into --out"
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
 /// Two configs with the same strategy get folders named after their files, and the report keeps
 /// them apart because their configs differ (here in the reward), naming the key.
 #[test]

@@ -139,6 +139,47 @@ fn check_same_config(dir: &Path, cfg: &TrainConfig, path: &str) -> anyhow::Resul
     )
 }
 
+/// The sweep ends with a report over every run in `out` (`runs::collect`), which takes the
+/// completed runs of one env only: refuse, before anything trains, variants of more than one env
+/// and an `out` whose runs from outside this plan that report would refuse.
+fn check_report_inputs(out: &Path, plan: &[(TrainConfig, String, String)]) -> anyhow::Result<()> {
+    let mut envs: Vec<&str> = plan.iter().map(|(c, _, _)| c.env_id().as_str()).collect();
+    envs.sort_unstable();
+    envs.dedup();
+    anyhow::ensure!(
+        envs.len() == 1,
+        "the sweep's variants are of more than one env ({}); a report compares the variants of \
+         one env, so sweep each env into its own --out",
+        envs.join(", ")
+    );
+    if !out.is_dir() {
+        return Ok(());
+    }
+    let planned: std::collections::HashSet<PathBuf> =
+        plan.iter().map(|(_, _, name)| out.join(name)).collect();
+    for dir in runs::run_folders(out)? {
+        if planned.contains(&dir) {
+            continue;
+        }
+        let own_out = || {
+            format!(
+                "the sweep's report reads every run in `{}`: give this sweep its own --out",
+                out.display()
+            )
+        };
+        let r = runs::read_run(&dir).map_err(|e| anyhow::anyhow!("{e:#}; {}", own_out()))?;
+        anyhow::ensure!(
+            r.env == envs[0],
+            "`{}` holds a run of {}, and this sweep's runs are of {}; {}",
+            dir.display(),
+            r.env,
+            envs[0],
+            own_out()
+        );
+    }
+    Ok(())
+}
+
 pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1 (got 0)");
     // Every variant's config is loaded and validated before anything is trained or written.
@@ -188,6 +229,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             plan.push((cfg, path.clone(), format!("{variant}-s{seed}")));
         }
     }
+    check_report_inputs(&args.out, &plan)?;
     if !args.emit.is_empty() {
         return emit(&args, &plan);
     }

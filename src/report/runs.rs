@@ -30,19 +30,16 @@ pub struct RunRecord {
     pub first_solved_env_steps: Option<f64>,
 }
 
-/// Read `summary.json` from each given folder, or from each sub-folder of a folder that has none.
+/// Read `summary.json` from each given folder, or from each run folder inside a folder that has
+/// none. A run folder without its summary (still training, or killed) and runs of more than one
+/// env are refused: a report compares the finished variants of one env.
 pub fn collect(paths: &[PathBuf]) -> anyhow::Result<Vec<RunRecord>> {
     let mut runs = Vec::new();
     for p in paths {
-        if p.join("summary.json").is_file() {
+        if p.join("summary.json").is_file() || p.join("config.toml").is_file() {
             runs.push(read_run(p)?);
         } else if p.is_dir() {
-            let mut subs: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| anyhow::anyhow!("cannot list `{}`: {e}", p.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|d| d.join("summary.json").is_file())
-                .collect();
-            subs.sort();
+            let subs = run_folders(p)?;
             anyhow::ensure!(
                 !subs.is_empty(),
                 "`{}` holds no run (no summary.json in it or its sub-folders)",
@@ -55,11 +52,53 @@ pub fn collect(paths: &[PathBuf]) -> anyhow::Result<Vec<RunRecord>> {
             anyhow::bail!("`{}` is not a run folder", p.display());
         }
     }
+    one_env(&runs)?;
     Ok(runs)
 }
 
-fn read_run(dir: &Path) -> anyhow::Result<RunRecord> {
+/// The run folders directly inside `dir`, sorted: those with a `summary.json`, or with a
+/// `config.toml` (a run that has not written its summary yet).
+pub fn run_folders(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut subs: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| anyhow::anyhow!("cannot list `{}`: {e}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|d| d.join("summary.json").is_file() || d.join("config.toml").is_file())
+        .collect();
+    subs.sort();
+    Ok(subs)
+}
+
+/// Refuse runs of more than one env, naming each env with its run count and first folder.
+pub fn one_env(runs: &[RunRecord]) -> anyhow::Result<()> {
+    let mut envs: BTreeMap<&str, (usize, &str)> = BTreeMap::new();
+    for r in runs {
+        envs.entry(r.env.as_str()).or_insert((0, r.dir.as_str())).0 += 1;
+    }
+    if envs.len() > 1 {
+        let list: Vec<String> = envs
+            .iter()
+            .map(|(env, (n, first))| format!("{env}: {n} run(s), e.g. `{first}`"))
+            .collect();
+        anyhow::bail!(
+            "the runs are of more than one env ({}); a report compares the variants of one env, \
+             so report each env's run folders on their own",
+            list.join("; ")
+        );
+    }
+    Ok(())
+}
+
+/// One run's record from its `summary.json` and `config.toml`: a completed run, or an error
+/// naming the folder.
+pub fn read_run(dir: &Path) -> anyhow::Result<RunRecord> {
     let path = dir.join("summary.json");
+    anyhow::ensure!(
+        path.is_file(),
+        "`{}` is a run without a summary.json (still training, or stopped before it wrote one); \
+         finish it (rerun the sweep, or `vec-train --resume {}`) or leave it out",
+        dir.display(),
+        dir.display()
+    );
     let text = std::fs::read_to_string(&path)
         .map_err(|e| anyhow::anyhow!("cannot read `{}`: {e}", path.display()))?;
     let v: serde_json::Value = serde_json::from_str(&text)
