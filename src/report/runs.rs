@@ -69,7 +69,7 @@ pub fn run_folders(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 /// Refuse runs of more than one env, naming each env with its run count and first folder.
-pub fn one_env(runs: &[RunRecord]) -> anyhow::Result<()> {
+fn one_env(runs: &[RunRecord]) -> anyhow::Result<()> {
     let mut envs: BTreeMap<&str, (usize, &str)> = BTreeMap::new();
     for r in runs {
         envs.entry(r.env.as_str()).or_insert((0, r.dir.as_str())).0 += 1;
