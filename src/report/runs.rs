@@ -36,7 +36,7 @@ pub struct RunRecord {
 pub fn collect(paths: &[PathBuf]) -> anyhow::Result<Vec<RunRecord>> {
     let mut runs = Vec::new();
     for p in paths {
-        if p.join("summary.json").is_file() || p.join("config.toml").is_file() {
+        if is_run_folder(p) {
             runs.push(read_run(p)?);
         } else if p.is_dir() {
             let subs = run_folders(p)?;
@@ -56,13 +56,18 @@ pub fn collect(paths: &[PathBuf]) -> anyhow::Result<Vec<RunRecord>> {
     Ok(runs)
 }
 
-/// The run folders directly inside `dir`, sorted: those with a `summary.json`, or with a
-/// `config.toml` (a run that has not written its summary yet).
+/// A run's folder: it has a `summary.json`, or a `config.toml` (a run that has not written its
+/// summary yet).
+fn is_run_folder(d: &Path) -> bool {
+    d.join("summary.json").is_file() || d.join("config.toml").is_file()
+}
+
+/// The run folders directly inside `dir` (`is_run_folder`), sorted.
 pub fn run_folders(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let mut subs: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|e| anyhow::anyhow!("cannot list `{}`: {e}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|d| d.join("summary.json").is_file() || d.join("config.toml").is_file())
+        .filter(|d| is_run_folder(d))
         .collect();
     subs.sort();
     Ok(subs)
