@@ -391,6 +391,36 @@ impl TrainConfig {
         }
     }
 
+    /// What a valid config will not do that its user may expect, one line each (printed before
+    /// the run starts): a budget that never reaches `learning_starts` collects only.
+    pub fn warnings(&self) -> Vec<String> {
+        let table = self.algorithm().name();
+        let starts = self.loop_params().learning_starts as u64;
+        let mut w = Vec::new();
+        if self.total_steps <= starts {
+            w.push(format!(
+                "total_steps = {} is not more than {table}.learning_starts = {starts}: the run \
+                 only collects, with no gradient update and no evaluation",
+                self.total_steps
+            ));
+        }
+        w
+    }
+
+    /// Rows the replay buffer holds: `buffer_size`, or fewer where the run collects fewer
+    /// (`total_steps` rounded up to whole collects of `rollout_steps` steps of every instance):
+    /// a buffer that never wraps samples the same, and memory is not reserved for rows that
+    /// never come.
+    pub fn replay_capacity(&self) -> usize {
+        let lp = self.loop_params();
+        let per_collect = (self.num_envs as u64).saturating_mul(lp.rollout_steps as u64);
+        let collected = self
+            .total_steps
+            .div_ceil(per_collect.max(1))
+            .saturating_mul(per_collect);
+        usize::try_from(collected).map_or(lp.buffer_size, |c| lp.buffer_size.min(c))
+    }
+
     /// U, the gradient updates after a collect of `rows` transitions.
     pub fn updates_for(&self, rows: usize) -> usize {
         self.loop_params().updates_for(rows)
@@ -436,6 +466,12 @@ impl TrainConfig {
             message,
         };
         let env = EnvId::parse(&self.env).map_err(|e| invalid(format!("env: {e}")))?;
+        if self.reward == RewardKind::PaperHeight && env != EnvId::Acrobot {
+            return Err(invalid(format!(
+                "reward = \"paper-height\" is the paper's Acrobot reward; {env} has only its \
+                 own (leave `reward` out)"
+            )));
+        }
         let continuous = env.action_space().as_box().is_some();
         let algorithm = self.algorithm();
         match (algorithm, continuous) {

@@ -273,6 +273,56 @@ fn report_and_sweep_refuse_mixed_envs_and_unfinished_runs() {
     let _ = std::fs::remove_dir_all(&root);
 }
 
+/// `--ours` must name the strategy of one of the report's runs (a typo would otherwise leave the
+/// comparisons out without a word); left out, a report of baselines alone says why it compares
+/// none. A sweep checks the same before it trains, and a seed range past u64 is refused.
+#[test]
+fn report_and_sweep_refuse_an_ours_of_no_run() {
+    let root = std::env::temp_dir().join(format!("vec-train-ours-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let runs = root.join("runs");
+    fake_run(&runs.join("a-s0"), "Acrobot-v1", "softmax", -80.0);
+    fake_run(&runs.join("b-s0"), "Acrobot-v1", "epsilon-greedy", -90.0);
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    for ours in ["rbe_softmax", "rbe-softmax"] {
+        refused(
+            &["report", &s(&runs), "--ours", ours],
+            &format!("--ours {ours}: no run of the report has that strategy (its runs': epsilon-greedy, softmax)"),
+        );
+    }
+    let r = vec_train_ok(&["report", &s(&runs)]);
+    assert!(String::from_utf8_lossy(&r.stdout).contains("No variant is rbe-softmax"));
+    let r = vec_train_ok(&["report", &s(&runs), "--ours", "softmax"]);
+    assert!(String::from_utf8_lossy(&r.stdout).contains("| softmax vs |"));
+
+    let fresh = root.join("fresh");
+    let sweep = |extra: &[&str]| {
+        let mut a = vec![
+            "sweep",
+            "--strategies",
+            "softmax",
+            "--seeds",
+            "2",
+            "--out",
+            fresh.to_str().unwrap(),
+        ];
+        a.extend(extra);
+        a.iter().map(|x| x.to_string()).collect::<Vec<_>>()
+    };
+    let args = sweep(&["--ours", "rbe-softmax"]);
+    refused(
+        &args.iter().map(String::as_str).collect::<Vec<_>>(),
+        "--ours rbe-softmax: no run of the report has that strategy (its runs': softmax)",
+    );
+    let args = sweep(&["--seed-start", "18446744073709551615"]);
+    refused(
+        &args.iter().map(String::as_str).collect::<Vec<_>>(),
+        "runs past the largest seed",
+    );
+    assert!(!fresh.exists(), "a refused sweep created its --out");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
 /// Two configs with the same strategy get folders named after their files, and the report keeps
 /// them apart because their configs differ (here in the reward), naming the key.
 #[test]
@@ -621,7 +671,15 @@ fn batch_seeds_bad_input_is_one_line_and_exit_2() {
     assert!(!dir.exists(), "nothing trained, no folder made");
     // Replay buffers that cannot all fit in memory: refused before anything is written.
     std::fs::create_dir_all(&dir).unwrap();
-    let config = common::edited_config("default.toml", &dir, &[("buffer_size", "4_000_000_000")]);
+    // (A budget that fills them: a buffer larger than a run collects holds only what it does.)
+    let config = common::edited_config(
+        "default.toml",
+        &dir,
+        &[
+            ("buffer_size", "4_000_000_000"),
+            ("total_steps", "8_000_000_000"),
+        ],
+    );
     let out = dir.join("out");
     let r = vec_train(&[
         "sweep",
@@ -640,6 +698,6 @@ fn batch_seeds_bad_input_is_one_line_and_exit_2() {
         err.contains("replay buffers of 4000000000 transitions need"),
         "{err}"
     );
-    assert!(!out.join("huge-s0").exists(), "nothing written");
+    assert!(!out.exists(), "nothing written");
     let _ = std::fs::remove_dir_all(&dir);
 }

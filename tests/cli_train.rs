@@ -43,8 +43,15 @@ fn bad_values_exit_2_with_one_line_and_write_nothing() {
             "8",
             "buffer_size = 8 is smaller than dqn.batch_size",
         ),
+        // More memory than any machine here has, for a budget that would fill it: refused
+        // before the allocation could abort the process.
+        (
+            "buffer_size",
+            "4_000_000_000",
+            "the replay buffer of 4000000000 transitions (dqn.buffer_size) needs",
+        ),
     ] {
-        let cfg = small_config(&d, &[(k, v)]);
+        let cfg = small_config(&d, &[(k, v), ("total_steps", "8_000_000_000")]);
         let out = bin()
             .args(["--config", cfg.to_str().unwrap(), "--out"])
             .arg(d.join("runs"))
@@ -75,6 +82,18 @@ fn bad_values_exit_2_with_one_line_and_write_nothing() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown strategy `greedy-ish`"));
+    // A run name is one folder inside --out, never a path out of it.
+    for name in ["../escaped", "a/b", "", ".."] {
+        let out = bin()
+            .args(["--config", cfg.to_str().unwrap(), "--name", name, "--out"])
+            .arg(d.join("runs"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains("is not a folder name"), "{name}: {err}");
+        assert!(!d.join("runs").exists() && !d.join("escaped").exists());
+    }
     let out = bin()
         .args(["--config", "/nonexistent/x.toml"])
         .output()
@@ -251,6 +270,12 @@ fn a_non_finite_loss_exits_1_naming_the_update_and_keeps_the_metrics() {
     assert!(err.contains("at gradient update"), "{err}");
     let dir = runs.join("nan");
     assert!(dir.join("metrics.csv").is_file());
+    // The message says a checkpoint is kept exactly when there is one.
+    assert_eq!(
+        err.contains("the last good checkpoint are kept"),
+        dir.join("checkpoint.safetensors").is_file(),
+        "{err}"
+    );
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert!(s["status"].as_str().unwrap().starts_with("failed"), "{s}");

@@ -204,6 +204,37 @@ fn algorithm_and_env_must_agree_and_unsupported_strategies_are_named() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("ddpg.candidates = 0"), "{e}");
+    // The paper's height reward is Acrobot's; a lander would silently train on its own.
+    for env in ["LunarLander-v3", "LunarLanderContinuous-v3"] {
+        let e = check(&format!("env = \"{env}\"\nreward = \"paper-height\"\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("reward = \"paper-height\" is the paper's Acrobot reward")
+                && e.contains(env),
+            "{e}"
+        );
+    }
+}
+
+/// The replay buffer holds `buffer_size` rows, or fewer where the budget (rounded up to whole
+/// collects) never fills it; and a budget within `learning_starts` is warned of.
+#[test]
+fn the_replay_capacity_is_what_the_run_can_fill() {
+    let c = check("env = \"Acrobot-v1\"\nnum_envs = 64\ntotal_steps = 10000\n[dqn]\nrollout_steps = 8\nbuffer_size = 1_000_000\nlearning_starts = 1000\n").unwrap();
+    // 10000 steps are 20 collects of 64 × 8 = 512 rows: 10240.
+    assert_eq!(c.replay_capacity(), 10_240);
+    assert!(c.warnings().is_empty());
+    let c = check("env = \"Acrobot-v1\"\nnum_envs = 64\ntotal_steps = 10000\n[dqn]\nrollout_steps = 8\nbuffer_size = 4096\nlearning_starts = 1000\n").unwrap();
+    assert_eq!(c.replay_capacity(), 4096);
+    let c =
+        check("env = \"Acrobot-v1\"\ntotal_steps = 1000\n[dqn]\nlearning_starts = 1000\n").unwrap();
+    let w = c.warnings();
+    assert!(
+        w.len() == 1
+            && w[0].contains("total_steps = 1000 is not more than dqn.learning_starts = 1000"),
+        "{w:?}"
+    );
 }
 
 /// The keys `[dqn]` and `[ddpg]` share (the loop's: gamma, sizes, U) are checked alike in both,

@@ -91,7 +91,7 @@ impl ReplayBuffer {
     /// allocates).
     pub fn bytes_for(capacity: usize, obs_dim: usize, action_dim: usize, n_step: usize) -> u64 {
         let per_row = 2 * obs_dim + action_dim.max(1) + 2 + (n_step > 1) as usize;
-        (capacity * per_row * 4) as u64
+        (capacity as u64).saturating_mul(per_row as u64 * 4)
     }
 
     pub fn len(&self) -> usize {

@@ -36,6 +36,11 @@ pub fn load_policy(
     checkpoint: &std::path::Path,
     config: Option<&std::path::Path>,
 ) -> anyhow::Result<(TrainConfig, Policy, Vec<f32>)> {
+    anyhow::ensure!(
+        checkpoint.is_file(),
+        "checkpoint `{}` does not exist (a run writes `runs/<name>/checkpoint.safetensors`)",
+        checkpoint.display()
+    );
     let cfg_path = match config {
         Some(p) => p.to_path_buf(),
         None => {

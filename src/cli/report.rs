@@ -11,9 +11,10 @@ pub struct ReportArgs {
     /// Run folders (with summary.json), or folders of runs (e.g. `runs/`).
     #[arg(required = true)]
     pub runs: Vec<PathBuf>,
-    /// The strategy compared against every other one.
-    #[arg(long, default_value = "rbe-softmax")]
-    pub ours: String,
+    /// The strategy compared against every other one (one of the runs'; default rbe-softmax,
+    /// whose absence leaves the comparisons out).
+    #[arg(long)]
+    pub ours: Option<String>,
     /// Significance level of the one-sided tests.
     #[arg(long, default_value_t = 0.05)]
     pub alpha: f64,
@@ -41,7 +42,8 @@ pub fn run(args: ReportArgs) -> anyhow::Result<i32> {
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(std::path::Path::new("."))
     });
-    let (report, md) = crate::report::document(&records, &args.ours, args.alpha, figures_in)?;
+    let (report, md) =
+        crate::report::document(&records, args.ours.as_deref(), args.alpha, figures_in)?;
     if let Some(out) = &args.out {
         crate::train::write_atomic(out, md.as_bytes())
             .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", out.display()))?;

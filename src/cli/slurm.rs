@@ -42,7 +42,8 @@ pub struct JobSpec<'a> {
     pub out: &'a Path,
     /// `(run folder name)` per task, in task order.
     pub runs: &'a [String],
-    pub ours: &'a str,
+    /// `--ours` of the report job, where the sweep was given one.
+    pub ours: Option<&'a str>,
     pub resources: &'a SlurmArgs,
 }
 
@@ -144,12 +145,15 @@ pub fn job_files(spec: &JobSpec<'_>, dir: &Path) -> Vec<(&'static str, String, b
     );
     let _ = writeln!(report, "#SBATCH --chdir={}", path_word(spec.workdir));
     let _ = writeln!(report, "set -euo pipefail");
+    let ours = spec
+        .ours
+        .map(|o| format!(" --ours {}", shell_word(o)))
+        .unwrap_or_default();
     let _ = writeln!(
         report,
-        "exec {} report {} --ours {} --out {}",
+        "exec {} report {}{ours} --out {}",
         path_word(spec.binary),
         path_word(spec.out),
-        shell_word(spec.ours),
         path_word(&spec.out.join("report.md"))
     );
 
@@ -231,7 +235,7 @@ mod tests {
             sweep_args: &args,
             out: Path::new("/shared/out"),
             runs: &runs,
-            ours: "rbe-softmax",
+            ours: Some("rbe-softmax"),
             resources: &r,
         };
         let files = job_files(&spec, Path::new("/jobs"));

@@ -45,9 +45,10 @@ pub struct SweepArgs {
     /// Train again runs that already completed.
     #[arg(long)]
     pub force: bool,
-    /// The strategy compared against the others in the report.
-    #[arg(long, default_value = "rbe-softmax")]
-    pub ours: String,
+    /// The strategy compared against the others in the report (one of the sweep's; default
+    /// rbe-softmax, whose absence leaves the comparisons out).
+    #[arg(long)]
+    pub ours: Option<String>,
     /// Train only entry I of the plan (0-based: the variants in the order given, each with its
     /// seeds in turn), and write no report: what one Slurm array task runs.
     #[arg(long, value_name = "I", conflicts_with = "emit")]
@@ -96,12 +97,10 @@ fn task_flags(args: &SweepArgs, cwd: &Path) -> Vec<String> {
     if let Some(b) = args.backend {
         f.extend(["--backend".to_string(), b.as_str().to_string()]);
     }
-    f.extend([
-        "--out".to_string(),
-        abs(&args.out),
-        "--ours".to_string(),
-        args.ours.clone(),
-    ]);
+    f.extend(["--out".to_string(), abs(&args.out)]);
+    if let Some(o) = &args.ours {
+        f.extend(["--ours".to_string(), o.clone()]);
+    }
     f
 }
 
@@ -142,7 +141,11 @@ fn check_same_config(dir: &Path, cfg: &TrainConfig, path: &str) -> anyhow::Resul
 /// The sweep ends with a report over every run in `out` (`runs::collect`), which takes the
 /// completed runs of one env only: refuse, before anything trains, variants of more than one env
 /// and an `out` whose runs from outside this plan that report would refuse.
-fn check_report_inputs(out: &Path, plan: &[(TrainConfig, String, String)]) -> anyhow::Result<()> {
+fn check_report_inputs(
+    out: &Path,
+    plan: &[(TrainConfig, String, String)],
+    ours: Option<&str>,
+) -> anyhow::Result<()> {
     let mut envs: Vec<&str> = plan.iter().map(|(c, _, _)| c.env_id().as_str()).collect();
     envs.sort_unstable();
     envs.dedup();
@@ -152,12 +155,18 @@ fn check_report_inputs(out: &Path, plan: &[(TrainConfig, String, String)]) -> an
          one env, so sweep each env into its own --out",
         envs.join(", ")
     );
-    if !out.is_dir() {
-        return Ok(());
-    }
+    let mut strategies: Vec<String> = plan
+        .iter()
+        .map(|(c, _, _)| c.strategy.name().to_string())
+        .collect();
     let planned: std::collections::HashSet<PathBuf> =
         plan.iter().map(|(_, _, name)| out.join(name)).collect();
-    for dir in runs::run_folders(out)? {
+    let existing = if out.is_dir() {
+        runs::run_folders(out)?
+    } else {
+        Vec::new()
+    };
+    for dir in existing {
         if planned.contains(&dir) {
             continue;
         }
@@ -176,7 +185,10 @@ fn check_report_inputs(out: &Path, plan: &[(TrainConfig, String, String)]) -> an
             envs[0],
             own_out()
         );
+        strategies.push(r.strategy);
     }
+    let strategies: Vec<&str> = strategies.iter().map(String::as_str).collect();
+    runs::resolve_ours(ours, &strategies)?;
     Ok(())
 }
 
@@ -223,13 +235,21 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     let mut plan = Vec::new();
     for (variant, v) in &variants {
         let (cfg, path) = resolve(v)?;
-        for seed in args.seed_start..args.seed_start + args.seeds {
+        let end = args.seed_start.checked_add(args.seeds).ok_or_else(|| {
+            anyhow::anyhow!(
+                "--seed-start {} with --seeds {} runs past the largest seed, {}",
+                args.seed_start,
+                args.seeds,
+                u64::MAX
+            )
+        })?;
+        for seed in args.seed_start..end {
             let mut cfg = cfg.clone();
             cfg.seed = seed;
             plan.push((cfg, path.clone(), format!("{variant}-s{seed}")));
         }
     }
-    check_report_inputs(&args.out, &plan)?;
+    check_report_inputs(&args.out, &plan, args.ours.as_deref())?;
     if !args.emit.is_empty() {
         return emit(&args, &plan);
     }
@@ -244,6 +264,15 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     }
     let batch = args.batch_seeds.unwrap_or(1);
     anyhow::ensure!(batch >= 1, "--batch-seeds must be at least 1 (got 0)");
+    // The replay buffers of a group of S runs must fit, before `--out` is made.
+    for variant in plan.chunks(args.seeds as usize) {
+        let group: Vec<_> = variant
+            .iter()
+            .take(batch)
+            .map(|(cfg, _, name)| (cfg.clone(), args.out.join(name)))
+            .collect();
+        crate::train::check_memory(&group)?;
+    }
     if !args.force {
         for (i, (cfg, path, name)) in plan.iter().enumerate() {
             if args.task.is_none_or(|t| t == i) {
@@ -354,7 +383,8 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
         return Ok(0);
     }
     let records = runs::collect(std::slice::from_ref(&args.out))?;
-    let (report, md) = crate::report::document(&records, &args.ours, 0.05, Some(&args.out))?;
+    let (report, md) =
+        crate::report::document(&records, args.ours.as_deref(), 0.05, Some(&args.out))?;
     let write = |file: &str, bytes: &[u8]| {
         let p = args.out.join(file);
         crate::train::write_atomic(&p, bytes)
@@ -439,7 +469,7 @@ fn emit(args: &SweepArgs, plan: &[(TrainConfig, String, String)]) -> anyhow::Res
         sweep_args: &flags,
         out: &out,
         runs: &runs,
-        ours: &args.ours,
+        ours: args.ours.as_deref(),
         resources: &args.slurm,
     };
     let submit = slurm::write(&spec, &dir)?;

@@ -12,6 +12,28 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// The strategy a report compares against the others when `--ours` is not given.
+pub const DEFAULT_OURS: &str = "rbe-softmax";
+
+/// The strategy compared against every other one: `ours` (`--ours`), which must be the strategy
+/// of one of the report's runs (`strategies`), or without it RBE-Softmax, whose absence leaves
+/// the comparisons out (a report of baselines alone is still a report).
+pub fn resolve_ours<'a>(ours: Option<&'a str>, strategies: &[&str]) -> anyhow::Result<&'a str> {
+    let Some(o) = ours else {
+        return Ok(DEFAULT_OURS);
+    };
+    if strategies.contains(&o) {
+        return Ok(o);
+    }
+    let mut have = strategies.to_vec();
+    have.sort_unstable();
+    have.dedup();
+    anyhow::bail!(
+        "--ours {o}: no run of the report has that strategy (its runs': {})",
+        have.join(", ")
+    )
+}
+
 /// What a report needs from one run's `summary.json` and `config.toml`.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunRecord {

@@ -64,6 +64,16 @@ impl Slot {
         self.end.is_none() && self.st.env_steps < total_steps
     }
 
+    /// What a failed run leaves behind: its checkpoint is the last one saved (parameters that
+    /// passed a finite loss), if one was saved before the failure.
+    fn kept(&self) -> &'static str {
+        if self.dir.join("checkpoint.safetensors").is_file() {
+            "the metrics and the last good checkpoint are kept"
+        } else {
+            "the metrics are kept (it failed before its first checkpoint)"
+        }
+    }
+
     fn fail(&mut self, message: String, updates: u64, start: Instant) {
         self.ended_at = Some((updates, self.wall(start)));
         self.end = Some(End::Failed(message));
@@ -266,7 +276,7 @@ impl Group {
             .iter()
             .map(|r| {
                 ReplayBuffer::new(
-                    lp.buffer_size,
+                    cfg.replay_capacity(),
                     env.obs_dim(),
                     action_dim,
                     r.derive(REPLAY_TAG),
@@ -442,8 +452,9 @@ impl Group {
                 Err(UpdateError::NonFinite { step, value }) => {
                     let msg = format!(
                         "the loss became {value} at gradient update {step} (env step {}); \
-                         training stopped, the metrics and the last good checkpoint are kept",
-                        slot.st.env_steps
+                         training stopped, {}",
+                        slot.st.env_steps,
+                        slot.kept()
                     );
                     slot.fail(msg, step - 1, *start);
                     continue;
@@ -510,8 +521,9 @@ impl Group {
                 if let Err(e) = backends.set_weights(i, &learner.acting_weights(i)?) {
                     let msg = format!(
                         "the weights after gradient update {} cannot act: {e:#}; training \
-                         stopped, the metrics and the last good checkpoint are kept",
-                        learner.updates()
+                         stopped, {}",
+                        learner.updates(),
+                        slot.kept()
                     );
                     slot.fail(msg, learner.updates(), start);
                     continue;
@@ -589,6 +601,11 @@ pub(super) fn run_group(
     progress: Progress,
     start_how: Start,
 ) -> anyhow::Result<Vec<anyhow::Result<Summary>>> {
+    if let Some((cfg, _)) = runs.first() {
+        for w in cfg.warnings() {
+            eprintln!("warning: {w}");
+        }
+    }
     let (mut g, backend_line) = Group::open(runs, &start_how)?;
     let resumable = g.backends.first().can_save_state();
     if progress.opening_line() {

@@ -72,6 +72,18 @@ pub fn default_run_name(cfg: &TrainConfig) -> String {
     )
 }
 
+/// `name`, or where `out` already holds a folder of that name (two runs started within the same
+/// second), the first of `name-2`, `name-3`, … that it does not.
+fn unused_name(out: &std::path::Path, name: String) -> String {
+    if !out.join(&name).exists() {
+        return name;
+    }
+    (2..)
+        .map(|i| format!("{name}-{i}"))
+        .find(|n| !out.join(n).exists())
+        .unwrap_or(name)
+}
+
 /// Days since 1970-01-01 → (year, month, day) (H. Hinnant's `civil_from_days`).
 fn civil_from_days(z: i64) -> (i64, u32, u32) {
     let z = z + 719_468;
@@ -90,13 +102,26 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 /// ends it with [`Interrupted`] after saving everything `--resume` needs.
 pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     cfg.validate(&opts.config_path)?;
-    let name = opts.name.clone().unwrap_or_else(|| default_run_name(cfg));
+    let name = match &opts.name {
+        Some(n) => n.clone(),
+        None => unused_name(&opts.out, default_run_name(cfg)),
+    };
+    // One component, so the run lands in --out and nowhere else (`--name ../x` would not).
+    let mut parts = std::path::Path::new(&name).components();
+    if !matches!(
+        (parts.next(), parts.next()),
+        (Some(std::path::Component::Normal(_)), None)
+    ) {
+        return Err(RunDirError::BadName(name).into());
+    }
     let dir = opts.out.join(&name);
     if dir.exists() && !opts.force {
         return Err(RunDirError::Exists(dir.display().to_string()).into());
     }
+    let runs = vec![(cfg.clone(), dir)];
+    check_memory(&runs)?;
     one(run_group(
-        vec![(cfg.clone(), dir)],
+        runs,
         opts.progress,
         Start::Fresh { force: opts.force },
     )?)
@@ -154,21 +179,45 @@ fn check_batch(runs: &[(TrainConfig, PathBuf)], config_path: &str) -> anyhow::Re
             dir.display()
         );
     }
+    check_memory(runs)
+}
+
+/// Refuse runs whose replay buffers do not fit in the memory available, before anything is
+/// written (rather than have the allocation abort or the kernel kill the process mid-run).
+pub fn check_memory(runs: &[(TrainConfig, PathBuf)]) -> anyhow::Result<()> {
+    let Some((first, _)) = runs.first() else {
+        return Ok(());
+    };
     let (env, lp) = (first.env_id(), first.loop_params());
     let action_dim = env.action_space().as_box().map_or(0, |b| b.dim);
-    let need = runs.len() as u64
-        * ReplayBuffer::bytes_for(lp.buffer_size, env.obs_dim(), action_dim, lp.n_step);
+    let rows = first.replay_capacity();
+    let one = ReplayBuffer::bytes_for(rows, env.obs_dim(), action_dim, lp.n_step);
+    let need = (runs.len() as u64).saturating_mul(one);
     if let Some(avail) = crate::memory::available_bytes() {
         let gb = |b: u64| b as f64 / 1e9;
+        let key = format!("{}.buffer_size", first.algorithm().name());
         anyhow::ensure!(
             need <= avail / 10 * 9,
-            "--batch-seeds {}: {} replay buffers of {} transitions need {:.1} GB, more than the \
-             {:.1} GB of memory available; use a smaller --batch-seeds",
-            runs.len(),
-            runs.len(),
-            lp.buffer_size,
-            gb(need),
-            gb(avail)
+            "{}",
+            if runs.len() > 1 {
+                format!(
+                    "--batch-seeds {}: {} replay buffers of {} transitions need {:.1} GB, more \
+                     than the {:.1} GB of memory available; use a smaller --batch-seeds or {key}",
+                    runs.len(),
+                    runs.len(),
+                    rows,
+                    gb(need),
+                    gb(avail)
+                )
+            } else {
+                format!(
+                    "the replay buffer of {} transitions ({key}) needs {:.1} GB, more than the \
+                     {:.1} GB of memory available; lower {key}",
+                    rows,
+                    gb(need),
+                    gb(avail)
+                )
+            }
         );
     }
     Ok(())
@@ -234,5 +283,18 @@ mod tests {
         assert_eq!(civil_from_days(0), (1970, 1, 1));
         assert_eq!(civil_from_days(20_800), (2026, 12, 13));
         assert_eq!(civil_from_days(11_016), (2000, 2, 29));
+    }
+
+    /// Two runs started within one second get two folders, not a refusal of the second.
+    #[test]
+    fn a_default_name_taken_gets_a_number() {
+        let out = std::env::temp_dir().join(format!("vt-unused-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        assert_eq!(unused_name(&out, "r".into()), "r");
+        std::fs::create_dir_all(out.join("r")).unwrap();
+        assert_eq!(unused_name(&out, "r".into()), "r-2");
+        std::fs::create_dir_all(out.join("r-2")).unwrap();
+        assert_eq!(unused_name(&out, "r".into()), "r-3");
+        std::fs::remove_dir_all(&out).unwrap();
     }
 }

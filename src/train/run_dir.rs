@@ -43,6 +43,11 @@ pub enum RunDirError {
         "run folder `{0}` already exists; pass --force to overwrite it or --name to pick another"
     )]
     Exists(String),
+    #[error(
+        "--name `{0}` is not a folder name: a run's name is one path component (no `/`, not \
+         empty, `.` or `..`); --out picks the folder it goes in"
+    )]
+    BadName(String),
     #[error("cannot create run folder `{path}`: {cause}")]
     Create { path: String, cause: std::io::Error },
 }
