@@ -515,8 +515,13 @@ impl TrainConfig {
         if self.learner_threads == 0 {
             return Err(invalid("learner_threads = 0 must be ≥ 1".into()));
         }
-        if self.eval_episodes == 0 {
-            return Err(invalid("eval_episodes = 0 must be ≥ 1".into()));
+        if !(1..=crate::eval::MAX_EVAL_EPISODES).contains(&self.eval_episodes) {
+            return Err(invalid(format!(
+                "eval_episodes = {} is outside 1..={} (an evaluation plays its episodes at once, \
+                 one instance each)",
+                self.eval_episodes,
+                crate::eval::MAX_EVAL_EPISODES
+            )));
         }
         if self.converged_evals == 0 {
             return Err(invalid("converged_evals = 0 must be ≥ 1".into()));

@@ -70,6 +70,10 @@ impl EvalResult {
     }
 }
 
+/// The most episodes one evaluation plays: each is an instance of one backend, all played at
+/// once, so memory grows with them (a lander instance holds its terrain and bodies).
+pub const MAX_EVAL_EPISODES: usize = 1 << 20;
+
 /// Plays greedy episodes on fresh instances.
 #[derive(Clone, Debug)]
 pub struct Evaluator {

@@ -39,6 +39,11 @@ fn bad_values_exit_2_with_one_line_and_write_nothing() {
         ("theta", "1.0", "theta = 1 is outside [0, 1)"),
         ("tau", "0.0", "tau = 0 must be > 0"),
         (
+            "eval_episodes",
+            "2000000",
+            "eval_episodes = 2000000 is outside 1..=1048576",
+        ),
+        (
             "buffer_size",
             "8",
             "buffer_size = 8 is smaller than dqn.batch_size",
@@ -190,6 +195,18 @@ fn a_short_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     assert_eq!(v["returns"].as_array().unwrap().len(), 6);
     let mean = v["mean"].as_f64().unwrap();
     assert!((-500.0..=0.0).contains(&mean));
+    // More episodes than one evaluation plays at once: refused, not an allocation abort.
+    let out = bin()
+        .args(["eval", "--checkpoint", ck.to_str().unwrap()])
+        .args(["--episodes", "1000000000"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--episodes 1000000000 is outside 1..=1048576"),
+        "{err}"
+    );
 
     // A config whose network differs from the checkpoint's: a clear error, exit 2.
     let other = small_config(&d, &[("hidden", "[32, 32]")]);
@@ -239,7 +256,7 @@ fn a_short_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("is a Acrobot-v1 policy; it cannot render LunarLander-v3"),
+        err.contains("holds a policy for Acrobot-v1; it cannot render LunarLander-v3"),
         "{err}"
     );
     assert!(!other_gif.exists());

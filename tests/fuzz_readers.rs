@@ -469,6 +469,8 @@ fn bad_command_lines_exit_2_with_one_line() {
         &["--bogus-flag"],
         &["eval", "--checkpoint", "/nonexistent.safetensors"],
         &["eval", "--episodes", "0", "--checkpoint", "x"],
+        &["eval", "--episodes", "1000000000", "--checkpoint", "x"],
+        &["--name", "../escaped", "--total-steps", "1000"],
         &["replay", "/nonexistent.json"],
         &["bench", "--env", "Pendulum-v1"],
         &["bench", "--envs", "0"],

@@ -77,7 +77,12 @@ pub fn load_policy(
 }
 
 pub fn run(args: EvalArgs) -> anyhow::Result<i32> {
-    anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1 (got 0)");
+    anyhow::ensure!(
+        (1..=crate::eval::MAX_EVAL_EPISODES).contains(&args.episodes),
+        "--episodes {} is outside 1..={} (they are played at once, one instance each)",
+        args.episodes,
+        crate::eval::MAX_EVAL_EPISODES
+    );
     let (cfg, policy, weights) = load_policy(&args.checkpoint, args.config.as_deref())?;
     let env = cfg.env_id();
     let seed = args.seed.unwrap_or(cfg.seed);
@@ -104,7 +109,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<i32> {
     } else {
         let _ = writeln!(
             std::io::stdout(),
-            "{}: {} greedy episodes on {env}: mean {:.2} ± {:.2} (min {}, max {}, mean length {:.1})",
+            "{}: {} greedy episodes on {env}: mean {:.2} ± {:.2} (min {:.2}, max {:.2}, mean length {:.1})",
             args.checkpoint.display(),
             r.episodes,
             r.mean,

@@ -51,7 +51,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<i32> {
             if let Some(a) = asked_env {
                 anyhow::ensure!(
                     a == env,
-                    "checkpoint `{}` is a {env} policy; it cannot render {a}",
+                    "checkpoint `{}` holds a policy for {env}; it cannot render {a}",
                     ck.display()
                 );
             }
