@@ -54,6 +54,25 @@ pub fn huge_zeroed<T: Copy + Default>(n: usize) -> Vec<T> {
     v
 }
 
+/// Refuse work that needs at least `need` bytes when the machine has less available: one clear
+/// line (`what` gives what needs it and what to lower) instead of an allocation that aborts the
+/// process or a kernel that kills it once the pages are touched. `need` is a lower bound, so a
+/// run that fits is never refused.
+pub fn ensure_fits(need: u64, what: impl FnOnce() -> (String, String)) -> anyhow::Result<()> {
+    if let Some(avail) = available_bytes() {
+        if need > avail / 10 * 9 {
+            let (subject, hint) = what();
+            anyhow::bail!(
+                "{subject} needs at least {:.1} GB of memory, more than the {:.1} GB available; \
+                 {hint}",
+                need as f64 / 1e9,
+                avail as f64 / 1e9
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Memory the kernel can still give this process without swapping (`MemAvailable` of
 /// /proc/meminfo), if it says.
 pub fn available_bytes() -> Option<u64> {

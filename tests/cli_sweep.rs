@@ -676,8 +676,8 @@ fn batch_seeds_bad_input_is_one_line_and_exit_2() {
         "default.toml",
         &dir,
         &[
-            ("buffer_size", "4_000_000_000"),
-            ("total_steps", "8_000_000_000"),
+            ("buffer_size", "400_000_000_000"),
+            ("total_steps", "800_000_000_000"),
         ],
     );
     let out = dir.join("out");
@@ -695,7 +695,8 @@ fn batch_seeds_bad_input_is_one_line_and_exit_2() {
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("replay buffers of 4000000000 transitions need"),
+        err.contains("--batch-seeds 2 needs at least")
+            && err.contains("the largest part is the replay buffer of 400000000000 transitions"),
         "{err}"
     );
     assert!(!out.exists(), "nothing written");

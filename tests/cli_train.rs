@@ -52,11 +52,21 @@ fn bad_values_exit_2_with_one_line_and_write_nothing() {
         // before the allocation could abort the process.
         (
             "buffer_size",
+            "400_000_000_000",
+            "the largest part is the replay buffer of 400000000000 transitions (dqn.buffer_size)",
+        ),
+        (
+            "hidden",
+            "[1_000_000, 1_000_000]",
+            "the largest part is networks of 1000011000003 parameters (dqn hidden sizes)",
+        ),
+        (
+            "num_envs",
             "4_000_000_000",
-            "the replay buffer of 4000000000 transitions (dqn.buffer_size) needs",
+            "the largest part is 4000000000 instances and their rollouts of 10 steps (num_envs",
         ),
     ] {
-        let cfg = small_config(&d, &[(k, v), ("total_steps", "8_000_000_000")]);
+        let cfg = small_config(&d, &[(k, v), ("total_steps", "800_000_000_000")]);
         let out = bin()
             .args(["--config", cfg.to_str().unwrap(), "--out"])
             .arg(d.join("runs"))

@@ -102,6 +102,13 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
         args.policy
     );
     anyhow::ensure!(args.steps != Some(0), "--steps must be at least 1 (got 0)");
+    let instances = (args.envs as u64).saturating_mul(args.runs as u64);
+    crate::memory::ensure_fits(instances.saturating_mul(env.instance_bytes()), || {
+        (
+            format!("bench of {instances} {env} instances"),
+            "lower --envs or --runs".into(),
+        )
+    })?;
     anyhow::ensure!(
         args.seconds > 0.0 && args.seconds.is_finite(),
         "--seconds must be a positive number of seconds (got {})",

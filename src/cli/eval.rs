@@ -85,6 +85,16 @@ pub fn run(args: EvalArgs) -> anyhow::Result<i32> {
     );
     let (cfg, policy, weights) = load_policy(&args.checkpoint, args.config.as_deref())?;
     let env = cfg.env_id();
+    let need = (args.episodes as u64).saturating_mul(env.instance_bytes());
+    crate::memory::ensure_fits(need, || {
+        (
+            format!(
+                "{} greedy episodes (one {env} instance each)",
+                args.episodes
+            ),
+            "lower --episodes".into(),
+        )
+    })?;
     let seed = args.seed.unwrap_or(cfg.seed);
     let ev = Evaluator::new(env, cfg.env_options(), args.episodes, seed);
     // Round u32::MAX: a stream no training-time evaluation (rounds 0, 1, …) uses.

@@ -132,6 +132,20 @@ fn is_continuous(id: EnvId) -> anyhow::Result<bool> {
     }
 }
 
+/// At least one episode, and no more instances than fit in memory (one per episode).
+fn check_episodes(id: EnvId, episodes: usize) -> anyhow::Result<()> {
+    if episodes == 0 {
+        anyhow::bail!("--episodes must be at least 1");
+    }
+    let need = (episodes as u64).saturating_mul(id.instance_bytes());
+    crate::memory::ensure_fits(need, || {
+        (
+            format!("{episodes} heuristic episodes (one {id} instance each, all at once)"),
+            "lower --episodes".into(),
+        )
+    })
+}
+
 pub fn run_heuristic(
     id: EnvId,
     episodes: usize,
@@ -139,9 +153,7 @@ pub fn run_heuristic(
     options: LunarOptions,
 ) -> anyhow::Result<HeuristicStats> {
     let continuous = is_continuous(id)?;
-    if episodes == 0 {
-        anyhow::bail!("--episodes must be at least 1");
-    }
+    check_episodes(id, episodes)?;
     let mut env = LunarLanderVec::new(continuous, episodes, seed, options)?;
     let mut obs = env.reset().to_vec();
     let mut tally = Tally::new(episodes);
@@ -186,9 +198,7 @@ pub fn run_heuristic_wgpu(
     use crate::backend::wgpu::lunar::{LunarActions, WgpuLunar};
     use crate::backend::{Backend, BackendConfig, Policy};
     is_continuous(id)?;
-    if episodes == 0 {
-        anyhow::bail!("--episodes must be at least 1");
-    }
+    check_episodes(id, episodes)?;
     let ctx = GpuContext::shared().map_err(|e| anyhow::anyhow!("--backend wgpu: {e}"))?;
     eprintln!("backend: wgpu, adapter {}", ctx.describe());
     let config = BackendConfig {

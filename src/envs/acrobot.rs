@@ -370,6 +370,12 @@ enum AcrobotState {
 }
 
 impl AcrobotVec {
+    /// Bytes one instance holds at least: its four state variables (in f32), its step counters
+    /// and return, and its observation.
+    pub fn instance_bytes() -> usize {
+        4 * 4 + 3 * 4 + 6 * 4
+    }
+
     /// The same env with another time limit (`EnvOptions::max_episode_steps`, which
     /// `EnvOptions::validate` keeps ≥ 1).
     pub fn with_time_limit(mut self, max_steps: u32) -> Self {

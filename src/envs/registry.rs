@@ -44,6 +44,16 @@ impl EnvId {
             .join(", ")
     }
 
+    /// Bytes one CPU instance of this env holds at least (`memory::ensure_fits` bounds with it).
+    pub fn instance_bytes(&self) -> u64 {
+        (match self {
+            EnvId::Acrobot => acrobot::AcrobotVec::instance_bytes(),
+            EnvId::LunarLander | EnvId::LunarLanderContinuous => {
+                lunar_lander::LunarLanderVec::instance_bytes()
+            }
+        }) as u64
+    }
+
     pub fn obs_dim(&self) -> usize {
         match self {
             EnvId::Acrobot => 6,

@@ -26,6 +26,7 @@ pub use progress::Progress;
 pub use run_dir::{prepare_run_dir, write_atomic, Interrupted, RunDirError, RunFailure, Summary};
 
 use crate::agents::replay_buffer::ReplayBuffer;
+use crate::backend::Policy;
 use crate::config::TrainConfig;
 use group::{run_group, Start};
 use std::path::PathBuf;
@@ -182,45 +183,86 @@ fn check_batch(runs: &[(TrainConfig, PathBuf)], config_path: &str) -> anyhow::Re
     check_memory(runs)
 }
 
-/// Refuse runs whose replay buffers do not fit in the memory available, before anything is
-/// written (rather than have the allocation abort or the kernel kill the process mid-run).
+/// Refuse runs that cannot fit in the memory available, before anything is written (rather than
+/// have an allocation abort the process or the kernel kill it mid-run). What is counted is a
+/// lower bound of what a run allocates: its replay buffer, its instances and their rollouts' observations,
+/// its networks with their targets and Adam moments, and one forward of a minibatch and of the
+/// acting pass; the message names the largest part and its key.
 pub fn check_memory(runs: &[(TrainConfig, PathBuf)]) -> anyhow::Result<()> {
     let Some((first, _)) = runs.first() else {
         return Ok(());
     };
     let (env, lp) = (first.env_id(), first.loop_params());
+    let table = first.algorithm().name();
     let action_dim = env.action_space().as_box().map_or(0, |b| b.dim);
+    let f32s = |n: u64| n.saturating_mul(4);
     let rows = first.replay_capacity();
-    let one = ReplayBuffer::bytes_for(rows, env.obs_dim(), action_dim, lp.n_step);
-    let need = (runs.len() as u64).saturating_mul(one);
-    if let Some(avail) = crate::memory::available_bytes() {
-        let gb = |b: u64| b as f64 / 1e9;
-        let key = format!("{}.buffer_size", first.algorithm().name());
-        anyhow::ensure!(
-            need <= avail / 10 * 9,
-            "{}",
-            if runs.len() > 1 {
+    let policy = policy_of(first)?;
+    let params = policy.num_params() as u64;
+    let sizes: Vec<usize> = match policy {
+        Policy::Mlp { shape, .. } => shape.sizes,
+        Policy::ActorCritic(ac) => [ac.actor.sizes, ac.critic.sizes].concat(),
+        Policy::Random => Vec::new(),
+    };
+    let (width_sum, widest) = (
+        sizes.iter().sum::<usize>() as u64,
+        sizes.iter().copied().max().unwrap_or(0) as u64,
+    );
+    let n = first.num_envs as u64;
+    let parts = [
+        (
+            format!("the replay buffer of {rows} transitions ({table}.buffer_size)"),
+            ReplayBuffer::bytes_for(rows, env.obs_dim(), action_dim, lp.n_step),
+        ),
+        (
+            format!(
+                "{n} instances and their rollouts of {} steps (num_envs, {table}.rollout_steps)",
+                lp.rollout_steps
+            ),
+            n.saturating_mul(env.instance_bytes()).saturating_add(f32s(
+                n.saturating_mul(lp.rollout_steps as u64 * env.obs_dim() as u64),
+            )),
+        ),
+        (
+            format!("networks of {params} parameters ({table} hidden sizes)"),
+            f32s(params.saturating_mul(4)),
+        ),
+        (
+            format!("a minibatch of {} rows ({table}.batch_size)", lp.batch_size),
+            f32s((lp.batch_size as u64).saturating_mul(width_sum)),
+        ),
+        (
+            format!("the acting pass over {n} instances (num_envs)"),
+            f32s(n.saturating_mul(widest)),
+        ),
+    ];
+    let slots = runs.len() as u64;
+    let need = parts
+        .iter()
+        .fold(0u64, |a, (_, b)| a.saturating_add(*b))
+        .saturating_mul(slots);
+    let (largest, bytes) = parts
+        .iter()
+        .max_by_key(|(_, b)| *b)
+        .map(|(w, b)| (w.as_str(), *b))
+        .unwrap_or(("", 0));
+    crate::memory::ensure_fits(need, || {
+        let gb = bytes.saturating_mul(slots) as f64 / 1e9;
+        if slots > 1 {
+            (
+                format!("--batch-seeds {slots}"),
                 format!(
-                    "--batch-seeds {}: {} replay buffers of {} transitions need {:.1} GB, more \
-                     than the {:.1} GB of memory available; use a smaller --batch-seeds or {key}",
-                    runs.len(),
-                    runs.len(),
-                    rows,
-                    gb(need),
-                    gb(avail)
-                )
-            } else {
-                format!(
-                    "the replay buffer of {} transitions ({key}) needs {:.1} GB, more than the \
-                     {:.1} GB of memory available; lower {key}",
-                    rows,
-                    gb(need),
-                    gb(avail)
-                )
-            }
-        );
-    }
-    Ok(())
+                    "the largest part is {largest}, {gb:.1} GB for the {slots}: lower it, or \
+                     --batch-seeds"
+                ),
+            )
+        } else {
+            (
+                "the run".to_string(),
+                format!("the largest part is {largest}, {gb:.1} GB: lower it"),
+            )
+        }
+    })
 }
 
 /// The config of the run in `dir`, if it can be resumed: the folder exists, the run did not

@@ -212,6 +212,11 @@ struct ChunkOut<'a> {
 }
 
 impl LunarLanderVec {
+    /// Bytes one instance holds at least: its world and episode state, and its observation.
+    pub fn instance_bytes() -> usize {
+        std::mem::size_of::<World>() + std::mem::size_of::<Meta>() + OBS_DIM * 4
+    }
+
     pub fn new(
         continuous: bool,
         n: usize,
