@@ -186,8 +186,9 @@ fn check_batch(runs: &[(TrainConfig, PathBuf)], config_path: &str) -> anyhow::Re
 /// Refuse runs that cannot fit in the memory available, before anything is written (rather than
 /// have an allocation abort the process or the kernel kill it mid-run). What is counted is a
 /// lower bound of what a run allocates: its replay buffer, its instances and their rollouts' observations,
-/// its networks with their targets and Adam moments, and one forward of a minibatch and of the
-/// acting pass; the message names the largest part and its key.
+/// its networks with their targets and Adam moments, and the activations of one minibatch
+/// forward; the message names the largest part and its key. (The instances are counted as the
+/// CPU backend holds them; on a GPU they live in device memory, of about the same size.)
 pub fn check_memory(runs: &[(TrainConfig, PathBuf)]) -> anyhow::Result<()> {
     let Some((first, _)) = runs.first() else {
         return Ok(());
@@ -204,10 +205,7 @@ pub fn check_memory(runs: &[(TrainConfig, PathBuf)]) -> anyhow::Result<()> {
         Policy::ActorCritic(ac) => [ac.actor.sizes, ac.critic.sizes].concat(),
         Policy::Random => Vec::new(),
     };
-    let (width_sum, widest) = (
-        sizes.iter().sum::<usize>() as u64,
-        sizes.iter().copied().max().unwrap_or(0) as u64,
-    );
+    let width_sum = sizes.iter().sum::<usize>() as u64;
     let n = first.num_envs as u64;
     let parts = [
         (
@@ -230,10 +228,6 @@ pub fn check_memory(runs: &[(TrainConfig, PathBuf)]) -> anyhow::Result<()> {
         (
             format!("a minibatch of {} rows ({table}.batch_size)", lp.batch_size),
             f32s((lp.batch_size as u64).saturating_mul(width_sum)),
-        ),
-        (
-            format!("the acting pass over {n} instances (num_envs)"),
-            f32s(n.saturating_mul(widest)),
         ),
     ];
     let slots = runs.len() as u64;
