@@ -165,6 +165,15 @@ fn build(
     seed: u64,
     options: &EnvOptions,
 ) -> PyResult<Batch> {
+    // A batch that cannot fit is a MemoryError, not an allocation that aborts the interpreter.
+    let need = (num_envs as u64).saturating_mul(id.instance_bytes());
+    vec_train::memory::ensure_fits(need, || {
+        (
+            format!("num_envs={num_envs} ({id} instances)"),
+            "lower num_envs".into(),
+        )
+    })
+    .map_err(|e| pyo3::exceptions::PyMemoryError::new_err(e.to_string()))?;
     if engine == Engine::Wgpu {
         let ctx = device().map_err(value_error)?;
         let dev = WgpuVecEnv::new(ctx, id, num_envs, seed, options)

@@ -167,6 +167,8 @@ def test_bad_input_raises_one_clear_exception_and_the_env_stays_usable():
         vec_train.make_vec("CartPole-v1", num_envs=2)
     with pytest.raises(ValueError, match="at least 1"):
         vec_train.make_vec("Acrobot-v1", num_envs=0)
+    with pytest.raises(MemoryError, match="num_envs=4000000000 .*lower num_envs"):
+        vec_train.make_vec("LunarLander-v3", num_envs=4_000_000_000)
     with pytest.raises(TypeError, match="unknown option"):
         vec_train.make_vec("Acrobot-v1", num_envs=2, gravity=3)
     with pytest.raises(ValueError, match="does not apply to Acrobot-v1"):
