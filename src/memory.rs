@@ -56,8 +56,9 @@ pub fn huge_zeroed<T: Copy + Default>(n: usize) -> Vec<T> {
 
 /// Refuse work that needs at least `need` bytes when the machine has less available: one clear
 /// line (`what` gives what needs it and what to lower) instead of an allocation that aborts the
-/// process or a kernel that kills it once the pages are touched. `need` is a lower bound, so a
-/// run that fits is never refused.
+/// process or a kernel that kills it once the pages are touched. Callers pass a lower bound of
+/// what the work allocates, so only work that cannot fit is refused (at nine tenths of what is
+/// available, leaving room for everything not counted).
 pub fn ensure_fits(need: u64, what: impl FnOnce() -> (String, String)) -> anyhow::Result<()> {
     if let Some(avail) = available_bytes() {
         if need > avail / 10 * 9 {

@@ -264,7 +264,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     }
     let batch = args.batch_seeds.unwrap_or(1);
     anyhow::ensure!(batch >= 1, "--batch-seeds must be at least 1 (got 0)");
-    // The replay buffers of a group of S runs must fit, before `--out` is made.
+    // Each group of S runs must fit in memory (`train::check_memory`), before `--out` is made.
     for variant in plan.chunks(args.seeds as usize) {
         let group: Vec<_> = variant
             .iter()

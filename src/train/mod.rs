@@ -185,10 +185,11 @@ fn check_batch(runs: &[(TrainConfig, PathBuf)], config_path: &str) -> anyhow::Re
 
 /// Refuse runs that cannot fit in the memory available, before anything is written (rather than
 /// have an allocation abort the process or the kernel kill it mid-run). What is counted is a
-/// lower bound of what a run allocates: its replay buffer, its instances and their rollouts' observations,
-/// its networks with their targets and Adam moments, and the activations of one minibatch
-/// forward; the message names the largest part and its key. (The instances are counted as the
-/// CPU backend holds them; on a GPU they live in device memory, of about the same size.)
+/// lower bound of what a run allocates: its replay buffer, its instances and their rollouts'
+/// observations, its networks with their targets and Adam moments, and the activations of one
+/// minibatch forward; the message names the largest part and its key. (The instances are
+/// counted as the CPU backend holds them; on a GPU they live in device memory, of about the
+/// same size.)
 pub fn check_memory(runs: &[(TrainConfig, PathBuf)]) -> anyhow::Result<()> {
     let Some((first, _)) = runs.first() else {
         return Ok(());
