@@ -71,8 +71,10 @@ pub struct RunCurves {
     pub delta_r: Series,
 }
 
-/// Columns `names` of a CSV file with a header, rows where every asked column is a number
-/// (a metrics row before the first evaluation has an empty `eval_return`, for example).
+/// Columns `names` of a CSV file with a header, rows where every asked column has a value (a
+/// metrics row before the first evaluation has an empty `eval_return`, for example). A cell
+/// that is neither empty nor a finite number, or a row short of a column, is a damaged file:
+/// an error naming its line, not a row left out of the figures without a word.
 fn read_columns(path: &Path, names: &[&str]) -> anyhow::Result<Vec<Vec<f64>>> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| anyhow::anyhow!("cannot read `{}`: {e}", path.display()))?;
@@ -92,14 +94,30 @@ fn read_columns(path: &Path, names: &[&str]) -> anyhow::Result<Vec<Vec<f64>>> {
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let mut cols = vec![Vec::new(); names.len()];
-    for line in lines.filter(|l| !l.trim().is_empty()) {
+    for (n, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
         let cells: Vec<&str> = line.split(',').collect();
-        let row: Option<Vec<f64>> = idx
-            .iter()
-            .map(|&i| cells.get(i).and_then(|c| c.trim().parse::<f64>().ok()))
-            .map(|v| v.filter(|x| x.is_finite()))
-            .collect();
-        if let Some(row) = row {
+        let mut row = Vec::with_capacity(idx.len());
+        for (&i, name) in idx.iter().zip(names) {
+            let cell = cells.get(i).map(|c| c.trim()).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "line {} of `{}` has no \"{name}\" cell: a damaged file",
+                    n + 2,
+                    path.display()
+                )
+            })?;
+            if cell.is_empty() {
+                break;
+            }
+            let v = cell.parse::<f64>().ok().filter(|x| x.is_finite());
+            row.push(v.ok_or_else(|| {
+                anyhow::anyhow!(
+                    "line {} of `{}`: \"{name}\" = `{cell}` is not a finite number",
+                    n + 2,
+                    path.display()
+                )
+            })?);
+        }
+        if row.len() == idx.len() {
             for (c, v) in cols.iter_mut().zip(row) {
                 c.push(v);
             }
@@ -562,6 +580,26 @@ pub fn to_markdown(figures: &[Figure]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Empty cells leave their row out (a metrics row before the first evaluation); anything
+    /// else that is not a number is a damaged file, named with its line.
+    #[test]
+    fn columns_skip_empty_cells_and_refuse_damaged_ones() {
+        let p = std::env::temp_dir().join(format!("vt-columns-{}.csv", std::process::id()));
+        std::fs::write(&p, "a,b,c\n1,,3\n4,5,6\n\n7,8,9\n").unwrap();
+        let cols = read_columns(&p, &["a", "b"]).unwrap();
+        assert_eq!(cols, vec![vec![4.0, 7.0], vec![5.0, 8.0]]);
+        for (text, want) in [
+            ("a,b\n1,2\n3,x\n", "line 3 of"),
+            ("a,b\n1,2\n3,inf\n", "\"b\" = `inf` is not a finite number"),
+            ("a,b\n1\n", "line 2 of"),
+        ] {
+            std::fs::write(&p, text).unwrap();
+            let e = read_columns(&p, &["a", "b"]).unwrap_err().to_string();
+            assert!(e.contains(want), "{text:?}: {e}");
+        }
+        std::fs::remove_file(&p).unwrap();
+    }
 
     #[test]
     fn band_averages_where_every_run_has_data() {
