@@ -97,6 +97,17 @@ impl ReplayBuffer {
     pub fn len(&self) -> usize {
         self.len
     }
+
+    /// Bytes of the filled rows (what [`ReplayBuffer::save_state`] writes, but for a few
+    /// counters).
+    pub fn filled_bytes(&self) -> u64 {
+        Self::bytes_for(
+            self.len,
+            self.obs_dim,
+            self.action_dim,
+            if self.n_step.is_some() { 2 } else { 1 },
+        )
+    }
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }

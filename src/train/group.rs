@@ -104,7 +104,8 @@ impl Slot {
     }
 
     /// The checkpoint (always parameters that passed a finite loss: the last good ones), the
-    /// CSVs, and with `with_state` the resume state beside them, for the same moment of the run.
+    /// CSVs, and with `with_state` the resume state beside them, for the same moment of the run;
+    /// the bytes of the state written.
     fn save(
         &mut self,
         learner: &mut dyn Learner,
@@ -113,12 +114,13 @@ impl Slot {
         (backend, run): (&mut dyn Backend, usize),
         with_state: bool,
         start: Instant,
-    ) -> anyhow::Result<()> {
+    ) -> anyhow::Result<u64> {
         learner.save_checkpoint(i, &self.dir.join("checkpoint.safetensors"))?;
         self.rec.flush()?;
+        let mut bytes = 0;
         if with_state && backend.can_save_state() {
             self.st.wall = self.wall(start);
-            resume::save(
+            bytes = resume::save(
                 &self.dir,
                 resume::Parts {
                     config: &self.config_text,
@@ -133,7 +135,7 @@ impl Slot {
             )?;
             self.last_state = Some(self.wall(start));
         }
-        Ok(())
+        Ok(bytes)
     }
 }
 
@@ -233,6 +235,8 @@ struct Group {
     /// A metrics row every `metric_every` iterations (about 1000 rows a run) and at every
     /// evaluation: counted in iterations, not seconds, so the same run writes the same rows.
     metric_every: u64,
+    /// How often the runs' resume states are written (`resume::StateCadence`).
+    cadence: resume::StateCadence,
 }
 
 impl Group {
@@ -317,6 +321,7 @@ impl Group {
             replays,
             slots,
             start,
+            cadence: resume::StateCadence::default(),
         };
         match start_how {
             Start::Fresh { force } => {
@@ -562,8 +567,9 @@ impl Group {
     }
 
     /// Every live run's checkpoint and CSVs, and its resume state when `interrupted` or when
-    /// the lead run's last one is old enough: one decision for the group, so that the runs of a
-    /// batch keep states of the same iteration and resume as one batch.
+    /// the lead run's last one is old enough for the states' size (`resume::StateCadence`): one
+    /// decision for the group, so that the runs of a batch keep states of the same iteration
+    /// and resume as one batch.
     fn save(&mut self, live: &[bool], lead: usize, interrupted: bool) -> anyhow::Result<()> {
         let Group {
             learner,
@@ -571,17 +577,25 @@ impl Group {
             backends,
             slots,
             start,
+            cadence,
             ..
         } = self;
+        let saving = |i: usize| live[i] && slots[i].end.is_none();
+        // The replay buffers' rows are nearly all of a state's bytes.
+        let state_bytes: u64 = (0..slots.len())
+            .filter(|&i| saving(i))
+            .map(|i| replays[i].filled_bytes())
+            .sum();
         let l = &slots[lead];
         let with_state = interrupted
             || l.last_state
-                .is_none_or(|t| l.wall(*start) - t >= resume::STATE_EVERY_S);
+                .is_none_or(|t| l.wall(*start) - t >= cadence.interval(state_bytes));
+        let (t0, mut written) = (Instant::now(), 0);
         for (i, slot) in slots.iter_mut().enumerate() {
             if !live[i] || slot.end.is_some() {
                 continue;
             }
-            slot.save(
+            written += slot.save(
                 learner.as_mut(),
                 i,
                 &mut replays[i],
@@ -589,6 +603,9 @@ impl Group {
                 with_state,
                 *start,
             )?;
+        }
+        if written > 0 {
+            cadence.measured(written, t0.elapsed().as_secs_f64());
         }
         Ok(())
     }

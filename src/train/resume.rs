@@ -16,10 +16,49 @@ use std::path::Path;
 
 /// The state file's name in the run folder.
 pub const STATE_FILE: &str = "resume.bin";
-/// Seconds between two resume states written at evaluations (a signal always writes one): a
-/// lander run's state holds its whole replay buffer (≈ 80 MB), too much to write at every
+/// Least seconds between two resume states written at evaluations (a signal always writes one):
+/// a lander run's state holds its whole replay buffer (≈ 80 MB), too much to write at every
 /// evaluation. A run killed without a signal resumes from the last one written.
 pub const STATE_EVERY_S: f64 = 60.0;
+/// And at least this many times the seconds the next state is expected to take to write, so
+/// that writing states costs at most about 1/50 of a run's time: twenty Acrobot runs of a batch
+/// hold 7 GB of replay buffers, whose state took 15 s of a 100 s batch once a minute.
+pub const STATE_COST_FACTOR: f64 = 50.0;
+/// The write speed assumed until a state of at least [`MEASURED_STATE_BYTES`] has been timed.
+pub const DEFAULT_STATE_BYTES_PER_S: f64 = 200e6;
+/// The smallest state whose write time says something about the disk (a smaller one is mostly
+/// latency).
+pub const MEASURED_STATE_BYTES: u64 = 64 << 20;
+
+/// When the next resume state at an evaluation is due: [`STATE_EVERY_S`] after the last one,
+/// or later where writing it would take more than 1/[`STATE_COST_FACTOR`] of that time.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct StateCadence {
+    /// Bytes per second of the last timed write, or the default.
+    bytes_per_s: f64,
+}
+
+impl Default for StateCadence {
+    fn default() -> Self {
+        Self {
+            bytes_per_s: DEFAULT_STATE_BYTES_PER_S,
+        }
+    }
+}
+
+impl StateCadence {
+    /// Seconds from the last state to the next, for a state of about `bytes`.
+    pub fn interval(&self, bytes: u64) -> f64 {
+        STATE_EVERY_S.max(STATE_COST_FACTOR * bytes as f64 / self.bytes_per_s)
+    }
+
+    /// A state of `bytes` took `seconds` to write.
+    pub fn measured(&mut self, bytes: u64, seconds: f64) {
+        if bytes >= MEASURED_STATE_BYTES && seconds > 0.0 {
+            self.bytes_per_s = bytes as f64 / seconds;
+        }
+    }
+}
 /// First section of the file: names the format and its version.
 const MAGIC: &str = "vec-train-resume/1";
 
@@ -70,8 +109,8 @@ pub(crate) struct Parts<'a> {
     pub run: usize,
 }
 
-/// Write `dir/resume.bin` (atomically).
-pub(crate) fn save(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
+/// Write `dir/resume.bin` (atomically); the bytes written.
+pub(crate) fn save(dir: &Path, p: Parts<'_>) -> anyhow::Result<u64> {
     let mut w = Writer::default();
     w.section(MAGIC);
     w.put(&p.config.to_string());
@@ -82,7 +121,8 @@ pub(crate) fn save(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
     p.replay.save_state(&mut w);
     p.backend.save_run_state(p.run, &mut w)?;
     let path = dir.join(STATE_FILE);
-    write_atomic(&path, &w.buf).with_context(|| format!("writing {}", path.display()))
+    write_atomic(&path, &w.buf).with_context(|| format!("writing {}", path.display()))?;
+    Ok(w.buf.len() as u64)
 }
 
 /// The env step at which `dir/resume.bin` was written, read from the head of the file (the
@@ -144,4 +184,24 @@ pub(crate) fn load(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
         Ok(())
     })()
     .map_err(|e| fail(&e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small state is written once a minute; a large one as rarely as keeps its writing at
+    /// 1/50 of the run, at the speed the last large write was timed at.
+    #[test]
+    fn the_state_cadence_bounds_the_time_spent_writing() {
+        let mut c = StateCadence::default();
+        assert_eq!(c.interval(80 << 20), STATE_EVERY_S);
+        // 7.2 GB at the assumed 200 MB/s: 36 s to write, so 1800 s apart.
+        assert!((c.interval(7_200_000_000) - 1800.0).abs() < 1e-6);
+        // A small write says nothing about the disk; a large one sets the speed.
+        c.measured(1 << 20, 10.0);
+        assert!((c.interval(7_200_000_000) - 1800.0).abs() < 1e-6);
+        c.measured(800_000_000, 2.0);
+        assert!((c.interval(7_200_000_000) - 900.0).abs() < 1e-6);
+    }
 }
