@@ -580,10 +580,12 @@ impl Group {
             cadence,
             ..
         } = self;
-        let saving = |i: usize| live[i] && slots[i].end.is_none();
+        let saving: Vec<bool> = (0..slots.len())
+            .map(|i| live[i] && slots[i].end.is_none())
+            .collect();
         // The replay buffers' rows are nearly all of a state's bytes.
         let state_bytes: u64 = (0..slots.len())
-            .filter(|&i| saving(i))
+            .filter(|&i| saving[i])
             .map(|i| replays[i].filled_bytes())
             .sum();
         let l = &slots[lead];
@@ -592,7 +594,7 @@ impl Group {
                 .is_none_or(|t| l.wall(*start) - t >= cadence.interval(state_bytes));
         let (t0, mut written) = (Instant::now(), 0);
         for (i, slot) in slots.iter_mut().enumerate() {
-            if !live[i] || slot.end.is_some() {
+            if !saving[i] {
                 continue;
             }
             written += slot.save(
