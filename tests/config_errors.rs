@@ -84,6 +84,9 @@ fn out_of_range_values_name_the_field_and_range() {
         ("tau", "0.0", "strategy.tau = 0 must be > 0"),
         ("tau", "-2.0", "strategy.tau = -2 must be > 0"),
         ("theta", "1.0", "strategy.theta = 1 is outside [0, 1)"),
+        // Below 1 the trace of Eq. 3 grows geometrically and ε becomes NaN mid-run.
+        ("tau_mt", "0.5", "strategy.tau_mt = 0.5 must be ≥ 1"),
+        ("tau_lt", "0.25", "strategy.tau_lt = 0.25 must be ≥ 1"),
         ("theta", "-0.5", "strategy.theta = -0.5 is outside [0, 1)"),
         ("num_envs", "0", "num_envs = 0 must be ≥ 1"),
         (

@@ -50,13 +50,17 @@ impl Default for RbeParams {
 
 impl RbeParams {
     pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("tau", self.tau),
-            ("tau_mt", self.tau_mt),
-            ("tau_lt", self.tau_lt),
-        ] {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(format!("{name} = {v} must be > 0"));
+        if !(self.tau > 0.0 && self.tau.is_finite()) {
+            return Err(format!("tau = {} must be > 0", self.tau));
+        }
+        // Eqs. 3–4 divide the previous trace by τ_MT / τ_LT every step: below 1 that multiplies
+        // it, so a trace grows geometrically to infinity within a run and ε becomes NaN.
+        for (name, v) in [("tau_mt", self.tau_mt), ("tau_lt", self.tau_lt)] {
+            if !(v >= 1.0 && v.is_finite()) {
+                return Err(format!(
+                    "{name} = {v} must be ≥ 1 (Eqs. 3–4 divide the trace by it every step; \
+                     below 1 the trace grows without bound)"
+                ));
             }
         }
         if !(0.0..1.0).contains(&self.theta) {
