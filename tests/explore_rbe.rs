@@ -125,6 +125,11 @@ fn parameter_ranges_are_checked() {
             tau_mt: -1.0,
             ..RbeParams::default()
         },
+        // Below 1 the traces grow geometrically (Eqs. 3–4): ε would become NaN mid-run.
+        RbeParams {
+            tau_lt: 0.5,
+            ..RbeParams::default()
+        },
         RbeParams {
             theta: 1.0,
             ..RbeParams::default()
@@ -138,4 +143,11 @@ fn parameter_ranges_are_checked() {
         assert!(p.validate().is_err(), "{p:?}");
     }
     assert!(RbeParams::default().validate().is_ok());
+    // τ = 1 is a plain sum: it grows, but only linearly, and stays finite over a run.
+    let sum = RbeParams {
+        tau_mt: 1.0,
+        tau_lt: 1.0,
+        ..RbeParams::default()
+    };
+    assert!(sum.validate().is_ok());
 }
