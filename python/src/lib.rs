@@ -166,7 +166,7 @@ fn build(
     options: &EnvOptions,
 ) -> PyResult<Batch> {
     // A batch that cannot fit is a MemoryError, not an allocation that aborts the interpreter.
-    let need = (num_envs as u64).saturating_mul(id.instance_bytes());
+    let need = id.instances_bytes(num_envs as u64);
     vec_train::memory::ensure_fits(need, || {
         (
             format!("num_envs={num_envs} ({id} instances)"),

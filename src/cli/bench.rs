@@ -103,7 +103,7 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
     );
     anyhow::ensure!(args.steps != Some(0), "--steps must be at least 1 (got 0)");
     let instances = (args.envs as u64).saturating_mul(args.runs as u64);
-    crate::memory::ensure_fits(instances.saturating_mul(env.instance_bytes()), || {
+    crate::memory::ensure_fits(env.instances_bytes(instances), || {
         (
             format!("bench of {instances} {env} instances"),
             "lower --envs or --runs".into(),

@@ -85,7 +85,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<i32> {
     );
     let (cfg, policy, weights) = load_policy(&args.checkpoint, args.config.as_deref())?;
     let env = cfg.env_id();
-    let need = (args.episodes as u64).saturating_mul(env.instance_bytes());
+    let need = env.instances_bytes(args.episodes as u64);
     crate::memory::ensure_fits(need, || {
         (
             format!(

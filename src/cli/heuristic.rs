@@ -137,7 +137,7 @@ fn check_episodes(id: EnvId, episodes: usize) -> anyhow::Result<()> {
     if episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }
-    let need = (episodes as u64).saturating_mul(id.instance_bytes());
+    let need = id.instances_bytes(episodes as u64);
     crate::memory::ensure_fits(need, || {
         (
             format!("{episodes} heuristic episodes (one {id} instance each, all at once)"),

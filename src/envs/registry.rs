@@ -44,14 +44,16 @@ impl EnvId {
             .join(", ")
     }
 
-    /// Bytes one CPU instance of this env holds at least (`memory::ensure_fits` bounds with it).
-    pub fn instance_bytes(&self) -> u64 {
-        (match self {
+    /// Bytes `n` CPU instances of this env hold at least (what `memory::ensure_fits` is given
+    /// for a batch of them).
+    pub fn instances_bytes(&self, n: u64) -> u64 {
+        let one = match self {
             EnvId::Acrobot => acrobot::AcrobotVec::instance_bytes(),
             EnvId::LunarLander | EnvId::LunarLanderContinuous => {
                 lunar_lander::LunarLanderVec::instance_bytes()
             }
-        }) as u64
+        };
+        n.saturating_mul(one as u64)
     }
 
     pub fn obs_dim(&self) -> usize {

@@ -218,7 +218,7 @@ pub fn check_memory(runs: &[(TrainConfig, PathBuf)]) -> anyhow::Result<()> {
                 "{n} instances and their rollouts of {} steps (num_envs, {table}.rollout_steps)",
                 lp.rollout_steps
             ),
-            n.saturating_mul(env.instance_bytes()).saturating_add(f32s(
+            env.instances_bytes(n).saturating_add(f32s(
                 n.saturating_mul(lp.rollout_steps as u64 * env.obs_dim() as u64),
             )),
         ),

@@ -21,8 +21,9 @@ pub const STATE_FILE: &str = "resume.bin";
 /// evaluation. A run killed without a signal resumes from the last one written.
 pub const STATE_EVERY_S: f64 = 60.0;
 /// And at least this many times the seconds the next state is expected to take to write, so
-/// that writing states costs at most about 1/50 of a run's time: twenty Acrobot runs of a batch
-/// hold 7 GB of replay buffers, whose state took 15 s of a 100 s batch once a minute.
+/// that writing states costs at most about 1/50 of a run's time: the states of a batch's runs
+/// hold all their replay buffers, which once a minute took a large share of a short batch
+/// (BENCHMARKS.md, "Many seeds in one process").
 pub const STATE_COST_FACTOR: f64 = 50.0;
 /// The write speed assumed until a state of at least [`MEASURED_STATE_BYTES`] has been timed.
 pub const DEFAULT_STATE_BYTES_PER_S: f64 = 200e6;
