@@ -1,6 +1,11 @@
 //! How the process takes its memory from the kernel (glibc on Linux; elsewhere these do
-//! nothing): large temporaries kept for reuse, and the replay buffers on huge pages. Both matter
-//! because a page fault costs far more on these virtual machines than the arithmetic around it.
+//! nothing): large temporaries kept for reuse, the replay buffers on huge pages, and freed replay
+//! buffers kept for the next run of the process. All three matter because a page fault costs far
+//! more on these virtual machines than the arithmetic around it.
+
+use std::any::Any;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Mutex;
 
 /// Keep freed memory in the process's heap (glibc only; elsewhere nothing to do). By default
 /// glibc maps large blocks afresh and hands freed heap tops back to the kernel; the learner's
@@ -8,8 +13,10 @@
 /// stacks) then page-fault on each of thousands of updates, which cost more than the updates'
 /// arithmetic. Raising both thresholds (M_MMAP_THRESHOLD to glibc's 64-bit maximum) keeps those
 /// blocks for reuse; the replay buffers stay above it and are still mapped on their own. Call
-/// before any other thread starts.
+/// before any other thread starts. Also turns on the keeping of freed replay buffers
+/// ([`keep_for_reuse`]).
 pub fn keep_freed_memory() {
+    REUSE.store(true, Ordering::Relaxed);
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
         extern "C" {
@@ -30,7 +37,14 @@ pub fn keep_freed_memory() {
 /// where it allows them (`madvise(MADV_HUGEPAGE)` before the first touch). A replay buffer is
 /// hundreds of MB written once and then read at random: with 4 KB pages its first fill costs a
 /// page fault per 4 KB and every sample a TLB miss; with 2 MB pages, 512 times fewer of both.
-pub fn huge_zeroed<T: Copy + Default>(n: usize) -> Vec<T> {
+/// A vector of the same type and length kept by [`keep_for_reuse`] is taken instead, zeroed
+/// again; a request no kept vector fits frees them all (the process has moved on to buffers of
+/// another shape).
+pub fn huge_zeroed<T: Copy + Default + Send + 'static>(n: usize) -> Vec<T> {
+    if let Some(mut v) = take_kept::<T>(n) {
+        v.fill(T::default());
+        return v;
+    }
     let v = vec![T::default(); n];
     #[cfg(target_os = "linux")]
     {
@@ -54,13 +68,84 @@ pub fn huge_zeroed<T: Copy + Default>(n: usize) -> Vec<T> {
     v
 }
 
+/// Whether freed replay buffers are kept ([`keep_freed_memory`] turns it on; a library user
+/// such as the Python package gets its memory back at once).
+static REUSE: AtomicBool = AtomicBool::new(false);
+/// The process's freed replay buffers.
+static KEPT: Kept = Kept::new();
+/// Smaller vectors are not worth keeping: they are a few pages.
+const KEEP_MIN_BYTES: usize = 1 << 20;
+
+/// Keep a freed replay-sized vector for the next [`huge_zeroed`] of its type and length. Memory
+/// freed to the kernel on these virtual machines goes back to the host within seconds, and
+/// touching fresh memory then costs about a core-second per few hundred MB (BENCHMARKS.md, "Many
+/// seeds in one process"): a sweep's next run, or next batch of runs, would pay that again for
+/// buffers of the very same shape. Only with [`keep_freed_memory`]; otherwise `v` is freed.
+pub fn keep_for_reuse<T: Send + 'static>(v: Vec<T>) {
+    if REUSE.load(Ordering::Relaxed) {
+        KEPT.put(v);
+    }
+}
+
+fn take_kept<T: Send + 'static>(n: usize) -> Option<Vec<T>> {
+    KEPT.take(n)
+}
+
+/// Freed vectors, each a `Vec<T>` boxed with its type, and their bytes.
+struct Kept {
+    vecs: Mutex<Vec<Box<dyn Any + Send>>>,
+    bytes: AtomicU64,
+}
+
+impl Kept {
+    const fn new() -> Self {
+        Self {
+            vecs: Mutex::new(Vec::new()),
+            bytes: AtomicU64::new(0),
+        }
+    }
+
+    fn put<T: Send + 'static>(&self, v: Vec<T>) {
+        let bytes = std::mem::size_of_val(v.as_slice());
+        if bytes < KEEP_MIN_BYTES {
+            return;
+        }
+        if let Ok(mut vecs) = self.vecs.lock() {
+            vecs.push(Box::new(v));
+            self.bytes.fetch_add(bytes as u64, Ordering::Relaxed);
+        }
+    }
+
+    /// A kept `Vec<T>` of length `n`, if there is one; when there is none, every kept vector is
+    /// freed, since the buffers being made now will not fit them either.
+    fn take<T: Send + 'static>(&self, n: usize) -> Option<Vec<T>> {
+        if n.saturating_mul(std::mem::size_of::<T>()) < KEEP_MIN_BYTES {
+            return None;
+        }
+        let mut vecs = self.vecs.lock().ok()?;
+        let found = vecs
+            .iter()
+            .position(|b| b.downcast_ref::<Vec<T>>().is_some_and(|v| v.len() == n));
+        let Some(i) = found else {
+            vecs.clear();
+            self.bytes.store(0, Ordering::Relaxed);
+            return None;
+        };
+        let v = *vecs.swap_remove(i).downcast::<Vec<T>>().ok()?;
+        let bytes = std::mem::size_of_val(v.as_slice()) as u64;
+        self.bytes.fetch_sub(bytes, Ordering::Relaxed);
+        Some(v)
+    }
+}
+
 /// Refuse work that needs at least `need` bytes when the machine has less available: one clear
 /// line (`what` gives what needs it and what to lower) instead of an allocation that aborts the
 /// process or a kernel that kills it once the pages are touched. Callers pass a lower bound of
 /// what the work allocates, so only work that cannot fit is refused (at nine tenths of what is
 /// available, leaving room for everything not counted).
 pub fn ensure_fits(need: u64, what: impl FnOnce() -> (String, String)) -> anyhow::Result<()> {
-    if let Some(avail) = available_bytes() {
+    // Kept replay buffers are free to the next run: it takes them over.
+    if let Some(avail) = available_bytes().map(|a| a + KEPT.bytes.load(Ordering::Relaxed)) {
         if need > avail / 10 * 9 {
             let (subject, hint) = what();
             anyhow::bail!(
@@ -81,4 +166,52 @@ pub fn available_bytes() -> Option<u64> {
     let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A kept vector comes back for its own type and length only, and zeroed by `huge_zeroed`;
+    /// a request nothing fits frees what is kept.
+    #[test]
+    fn kept_vectors_are_taken_by_type_and_length() {
+        let kept = Kept::new();
+        let n = KEEP_MIN_BYTES / 4 + 3;
+        let v = vec![7.0f32; n];
+        let at = v.as_ptr();
+        kept.put(v);
+        kept.put(vec![1u8; 16]);
+        assert_eq!(
+            kept.bytes.load(Ordering::Relaxed),
+            4 * n as u64,
+            "tiny ones are not kept"
+        );
+        let w: Vec<f32> = kept.take(n).expect("the f32 vector of that length");
+        assert_eq!((w.as_ptr(), w.len()), (at, n));
+        assert_eq!(kept.bytes.load(Ordering::Relaxed), 0);
+        kept.put(w);
+        assert!(
+            kept.take::<u32>(n).is_none(),
+            "another type is not handed an f32 vector"
+        );
+        assert!(
+            kept.take::<f32>(n).is_none(),
+            "the miss freed everything kept"
+        );
+        assert_eq!(kept.bytes.load(Ordering::Relaxed), 0);
+    }
+
+    /// What `huge_zeroed` takes from the process's keep is zero again.
+    #[test]
+    fn a_reused_buffer_is_zeroed() {
+        REUSE.store(true, Ordering::Relaxed);
+        let n = KEEP_MIN_BYTES / 4 + 5;
+        let mut v = huge_zeroed::<u32>(n);
+        v.fill(9);
+        keep_for_reuse(v);
+        let w = huge_zeroed::<u32>(n);
+        assert_eq!(w.len(), n);
+        assert!(w.iter().all(|&x| x == 0));
+    }
 }

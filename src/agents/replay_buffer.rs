@@ -5,7 +5,7 @@
 
 use super::n_step::{NStep, Ready};
 use crate::backend::Rollout;
-use crate::memory::huge_zeroed;
+use crate::memory::{huge_zeroed, keep_for_reuse};
 use crate::rng::{Philox, Purpose};
 use crate::snapshot::{Reader, SnapshotError, Writer};
 
@@ -51,6 +51,24 @@ pub struct ReplayBuffer {
     rng: Philox,
     /// Sampling draws so far: the Philox step counter.
     draws: u64,
+}
+
+/// The arrays go back to the process's keep (`memory::keep_for_reuse`): a sweep's next run of
+/// the same config takes them instead of touching fresh memory.
+impl Drop for ReplayBuffer {
+    fn drop(&mut self) {
+        for v in [
+            &mut self.obs,
+            &mut self.next_obs,
+            &mut self.actions_f32,
+            &mut self.rewards,
+            &mut self.terminated,
+            &mut self.discounts,
+        ] {
+            keep_for_reuse(std::mem::take(v));
+        }
+        keep_for_reuse(std::mem::take(&mut self.actions));
+    }
 }
 
 impl ReplayBuffer {

@@ -13,7 +13,7 @@ use super::{interrupt, resume};
 use crate::agents::replay_buffer::{Batch, ReplayBuffer};
 use crate::agents::slots::{UpdateError, UpdateStats};
 use crate::backend::group::RunGroup;
-use crate::backend::{Backend, BackendChoice, BackendConfig, Policy};
+use crate::backend::{Backend, BackendChoice, BackendConfig, Policy, Rollout};
 use crate::config::{LoopParams, TrainConfig};
 use crate::eval::Evaluator;
 use crate::rng::Philox;
@@ -150,6 +150,30 @@ fn saved_backend(dir: &Path) -> BackendChoice {
         Some("wgpu") => BackendChoice::Wgpu,
         _ => BackendChoice::Cpu,
     }
+}
+
+/// Each given rollout into its run's buffer, the runs split over the cores. Between the
+/// collect and the next updates nothing else runs: a batch's copies (and, while its buffers
+/// first fill, the kernel zeroing their fresh pages) would otherwise keep one core busy and
+/// the other idle.
+fn insert_rollouts(replays: &mut [ReplayBuffer], rollouts: &[Option<&Rollout>]) {
+    fn fill(bufs: &mut [ReplayBuffer], rollouts: &[Option<&Rollout>]) {
+        for (b, r) in bufs.iter_mut().zip(rollouts) {
+            if let Some(r) = r {
+                b.insert(r);
+            }
+        }
+    }
+    let threads = crate::parallel::threads_for(rollouts.iter().flatten().count(), 1);
+    if threads == 1 {
+        return fill(replays, rollouts);
+    }
+    let per = replays.len().div_ceil(threads);
+    std::thread::scope(|s| {
+        for (bufs, rs) in replays.chunks_mut(per).zip(rollouts.chunks(per)) {
+            s.spawn(move || fill(bufs, rs));
+        }
+    });
 }
 
 /// Run U updates of every live slot, each on a fresh minibatch of its own replay buffer. Per
@@ -446,7 +470,16 @@ impl Group {
             let upd = run_updates(learner.as_mut(), replays, batches, u, live);
             (backends.collect(k, live), upd)
         };
-        for (i, (outcome, c)) in upd?.into_iter().zip(collected).enumerate() {
+        let upd = upd?;
+        // The rollouts that go into their buffers: a live run's whose updates did not fail.
+        let rollouts: Vec<Option<&Rollout>> = (0..live.len())
+            .map(|i| match (&upd[i], &collected[i]) {
+                (Ok(_), Some(Ok(r))) if live[i] => Some(*r),
+                _ => None,
+            })
+            .collect();
+        insert_rollouts(replays, &rollouts);
+        for (i, (outcome, c)) in upd.into_iter().zip(collected).enumerate() {
             if !live[i] {
                 continue;
             }
@@ -474,7 +507,6 @@ impl Group {
                 }
                 None => continue,
             };
-            replays[i].insert(r);
             let st = &mut slot.st;
             st.env_steps += self.rows as u64;
             st.steps_since_eval += self.rows as u64;
