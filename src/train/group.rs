@@ -15,7 +15,7 @@ use crate::agents::slots::{UpdateError, UpdateStats};
 use crate::backend::group::RunGroup;
 use crate::backend::{Backend, BackendChoice, BackendConfig, Policy, Rollout};
 use crate::config::{LoopParams, TrainConfig};
-use crate::eval::Evaluator;
+use crate::eval::{EvalResult, Evaluator};
 use crate::rng::Philox;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -88,9 +88,18 @@ impl Slot {
         start: Instant,
     ) -> anyhow::Result<()> {
         let w = learner.eval_weights(i)?;
-        let e = self
-            .evaluator
-            .evaluate(policy, &w, self.rec.results.len() as u32)?;
+        let e = self.evaluator.evaluate(policy, &w, self.eval_round())?;
+        self.record_eval(e, learner.updates(), start);
+        Ok(())
+    }
+
+    /// The number of the run's next evaluation (its evaluator's round).
+    fn eval_round(&self) -> u32 {
+        self.rec.results.len() as u32
+    }
+
+    /// Record `e`, the evaluation of the run's networks after `updates` gradient updates.
+    fn record_eval(&mut self, e: EvalResult, updates: u64, start: Instant) {
         let wall = self.wall(start);
         let mean = e.mean;
         let st = &mut self.st;
@@ -99,8 +108,7 @@ impl Slot {
         }
         st.best = Some(st.best.map_or(mean, |b: f64| b.max(mean)));
         st.last_eval = mean;
-        self.rec.eval(st.env_steps, wall, learner.updates(), e);
-        Ok(())
+        self.rec.eval(st.env_steps, wall, updates, e);
     }
 
     /// The checkpoint (always parameters that passed a finite loss: the last good ones), the
@@ -174,6 +182,42 @@ fn insert_rollouts(replays: &mut [ReplayBuffer], rollouts: &[Option<&Rollout>]) 
             s.spawn(move || fill(bufs, rs));
         }
     });
+}
+
+/// The evaluations of several runs (evaluator, round, weights), split over the cores. The runs of
+/// a batch evaluate at the same iteration, and each evaluation steps its few instances on one
+/// thread while nothing else runs: one after another they would leave the other cores idle.
+fn evaluate_all(
+    policy: &Policy,
+    jobs: &[(&Evaluator, u32, Vec<f32>)],
+) -> Vec<anyhow::Result<EvalResult>> {
+    let run = |(ev, round, w): &(&Evaluator, u32, Vec<f32>)| ev.evaluate(policy, w, *round);
+    let threads = crate::parallel::threads_for(jobs.len(), 1);
+    if threads == 1 {
+        return jobs.iter().map(run).collect();
+    }
+    let per = jobs.len().div_ceil(threads);
+    std::thread::scope(|s| {
+        let handles: Vec<_> = jobs
+            .chunks(per)
+            .map(|c| {
+                (
+                    c.len(),
+                    s.spawn(move || c.iter().map(run).collect::<Vec<_>>()),
+                )
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|(n, h)| {
+                h.join().unwrap_or_else(|_| {
+                    (0..n)
+                        .map(|_| Err(anyhow::anyhow!("an evaluation thread panicked")))
+                        .collect()
+                })
+            })
+            .collect()
+    })
 }
 
 /// Run U updates of every live slot, each on a fresh minibatch of its own replay buffer. Per
@@ -527,7 +571,8 @@ impl Group {
     }
 
     /// After the collect, per live run: the new acting weights to its backend (after `u > 0`
-    /// updates), an evaluation when one is due, and a metrics row. Whether any run evaluated,
+    /// updates), an evaluation when one is due (the due runs' together, `evaluate_all`), and a
+    /// metrics row. Whether any run evaluated,
     /// and each live run's mean ε of this iteration (read once: a device readback on wgpu).
     fn push_evaluate_record(
         &mut self,
@@ -546,8 +591,8 @@ impl Group {
             ..
         } = self;
         let (start, rows) = (*start, *rows as u64);
-        let mut evaluated = false;
-        let mut eps_now: Vec<Option<f32>> = vec![None; slots.len()];
+        // The new acting weights, and which runs evaluate now.
+        let mut due = vec![false; slots.len()];
         for (i, slot) in slots.iter_mut().enumerate() {
             if !live[i] || slot.end.is_some() {
                 continue;
@@ -567,20 +612,34 @@ impl Group {
                 }
             }
             let st = &slot.st;
-            let due = (cfg.eval_every_episodes > 0 && st.eps_since_eval >= cfg.eval_every_episodes)
-                || (cfg.eval_every_steps > 0 && st.steps_since_eval >= cfg.eval_every_steps);
-            let eval_now = due && learner.updates() > 0;
-            if eval_now {
-                slot.evaluate(policy, learner.as_ref(), i, start)?;
-                slot.st.eps_since_eval = 0;
-                slot.st.steps_since_eval = 0;
-                evaluated = true;
+            due[i] = learner.updates() > 0
+                && ((cfg.eval_every_episodes > 0 && st.eps_since_eval >= cfg.eval_every_episodes)
+                    || (cfg.eval_every_steps > 0 && st.steps_since_eval >= cfg.eval_every_steps));
+        }
+        let mut jobs = Vec::new();
+        for (i, slot) in slots.iter().enumerate().filter(|(i, _)| due[*i]) {
+            jobs.push((&slot.evaluator, slot.eval_round(), learner.eval_weights(i)?));
+        }
+        let results = evaluate_all(policy, &jobs);
+        drop(jobs);
+        let evaluated = !results.is_empty();
+        let ran = (0..slots.len()).filter(|&i| due[i]);
+        for (i, e) in ran.zip(results) {
+            let slot = &mut slots[i];
+            slot.record_eval(e?, learner.updates(), start);
+            slot.st.eps_since_eval = 0;
+            slot.st.steps_since_eval = 0;
+        }
+        let mut eps_now: Vec<Option<f32>> = vec![None; slots.len()];
+        for (i, slot) in slots.iter_mut().enumerate() {
+            if !live[i] || slot.end.is_some() {
+                continue;
             }
             let wall = slot.wall(start);
             let st = &slot.st;
             let (mean_eps, mean_dr) = backends.exploration_stats(i)?;
             eps_now[i] = Some(mean_eps);
-            if eval_now || (st.env_steps / rows).is_multiple_of(*metric_every) {
+            if due[i] || (st.env_steps / rows).is_multiple_of(*metric_every) {
                 slot.rec.metric(&MetricRow {
                     env_steps: st.env_steps,
                     episodes: st.episodes,
