@@ -41,7 +41,7 @@ pub fn keep_freed_memory() {
 /// again; a request no kept vector fits frees them all (the process has moved on to buffers of
 /// another shape).
 pub fn huge_zeroed<T: Copy + Default + Send + 'static>(n: usize) -> Vec<T> {
-    if let Some(mut v) = take_kept::<T>(n) {
+    if let Some(mut v) = KEPT.take::<T>(n) {
         v.fill(T::default());
         return v;
     }
@@ -77,18 +77,14 @@ static KEPT: Kept = Kept::new();
 const KEEP_MIN_BYTES: usize = 1 << 20;
 
 /// Keep a freed replay-sized vector for the next [`huge_zeroed`] of its type and length. Memory
-/// freed to the kernel on these virtual machines goes back to the host within seconds, and
-/// touching fresh memory then costs about a core-second per few hundred MB (BENCHMARKS.md, "Many
+/// freed to the kernel on these virtual machines goes back to the host within seconds, and the
+/// first touch of fresh memory then costs far more than the copies into it (BENCHMARKS.md, "Many
 /// seeds in one process"): a sweep's next run, or next batch of runs, would pay that again for
 /// buffers of the very same shape. Only with [`keep_freed_memory`]; otherwise `v` is freed.
 pub fn keep_for_reuse<T: Send + 'static>(v: Vec<T>) {
     if REUSE.load(Ordering::Relaxed) {
         KEPT.put(v);
     }
-}
-
-fn take_kept<T: Send + 'static>(n: usize) -> Option<Vec<T>> {
-    KEPT.take(n)
 }
 
 /// Freed vectors, each a `Vec<T>` boxed with its type, and their bytes.
@@ -172,8 +168,8 @@ pub fn available_bytes() -> Option<u64> {
 mod tests {
     use super::*;
 
-    /// A kept vector comes back for its own type and length only, and zeroed by `huge_zeroed`;
-    /// a request nothing fits frees what is kept.
+    /// A kept vector comes back for its own type and length only, and a request nothing fits
+    /// frees what is kept.
     #[test]
     fn kept_vectors_are_taken_by_type_and_length() {
         let kept = Kept::new();
