@@ -91,8 +91,8 @@ fn out_of_range_values_name_the_field_and_range() {
         ("num_envs", "0", "num_envs = 0 must be ≥ 1"),
         (
             "buffer_size",
-            "100",
-            "dqn.buffer_size = 100 is smaller than dqn.batch_size",
+            "50",
+            "dqn.buffer_size = 50 is smaller than dqn.batch_size",
         ),
         ("learning_rate", "0.0", "dqn.learning_rate = 0 must be"),
         (
