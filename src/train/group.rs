@@ -160,28 +160,16 @@ fn saved_backend(dir: &Path) -> BackendChoice {
     }
 }
 
-/// Each given rollout into its run's buffer, the runs split over the cores. Between the
-/// collect and the next updates nothing else runs: a batch's copies (and, while its buffers
-/// first fill, the kernel zeroing their fresh pages) would otherwise keep one core busy and
-/// the other idle.
+/// Each given rollout into its run's buffer, the runs split over the cores: between the collect
+/// and the next updates nothing else runs, and a batch's copies would keep one core busy and the
+/// others idle.
 fn insert_rollouts(replays: &mut [ReplayBuffer], rollouts: &[Option<&Rollout>]) {
-    fn fill(bufs: &mut [ReplayBuffer], rollouts: &[Option<&Rollout>]) {
-        for (b, r) in bufs.iter_mut().zip(rollouts) {
-            if let Some(r) = r {
-                b.insert(r);
-            }
-        }
-    }
-    let threads = crate::parallel::threads_for(rollouts.iter().flatten().count(), 1);
-    if threads == 1 {
-        return fill(replays, rollouts);
-    }
-    let per = replays.len().div_ceil(threads);
-    std::thread::scope(|s| {
-        for (bufs, rs) in replays.chunks_mut(per).zip(rollouts.chunks(per)) {
-            s.spawn(move || fill(bufs, rs));
-        }
-    });
+    let mut work: Vec<(&mut ReplayBuffer, &Rollout)> = replays
+        .iter_mut()
+        .zip(rollouts)
+        .filter_map(|(b, r)| r.map(|r| (b, r)))
+        .collect();
+    crate::parallel::map_chunked(&mut work, |(b, r)| b.insert(r));
 }
 
 /// The evaluations of several runs (evaluator, round, weights), split over the cores. The runs of
@@ -189,35 +177,9 @@ fn insert_rollouts(replays: &mut [ReplayBuffer], rollouts: &[Option<&Rollout>]) 
 /// thread while nothing else runs: one after another they would leave the other cores idle.
 fn evaluate_all(
     policy: &Policy,
-    jobs: &[(&Evaluator, u32, Vec<f32>)],
+    jobs: &mut [(&Evaluator, u32, Vec<f32>)],
 ) -> Vec<anyhow::Result<EvalResult>> {
-    let run = |(ev, round, w): &(&Evaluator, u32, Vec<f32>)| ev.evaluate(policy, w, *round);
-    let threads = crate::parallel::threads_for(jobs.len(), 1);
-    if threads == 1 {
-        return jobs.iter().map(run).collect();
-    }
-    let per = jobs.len().div_ceil(threads);
-    std::thread::scope(|s| {
-        let handles: Vec<_> = jobs
-            .chunks(per)
-            .map(|c| {
-                (
-                    c.len(),
-                    s.spawn(move || c.iter().map(run).collect::<Vec<_>>()),
-                )
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|(n, h)| {
-                h.join().unwrap_or_else(|_| {
-                    (0..n)
-                        .map(|_| Err(anyhow::anyhow!("an evaluation thread panicked")))
-                        .collect()
-                })
-            })
-            .collect()
-    })
+    crate::parallel::map_chunked(jobs, |(ev, round, w)| ev.evaluate(policy, w, *round))
 }
 
 /// Run U updates of every live slot, each on a fresh minibatch of its own replay buffer. Per
@@ -572,8 +534,8 @@ impl Group {
 
     /// After the collect, per live run: the new acting weights to its backend (after `u > 0`
     /// updates), an evaluation when one is due (the due runs' together, `evaluate_all`), and a
-    /// metrics row. Whether any run evaluated,
-    /// and each live run's mean ε of this iteration (read once: a device readback on wgpu).
+    /// metrics row. Whether any run evaluated, and each live run's mean ε of this iteration
+    /// (read once: a device readback on wgpu).
     fn push_evaluate_record(
         &mut self,
         u: usize,
@@ -620,7 +582,7 @@ impl Group {
         for (i, slot) in slots.iter().enumerate().filter(|(i, _)| due[*i]) {
             jobs.push((&slot.evaluator, slot.eval_round(), learner.eval_weights(i)?));
         }
-        let results = evaluate_all(policy, &jobs);
+        let results = evaluate_all(policy, &mut jobs);
         drop(jobs);
         let evaluated = !results.is_empty();
         let ran = (0..slots.len()).filter(|&i| due[i]);
