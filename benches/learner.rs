@@ -55,8 +55,9 @@ fn benches(c: &mut Criterion) {
             bch.iter(|| l.update(&b).unwrap())
         });
     }
-    // `sweep --batch-seeds S`: S learners stacked, one update of all S (per-seed cost = this / S).
-    for slots in [1usize, 4, 20] {
+    // `sweep --batch-seeds S`: S learners stacked, one update of all S (per-seed cost = this / S),
+    // at the shipped Acrobot minibatch; a batch of 20 on two cores runs two stacks of 10.
+    for slots in [1usize, 10, 20] {
         let rngs: Vec<Philox> = (0..slots as u64).map(Philox::new).collect();
         let cfg = DqnConfig {
             double_dqn: true,
@@ -64,9 +65,9 @@ fn benches(c: &mut Criterion) {
             ..DqnConfig::default()
         };
         let mut l = DqnLearner::stacked(cfg, shape.clone(), &rngs).unwrap();
-        let bs: Vec<Batch> = rngs.iter().map(|r| batch(128, 6, 0, r)).collect();
+        let bs: Vec<Batch> = rngs.iter().map(|r| batch(64, 6, 0, r)).collect();
         c.bench_function(
-            &format!("dqn_update_6-64-64-3_batch128_stacked{slots}"),
+            &format!("dqn_update_6-64-64-3_batch64_stacked{slots}"),
             |bch| bch.iter(|| l.update_slots(&bs).unwrap()),
         );
     }

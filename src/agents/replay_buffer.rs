@@ -307,11 +307,11 @@ impl ReplayBuffer {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A rollout whose row r carries the value `base + r` everywhere.
-    fn rollout(k: usize, n: usize, base: f32) -> Rollout {
+    pub(crate) fn rollout(k: usize, n: usize, base: f32) -> Rollout {
         let rows = k * n;
         let d = 2;
         Rollout {

@@ -11,7 +11,7 @@ use super::run_dir::{
 };
 use super::{interrupt, resume};
 use crate::agents::replay_buffer::{Batch, ReplayBuffer};
-use crate::agents::slots::{UpdateError, UpdateStats};
+use crate::agents::slots::UpdateError;
 use crate::backend::group::RunGroup;
 use crate::backend::{Backend, BackendChoice, BackendConfig, Policy, Rollout};
 use crate::config::{LoopParams, TrainConfig};
@@ -181,68 +181,6 @@ fn evaluate_all(
 ) -> Vec<anyhow::Result<EvalResult>> {
     crate::parallel::map_chunked(jobs, |(ev, round, w)| ev.evaluate(policy, w, *round))
 }
-
-/// Run U updates of every live slot, each on a fresh minibatch of its own replay buffer. Per
-/// slot: the mean stats (None when U = 0), or its first failure. A slot that has ended keeps its
-/// last minibatch: the stacked learner computes its row, and nothing reads it.
-fn run_updates(
-    learner: &mut dyn Learner,
-    replays: &mut [ReplayBuffer],
-    batches: &mut [Batch],
-    u: usize,
-    live: &[bool],
-) -> Result<SlotOutcomes, candle_core::Error> {
-    let n = replays.len();
-    let mut sums = vec![UpdateStats::default(); n];
-    let mut failed: Vec<Option<UpdateError>> = (0..n).map(|_| None).collect();
-    let mut alive = live.to_vec();
-    for _ in 0..u {
-        let Some(first) = alive.iter().position(|&a| a) else {
-            break;
-        };
-        for i in 0..n {
-            if alive[i] {
-                replays[i].sample(learner.batch_size(), &mut batches[i]);
-            }
-        }
-        for i in 0..n {
-            if !alive[i] && batches[i].size != batches[first].size {
-                batches[i] = batches[first].clone();
-            }
-        }
-        for (i, r) in learner.update(batches)?.into_iter().enumerate() {
-            if !alive[i] {
-                continue;
-            }
-            match r {
-                Ok(s) => {
-                    sums[i].loss += s.loss;
-                    sums[i].grad_norm += s.grad_norm;
-                    sums[i].q_mean += s.q_mean;
-                }
-                Err(e) => {
-                    failed[i] = Some(e);
-                    alive[i] = false;
-                }
-            }
-        }
-    }
-    Ok(failed
-        .into_iter()
-        .zip(sums)
-        .map(|(f, sum)| match f {
-            Some(e) => Err(e),
-            None => Ok((u > 0).then(|| UpdateStats {
-                loss: sum.loss / u as f32,
-                grad_norm: sum.grad_norm / u as f32,
-                q_mean: sum.q_mean / u as f32,
-            })),
-        })
-        .collect())
-}
-
-/// Per slot, what its U updates gave.
-type SlotOutcomes = Vec<Result<Option<UpdateStats>, UpdateError>>;
 
 /// What the loop of a group steers: the runs' backends, their stacked learner, a replay buffer,
 /// a minibatch and a [`Slot`] per run, and the loop sizes the runs share (one config but the
@@ -462,8 +400,7 @@ impl Group {
             let learner_ref: &mut dyn Learner = learner.as_mut();
             let (replays_ref, batches_ref) = (&mut *replays, &mut *batches);
             std::thread::scope(|s| {
-                let h =
-                    s.spawn(move || run_updates(learner_ref, replays_ref, batches_ref, u, live));
+                let h = s.spawn(move || learner_ref.run_updates(replays_ref, batches_ref, u, live));
                 let c = backends.collect(k, live);
                 let upd = h.join().unwrap_or_else(|_| {
                     Err(candle_core::Error::Msg(
@@ -473,7 +410,7 @@ impl Group {
                 (c, upd)
             })
         } else {
-            let upd = run_updates(learner.as_mut(), replays, batches, u, live);
+            let upd = learner.run_updates(replays, batches, u, live);
             (backends.collect(k, live), upd)
         };
         let upd = upd?;

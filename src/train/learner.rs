@@ -3,8 +3,8 @@
 
 use crate::agents::ddpg::{DdpgLearner, EVAL_AVERAGE_ACTOR};
 use crate::agents::dqn::DqnLearner;
-use crate::agents::replay_buffer::Batch;
-use crate::agents::slots::SlotResults;
+use crate::agents::replay_buffer::{Batch, ReplayBuffer};
+use crate::agents::slots::{SlotResults, UpdateError, UpdateStats};
 use crate::agents::Algorithm;
 use crate::backend::{ActorCritic, Policy};
 use crate::config::TrainConfig;
@@ -22,6 +22,18 @@ pub trait Learner: Send {
     /// One gradient update of every slot, slot s on `batches[s]`; a slot whose loss is not
     /// finite gets `NonFinite` (a single learner's update is then not applied).
     fn update(&mut self, batches: &[Batch]) -> Result<SlotResults, candle_core::Error>;
+    /// The U updates of an iteration: `u` times, every live slot's minibatch from its own
+    /// buffer (slot s samples `replays[s]` into `batches[s]`), then one [`Learner::update`]
+    /// ([`updates_in_turn`]). [`Split`] runs each part's on its own thread.
+    fn run_updates(
+        &mut self,
+        replays: &mut [ReplayBuffer],
+        batches: &mut [Batch],
+        u: usize,
+        live: &[bool],
+    ) -> Result<SlotOutcomes, candle_core::Error> {
+        updates_in_turn(self, replays, batches, u, live)
+    }
     /// Gradient updates applied so far.
     fn updates(&self) -> u64;
     /// Minibatch size of an update.
@@ -43,6 +55,69 @@ pub trait Learner: Send {
     /// Restore a run's state file into slot `slot` (the slots of a batch in order, all saved
     /// at the same update).
     fn load_state(&mut self, slot: usize, r: &mut Reader<'_>) -> Result<(), SnapshotError>;
+}
+
+/// Per slot, what its U updates gave: the mean stats (None when U = 0), or its first failure.
+pub type SlotOutcomes = Vec<Result<Option<UpdateStats>, UpdateError>>;
+
+/// Run U updates of every live slot, each on a fresh minibatch of its own replay buffer. Per
+/// slot: the mean stats, or its first failure. A slot that has ended keeps its last minibatch
+/// (or takes the first live slot's, to match its size): the stacked learner computes its row,
+/// and nothing reads it. Once no slot is live, no more updates are applied.
+pub fn updates_in_turn<L: Learner + ?Sized>(
+    learner: &mut L,
+    replays: &mut [ReplayBuffer],
+    batches: &mut [Batch],
+    u: usize,
+    live: &[bool],
+) -> Result<SlotOutcomes, candle_core::Error> {
+    let n = replays.len();
+    let mut sums = vec![UpdateStats::default(); n];
+    let mut failed: Vec<Option<UpdateError>> = (0..n).map(|_| None).collect();
+    let mut alive = live.to_vec();
+    for _ in 0..u {
+        let Some(first) = alive.iter().position(|&a| a) else {
+            break;
+        };
+        for i in 0..n {
+            if alive[i] {
+                replays[i].sample(learner.batch_size(), &mut batches[i]);
+            }
+        }
+        for i in 0..n {
+            if !alive[i] && batches[i].size != batches[first].size {
+                batches[i] = batches[first].clone();
+            }
+        }
+        for (i, r) in learner.update(batches)?.into_iter().enumerate() {
+            if !alive[i] {
+                continue;
+            }
+            match r {
+                Ok(s) => {
+                    sums[i].loss += s.loss;
+                    sums[i].grad_norm += s.grad_norm;
+                    sums[i].q_mean += s.q_mean;
+                }
+                Err(e) => {
+                    failed[i] = Some(e);
+                    alive[i] = false;
+                }
+            }
+        }
+    }
+    Ok(failed
+        .into_iter()
+        .zip(sums)
+        .map(|(f, sum)| match f {
+            Some(e) => Err(e),
+            None => Ok((u > 0).then(|| UpdateStats {
+                loss: sum.loss / u as f32,
+                grad_norm: sum.grad_norm / u as f32,
+                q_mean: sum.q_mean / u as f32,
+            })),
+        })
+        .collect())
 }
 
 impl Learner for DqnLearner {
@@ -166,6 +241,42 @@ impl Split {
         let p = self.part_of(slot)?;
         Ok((self.parts[p].as_ref(), slot - self.first[p]))
     }
+
+    /// An error unless `n` (of `what`) is one per slot.
+    fn check_slots(&self, n: usize, what: &str) -> candle_core::Result<()> {
+        if n == self.slots() {
+            return Ok(());
+        }
+        Err(candle_core::Error::Msg(format!(
+            "{n} {what} for {} slots",
+            self.slots()
+        )))
+    }
+}
+
+/// `xs` cut at the parts' first slots (`Split::first`): part p's slots `first[p]..first[p + 1]`.
+fn split_at_firsts<'a, T>(mut xs: &'a mut [T], first: &[usize]) -> Vec<&'a mut [T]> {
+    first
+        .windows(2)
+        .map(|r| {
+            let (head, rest) = std::mem::take(&mut xs).split_at_mut(r[1] - r[0]);
+            xs = rest;
+            head
+        })
+        .collect()
+}
+
+fn live_chunks<'a>(live: &'a [bool], first: &[usize]) -> Vec<&'a [bool]> {
+    first.windows(2).map(|r| &live[r[0]..r[1]]).collect()
+}
+
+/// The parts' per-slot results in slot order, or the first part's error.
+fn concat<T>(outs: Vec<Result<Vec<T>, candle_core::Error>>) -> Result<Vec<T>, candle_core::Error> {
+    let mut all = Vec::new();
+    for o in outs {
+        all.extend(o?);
+    }
+    Ok(all)
 }
 
 impl Learner for Split {
@@ -176,38 +287,34 @@ impl Learner for Split {
         self.first[self.parts.len()]
     }
     fn update(&mut self, batches: &[Batch]) -> Result<SlotResults, candle_core::Error> {
-        if batches.len() != self.slots() {
-            return Err(candle_core::Error::Msg(format!(
-                "{} minibatches for {} slots",
-                batches.len(),
-                self.slots()
-            )));
-        }
-        let first = &self.first;
-        let outs: Vec<Result<SlotResults, candle_core::Error>> = std::thread::scope(|s| {
-            let handles: Vec<_> = self
-                .parts
-                .iter_mut()
-                .enumerate()
-                .map(|(p, l)| {
-                    let b = &batches[first[p]..first[p + 1]];
-                    s.spawn(move || l.update(b))
-                })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| {
-                    h.join().unwrap_or_else(|_| {
-                        Err(candle_core::Error::Msg("a learner thread panicked".into()))
-                    })
-                })
-                .collect()
-        });
-        let mut all = Vec::with_capacity(batches.len());
-        for o in outs {
-            all.extend(o?);
-        }
-        Ok(all)
+        self.check_slots(batches.len(), "minibatches")?;
+        let mut work: Vec<_> = self.parts.iter_mut().zip(self.first.windows(2)).collect();
+        let outs = crate::parallel::map_chunked(&mut work, |(l, r)| l.update(&batches[r[0]..r[1]]));
+        concat(outs)
+    }
+    /// Each part samples its own slots' buffers and updates them U times on its own thread:
+    /// one thread per part per iteration, not per update, and the buffers' random reads split
+    /// over the cores as well.
+    fn run_updates(
+        &mut self,
+        replays: &mut [ReplayBuffer],
+        batches: &mut [Batch],
+        u: usize,
+        live: &[bool],
+    ) -> Result<SlotOutcomes, candle_core::Error> {
+        self.check_slots(replays.len(), "replay buffers")?;
+        self.check_slots(batches.len(), "minibatches")?;
+        self.check_slots(live.len(), "live flags")?;
+        let mut work: Vec<_> = self
+            .parts
+            .iter_mut()
+            .zip(split_at_firsts(replays, &self.first))
+            .zip(split_at_firsts(batches, &self.first))
+            .zip(live_chunks(live, &self.first))
+            .collect();
+        let outs =
+            crate::parallel::map_chunked(&mut work, |(((l, r), b), a)| l.run_updates(r, b, u, a));
+        concat(outs)
     }
     /// A part whose slots have all failed stops counting; the live slots' parts agree.
     fn updates(&self) -> u64 {
@@ -433,6 +540,70 @@ mod tests {
             Box::new(DqnLearner::stacked(c.clone(), shape.clone(), r).unwrap())
         };
         check_stacked_is_alone(mk(&rngs), rngs.chunks(1).map(mk).collect());
+    }
+
+    /// A learner split into parts on their own threads ([`Split`]) runs an iteration's U updates
+    /// as one stack of all its slots does them in turn: every slot samples its own buffer, and
+    /// the live slots end with the same stats and states. Slot 1 is not live; its part still
+    /// updates slot 0.
+    #[test]
+    fn a_split_learner_runs_its_updates_as_one_stack_does_in_turn() {
+        use crate::agents::replay_buffer::tests::rollout;
+        let shape = MlpShape::new(vec![2, 8, 8, 3]);
+        let c = DqnConfig {
+            hidden: vec![8, 8],
+            polyak_tau: Some(0.1),
+            double_dqn: true,
+            batch_size: 4,
+            ..crate::agents::dqn::tests::cfg()
+        };
+        let rngs: Vec<Philox> = (0..3).map(|s| Philox::new(70 + s)).collect();
+        let mk = |r: &[Philox]| -> Box<dyn Learner> {
+            Box::new(DqnLearner::stacked(c.clone(), shape.clone(), r).unwrap())
+        };
+        let mut split = Split {
+            parts: vec![mk(&rngs[..2]), mk(&rngs[2..])],
+            first: vec![0, 2, 3],
+        };
+        let mut whole = mk(&rngs);
+        let buffers = || -> Vec<ReplayBuffer> {
+            (0..3u64)
+                .map(|i| {
+                    let mut b = ReplayBuffer::new(32, 2, 0, Philox::new(80 + i));
+                    b.insert(&rollout(2, 5, i as f32 * 0.1));
+                    b
+                })
+                .collect()
+        };
+        let (mut split_buffers, mut whole_buffers) = (buffers(), buffers());
+        let (mut split_batches, mut whole_batches) =
+            (vec![Batch::default(); 3], vec![Batch::default(); 3]);
+        let live = [true, false, true];
+        for _ in 0..3 {
+            let got = split
+                .run_updates(&mut split_buffers, &mut split_batches, 4, &live)
+                .unwrap();
+            let want = whole
+                .run_updates(&mut whole_buffers, &mut whole_batches, 4, &live)
+                .unwrap();
+            for i in [0, 2] {
+                let (g, w) = (
+                    got[i].as_ref().unwrap().unwrap(),
+                    want[i].as_ref().unwrap().unwrap(),
+                );
+                assert_eq!(
+                    (g.loss, g.grad_norm, g.q_mean),
+                    (w.loss, w.grad_norm, w.q_mean)
+                );
+            }
+        }
+        for i in [0, 2] {
+            assert_eq!(state_of(&split, i), state_of(whole.as_ref(), i));
+        }
+        assert_eq!(split.updates(), 12);
+        assert!(split
+            .run_updates(&mut split_buffers[..2], &mut split_batches, 1, &live)
+            .is_err());
     }
 
     #[test]
