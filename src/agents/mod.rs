@@ -10,6 +10,7 @@ pub mod n_step;
 pub mod nets;
 pub mod replay_buffer;
 pub mod slots;
+mod stacked_mlp;
 
 /// Which learner trains the run (`algorithm = "dqn" | "ddpg"` in a config).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -169,8 +169,7 @@ impl candle_core::CustomOp1 for Relu {
                 "relu: a non-contiguous input".into(),
             ));
         };
-        let x = &s.as_slice::<f32>()?[o0..o1];
-        let y = x.iter().map(|v| v.max(0f32)).collect();
+        let y = relu_forward(&s.as_slice::<f32>()?[o0..o1]);
         Ok((candle_core::CpuStorage::F32(y), l.shape().clone()))
     }
 
@@ -182,13 +181,22 @@ impl candle_core::CustomOp1 for Relu {
     ) -> candle_core::Result<Option<Tensor>> {
         let x = arg.flatten_all()?.to_vec1::<f32>()?;
         let g = grad.flatten_all()?.to_vec1::<f32>()?;
-        let dx = g
-            .iter()
-            .zip(&x)
-            .map(|(g, x)| g * if *x >= 0.0 { 1f32 } else { 0f32 })
-            .collect();
+        let dx = relu_backward(&x, &g);
         Ok(Some(Tensor::from_vec(dx, arg.shape(), arg.device())?))
     }
+}
+
+/// ReLU's values, `max(x, 0)` (a NaN gives 0, as candle's `relu`).
+pub(super) fn relu_forward(x: &[f32]) -> Vec<f32> {
+    x.iter().map(|v| v.max(0f32)).collect()
+}
+
+/// ReLU's gradient: `g` where the input `x` is ≥ 0, times one, and `g·0` elsewhere.
+pub(super) fn relu_backward(x: &[f32], g: &[f32]) -> Vec<f32> {
+    g.iter()
+        .zip(x)
+        .map(|(g, x)| g * if *x >= 0.0 { 1f32 } else { 0f32 })
+        .collect()
 }
 
 /// The forward of S networks stacked as the rows of `params` `[S, P]` (the DQN learner, one
@@ -202,22 +210,11 @@ pub fn forward_stacked(
     params: &Tensor,
     x: &Tensor,
 ) -> candle_core::Result<Tensor> {
-    let s = params.dim(0)?;
-    let mut h = x.clone();
-    let last = shape.num_layers() - 1;
-    for l in 0..=last {
-        let (w_off, b_off) = shape.offsets(l);
-        let (n_in, n_out) = (shape.sizes[l], shape.sizes[l + 1]);
-        let w = params
-            .narrow(1, w_off, n_in * n_out)?
-            .reshape((s, n_out, n_in))?;
-        let b = params.narrow(1, b_off, n_out)?.reshape((s, n_out, 1))?;
-        h = w.matmul(&h)?.broadcast_add(&b)?;
-        if l < last {
-            h = h.apply_op1(Relu)?;
-        }
-    }
-    Ok(h)
+    // One op with its own backward (`stacked_mlp.rs`): what candle's graph of narrows, matmuls,
+    // bias adds and ReLUs computes, without its zero-and-add per node.
+    params
+        .contiguous()?
+        .apply_op2(&x.contiguous()?, super::stacked_mlp::StackedMlp::new(shape))
 }
 
 /// Row `slot` of stacked parameters `[S, P]` (or the whole of `[P]`, slot 0) as a flat vector.
