@@ -259,9 +259,53 @@ pub fn target_copy(online: &Tensor) -> candle_core::Result<Tensor> {
     Ok(online.copy()?.detach())
 }
 
-/// Polyak averaging, target ← τ·online + (1 − τ)·target, detached (see [`target_copy`]).
-pub fn polyak(target: &Tensor, online: &Tensor, tau: f64) -> candle_core::Result<Tensor> {
-    Ok(((online.detach() * tau)? + (target * (1.0 - tau))?)?.detach())
+/// Polyak averaging in place, target ← τ·online + (1 − τ)·target: one pass over the target's
+/// own storage (a [`target_copy`], which nothing else shares), with the f32 operations of
+/// candle's `online * τ + target * (1 − τ)` in their order (`x * c` is `x · c + 0`).
+pub fn polyak(target: &Tensor, online: &Tensor, tau: f64) -> candle_core::Result<()> {
+    target.inplace_op2(&online.contiguous()?, &PolyakStep { tau })
+}
+
+struct PolyakStep {
+    tau: f64,
+}
+
+impl candle_core::InplaceOp2 for PolyakStep {
+    fn name(&self) -> &'static str {
+        "polyak"
+    }
+
+    fn cpu_fwd(
+        &self,
+        target: &mut candle_core::CpuStorage,
+        lt: &candle_core::Layout,
+        online: &candle_core::CpuStorage,
+        lo: &candle_core::Layout,
+    ) -> candle_core::Result<()> {
+        let (Some((t0, t1)), Some((o0, o1))) = (lt.contiguous_offsets(), lo.contiguous_offsets())
+        else {
+            return Err(candle_core::Error::Msg(
+                "Polyak averaging: non-contiguous networks".into(),
+            ));
+        };
+        let target = match target {
+            candle_core::CpuStorage::F32(t) => &mut t[t0..t1],
+            _ => return Err(candle_core::Error::Msg("Polyak averaging: not f32".into())),
+        };
+        let online = &online.as_slice::<f32>()?[o0..o1];
+        if target.len() != online.len() {
+            return Err(candle_core::Error::Msg(format!(
+                "Polyak averaging of {} target parameters towards {}",
+                target.len(),
+                online.len()
+            )));
+        }
+        let (tau, keep) = (self.tau as f32, (1.0 - self.tau) as f32);
+        for (t, &o) in target.iter_mut().zip(online) {
+            *t = (o * tau + 0.0) + (*t * keep + 0.0);
+        }
+        Ok(())
+    }
 }
 
 /// A trainable Q-network: the shape and its flat parameter variable.
@@ -418,6 +462,35 @@ pub fn load_network_state(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn polyak_in_place_is_candles_expression_to_the_bit() {
+        let dev = Device::Cpu;
+        let vals = |k: f32| -> Vec<f32> {
+            let mut v: Vec<f32> = (0..3 * 29).map(|i| (i as f32 * k).sin() * 3.0).collect();
+            v[0] = -0.0;
+            v[1] = 1e-30;
+            v[2] = -7e5;
+            v
+        };
+        let online = Tensor::from_vec(vals(0.37), (3, 29), &dev).unwrap();
+        let target = target_copy(&Tensor::from_vec(vals(1.9), (3, 29), &dev).unwrap()).unwrap();
+        let mut expected = target.copy().unwrap();
+        for tau in [0.01, 0.005, 0.3] {
+            expected = ((&online * tau).unwrap() + (&expected * (1.0 - tau)).unwrap()).unwrap();
+            polyak(&target, &online, tau).unwrap();
+            let bits = |t: &Tensor| -> Vec<u32> {
+                let v = t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+                v.iter().map(|x| x.to_bits()).collect()
+            };
+            assert_eq!(bits(&target), bits(&expected), "tau {tau}");
+        }
+        // The online network is left as it was.
+        assert_eq!(
+            online.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
+            vals(0.37)
+        );
+    }
 
     /// The documented layout, written out naively: per layer W `[out][in]` then b.
     fn naive_forward(shape: &MlpShape, flat: &[f32], x: &[f32]) -> Vec<f32> {

@@ -118,9 +118,8 @@ impl Trained {
         load_network_state(r, &self.net, &mut self.target, &mut self.opt, slot, what)
     }
 
-    fn polyak(&mut self, tau: f64) -> candle_core::Result<()> {
-        self.target = polyak(&self.target, self.net.params.as_tensor(), tau)?;
-        Ok(())
+    fn polyak(&self, tau: f64) -> candle_core::Result<()> {
+        polyak(&self.target, self.net.params.as_tensor(), tau)
     }
 }
 
@@ -487,8 +486,8 @@ impl DdpgLearner {
                 c.polyak(tau)?;
             }
             self.actor.polyak(tau)?;
-            if let (Some(avg), Some(tau_e)) = (&mut self.eval_actor, self.cfg.eval_polyak_tau) {
-                *avg = polyak(avg, self.actor.net.params.as_tensor(), tau_e)?;
+            if let (Some(avg), Some(tau_e)) = (&self.eval_actor, self.cfg.eval_polyak_tau) {
+                polyak(avg, self.actor.net.params.as_tensor(), tau_e)?;
             }
         }
         self.updates = step;

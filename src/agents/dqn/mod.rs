@@ -235,7 +235,7 @@ impl DqnLearner {
 
         match self.cfg.polyak_tau {
             Some(tau) => {
-                self.target = polyak(&self.target, self.online.params.as_tensor(), tau)?;
+                polyak(&self.target, self.online.params.as_tensor(), tau)?;
             }
             None => {
                 if self.updates.is_multiple_of(self.cfg.target_update as u64) {
