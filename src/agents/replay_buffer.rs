@@ -274,35 +274,70 @@ impl ReplayBuffer {
         let discounted = self.n_step.is_some();
         b.discounts.resize(if discounted { size } else { 0 }, 0.0);
         let len = self.len as u64;
+        let mut picks = Vec::with_capacity(size);
         for block in 0..size.div_ceil(4) {
             let c = self.draws;
             self.draws += 1;
             let u = self
                 .rng
                 .u32x4(c as u32, (c >> 32) as u32, Purpose::Replay, 0);
-            for (j, &x) in u.iter().enumerate() {
-                let k = block * 4 + j;
-                if k >= size {
-                    break;
-                }
-                // Lemire's multiply-shift: uniform in 0..len (bias < len / 2^32).
-                let idx = ((x as u64 * len) >> 32) as usize;
-                b.obs[k * d..(k + 1) * d].copy_from_slice(&self.obs[idx * d..(idx + 1) * d]);
-                b.next_obs[k * d..(k + 1) * d]
-                    .copy_from_slice(&self.next_obs[idx * d..(idx + 1) * d]);
-                if ad == 0 {
-                    b.actions[k] = self.actions[idx];
-                } else {
-                    b.actions_f32[k * ad..(k + 1) * ad]
-                        .copy_from_slice(&self.actions_f32[idx * ad..(idx + 1) * ad]);
-                }
-                b.rewards[k] = self.rewards[idx];
-                b.terminated[k] = self.terminated[idx];
-                if discounted {
-                    b.discounts[k] = self.discounts[idx];
-                }
+            // Lemire's multiply-shift: uniform in 0..len (bias < len / 2^32).
+            let n = (size - block * 4).min(4);
+            picks.extend(u[..n].iter().map(|&x| ((x as u64 * len) >> 32) as usize));
+        }
+        // The rows lie anywhere in arrays of gigabytes, so each copy below waits on memory; the
+        // loads of a row a few ahead are requested first, so that the waits overlap.
+        const AHEAD: usize = 8;
+        for &idx in picks.iter().take(AHEAD) {
+            self.prefetch_row(idx);
+        }
+        for (k, &idx) in picks.iter().enumerate() {
+            if let Some(&next) = picks.get(k + AHEAD) {
+                self.prefetch_row(next);
+            }
+            b.obs[k * d..(k + 1) * d].copy_from_slice(&self.obs[idx * d..(idx + 1) * d]);
+            b.next_obs[k * d..(k + 1) * d].copy_from_slice(&self.next_obs[idx * d..(idx + 1) * d]);
+            if ad == 0 {
+                b.actions[k] = self.actions[idx];
+            } else {
+                b.actions_f32[k * ad..(k + 1) * ad]
+                    .copy_from_slice(&self.actions_f32[idx * ad..(idx + 1) * ad]);
+            }
+            b.rewards[k] = self.rewards[idx];
+            b.terminated[k] = self.terminated[idx];
+            if discounted {
+                b.discounts[k] = self.discounts[idx];
             }
         }
+    }
+
+    /// Ask the cache for row `idx` of every array that `sample` copies from (a hint: it
+    /// changes no value, and does nothing off x86-64).
+    #[inline(always)]
+    fn prefetch_row(&self, idx: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let (d, ad) = (self.obs_dim, self.action_dim);
+            let at = |v: &[f32], i: usize| v.get(i).map(|x| x as *const f32 as *const i8);
+            // An array this buffer does not use is empty: its `get` is None.
+            let rows = [
+                at(&self.obs, idx * d),
+                at(&self.next_obs, idx * d),
+                at(&self.actions_f32, idx * ad),
+                at(&self.rewards, idx),
+                at(&self.terminated, idx),
+                at(&self.discounts, idx),
+                self.actions.get(idx).map(|x| x as *const u32 as *const i8),
+            ];
+            for p in rows.into_iter().flatten() {
+                // SAFETY: a prefetch reads nothing into the program and cannot fault; the
+                // pointer is an element of the array besides.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(p) };
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = idx;
     }
 }
 

@@ -91,9 +91,10 @@ impl candle_core::CustomOp2 for StackedMlp {
         for l in 0..=last {
             let (w_off, b_off) = self.shape.offsets(l);
             let (n_in, n_out) = (self.shape.sizes[l], self.shape.sizes[l + 1]);
-            let w: Vec<f32> = (0..s)
-                .flat_map(|r| params[r * p + w_off..][..n_in * n_out].iter().copied())
-                .collect();
+            let mut w = Vec::with_capacity(s * n_in * n_out);
+            for r in 0..s {
+                w.extend_from_slice(&params[r * p + w_off..][..n_in * n_out]);
+            }
             let w = Tensor::from_vec(w, (s, n_out, n_in), &dev)?;
             let mut z = w.matmul(&h)?.flatten_all()?.to_vec1::<f32>()?;
             // + b: row (r, o) of the output gets bias o of network r.
