@@ -202,17 +202,7 @@ impl candle_core::InplaceOp2 for AdamStep<'_> {
         g: &CpuStorage,
         lg: &Layout,
     ) -> candle_core::Result<()> {
-        let (Some((t0, t1)), Some((g0, g1))) = (lt.contiguous_offsets(), lg.contiguous_offsets())
-        else {
-            return Err(candle_core::Error::Msg(
-                "Adam: non-contiguous parameters or gradient".into(),
-            ));
-        };
-        let theta = match theta {
-            CpuStorage::F32(t) => &mut t[t0..t1],
-            _ => return Err(candle_core::Error::Msg("Adam: parameters not f32".into())),
-        };
-        let g = &g.as_slice::<f32>()?[g0..g1];
+        let (theta, g) = crate::agents::nets::in_place_operands(theta, lt, g, lg, "Adam")?;
         let mut guard = self
             .moments
             .lock()
@@ -231,6 +221,31 @@ mod tests {
     use candle_core::Device;
     use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 
+    /// candle-nn's AdamW with the same hyper-parameters, on `p`.
+    fn candle_adamw(p: &Var, params: AdamParams) -> AdamW {
+        AdamW::new(
+            vec![p.clone()],
+            ParamsAdamW {
+                lr: params.lr,
+                beta1: params.beta1,
+                beta2: params.beta2,
+                eps: params.eps,
+                weight_decay: params.weight_decay,
+            },
+        )
+        .unwrap()
+    }
+
+    fn bits(v: &Var) -> Vec<u32> {
+        let x = v
+            .as_tensor()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
+        x.iter().map(|x| x.to_bits()).collect()
+    }
+
     /// A stack of networks steps as candle's AdamW steps the same `[S, P]` tensor, and each
     /// row's saved moments are what that row alone would carry.
     #[test]
@@ -244,17 +259,7 @@ mod tests {
         let theirs_p = Var::from_slice(&init, (s, p), &dev).unwrap();
         let params = AdamParams::new(1e-3, 1e-4, 0.0);
         let mut ours = Adam::new(&ours_p, params).unwrap();
-        let mut theirs = AdamW::new(
-            vec![theirs_p.clone()],
-            ParamsAdamW {
-                lr: params.lr,
-                beta1: params.beta1,
-                beta2: params.beta2,
-                eps: params.eps,
-                weight_decay: params.weight_decay,
-            },
-        )
-        .unwrap();
+        let mut theirs = candle_adamw(&theirs_p, params);
         for k in 0..6 {
             let g: Vec<f32> = (0..s * p)
                 .map(|i| ((i * 3 + k) as f32).cos() * 2.0)
@@ -264,15 +269,6 @@ mod tests {
             let loss = (theirs_p.as_tensor() * &g).unwrap().sum_all().unwrap();
             theirs.step(&loss.backward().unwrap()).unwrap();
         }
-        let bits = |v: &Var| -> Vec<u32> {
-            let x = v
-                .as_tensor()
-                .flatten_all()
-                .unwrap()
-                .to_vec1::<f32>()
-                .unwrap();
-            x.iter().map(|x| x.to_bits()).collect()
-        };
         assert_eq!(bits(&ours_p), bits(&theirs_p));
         let mut w = Writer::default();
         ours.save(&mut w, 2).unwrap();
@@ -295,17 +291,7 @@ mod tests {
         let theirs_p = Var::from_slice(&init, 37, &dev).unwrap();
         let params = AdamParams::new(3e-3, 1e-8, 0.01);
         let mut ours = Adam::new(&ours_p, params).unwrap();
-        let mut theirs = AdamW::new(
-            vec![theirs_p.clone()],
-            ParamsAdamW {
-                lr: params.lr,
-                beta1: params.beta1,
-                beta2: params.beta2,
-                eps: params.eps,
-                weight_decay: params.weight_decay,
-            },
-        )
-        .unwrap();
+        let mut theirs = candle_adamw(&theirs_p, params);
         let grad = |k: usize| -> Tensor {
             let g: Vec<f32> = (0..37).map(|i| ((i + k) as f32).sin()).collect();
             Tensor::from_slice(&g, 37, &dev).unwrap()
@@ -316,14 +302,6 @@ mod tests {
             let loss = (theirs_p.as_tensor() * &g).unwrap().sum_all().unwrap();
             theirs.step(&loss.backward().unwrap()).unwrap();
         }
-        let bits = |v: &Var| -> Vec<u32> {
-            v.as_tensor()
-                .to_vec1::<f32>()
-                .unwrap()
-                .iter()
-                .map(|x| x.to_bits())
-                .collect()
-        };
         assert_eq!(bits(&ours_p), bits(&theirs_p));
 
         // A restored optimiser continues exactly as the original does.

@@ -266,6 +266,30 @@ pub fn polyak(target: &Tensor, online: &Tensor, tau: f64) -> candle_core::Result
     target.inplace_op2(&online.contiguous()?, &PolyakStep { tau })
 }
 
+/// The f32 values of an in-place op's two operands of one length, contiguous (`what` names the
+/// op in errors): what Polyak averaging and Adam's step (`agents::adam`) walk element by element.
+pub(crate) fn in_place_operands<'a>(
+    dst: &'a mut candle_core::CpuStorage,
+    ld: &candle_core::Layout,
+    src: &'a candle_core::CpuStorage,
+    ls: &candle_core::Layout,
+    what: &str,
+) -> candle_core::Result<(&'a mut [f32], &'a [f32])> {
+    let fail = |why: String| Err(candle_core::Error::Msg(format!("{what}: {why}")));
+    let (Some((d0, d1)), Some((s0, s1))) = (ld.contiguous_offsets(), ls.contiguous_offsets())
+    else {
+        return fail("non-contiguous operands".into());
+    };
+    let candle_core::CpuStorage::F32(dst) = dst else {
+        return fail("operands not f32".into());
+    };
+    let src = &src.as_slice::<f32>()?[s0..s1];
+    if d1 - d0 != src.len() {
+        return fail(format!("{} values updated from {}", d1 - d0, src.len()));
+    }
+    Ok((&mut dst[d0..d1], src))
+}
+
 struct PolyakStep {
     tau: f64,
 }
@@ -282,24 +306,7 @@ impl candle_core::InplaceOp2 for PolyakStep {
         online: &candle_core::CpuStorage,
         lo: &candle_core::Layout,
     ) -> candle_core::Result<()> {
-        let (Some((t0, t1)), Some((o0, o1))) = (lt.contiguous_offsets(), lo.contiguous_offsets())
-        else {
-            return Err(candle_core::Error::Msg(
-                "Polyak averaging: non-contiguous networks".into(),
-            ));
-        };
-        let target = match target {
-            candle_core::CpuStorage::F32(t) => &mut t[t0..t1],
-            _ => return Err(candle_core::Error::Msg("Polyak averaging: not f32".into())),
-        };
-        let online = &online.as_slice::<f32>()?[o0..o1];
-        if target.len() != online.len() {
-            return Err(candle_core::Error::Msg(format!(
-                "Polyak averaging of {} target parameters towards {}",
-                target.len(),
-                online.len()
-            )));
-        }
+        let (target, online) = in_place_operands(target, lt, online, lo, "Polyak averaging")?;
         let (tau, keep) = (self.tau as f32, (1.0 - self.tau) as f32);
         for (t, &o) in target.iter_mut().zip(online) {
             *t = (o * tau + 0.0) + (*t * keep + 0.0);

@@ -525,21 +525,31 @@ mod tests {
         );
     }
 
-    #[test]
-    fn stacked_dqn_learners_are_each_learner_alone_and_fail_alone() {
+    /// Three RNGs from `seed` and a maker of stacked DQN learners (Double DQN, Polyak) of a
+    /// small net with `c`'s other settings.
+    fn small_dqn(seed: u64, c: DqnConfig) -> (Vec<Philox>, impl Fn(&[Philox]) -> Box<dyn Learner>) {
         let shape = MlpShape::new(vec![2, 8, 8, 3]);
         let c = DqnConfig {
             hidden: vec![8, 8],
             polyak_tau: Some(0.1),
             double_dqn: true,
+            ..c
+        };
+        let rngs: Vec<Philox> = (0..3).map(|s| Philox::new(seed + s)).collect();
+        let mk = move |r: &[Philox]| -> Box<dyn Learner> {
+            Box::new(DqnLearner::stacked(c.clone(), shape.clone(), r).unwrap())
+        };
+        (rngs, mk)
+    }
+
+    #[test]
+    fn stacked_dqn_learners_are_each_learner_alone_and_fail_alone() {
+        let c = DqnConfig {
             max_grad_norm: 0.5,
             ..crate::agents::dqn::tests::cfg()
         };
-        let rngs: Vec<Philox> = (0..3).map(|s| Philox::new(40 + s)).collect();
-        let mk = |r: &[Philox]| -> Box<dyn Learner> {
-            Box::new(DqnLearner::stacked(c.clone(), shape.clone(), r).unwrap())
-        };
-        check_stacked_is_alone(mk(&rngs), rngs.chunks(1).map(mk).collect());
+        let (rngs, mk) = small_dqn(40, c);
+        check_stacked_is_alone(mk(&rngs), rngs.chunks(1).map(&mk).collect());
     }
 
     /// A learner split into parts on their own threads ([`Split`]) runs an iteration's U updates
@@ -549,18 +559,11 @@ mod tests {
     #[test]
     fn a_split_learner_runs_its_updates_as_one_stack_does_in_turn() {
         use crate::agents::replay_buffer::tests::rollout;
-        let shape = MlpShape::new(vec![2, 8, 8, 3]);
         let c = DqnConfig {
-            hidden: vec![8, 8],
-            polyak_tau: Some(0.1),
-            double_dqn: true,
             batch_size: 4,
             ..crate::agents::dqn::tests::cfg()
         };
-        let rngs: Vec<Philox> = (0..3).map(|s| Philox::new(70 + s)).collect();
-        let mk = |r: &[Philox]| -> Box<dyn Learner> {
-            Box::new(DqnLearner::stacked(c.clone(), shape.clone(), r).unwrap())
-        };
+        let (rngs, mk) = small_dqn(70, c);
         let mut split = Split {
             parts: vec![mk(&rngs[..2]), mk(&rngs[2..])],
             first: vec![0, 2, 3],
