@@ -13,22 +13,23 @@
 
 use super::nets::{relu_backward, relu_forward};
 use crate::backend::MlpShape;
-use candle_core::{CpuStorage, Device, Layout, Shape, Tensor};
+use candle_core::cpu::kernels::VecOps;
+use candle_core::{CpuStorage, Layout, Shape, Storage, Tensor};
 use std::sync::Mutex;
 
 /// `forward_stacked` of `shape` as a candle op on (params `[S, P]`, x `[S, in, B]`). It keeps
-/// what its backward reads (each layer's W, input and pre-activation) from its forward.
+/// what its backward reads besides its two arguments (each hidden layer's pre-activation and
+/// output) from its forward.
 pub(super) struct StackedMlp {
     shape: MlpShape,
     saved: Mutex<Option<Saved>>,
 }
 
-/// Per layer: W `[S, out, in]`, the layer's input `[S, in, B]`, and for hidden layers the
-/// pre-activation `[S, out, B]` (where ReLU's gradient passes).
+/// Per hidden layer: its pre-activation `[S, out, B]` (where ReLU's gradient passes) and its
+/// output, the next layer's input. W and the first layer's input are the op's arguments.
 struct Saved {
-    weights: Vec<Tensor>,
-    inputs: Vec<Tensor>,
-    pre: Vec<Tensor>,
+    pre: Vec<Vec<f32>>,
+    hidden: Vec<Vec<f32>>,
 }
 
 impl StackedMlp {
@@ -39,7 +40,7 @@ impl StackedMlp {
         }
     }
 
-    /// (S, P, in, B) of the operands, checked against the shape.
+    /// (S, P, B) of the operands, checked against the shape.
     fn dims(&self, params: &[usize], x: &[usize]) -> candle_core::Result<(usize, usize, usize)> {
         let p = self.shape.num_params();
         match (params, x) {
@@ -66,6 +67,103 @@ fn values<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> candle_core::Result<
     Ok(&s.as_slice::<f32>()?[o0..o1])
 }
 
+/// The contiguous CPU values behind a tensor's storage guard.
+fn tensor_values<'a>(
+    storage: &'a Storage,
+    l: &Layout,
+    what: &str,
+) -> candle_core::Result<&'a [f32]> {
+    match storage {
+        Storage::Cpu(c) => values(c, l, what),
+        _ => Err(candle_core::Error::Msg(format!(
+            "stacked forward: {what} not on the CPU"
+        ))),
+    }
+}
+
+/// One operand of [`batched_matmul`]: item r's element (i, j) is
+/// `data[r·batch + i·rs + j·cs]` (candle's row and column strides).
+#[derive(Clone, Copy)]
+struct Strided<'a> {
+    data: &'a [f32],
+    batch: usize,
+    rs: usize,
+    cs: usize,
+}
+
+impl Strided<'_> {
+    /// Whether S items of `rows × cols` lie inside `data`.
+    fn holds(&self, s: usize, rows: usize, cols: usize) -> bool {
+        s > 0
+            && rows > 0
+            && cols > 0
+            && (s - 1) * self.batch + (rows - 1) * self.rs + (cols - 1) * self.cs < self.data.len()
+    }
+}
+
+/// dst item r (`m × n`, row-major, rows `dst_rs` apart, items `dst_batch` apart) = lhs item r
+/// (`m × k`) · rhs item r (`k × n`), for r in 0..S: the gemm call candle's CPU matmul makes per
+/// batch item (same strides, α = 0, β = 1, dst not read, candle's thread count), so the products
+/// are candle's bits, read from and written to where the values lie rather than through
+/// candle's contiguous copies.
+#[allow(clippy::too_many_arguments)]
+fn batched_matmul(
+    s: usize,
+    (m, n, k): (usize, usize, usize),
+    lhs: Strided<'_>,
+    rhs: Strided<'_>,
+    dst: &mut [f32],
+    dst_batch: usize,
+    dst_rs: usize,
+) -> candle_core::Result<()> {
+    let out = Strided {
+        data: dst,
+        batch: dst_batch,
+        rs: dst_rs,
+        cs: 1,
+    };
+    if !(lhs.holds(s, m, k) && rhs.holds(s, k, n) && out.holds(s, m, n)) {
+        return Err(candle_core::Error::Msg(format!(
+            "stacked forward: a {s} × ({m} × {k}) · ({k} × {n}) product outside its operands"
+        )));
+    }
+    let threads = candle_core::utils::get_num_threads();
+    let parallelism = if threads > 1 {
+        gemm::Parallelism::Rayon(threads)
+    } else {
+        gemm::Parallelism::None
+    };
+    let d = dst.as_mut_ptr();
+    for r in 0..s {
+        // SAFETY: `holds` checked that every element the call reads or writes, for every item,
+        // lies inside its slice; dst is borrowed mutably and does not alias lhs or rhs.
+        unsafe {
+            gemm::gemm(
+                m,
+                n,
+                k,
+                d.add(r * dst_batch),
+                1,
+                dst_rs as isize,
+                false,
+                lhs.data.as_ptr().add(r * lhs.batch),
+                lhs.cs as isize,
+                lhs.rs as isize,
+                rhs.data.as_ptr().add(r * rhs.batch),
+                rhs.cs as isize,
+                rhs.rs as isize,
+                0f32,
+                1f32,
+                false,
+                false,
+                false,
+                parallelism,
+            );
+        }
+    }
+    Ok(())
+}
+
 impl candle_core::CustomOp2 for StackedMlp {
     fn name(&self) -> &'static str {
         "stacked-mlp"
@@ -80,37 +178,42 @@ impl candle_core::CustomOp2 for StackedMlp {
     ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (s, p, n) = self.dims(l1.dims(), l2.dims())?;
         let params = values(s1, l1, "parameters")?;
-        let dev = Device::Cpu;
-        let mut h = Tensor::from_slice(values(s2, l2, "inputs")?, l2.dims(), &dev)?;
+        let x = values(s2, l2, "inputs")?;
         let last = self.shape.num_layers() - 1;
         let mut saved = Saved {
-            weights: Vec::with_capacity(last + 1),
-            inputs: Vec::with_capacity(last + 1),
             pre: Vec::with_capacity(last),
+            hidden: Vec::with_capacity(last),
         };
         for l in 0..=last {
             let (w_off, b_off) = self.shape.offsets(l);
             let (n_in, n_out) = (self.shape.sizes[l], self.shape.sizes[l + 1]);
-            let mut w = Vec::with_capacity(s * n_in * n_out);
-            for r in 0..s {
-                w.extend_from_slice(&params[r * p + w_off..][..n_in * n_out]);
-            }
-            let w = Tensor::from_vec(w, (s, n_out, n_in), &dev)?;
-            let mut z = w.matmul(&h)?.flatten_all()?.to_vec1::<f32>()?;
+            let h = if l == 0 { x } else { &saved.hidden[l - 1] };
+            // W·h: network r's W is its row's [out][in] block, its input the r-th [in, B].
+            let mut z = vec![0f32; s * n_out * n];
+            let w = Strided {
+                data: &params[w_off..],
+                batch: p,
+                rs: n_in,
+                cs: 1,
+            };
+            let h = Strided {
+                data: h,
+                batch: n_in * n,
+                rs: n,
+                cs: 1,
+            };
+            batched_matmul(s, (n_out, n, n_in), w, h, &mut z, n_out * n, n)?;
             // + b: row (r, o) of the output gets bias o of network r.
             for (k, row) in z.chunks_exact_mut(n).enumerate() {
                 let c = params[(k / n_out) * p + b_off + k % n_out];
                 row.iter_mut().for_each(|v| *v += c);
             }
-            saved.weights.push(w);
-            saved.inputs.push(h);
             if l == last {
                 *self.saved.lock().map_err(|_| poisoned())? = Some(saved);
                 return Ok((CpuStorage::F32(z), Shape::from((s, n_out, n))));
             }
-            let a = relu_forward(&z);
-            saved.pre.push(Tensor::from_vec(z, (s, n_out, n), &dev)?);
-            h = Tensor::from_vec(a, (s, n_out, n), &dev)?;
+            saved.hidden.push(relu_forward(&z));
+            saved.pre.push(z);
         }
         unreachable!("an MlpShape has at least one layer")
     }
@@ -122,38 +225,78 @@ impl candle_core::CustomOp2 for StackedMlp {
         _res: &Tensor,
         grad: &Tensor,
     ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
-        let Saved {
-            weights,
-            inputs,
-            pre,
-        } = self
+        let Saved { pre, hidden } = self
             .saved
             .lock()
             .map_err(|_| poisoned())?
             .take()
             .ok_or_else(|| candle_core::Error::Msg("stacked backward before its forward".into()))?;
-        let (s, p, _) = self.dims(params.dims(), x.dims())?;
+        let (s, p, n) = self.dims(params.dims(), x.dims())?;
+        let grad = grad.contiguous()?;
         let mut flat = vec![0f32; s * p];
-        let mut g = grad.contiguous()?;
-        for l in (0..self.shape.num_layers()).rev() {
-            if l < pre.len() {
-                let z = pre[l].flatten_all()?.to_vec1::<f32>()?;
-                let gv = g.flatten_all()?.to_vec1::<f32>()?;
-                g = Tensor::from_vec(relu_backward(&z, &gv), g.shape(), g.device())?;
+        let dx = {
+            let (ps, pl) = params.storage_and_layout();
+            let (xs, xl) = x.storage_and_layout();
+            let (gs, gl) = grad.storage_and_layout();
+            let pv = tensor_values(&ps, pl, "parameters")?;
+            let xv = tensor_values(&xs, xl, "inputs")?;
+            let mut g = tensor_values(&gs, gl, "gradient")?.to_vec();
+            for l in (0..self.shape.num_layers()).rev() {
+                let (n_in, n_out) = (self.shape.sizes[l], self.shape.sizes[l + 1]);
+                let (w_off, b_off) = self.shape.offsets(l);
+                if l < pre.len() {
+                    g = relu_backward(&pre[l], &g);
+                }
+                let gm = Strided {
+                    data: &g,
+                    batch: n_out * n,
+                    rs: n,
+                    cs: 1,
+                };
+                // dW = g·hᵀ, straight into each network's W block of the flat gradient.
+                let input_t = Strided {
+                    data: if l == 0 { xv } else { &hidden[l - 1] },
+                    batch: n_in * n,
+                    rs: 1,
+                    cs: n,
+                };
+                batched_matmul(
+                    s,
+                    (n_out, n_in, n),
+                    gm,
+                    input_t,
+                    &mut flat[w_off..],
+                    p,
+                    n_in,
+                )?;
+                // db = Σ_B g, as candle's sum over the last dimension adds.
+                for r in 0..s {
+                    for o in 0..n_out {
+                        let row = &g[(r * n_out + o) * n..][..n];
+                        let mut db = 0f32;
+                        // SAFETY: `row` holds n values; `db` is one valid f32.
+                        unsafe { f32::vec_reduce_sum(row.as_ptr(), &mut db, n) };
+                        flat[r * p + b_off + o] = db;
+                    }
+                }
+                if l > 0 || x.track_op() {
+                    // g ← Wᵀ·g
+                    let wt = Strided {
+                        data: &pv[w_off..],
+                        batch: p,
+                        rs: 1,
+                        cs: n_in,
+                    };
+                    let mut next = vec![0f32; s * n_in * n];
+                    batched_matmul(s, (n_in, n, n_out), wt, gm, &mut next, n_in * n, n)?;
+                    g = next;
+                }
             }
-            let dw = g.matmul(&inputs[l].t()?)?.flatten_all()?.to_vec1::<f32>()?;
-            let db = g.sum_keepdim(2)?.flatten_all()?.to_vec1::<f32>()?;
-            let (w_off, b_off) = self.shape.offsets(l);
-            let (nw, nb) = (dw.len() / s, db.len() / s);
-            for r in 0..s {
-                flat[r * p + w_off..][..nw].copy_from_slice(&dw[r * nw..][..nw]);
-                flat[r * p + b_off..][..nb].copy_from_slice(&db[r * nb..][..nb]);
-            }
-            if l > 0 || x.track_op() {
-                g = weights[l].t()?.matmul(&g)?;
-            }
-        }
-        let dx = x.track_op().then_some(g);
+            x.track_op().then_some(g)
+        };
+        let dx = dx
+            .map(|g| Tensor::from_vec(g, x.shape(), x.device()))
+            .transpose()?;
         Ok((Some(Tensor::from_vec(flat, (s, p), params.device())?), dx))
     }
 }
