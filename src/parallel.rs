@@ -54,6 +54,13 @@ pub fn has_avx2_fma() -> bool {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 }
 
+/// Whether this x86-64 CPU has AVX-512F (cached by std), for the hot loops' 512-bit versions.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub fn has_avx512f() -> bool {
+    std::is_x86_feature_detected!("avx512f")
+}
+
 #[cfg(test)]
 mod tests {
     /// Every item is visited once and the results keep the items' order, however many threads.

@@ -184,6 +184,35 @@ impl StepConstants {
     }
 }
 
+impl StepConstants {
+    /// [`Self::apply`] over every element, in the widest vectors this CPU has. Each element's
+    /// operations are IEEE-exact (no FMA is written and rustc never contracts `a * b + c`), so
+    /// the 16-lane build gives the same bits as the scalar one; only more elements per
+    /// instruction.
+    fn apply_all(&self, theta: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::parallel::has_avx512f() {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            unsafe { self.apply_all_avx512(theta, m, v, g) };
+            return;
+        }
+        self.apply_all_impl(theta, m, v, g);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn apply_all_avx512(&self, theta: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32]) {
+        self.apply_all_impl(theta, m, v, g);
+    }
+
+    #[inline(always)]
+    fn apply_all_impl(&self, theta: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32]) {
+        for (((t, m), v), &g) in theta.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
+            self.apply(t, m, v, g);
+        }
+    }
+}
+
 /// The in-place step on (θ, g), holding the moments it updates beside θ.
 struct AdamStep<'a> {
     c: StepConstants,
@@ -208,9 +237,7 @@ impl candle_core::InplaceOp2 for AdamStep<'_> {
             .lock()
             .map_err(|_| candle_core::Error::Msg("Adam: moments poisoned".into()))?;
         let (m, v) = &mut *guard;
-        for (((t, m), v), &g) in theta.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
-            self.c.apply(t, m, v, g);
-        }
+        self.c.apply_all(theta, m, v, g);
         Ok(())
     }
 }

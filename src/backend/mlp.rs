@@ -178,6 +178,11 @@ fn layer_forward(layer: &Layer, src: &[f32], stride: usize, rows: usize, dst: &m
     assert!(src.len() >= rows * stride && dst.len() >= rows * layer.out_pad && stride >= layer.inp);
     #[cfg(target_arch = "x86_64")]
     {
+        if crate::parallel::has_avx512f() {
+            // SAFETY: AVX-512F is present (checked just above); the bounds were asserted.
+            unsafe { layer_avx512(layer, src, stride, rows, dst) };
+            return;
+        }
         if crate::parallel::has_avx2_fma() {
             // SAFETY: AVX2 and FMA are present (checked just above); the bounds were asserted.
             unsafe { layer_avx2(layer, src, stride, rows, dst) };
@@ -249,6 +254,73 @@ unsafe fn layer_avx2(layer: &Layer, src: &[f32], stride: usize, rows: usize, dst
     }
 }
 
+/// The AVX-512 kernel: [`layer_avx2`]'s arithmetic lane for lane (bias, then one FMA per input
+/// in input order, then ReLU), so its outputs are the same bits; a 512-bit register holds all
+/// [`LANES`] outputs of a block, and a CPU with full-width 512-bit units (AMD Zen 5, Intel
+/// server cores) runs twice the FMAs per cycle. Blocks of 2·[`LANES`] outputs where the padded
+/// width allows keep 8 accumulators in flight (an FMA's latency over its throughput), as the
+/// AVX2 kernel does.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn layer_avx512(layer: &Layer, src: &[f32], stride: usize, rows: usize, dst: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let (inp, out_pad) = (layer.inp, layer.out_pad);
+    let wt = layer.wt.as_ptr();
+    let bias = layer.bias.as_ptr();
+    let sp = src.as_ptr();
+    let dp = dst.as_mut_ptr();
+    let zero = _mm512_setzero_ps();
+    for r0 in (0..rows).step_by(ROWS) {
+        let mut ob = 0;
+        while ob + 2 * LANES <= out_pad {
+            // SAFETY (all pointer arithmetic below): r0 + 3 < rows, ob + 32 ≤ out_pad,
+            // i < inp ≤ stride, and the slices hold rows·stride, rows·out_pad, inp·out_pad.
+            let b0 = _mm512_loadu_ps(bias.add(ob));
+            let b1 = _mm512_loadu_ps(bias.add(ob + LANES));
+            let mut acc = [[b0, b1]; ROWS];
+            for i in 0..inp {
+                let w0 = _mm512_loadu_ps(wt.add(i * out_pad + ob));
+                let w1 = _mm512_loadu_ps(wt.add(i * out_pad + ob + LANES));
+                for (r, a) in acc.iter_mut().enumerate() {
+                    let xv = _mm512_set1_ps(*sp.add((r0 + r) * stride + i));
+                    a[0] = _mm512_fmadd_ps(xv, w0, a[0]);
+                    a[1] = _mm512_fmadd_ps(xv, w1, a[1]);
+                }
+            }
+            for (r, a) in acc.iter().enumerate() {
+                let (mut v0, mut v1) = (a[0], a[1]);
+                if layer.relu {
+                    v0 = _mm512_max_ps(v0, zero);
+                    v1 = _mm512_max_ps(v1, zero);
+                }
+                let d = dp.add((r0 + r) * out_pad + ob);
+                _mm512_storeu_ps(d, v0);
+                _mm512_storeu_ps(d.add(LANES), v1);
+            }
+            ob += 2 * LANES;
+        }
+        if ob < out_pad {
+            // SAFETY: as above, with ob + 16 = out_pad (out_pad is a multiple of LANES).
+            let mut acc = [_mm512_loadu_ps(bias.add(ob)); ROWS];
+            for i in 0..inp {
+                let w = _mm512_loadu_ps(wt.add(i * out_pad + ob));
+                for (r, a) in acc.iter_mut().enumerate() {
+                    let xv = _mm512_set1_ps(*sp.add((r0 + r) * stride + i));
+                    *a = _mm512_fmadd_ps(xv, w, *a);
+                }
+            }
+            for (r, a) in acc.iter().enumerate() {
+                let v = if layer.relu {
+                    _mm512_max_ps(*a, zero)
+                } else {
+                    *a
+                };
+                _mm512_storeu_ps(dp.add((r0 + r) * out_pad + ob), v);
+            }
+        }
+    }
+}
+
 /// Plain reference forward (f64 accumulation), for tests.
 pub fn forward_reference(shape: &MlpShape, flat: &[f32], x: &[f32]) -> Vec<f32> {
     let mut cur: Vec<f64> = x.iter().map(|&v| v as f64).collect();
@@ -300,6 +372,47 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// The AVX-512 kernel gives the AVX2 kernel's bits (the same FMAs in the same order), so
+    /// the CPU backend's actions do not depend on which of the two it picked; odd widths
+    /// exercise its single-register tail block and the padding.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx512_kernel_gives_the_avx2_bits() {
+        if !(crate::parallel::has_avx2_fma() && crate::parallel::has_avx512f()) {
+            println!("skipped: this CPU lacks AVX2+FMA or AVX-512F");
+            return;
+        }
+        for sizes in [vec![6, 64, 64, 3], vec![6, 10, 7, 33, 3], vec![5, 48, 17]] {
+            let shape = MlpShape::new(sizes);
+            let flat = init_weights(&shape, &crate::rng::Philox::new(3));
+            let net = MlpCpu::new(&shape, &flat).unwrap();
+            let (inp, rows) = (shape.input(), 12);
+            let rng = crate::rng::Philox::new(8);
+            let x: Vec<f32> = (0..rows * inp)
+                .map(|j| 4.0 * rng.uniform4(j as u32, 0, crate::rng::Purpose::Init, 1)[0] - 2.0)
+                .collect();
+            let run = |wide: bool| {
+                let mut cur = x.clone();
+                let mut stride = inp;
+                for layer in &net.layers {
+                    let mut next = vec![0.0f32; rows * layer.out_pad];
+                    // SAFETY: both feature sets are present (checked above); `next` holds
+                    // rows·out_pad and `cur` rows·stride values.
+                    unsafe {
+                        if wide {
+                            layer_avx512(layer, &cur, stride, rows, &mut next);
+                        } else {
+                            layer_avx2(layer, &cur, stride, rows, &mut next);
+                        }
+                    }
+                    (cur, stride) = (next, layer.out_pad);
+                }
+                cur.iter().map(|v| v.to_bits()).collect::<Vec<u32>>()
+            };
+            assert_eq!(run(true), run(false), "{:?}", shape.sizes);
         }
     }
 

@@ -82,6 +82,11 @@ impl Shard {
         self.stats = StepStats::default();
         #[cfg(target_arch = "x86_64")]
         {
+            if crate::parallel::has_avx512f() {
+                // SAFETY: the CPU supports AVX-512F (checked just above).
+                unsafe { self.run_avx512(k, ctx) };
+                return;
+            }
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2 (checked just above).
                 unsafe { self.run_avx2(k, ctx) };
@@ -96,6 +101,14 @@ impl Shard {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn run_avx2(&mut self, k: usize, ctx: StepCtx<'_>) {
+        self.run_impl(k, ctx)
+    }
+
+    /// The same code compiled for AVX-512F: 16 f32 lanes for the physics pass, bit-identical
+    /// for the same reason.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn run_avx512(&mut self, k: usize, ctx: StepCtx<'_>) {
         self.run_impl(k, ctx)
     }
 
