@@ -1,7 +1,11 @@
-//! The host replay buffer (issue 5 §2): a ring of structure-of-arrays buffers, filled in bulk
-//! from a K × N [`Rollout`] with slice copies (no per-transition allocation), sampled uniformly
-//! with the run's Philox generator. With n-step returns (`n_step` > 1) the rollouts pass through
-//! per-instance queues first ([`NStep`]) and each row also keeps its bootstrap discount γ^m.
+//! The host replay buffer (issue 5 §2): a ring of transitions, filled in bulk from a K × N
+//! [`Rollout`] (no per-transition allocation), sampled uniformly with the run's Philox
+//! generator. With n-step returns (`n_step` > 1) the rollouts pass through per-instance queues
+//! first ([`NStep`]) and each row also keeps its bootstrap discount γ^m.
+//!
+//! Each transition is one row of whole cache lines (obs, next obs, action, reward, termination,
+//! discount; docs/design.md §M): a sample reads rows at random out of gigabytes, so every
+//! separate array it reads from costs a cache miss of its own, and one row costs one.
 
 use super::n_step::{NStep, Ready};
 use crate::backend::Rollout;
@@ -28,24 +32,57 @@ pub struct Batch {
     pub discounts: Vec<f32>,
 }
 
+/// f32s in a 64-byte cache line: rows are whole lines, and row 0 starts on one.
+const LINE: usize = 16;
+
+/// Where a row's fields lie, in f32s from the row's start: obs `[d]`, next obs `[d]`, the
+/// action (a discrete one as its u32 bits, else `[action_dim]`), reward, termination (0 or 1),
+/// discount (γ^m with n-step returns; the slot is kept without them, as the padding to a whole
+/// line holds it for every env here).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct RowLayout {
+    obs_dim: usize,
+    /// 0 for discrete actions, else the width of a continuous action.
+    action_dim: usize,
+    next_obs: usize,
+    action: usize,
+    reward: usize,
+    terminated: usize,
+    discount: usize,
+    /// f32s per row, a whole number of cache lines.
+    width: usize,
+}
+
+impl RowLayout {
+    fn new(obs_dim: usize, action_dim: usize) -> Self {
+        let action = 2 * obs_dim;
+        let reward = action + action_dim.max(1);
+        Self {
+            obs_dim,
+            action_dim,
+            next_obs: obs_dim,
+            action,
+            reward,
+            terminated: reward + 1,
+            discount: reward + 2,
+            width: (reward + 3).next_multiple_of(LINE),
+        }
+    }
+}
+
 /// Ring buffer of transitions.
 #[derive(Clone, Debug)]
 pub struct ReplayBuffer {
     capacity: usize,
-    obs_dim: usize,
-    /// 0 for discrete actions, else the width of a continuous action.
-    action_dim: usize,
+    layout: RowLayout,
     len: usize,
     /// Next row to write.
     head: usize,
-    obs: Vec<f32>,
-    next_obs: Vec<f32>,
-    actions: Vec<u32>,
-    actions_f32: Vec<f32>,
-    rewards: Vec<f32>,
-    terminated: Vec<f32>,
-    /// γ^m per row (empty with one-step returns).
-    discounts: Vec<f32>,
+    /// `capacity` rows of `layout.width`, from `base` on (the rest pads row 0 to a line).
+    rows: Vec<f32>,
+    base: usize,
+    /// Whether rows carry γ^m (n-step returns).
+    discounted: bool,
     /// The queues of steps waiting for their n rewards (None with one-step returns).
     n_step: Option<NStep>,
     rng: Philox,
@@ -53,21 +90,11 @@ pub struct ReplayBuffer {
     draws: u64,
 }
 
-/// The arrays go back to the process's keep (`memory::keep_for_reuse`): a sweep's next run of
-/// the same config takes them instead of touching fresh memory.
+/// The rows go back to the process's keep (`memory::keep_for_reuse`): a sweep's next run of the
+/// same config takes them instead of touching fresh memory.
 impl Drop for ReplayBuffer {
     fn drop(&mut self) {
-        for v in [
-            &mut self.obs,
-            &mut self.next_obs,
-            &mut self.actions_f32,
-            &mut self.rewards,
-            &mut self.terminated,
-            &mut self.discounts,
-        ] {
-            keep_for_reuse(std::mem::take(v));
-        }
-        keep_for_reuse(std::mem::take(&mut self.actions));
+        keep_for_reuse(std::mem::take(&mut self.rows));
     }
 }
 
@@ -75,20 +102,18 @@ impl ReplayBuffer {
     /// A ring of `capacity` transitions; `action_dim` = 0 stores discrete actions, d > 0
     /// continuous ones of width d (`Rollout::action_dim`).
     pub fn new(capacity: usize, obs_dim: usize, action_dim: usize, rng: Philox) -> Self {
-        let discrete = action_dim == 0;
+        let layout = RowLayout::new(obs_dim, action_dim);
+        let rows: Vec<f32> = huge_zeroed(capacity * layout.width + LINE);
+        // The first f32 on a 64-byte boundary (an f32 vector is 4-byte aligned).
+        let base = (rows.as_ptr() as usize).wrapping_neg() % 64 / 4;
         Self {
             capacity,
-            obs_dim,
-            action_dim,
+            layout,
             len: 0,
             head: 0,
-            obs: huge_zeroed(capacity * obs_dim),
-            next_obs: huge_zeroed(capacity * obs_dim),
-            actions: huge_zeroed(if discrete { capacity } else { 0 }),
-            actions_f32: huge_zeroed(capacity * action_dim),
-            rewards: huge_zeroed(capacity),
-            terminated: huge_zeroed(capacity),
-            discounts: Vec::new(),
+            rows,
+            base,
+            discounted: false,
             n_step: None,
             rng,
             draws: 0,
@@ -99,32 +124,32 @@ impl ReplayBuffer {
     /// n = 1 the buffer is unchanged).
     pub fn with_n_step(mut self, n: usize, gamma: f32, envs: usize) -> Self {
         if n > 1 {
-            self.discounts = huge_zeroed(self.capacity);
-            self.n_step = Some(NStep::new(n, gamma, envs, self.obs_dim, self.action_dim));
+            self.discounted = true;
+            let (d, a) = (self.layout.obs_dim, self.layout.action_dim);
+            self.n_step = Some(NStep::new(n, gamma, envs, d, a));
         }
         self
     }
 
     /// Bytes a buffer of `capacity` rows of these widths holds (what [`ReplayBuffer::new`]
     /// allocates).
-    pub fn bytes_for(capacity: usize, obs_dim: usize, action_dim: usize, n_step: usize) -> u64 {
-        let per_row = 2 * obs_dim + action_dim.max(1) + 2 + (n_step > 1) as usize;
-        (capacity as u64).saturating_mul(per_row as u64 * 4)
+    pub fn bytes_for(capacity: usize, obs_dim: usize, action_dim: usize) -> u64 {
+        let width = RowLayout::new(obs_dim, action_dim).width as u64;
+        (capacity as u64)
+            .saturating_mul(width * 4)
+            .saturating_add(4 * LINE as u64)
     }
 
     pub fn len(&self) -> usize {
         self.len
     }
 
-    /// Bytes of the filled rows (what [`ReplayBuffer::save_state`] writes, but for a few
+    /// Bytes of the filled rows' fields (what [`ReplayBuffer::save_state`] writes, but for a few
     /// counters).
     pub fn filled_bytes(&self) -> u64 {
-        Self::bytes_for(
-            self.len,
-            self.obs_dim,
-            self.action_dim,
-            if self.n_step.is_some() { 2 } else { 1 },
-        )
+        let l = &self.layout;
+        let per_row = 2 * l.obs_dim + l.action_dim.max(1) + 2 + self.discounted as usize;
+        (self.len as u64).saturating_mul(per_row as u64 * 4)
     }
     pub fn is_empty(&self) -> bool {
         self.len == 0
@@ -133,26 +158,54 @@ impl ReplayBuffer {
         self.capacity
     }
 
+    fn row(&self, i: usize) -> &[f32] {
+        &self.rows[self.base + i * self.layout.width..][..self.layout.width]
+    }
+
+    fn row_mut(&mut self, i: usize) -> &mut [f32] {
+        &mut self.rows[self.base + i * self.layout.width..][..self.layout.width]
+    }
+
+    /// `width` f32s from `offset` of each of the first `len` rows, one row after another: one
+    /// field as the arrays of the snapshot format hold it.
+    fn column(&self, offset: usize, width: usize) -> Vec<f32> {
+        (0..self.len)
+            .flat_map(|i| self.row(i)[offset..offset + width].iter().copied())
+            .collect()
+    }
+
+    /// The inverse of [`Self::column`].
+    fn set_column(&mut self, offset: usize, width: usize, values: &[f32]) {
+        for (i, v) in values.chunks_exact(width).enumerate() {
+            self.row_mut(i)[offset..offset + width].copy_from_slice(v);
+        }
+    }
+
     /// The stored rows, the ring position and the sampling counter (`vec-train --resume`,
-    /// docs/design.md §S). Only the `len` filled rows are written.
+    /// docs/design.md §S). Only the `len` filled rows are written, field by field (the format
+    /// of a structure-of-arrays buffer, so older snapshots still load).
     pub fn save_state(&self, w: &mut Writer) {
         w.section("replay buffer");
         w.put(&self.len);
         w.put(&self.head);
         w.put(&self.draws);
-        let (d, a) = (self.obs_dim, self.action_dim);
-        let l = self.len;
-        w.put_slice(&self.obs[..l * d]);
-        w.put_slice(&self.next_obs[..l * d]);
-        if a == 0 {
-            w.put_slice(&self.actions[..l]);
+        let l = self.layout;
+        w.put_slice(&self.column(0, l.obs_dim));
+        w.put_slice(&self.column(l.next_obs, l.obs_dim));
+        if l.action_dim == 0 {
+            let bits: Vec<u32> = self
+                .column(l.action, 1)
+                .iter()
+                .map(|a| a.to_bits())
+                .collect();
+            w.put_slice(&bits);
         } else {
-            w.put_slice(&self.actions_f32[..l * a]);
+            w.put_slice(&self.column(l.action, l.action_dim));
         }
-        w.put_slice(&self.rewards[..l]);
-        w.put_slice(&self.terminated[..l]);
+        w.put_slice(&self.column(l.reward, 1));
+        w.put_slice(&self.column(l.terminated, 1));
         if let Some(q) = &self.n_step {
-            w.put_slice(&self.discounts[..l]);
+            w.put_slice(&self.column(l.discount, 1));
             q.save_state(w);
         }
     }
@@ -173,27 +226,39 @@ impl ReplayBuffer {
                 self.capacity
             )));
         }
-        let (d, a) = (self.obs_dim, self.action_dim);
-        r.fill(&mut self.obs[..len * d], "the replayed observations")?;
-        r.fill(
-            &mut self.next_obs[..len * d],
-            "the replayed next observations",
-        )?;
-        if a == 0 {
-            r.fill(&mut self.actions[..len], "the replayed actions")?;
+        let l = self.layout;
+        let field = |r: &mut Reader<'_>, width: usize, what: &str| {
+            let mut v = vec![0f32; len * width];
+            r.fill(&mut v, what).map(|()| v)
+        };
+        let obs = field(r, l.obs_dim, "the replayed observations")?;
+        let next_obs = field(r, l.obs_dim, "the replayed next observations")?;
+        let actions = if l.action_dim == 0 {
+            let mut bits = vec![0u32; len];
+            r.fill(&mut bits, "the replayed actions")?;
+            bits.into_iter().map(f32::from_bits).collect()
         } else {
-            r.fill(&mut self.actions_f32[..len * a], "the replayed actions")?;
-        }
-        r.fill(&mut self.rewards[..len], "the replayed rewards")?;
-        r.fill(
-            &mut self.terminated[..len],
-            "the replayed termination flags",
-        )?;
+            field(r, l.action_dim, "the replayed actions")?
+        };
+        let rewards = field(r, 1, "the replayed rewards")?;
+        let terminated = field(r, 1, "the replayed termination flags")?;
+        let discounts = match self.n_step.is_some() {
+            true => Some(field(r, 1, "the replayed discounts")?),
+            false => None,
+        };
         if let Some(q) = &mut self.n_step {
-            r.fill(&mut self.discounts[..len], "the replayed discounts")?;
             q.load_state(r)?;
         }
-        (self.len, self.head, self.draws) = (len, head, draws);
+        self.len = len;
+        self.set_column(0, l.obs_dim, &obs);
+        self.set_column(l.next_obs, l.obs_dim, &next_obs);
+        self.set_column(l.action, l.action_dim.max(1), &actions);
+        self.set_column(l.reward, 1, &rewards);
+        self.set_column(l.terminated, 1, &terminated);
+        if let Some(d) = discounts {
+            self.set_column(l.discount, 1, &d);
+        }
+        (self.head, self.draws) = (head, draws);
         Ok(())
     }
 
@@ -202,7 +267,7 @@ impl ReplayBuffer {
     /// returns the rows go through the queues and what they release is appended instead.
     pub fn insert(&mut self, r: &Rollout) {
         assert_eq!(
-            r.action_dim, self.action_dim,
+            r.action_dim, self.layout.action_dim,
             "rollout and replay buffer disagree on the action width"
         );
         if let Some(mut q) = self.n_step.take() {
@@ -224,38 +289,38 @@ impl ReplayBuffer {
 
     /// Append one n-step transition.
     fn push_ready(&mut self, x: Ready<'_>) {
-        let (d, a, h) = (self.obs_dim, self.action_dim, self.head);
-        self.obs[h * d..(h + 1) * d].copy_from_slice(x.obs);
-        self.next_obs[h * d..(h + 1) * d].copy_from_slice(x.next_obs);
-        if a == 0 {
-            self.actions[h] = x.action;
+        let (l, h) = (self.layout, self.head);
+        let row = self.row_mut(h);
+        row[..l.obs_dim].copy_from_slice(x.obs);
+        row[l.next_obs..][..l.obs_dim].copy_from_slice(x.next_obs);
+        if l.action_dim == 0 {
+            row[l.action] = f32::from_bits(x.action);
         } else {
-            self.actions_f32[h * a..(h + 1) * a].copy_from_slice(x.action_f32);
+            row[l.action..][..l.action_dim].copy_from_slice(x.action_f32);
         }
-        self.rewards[h] = x.reward;
-        self.terminated[h] = x.terminated as u32 as f32;
-        self.discounts[h] = x.discount;
+        row[l.reward] = x.reward;
+        row[l.terminated] = x.terminated as u32 as f32;
+        row[l.discount] = x.discount;
         self.head = (h + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
     }
 
     fn copy_rows(&mut self, r: &Rollout, src: usize, dst: usize, n: usize) {
-        let d = self.obs_dim;
-        self.obs[dst * d..(dst + n) * d].copy_from_slice(&r.obs[src * d..(src + n) * d]);
-        self.next_obs[dst * d..(dst + n) * d].copy_from_slice(&r.next_obs[src * d..(src + n) * d]);
-        if self.action_dim == 0 {
-            self.actions[dst..dst + n].copy_from_slice(&r.actions[src..src + n]);
-        } else {
-            let a = self.action_dim;
-            self.actions_f32[dst * a..(dst + n) * a]
-                .copy_from_slice(&r.actions_f32[src * a..(src + n) * a]);
-        }
-        self.rewards[dst..dst + n].copy_from_slice(&r.rewards[src..src + n]);
-        for (t, &v) in self.terminated[dst..dst + n]
-            .iter_mut()
-            .zip(&r.terminated[src..src + n])
-        {
-            *t = (v != 0) as u32 as f32;
+        let l = self.layout;
+        let d = l.obs_dim;
+        for k in 0..n {
+            let s = src + k;
+            let row = self.row_mut(dst + k);
+            row[..d].copy_from_slice(&r.obs[s * d..(s + 1) * d]);
+            row[l.next_obs..][..d].copy_from_slice(&r.next_obs[s * d..(s + 1) * d]);
+            if l.action_dim == 0 {
+                row[l.action] = f32::from_bits(r.actions[s]);
+            } else {
+                let a = l.action_dim;
+                row[l.action..][..a].copy_from_slice(&r.actions_f32[s * a..(s + 1) * a]);
+            }
+            row[l.reward] = r.rewards[s];
+            row[l.terminated] = (r.terminated[s] != 0) as u32 as f32;
         }
     }
 
@@ -263,7 +328,8 @@ impl ReplayBuffer {
     /// indices: counter = (draw low word, draw high word, Replay, 0) on the buffer's own key.
     pub fn sample(&mut self, size: usize, b: &mut Batch) {
         assert!(self.len > 0, "sample from an empty replay buffer");
-        let (d, ad) = (self.obs_dim, self.action_dim);
+        let l = self.layout;
+        let (d, ad) = (l.obs_dim, l.action_dim);
         b.size = size;
         b.obs.resize(size * d, 0.0);
         b.next_obs.resize(size * d, 0.0);
@@ -271,7 +337,7 @@ impl ReplayBuffer {
         b.actions_f32.resize(size * ad, 0.0);
         b.rewards.resize(size, 0.0);
         b.terminated.resize(size, 0.0);
-        let discounted = self.n_step.is_some();
+        let discounted = self.discounted;
         b.discounts.resize(if discounted { size } else { 0 }, 0.0);
         let len = self.len as u64;
         let mut picks = Vec::with_capacity(size);
@@ -285,8 +351,8 @@ impl ReplayBuffer {
             let n = (size - block * 4).min(4);
             picks.extend(u[..n].iter().map(|&x| ((x as u64 * len) >> 32) as usize));
         }
-        // The rows lie anywhere in arrays of gigabytes, so each copy below waits on memory; the
-        // loads of a row a few ahead are requested first, so that the waits overlap.
+        // The rows lie anywhere in gigabytes, so each copy below waits on memory; the row a few
+        // ahead is requested first, so that the waits overlap.
         const AHEAD: usize = 8;
         for &idx in picks.iter().take(AHEAD) {
             self.prefetch_row(idx);
@@ -295,45 +361,32 @@ impl ReplayBuffer {
             if let Some(&next) = picks.get(k + AHEAD) {
                 self.prefetch_row(next);
             }
-            b.obs[k * d..(k + 1) * d].copy_from_slice(&self.obs[idx * d..(idx + 1) * d]);
-            b.next_obs[k * d..(k + 1) * d].copy_from_slice(&self.next_obs[idx * d..(idx + 1) * d]);
+            let row = self.row(idx);
+            b.obs[k * d..(k + 1) * d].copy_from_slice(&row[..d]);
+            b.next_obs[k * d..(k + 1) * d].copy_from_slice(&row[l.next_obs..][..d]);
             if ad == 0 {
-                b.actions[k] = self.actions[idx];
+                b.actions[k] = row[l.action].to_bits();
             } else {
-                b.actions_f32[k * ad..(k + 1) * ad]
-                    .copy_from_slice(&self.actions_f32[idx * ad..(idx + 1) * ad]);
+                b.actions_f32[k * ad..(k + 1) * ad].copy_from_slice(&row[l.action..][..ad]);
             }
-            b.rewards[k] = self.rewards[idx];
-            b.terminated[k] = self.terminated[idx];
+            b.rewards[k] = row[l.reward];
+            b.terminated[k] = row[l.terminated];
             if discounted {
-                b.discounts[k] = self.discounts[idx];
+                b.discounts[k] = row[l.discount];
             }
         }
     }
 
-    /// Ask the cache for row `idx` of every array that `sample` copies from (a hint: it
-    /// changes no value, and does nothing off x86-64).
+    /// Ask the cache for row `idx` (a hint: it changes no value, and does nothing off x86-64).
     #[inline(always)]
     fn prefetch_row(&self, idx: usize) {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-            let (d, ad) = (self.obs_dim, self.action_dim);
-            let at = |v: &[f32], i: usize| v.get(i).map(|x| x as *const f32 as *const i8);
-            // An array this buffer does not use is empty: its `get` is None.
-            let rows = [
-                at(&self.obs, idx * d),
-                at(&self.next_obs, idx * d),
-                at(&self.actions_f32, idx * ad),
-                at(&self.rewards, idx),
-                at(&self.terminated, idx),
-                at(&self.discounts, idx),
-                self.actions.get(idx).map(|x| x as *const u32 as *const i8),
-            ];
-            for p in rows.into_iter().flatten() {
+            for line in self.row(idx).chunks(LINE) {
                 // SAFETY: a prefetch reads nothing into the program and cannot fault; the
-                // pointer is an element of the array besides.
-                unsafe { _mm_prefetch::<_MM_HINT_T0>(p) };
+                // pointer is an element of the row besides.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(line.as_ptr() as *const i8) };
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
@@ -344,6 +397,31 @@ impl ReplayBuffer {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+
+    /// Which field [`ReplayBuffer::field`] reads.
+    #[derive(Clone, Copy)]
+    pub(crate) enum Field {
+        Obs,
+        NextObs,
+        Action,
+        Reward,
+        Discount,
+    }
+    use Field::{Action as A, Discount as D, NextObs as N, Obs as O, Reward as R};
+
+    impl ReplayBuffer {
+        /// One field of the filled rows, in row order (a discrete action as its bits).
+        pub(crate) fn field(&self, f: Field) -> Vec<f32> {
+            let l = self.layout;
+            match f {
+                Field::Obs => self.column(0, l.obs_dim),
+                Field::NextObs => self.column(l.next_obs, l.obs_dim),
+                Field::Action => self.column(l.action, l.action_dim.max(1)),
+                Field::Reward => self.column(l.reward, 1),
+                Field::Discount => self.column(l.discount, 1),
+            }
+        }
+    }
 
     /// A rollout whose row r carries the value `base + r` everywhere.
     pub(crate) fn rollout(k: usize, n: usize, base: f32) -> Rollout {
@@ -375,13 +453,13 @@ pub(crate) mod tests {
         rb.insert(&rollout(2, 3, 100.0)); // 4 fit, 2 wrap to the front
         assert_eq!(rb.len(), 10);
         assert_eq!(rb.head, 2);
-        assert_eq!(rb.rewards[0], 104.0);
-        assert_eq!(rb.rewards[1], 105.0);
-        assert_eq!(rb.rewards[2], 2.0);
-        assert_eq!(rb.rewards[9], 103.0);
+        assert_eq!(rb.field(R)[0], 104.0);
+        assert_eq!(rb.field(R)[1], 105.0);
+        assert_eq!(rb.field(R)[2], 2.0);
+        assert_eq!(rb.field(R)[9], 103.0);
         // A rollout bigger than the ring keeps its last `capacity` rows.
         rb.insert(&rollout(4, 6, 1000.0));
-        let mut kept = rb.rewards.clone();
+        let mut kept = rb.field(R);
         kept.sort_by(f32::total_cmp);
         assert_eq!(
             kept,
@@ -402,11 +480,11 @@ pub(crate) mod tests {
         assert_eq!(rb.len(), 3);
         for i in 0..3 {
             let (first, second) = (i as f32, (3 + i) as f32);
-            assert_eq!(rb.obs[2 * i], first);
-            assert_eq!(rb.actions[i], i as u32 % 3);
-            assert_eq!(rb.rewards[i], first + 0.5 * second);
-            assert_eq!(rb.next_obs[2 * i], second + 0.5);
-            assert_eq!(rb.discounts[i], 0.25);
+            assert_eq!(rb.field(O)[2 * i], first);
+            assert_eq!(rb.field(A)[i].to_bits(), i as u32 % 3);
+            assert_eq!(rb.field(R)[i], first + 0.5 * second);
+            assert_eq!(rb.field(N)[2 * i], second + 0.5);
+            assert_eq!(rb.field(D)[i], 0.25);
         }
         let mut b = Batch::default();
         rb.sample(8, &mut b);
@@ -420,9 +498,9 @@ pub(crate) mod tests {
         rb.insert(&next);
         back.insert(&next);
         assert_eq!((back.len, back.head), (rb.len, rb.head));
-        assert_eq!(back.rewards, rb.rewards);
-        assert_eq!(back.discounts, rb.discounts);
-        assert_eq!(back.next_obs, rb.next_obs);
+        for f in [R, D, N] {
+            assert_eq!(back.field(f), rb.field(f));
+        }
         // A one-step buffer leaves the queues unread (`resume::load` refuses such a file), and
         // queues of another n are refused.
         let mut one_step = ReplayBuffer::new(64, 2, 0, Philox::new(5));

@@ -211,7 +211,7 @@ pub fn check_memory(runs: &[(TrainConfig, PathBuf)]) -> anyhow::Result<()> {
     let parts = [
         (
             format!("the replay buffer of {rows} transitions ({table}.buffer_size)"),
-            ReplayBuffer::bytes_for(rows, env.obs_dim(), action_dim, lp.n_step),
+            ReplayBuffer::bytes_for(rows, env.obs_dim(), action_dim),
         ),
         (
             format!(
