@@ -182,9 +182,7 @@ impl StepConstants {
         *m = next_m;
         *v = next_v;
     }
-}
 
-impl StepConstants {
     /// [`Self::apply`] over every element, in the widest vectors this CPU has. Each element's
     /// operations are IEEE-exact (no FMA is written and rustc never contracts `a * b + c`), so
     /// the 16-lane build gives the same bits as the scalar one; only more elements per

@@ -81,8 +81,6 @@ pub struct ReplayBuffer {
     /// `capacity` rows of `layout.width`, from `base` on (the rest pads row 0 to a line).
     rows: Vec<f32>,
     base: usize,
-    /// Whether rows carry γ^m (n-step returns).
-    discounted: bool,
     /// The queues of steps waiting for their n rewards (None with one-step returns).
     n_step: Option<NStep>,
     rng: Philox,
@@ -113,7 +111,6 @@ impl ReplayBuffer {
             head: 0,
             rows,
             base,
-            discounted: false,
             n_step: None,
             rng,
             draws: 0,
@@ -124,7 +121,6 @@ impl ReplayBuffer {
     /// n = 1 the buffer is unchanged).
     pub fn with_n_step(mut self, n: usize, gamma: f32, envs: usize) -> Self {
         if n > 1 {
-            self.discounted = true;
             let (d, a) = (self.layout.obs_dim, self.layout.action_dim);
             self.n_step = Some(NStep::new(n, gamma, envs, d, a));
         }
@@ -148,7 +144,7 @@ impl ReplayBuffer {
     /// counters).
     pub fn filled_bytes(&self) -> u64 {
         let l = &self.layout;
-        let per_row = 2 * l.obs_dim + l.action_dim.max(1) + 2 + self.discounted as usize;
+        let per_row = 2 * l.obs_dim + l.action_dim.max(1) + 2 + self.n_step.is_some() as usize;
         (self.len as u64).saturating_mul(per_row as u64 * 4)
     }
     pub fn is_empty(&self) -> bool {
@@ -337,7 +333,7 @@ impl ReplayBuffer {
         b.actions_f32.resize(size * ad, 0.0);
         b.rewards.resize(size, 0.0);
         b.terminated.resize(size, 0.0);
-        let discounted = self.discounted;
+        let discounted = self.n_step.is_some();
         b.discounts.resize(if discounted { size } else { 0 }, 0.0);
         let len = self.len as u64;
         let mut picks = Vec::with_capacity(size);

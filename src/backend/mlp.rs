@@ -5,11 +5,12 @@
 //! For speed the weights are kept transposed (`[in][out_pad]`, out padded to a multiple of
 //! [`LANES`]) so the inner loop runs over contiguous outputs: for a block of [`ROWS`] inputs and
 //! [`LANES`] outputs the accumulators stay in registers, each weight load is reused [`ROWS`] times,
-//! and the loop vectorises to AVX2/FMA (selected at run time) or plain SSE2.
+//! and the loop runs as AVX-512 or AVX2/FMA kernels (selected at run time, the same bits) or
+//! vectorises to plain SSE2.
 
 use super::MlpShape;
 
-/// Outputs per register block (two AVX2 vectors of f32).
+/// Outputs per register block (two AVX2 vectors of f32, one AVX-512 vector).
 pub const LANES: usize = 16;
 /// Input rows per register block.
 pub const ROWS: usize = 4;
