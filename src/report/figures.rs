@@ -261,6 +261,8 @@ where
     let mut chart = ChartBuilder::on(root)
         .caption(&p.title, (FAMILY, 24))
         .margin(16)
+        // Room for half of the last x tick's label, which sits on the plot's right edge.
+        .margin_right(40)
         .x_label_area_size(48)
         .y_label_area_size(72)
         .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
@@ -271,8 +273,8 @@ where
         .y_desc(p.y_label)
         .label_style((FAMILY, 15))
         .axis_desc_style((FAMILY, 17))
-        .x_label_formatter(&|x| short_number(*x))
-        .y_label_formatter(&|y| short_number(*y))
+        .x_label_formatter(&tick_labels(x0, x1))
+        .y_label_formatter(&tick_labels(y0 - pad, y1 + pad))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(plot_err)?;
@@ -302,24 +304,74 @@ where
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .label_font((FAMILY, 15))
-        .position(SeriesLabelPosition::LowerRight)
+        .position(legend_corner(&p.lines, x0, x1, y0 - pad, y1 + pad))
         .draw()
         .map_err(plot_err)?;
     root.present().map_err(plot_err)?;
     Ok(())
 }
 
-/// 1234567 → "1.23M", 25000 → "25k", 12.5 → "12.5".
-fn short_number(x: f64) -> String {
-    let a = x.abs();
-    if a >= 1e6 {
-        format!("{:.2}M", x / 1e6)
-    } else if a >= 1e4 {
-        format!("{:.0}k", x / 1e3)
-    } else if a >= 100.0 || x.fract() == 0.0 {
-        format!("{x:.0}")
+/// Where on the right the legend covers the least of the lines: of the lower, upper and middle
+/// bands as tall as the legend and its gap to the frame (24 px and 20 px a line, of a plot about
+/// 490 px high), across the right 30 % of the x range, the one the fewest bands of mean ± std
+/// cross, the lower on a tie.
+fn legend_corner(lines: &[Line], x0: f64, x1: f64, y0: f64, y1: f64) -> SeriesLabelPosition {
+    let right = x0 + 0.7 * (x1 - x0);
+    let h = (y1 - y0) * ((24 + 20 * lines.len()) as f64 / 490.0).min(1.0);
+    let mid = 0.5 * (y0 + y1);
+    let bands = [
+        (SeriesLabelPosition::LowerRight, y0, y0 + h),
+        (SeriesLabelPosition::UpperRight, y1 - h, y1),
+        (
+            SeriesLabelPosition::MiddleRight,
+            mid - 0.5 * h,
+            mid + 0.5 * h,
+        ),
+    ];
+    let covered = |lo: f64, hi: f64| {
+        lines
+            .iter()
+            .flat_map(|(_, v)| v.iter())
+            .filter(|&&(x, m, s)| x >= right && m + s >= lo && m - s <= hi)
+            .count()
+    };
+    let mut best = (usize::MAX, SeriesLabelPosition::LowerRight);
+    for (pos, lo, hi) in bands {
+        let c = covered(lo, hi);
+        if c < best.0 {
+            best = (c, pos);
+        }
+    }
+    best.1
+}
+
+/// Tick labels for an axis spanning `lo..hi`: one scale for the whole axis (M or k when its
+/// largest value is that large) and as many decimals as ticks about a twentieth of the span
+/// apart need to read apart, trailing zeros dropped ("0.15", "0.2", "2M", "2.5M", "-80").
+fn tick_labels(lo: f64, hi: f64) -> impl Fn(&f64) -> String {
+    let big = lo.abs().max(hi.abs());
+    let (scale, suffix) = if big >= 1e6 {
+        (1e6, "M")
+    } else if big >= 1e4 {
+        (1e3, "k")
     } else {
-        format!("{x:.1}")
+        (1.0, "")
+    };
+    let step = (hi - lo).abs() / 20.0 / scale;
+    let decimals = if step >= 1.0 || step <= 0.0 || !step.is_finite() {
+        0
+    } else {
+        (-step.log10()).ceil().min(6.0) as usize
+    };
+    move |x| {
+        let mut t = format!("{:.*}", decimals, x / scale);
+        if t.contains('.') {
+            t = t.trim_end_matches('0').trim_end_matches('.').to_string();
+        }
+        if t == "0" || t == "-0" {
+            return "0".into();
+        }
+        t + suffix
     }
 }
 
@@ -385,7 +437,7 @@ where
                 String::new()
             }
         })
-        .y_label_formatter(&|y| short_number(*y))
+        .y_label_formatter(&tick_labels(y0 - pad, y1 + pad))
         .x_desc("variant")
         .y_desc("converged score (mean of the last evaluations)")
         .label_style((FAMILY, 15))
@@ -580,6 +632,52 @@ pub fn to_markdown(figures: &[Figure]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The legend goes where the lines are not: lines ending low push it to the top, lines at
+    /// the top and the bottom to the middle.
+    #[test]
+    fn the_legend_takes_the_corner_the_lines_leave_free() {
+        let line = |ys: &[f64]| -> Line {
+            let v = ys.iter().enumerate().map(|(i, &y)| (i as f64, y, 0.0));
+            ("a".into(), v.collect())
+        };
+        let falling = [line(&[0.5, 0.3, 0.16, 0.16, 0.16])];
+        let rising = [line(&[-500.0, -100.0, -80.0, -80.0, -80.0])];
+        assert!(matches!(
+            legend_corner(&falling, 0.0, 4.0, 0.15, 0.55),
+            SeriesLabelPosition::UpperRight
+        ));
+        assert!(matches!(
+            legend_corner(&rising, 0.0, 4.0, -520.0, -60.0),
+            SeriesLabelPosition::LowerRight
+        ));
+        let both = [line(&[1.0; 5]), line(&[0.5, 0.3, 0.1, 0.1, 0.1])];
+        assert!(matches!(
+            legend_corner(&both, 0.0, 4.0, 0.05, 1.05),
+            SeriesLabelPosition::MiddleRight
+        ));
+    }
+
+    /// Ticks a twentieth of the span apart read apart: the ε figure's 0.15..0.55 axis read
+    /// "0.2, 0.2, 0.3, ..." when every label had one decimal.
+    #[test]
+    fn tick_labels_tell_neighbouring_ticks_apart() {
+        let f = tick_labels(0.15, 0.55);
+        let ticks: Vec<String> = (3..=11).map(|i| f(&(i as f64 * 0.05))).collect();
+        assert_eq!(ticks[..3], ["0.15", "0.2", "0.25"]);
+        let mut unique = ticks.clone();
+        unique.dedup();
+        assert_eq!(unique, ticks);
+        let steps = tick_labels(0.0, 12e6);
+        assert_eq!(
+            [steps(&0.0), steps(&2e6), steps(&2.5e6)],
+            ["0", "2M", "2.5M"]
+        );
+        let returns = tick_labels(-262.0, -58.0);
+        assert_eq!([returns(&-260.0), returns(&-80.0)], ["-260", "-80"]);
+        assert_eq!(tick_labels(-1.0, 1.0)(&-0.0001), "0");
+        assert_eq!(tick_labels(0.0, 40_000.0)(&20_000.0), "20k");
+    }
 
     /// Empty cells leave their row out (a metrics row before the first evaluation); anything
     /// else that is not a number is a damaged file, named with its line.
