@@ -258,6 +258,7 @@ where
         x1 = x0 + 1.0;
     }
     let pad = ((y1 - y0) * 0.05).max(1e-6);
+    let (y_lo, y_hi) = (y0 - pad, y1 + pad);
     let mut chart = ChartBuilder::on(root)
         .caption(&p.title, (FAMILY, 24))
         .margin(16)
@@ -265,7 +266,7 @@ where
         .margin_right(40)
         .x_label_area_size(48)
         .y_label_area_size(72)
-        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+        .build_cartesian_2d(x0..x1, y_lo..y_hi)
         .map_err(plot_err)?;
     chart
         .configure_mesh()
@@ -274,10 +275,11 @@ where
         .label_style((FAMILY, 15))
         .axis_desc_style((FAMILY, 17))
         .x_label_formatter(&tick_labels(x0, x1))
-        .y_label_formatter(&tick_labels(y0 - pad, y1 + pad))
+        .y_label_formatter(&tick_labels(y_lo, y_hi))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(plot_err)?;
+    let plot_height = chart.plotting_area().dim_in_pixel().1;
     for (k, (label, v)) in p.lines.iter().enumerate() {
         let colour = COLOURS[k % COLOURS.len()];
         let mut poly: Vec<(f64, f64)> = v.iter().map(|&(x, m, s)| (x, m + s)).collect();
@@ -304,7 +306,7 @@ where
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .label_font((FAMILY, 15))
-        .position(legend_corner(&p.lines, x0, x1, y0 - pad, y1 + pad))
+        .position(legend_corner(&p.lines, (x0, x1), (y_lo, y_hi), plot_height))
         .draw()
         .map_err(plot_err)?;
     root.present().map_err(plot_err)?;
@@ -312,12 +314,18 @@ where
 }
 
 /// Where on the right the legend covers the least of the lines: of the lower, upper and middle
-/// bands as tall as the legend and its gap to the frame (24 px and 20 px a line, of a plot about
-/// 490 px high), across the right 30 % of the x range, the one the fewest bands of mean ± std
-/// cross, the lower on a tie.
-fn legend_corner(lines: &[Line], x0: f64, x1: f64, y0: f64, y1: f64) -> SeriesLabelPosition {
+/// bands as tall as the legend and its gap to the frame (24 px and 20 px a line, out of the
+/// plotting area's `plot_height` px), across the right 30 % of the x range, the one the fewest
+/// bands of mean ± std cross, the lower on a tie.
+fn legend_corner(
+    lines: &[Line],
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    plot_height: u32,
+) -> SeriesLabelPosition {
     let right = x0 + 0.7 * (x1 - x0);
-    let h = (y1 - y0) * ((24 + 20 * lines.len()) as f64 / 490.0).min(1.0);
+    let legend_px = (24 + 20 * lines.len()) as f64;
+    let h = (y1 - y0) * (legend_px / plot_height.max(1) as f64).min(1.0);
     let mid = 0.5 * (y0 + y1);
     let bands = [
         (SeriesLabelPosition::LowerRight, y0, y0 + h),
@@ -416,6 +424,7 @@ where
         (y0, y1) = (0.0, 1.0);
     }
     let pad = ((y1 - y0) * 0.08).max(1.0);
+    let (y_lo, y_hi) = (y0 - pad, y1 + pad);
     let n = p.variants.len();
     let names: Vec<String> = p.variants.iter().map(|(l, _)| l.clone()).collect();
     let mut chart = ChartBuilder::on(root)
@@ -423,7 +432,7 @@ where
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(72)
-        .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), (y0 - pad)..(y1 + pad))
+        .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), y_lo..y_hi)
         .map_err(plot_err)?;
     chart
         .configure_mesh()
@@ -437,7 +446,7 @@ where
                 String::new()
             }
         })
-        .y_label_formatter(&tick_labels(y0 - pad, y1 + pad))
+        .y_label_formatter(&tick_labels(y_lo, y_hi))
         .x_desc("variant")
         .y_desc("converged score (mean of the last evaluations)")
         .label_style((FAMILY, 15))
@@ -644,16 +653,16 @@ mod tests {
         let falling = [line(&[0.5, 0.3, 0.16, 0.16, 0.16])];
         let rising = [line(&[-500.0, -100.0, -80.0, -80.0, -80.0])];
         assert!(matches!(
-            legend_corner(&falling, 0.0, 4.0, 0.15, 0.55),
+            legend_corner(&falling, (0.0, 4.0), (0.15, 0.55), 490),
             SeriesLabelPosition::UpperRight
         ));
         assert!(matches!(
-            legend_corner(&rising, 0.0, 4.0, -520.0, -60.0),
+            legend_corner(&rising, (0.0, 4.0), (-520.0, -60.0), 490),
             SeriesLabelPosition::LowerRight
         ));
         let both = [line(&[1.0; 5]), line(&[0.5, 0.3, 0.1, 0.1, 0.1])];
         assert!(matches!(
-            legend_corner(&both, 0.0, 4.0, 0.05, 1.05),
+            legend_corner(&both, (0.0, 4.0), (0.05, 1.05), 490),
             SeriesLabelPosition::MiddleRight
         ));
     }
