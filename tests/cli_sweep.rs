@@ -231,7 +231,7 @@ fn report_and_sweep_refuse_mixed_envs_and_unfinished_runs() {
     );
     std::fs::remove_dir_all(&unfinished).unwrap();
 
-    let config = |name: &str| format!("{}/configs/{name}", env!("CARGO_MANIFEST_DIR"));
+    let config = |name: &str| common::config(name).display().to_string();
     let fresh = root.join("fresh");
     let two_envs = format!(
         "{},{}",

@@ -4,9 +4,14 @@
 
 use std::path::PathBuf;
 
-/// A file of the crate, e.g. `crate_file("configs/default.toml")`.
+/// A file of the crate, e.g. `crate_file("configs/default.toml")`: under the crate folder cargo
+/// names when it runs the test, else the one the test was built in. A test binary cargo reuses
+/// from a target folder shared by two copies of the tree (`.ci/run`'s fresh clones) was built
+/// in the other copy, which may be gone.
 pub fn crate_file(rel: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+        .join(rel)
 }
 
 /// The reference data recorded from Gymnasium by `scripts/record-reference.py`
