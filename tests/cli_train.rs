@@ -205,6 +205,26 @@ fn a_short_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
     assert_eq!(v["returns"].as_array().unwrap().len(), 6);
     let mean = v["mean"].as_f64().unwrap();
     assert!((-500.0..=0.0).contains(&mean));
+    // The run folder names the same checkpoint: the same episodes, the same returns.
+    let out = bin()
+        .args(["eval", "--checkpoint", dir.to_str().unwrap()])
+        .args(["--episodes", "6", "--json"])
+        .output()
+        .unwrap();
+    common::assert_success(&out);
+    let by_dir: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(by_dir["returns"], v["returns"]);
+    // A folder without a checkpoint says so, rather than that it does not exist.
+    let out = bin()
+        .args(["eval", "--checkpoint", d.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("is a folder with no checkpoint.safetensors in it"),
+        "{err}"
+    );
     // More episodes than one evaluation plays at once: refused, not an allocation abort.
     let out = bin()
         .args(["eval", "--checkpoint", ck.to_str().unwrap()])

@@ -6,12 +6,13 @@ use crate::backend::Policy;
 use crate::config::TrainConfig;
 use crate::eval::{load_checkpoint, Evaluator};
 use crate::train::policy_of;
+use crate::train::run_dir::CHECKPOINT_FILE;
 use std::io::Write as _;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
-    /// Checkpoint to score (`runs/<name>/checkpoint.safetensors`).
+    /// Checkpoint to score: a run folder (`runs/<name>`) or its `checkpoint.safetensors`.
     #[arg(long)]
     pub checkpoint: PathBuf,
     /// Config describing the env and network (default: config.toml beside the checkpoint).
@@ -28,6 +29,28 @@ pub struct EvalArgs {
     pub json: bool,
 }
 
+/// The checkpoint file a `--checkpoint` names: the file itself, or a run folder's
+/// `checkpoint.safetensors` (a run folder is what `train` prints and what a user has at hand).
+pub fn resolve_checkpoint(path: &std::path::Path) -> anyhow::Result<PathBuf> {
+    if path.is_dir() {
+        let file = path.join(CHECKPOINT_FILE);
+        anyhow::ensure!(
+            file.is_file(),
+            "`{}` is a folder with no {CHECKPOINT_FILE} in it (a run writes \
+             `runs/<name>/{CHECKPOINT_FILE}`; pass the run folder or that file)",
+            path.display()
+        );
+        return Ok(file);
+    }
+    anyhow::ensure!(
+        path.is_file(),
+        "checkpoint `{}` does not exist (a run writes `runs/<name>/{CHECKPOINT_FILE}`; pass the \
+         run folder or that file)",
+        path.display()
+    );
+    Ok(path.to_path_buf())
+}
+
 /// The config of a checkpoint (`config` or the `config.toml` beside it), its policy and the
 /// flat weights the backends take (DQN's `q` or `target`; DDPG's `actor` ++ `critic` or their
 /// targets, as `acting_network` says, with `eval_polyak_tau` the average actor: what the run's
@@ -36,11 +59,8 @@ pub fn load_policy(
     checkpoint: &std::path::Path,
     config: Option<&std::path::Path>,
 ) -> anyhow::Result<(TrainConfig, Policy, Vec<f32>)> {
-    anyhow::ensure!(
-        checkpoint.is_file(),
-        "checkpoint `{}` does not exist (a run writes `runs/<name>/checkpoint.safetensors`)",
-        checkpoint.display()
-    );
+    let resolved = resolve_checkpoint(checkpoint)?;
+    let checkpoint = resolved.as_path();
     let cfg_path = match config {
         Some(p) => p.to_path_buf(),
         None => {

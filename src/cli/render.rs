@@ -8,8 +8,9 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct RenderArgs {
-    /// A checkpoint whose greedy policy plays (`runs/<name>/checkpoint.safetensors`; its env and
-    /// network come from the `config.toml` beside it, or `--config`).
+    /// A checkpoint whose greedy policy plays: a run folder (`runs/<name>`) or its
+    /// `checkpoint.safetensors`; its env and network come from the `config.toml` beside it, or
+    /// `--config`.
     #[arg(long, conflicts_with = "policy")]
     pub checkpoint: Option<PathBuf>,
     /// Config of the checkpoint's run (default: config.toml beside the checkpoint).
@@ -77,7 +78,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<i32> {
         }
         (None, None) => {
             anyhow::bail!(
-                "render needs --checkpoint RUN/checkpoint.safetensors or --policy random|heuristic"
+                "render needs --checkpoint RUN (a run folder) or --policy random|heuristic"
             )
         }
     };

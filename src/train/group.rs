@@ -8,6 +8,7 @@ use super::learner::{build_learner, policy_of, Learner};
 use super::progress::{Progress, Reporter};
 use super::run_dir::{
     prepare_run_dir, write_atomic, Interrupted, MetricRow, Record, RunFailure, Summary,
+    CHECKPOINT_FILE,
 };
 use super::{interrupt, resume};
 use crate::agents::replay_buffer::{Batch, ReplayBuffer};
@@ -67,7 +68,7 @@ impl Slot {
     /// What a failed run leaves behind: its checkpoint is the last one saved (parameters that
     /// passed a finite loss), if one was saved before the failure.
     fn kept(&self) -> &'static str {
-        if self.dir.join("checkpoint.safetensors").is_file() {
+        if self.dir.join(CHECKPOINT_FILE).is_file() {
             "the metrics and the last good checkpoint are kept"
         } else {
             "the metrics are kept (it failed before its first checkpoint)"
@@ -123,7 +124,7 @@ impl Slot {
         with_state: bool,
         start: Instant,
     ) -> anyhow::Result<u64> {
-        learner.save_checkpoint(i, &self.dir.join("checkpoint.safetensors"))?;
+        learner.save_checkpoint(i, &self.dir.join(CHECKPOINT_FILE))?;
         self.rec.flush()?;
         let mut bytes = 0;
         if with_state && backend.can_save_state() {
@@ -740,7 +741,7 @@ impl Ending<'_> {
         let last_eval_steps = slot.rec.results.last().map(|(s, _, _)| *s);
         if finished && last_eval_steps != Some(slot.st.env_steps) && learner.updates() > 0 {
             slot.evaluate(policy, learner, i, start)?;
-            learner.save_checkpoint(i, &slot.dir.join("checkpoint.safetensors"))?;
+            learner.save_checkpoint(i, &slot.dir.join(CHECKPOINT_FILE))?;
         }
         let (updates, wall) = slot
             .ended_at

@@ -7,12 +7,15 @@ use crate::snapshot::{Reader, SnapshotError, Writer};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// The file a run saves its networks in (`eval`, `render` and resume read it).
+pub const CHECKPOINT_FILE: &str = "checkpoint.safetensors";
+
 /// The files a completed run leaves (`--force` removes them and the resume state first).
 pub const RUN_FILES: [&str; 5] = [
     "config.toml",
     "metrics.csv",
     "eval.csv",
-    "checkpoint.safetensors",
+    CHECKPOINT_FILE,
     "summary.json",
 ];
 
