@@ -140,6 +140,23 @@ def test_same_step_autoreset_reports_final_obs_like_sync_vector_env():
     assert not trunc.any() and "final_obs" not in infos
 
 
+def test_a_list_of_actions_steps_as_the_same_array_does():
+    # Gymnasium's SyncVectorEnv iterates whatever sequence it is given; so do we.
+    for env_id, acts in [
+        ("Acrobot-v1", [[0, 1, 2, 1], (2, 2, 0, 1)]),
+        ("LunarLanderContinuous-v3", [[[0.5, -0.2], [1.0, 0.7], [0.0, 0.0], [-1.0, 0.3]]]),
+    ]:
+        by_list = vec_train.make_vec(env_id, num_envs=4, seed=3)
+        by_array = vec_train.make_vec(env_id, num_envs=4, seed=3)
+        by_list.reset()
+        by_array.reset()
+        for a in acts:
+            got = by_list.step(a)
+            want = by_array.step(np.asarray(a, dtype=by_array.action_space.dtype))
+            for g, w in zip(got[:4], want[:4]):
+                np.testing.assert_array_equal(g, w)
+
+
 def test_bad_input_raises_one_clear_exception_and_the_env_stays_usable():
     envs = vec_train.make_vec("Acrobot-v1", num_envs=4, seed=0)
     envs.reset()
@@ -147,8 +164,12 @@ def test_bad_input_raises_one_clear_exception_and_the_env_stays_usable():
         envs.step(np.zeros(3, dtype=np.int64))
     with pytest.raises(TypeError, match="integer dtype"):
         envs.step(np.zeros(4, dtype=np.float32))
-    with pytest.raises(TypeError, match="numpy array"):
-        envs.step([0, 1, 2, 0])
+    with pytest.raises(TypeError, match="numpy array or a sequence of numbers"):
+        envs.step("0120")
+    with pytest.raises(TypeError, match="numpy array or a sequence of numbers"):
+        envs.step(None)
+    with pytest.raises(TypeError, match="integer dtype"):
+        envs.step([0.0, 1.0, 2.0, 0.0])
     with pytest.raises(ValueError, match="outside 0..2"):
         envs.step(np.array([0, 1, 3, 0]))
     with pytest.raises(ValueError, match="outside 0..2"):

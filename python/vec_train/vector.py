@@ -234,9 +234,18 @@ class VecTrainEnv(VectorEnv):
         """``actions`` as the array the Rust side reads (`step` has checked the common case
         already), or a TypeError / ValueError naming the expected shape and dtype."""
         if not isinstance(actions, np.ndarray):
-            raise TypeError(
-                f"actions must be a numpy array, got {type(actions).__name__}"
-            )
+            # A list or tuple of actions, as Gymnasium's SyncVectorEnv takes (it iterates them).
+            kind = type(actions).__name__
+            try:
+                actions = np.asarray(actions)
+            except (TypeError, ValueError) as e:
+                raise TypeError(
+                    f"actions must be a numpy array or a sequence of numbers, got {kind}"
+                ) from e
+            if actions.dtype.kind not in "iuf" or actions.ndim == 0:
+                raise TypeError(
+                    f"actions must be a numpy array or a sequence of numbers, got {kind}"
+                )
         n = self.num_envs
         if self._discrete:
             if actions.shape != (n,):
