@@ -216,6 +216,14 @@ fn report_and_sweep_refuse_mixed_envs_and_unfinished_runs() {
         "more than one env (Acrobot-v1: 2 run(s)",
     );
     assert!(!md.exists(), "a refused report wrote its --out");
+    // The figures read each run's eval.csv, which these runs lack: refused before anything is
+    // written, neither the tables nor an empty figures folder.
+    refused(&["report", &s(&acro), "--out", &s(&md)], "eval.csv");
+    assert!(!md.exists(), "a refused report wrote its --out");
+    assert!(
+        !root.join("figures").exists(),
+        "a refused report left a figures folder"
+    );
 
     // A run that has written its config but not yet its summary (training, or killed).
     let unfinished = acro.join("a-s1");

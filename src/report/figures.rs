@@ -519,28 +519,36 @@ fn render(
 /// `rel` is `dir` as the report's links name it (e.g. `figures`).
 pub fn write_all(dir: &Path, rel: &str, variants: &[Variant<'_>]) -> anyhow::Result<Vec<Figure>> {
     font_once()?;
-    std::fs::create_dir_all(dir)
-        .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", dir.display()))?;
     let mut envs: Vec<&str> = variants.iter().map(|v| v.env.as_str()).collect();
     envs.sort();
     envs.dedup();
+    // Every run's curves are read before anything is written, so a run with a bad eval.csv
+    // leaves no figures folder (and no half of the figures) behind.
+    let per_env = envs
+        .into_iter()
+        .map(|env| {
+            let vs: Vec<&Variant<'_>> = variants.iter().filter(|v| v.env == env).collect();
+            let curves: Vec<Vec<RunCurves>> = vs
+                .iter()
+                .map(|v| {
+                    v.runs
+                        .iter()
+                        .map(|r: &&RunRecord| read_run(Path::new(&r.dir)))
+                        .collect::<anyhow::Result<Vec<_>>>()
+                })
+                .collect::<anyhow::Result<_>>()?;
+            Ok((env, vs, curves))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", dir.display()))?;
     let mut out = Vec::new();
     let figure = |title: &str, stem: &str| Figure {
         title: title.to_string(),
         png: format!("{rel}/{stem}.png"),
         svg: format!("{rel}/{stem}.svg"),
     };
-    for env in envs {
-        let vs: Vec<&Variant<'_>> = variants.iter().filter(|v| v.env == env).collect();
-        let curves: Vec<Vec<RunCurves>> = vs
-            .iter()
-            .map(|v| {
-                v.runs
-                    .iter()
-                    .map(|r: &&RunRecord| read_run(Path::new(&r.dir)))
-                    .collect::<anyhow::Result<Vec<_>>>()
-            })
-            .collect::<anyhow::Result<_>>()?;
+    for (env, vs, curves) in per_env {
         let lines = |pick: fn(&RunCurves) -> &Series| -> Vec<Line> {
             vs.iter()
                 .zip(&curves)
