@@ -180,9 +180,9 @@ impl candle_core::CustomOp1 for Relu {
         grad: &Tensor,
     ) -> candle_core::Result<Option<Tensor>> {
         let x = arg.flatten_all()?.to_vec1::<f32>()?;
-        let g = grad.flatten_all()?.to_vec1::<f32>()?;
-        let dx = relu_backward(&x, &g);
-        Ok(Some(Tensor::from_vec(dx, arg.shape(), arg.device())?))
+        let mut g = grad.flatten_all()?.to_vec1::<f32>()?;
+        relu_backward(&x, &mut g);
+        Ok(Some(Tensor::from_vec(g, arg.shape(), arg.device())?))
     }
 }
 
@@ -191,12 +191,12 @@ pub(super) fn relu_forward(x: &[f32]) -> Vec<f32> {
     x.iter().map(|v| v.max(0f32)).collect()
 }
 
-/// ReLU's gradient: `g` where the input `x` is ≥ 0, times one, and `g·0` elsewhere.
-pub(super) fn relu_backward(x: &[f32], g: &[f32]) -> Vec<f32> {
-    g.iter()
-        .zip(x)
-        .map(|(g, x)| g * if *x >= 0.0 { 1f32 } else { 0f32 })
-        .collect()
+/// ReLU's gradient, in place: `g` where the input `x` is ≥ 0, times one, and `g·0` elsewhere
+/// (candle's product with the mask: a non-finite `g` gives NaN where the mask is 0).
+pub(super) fn relu_backward(x: &[f32], g: &mut [f32]) {
+    for (g, x) in g.iter_mut().zip(x) {
+        *g *= if *x >= 0.0 { 1f32 } else { 0f32 };
+    }
 }
 
 /// The forward of S networks stacked as the rows of `params` `[S, P]` (the DQN learner, one

@@ -245,7 +245,7 @@ impl candle_core::CustomOp2 for StackedMlp {
                 let (n_in, n_out) = (self.shape.sizes[l], self.shape.sizes[l + 1]);
                 let (w_off, b_off) = self.shape.offsets(l);
                 if l < pre.len() {
-                    g = relu_backward(&pre[l], &g);
+                    relu_backward(&pre[l], &mut g);
                 }
                 let gm = Strided {
                     data: &g,
