@@ -212,9 +212,7 @@ fn mismatched_algorithm_env_or_strategy_exits_2_and_writes_nothing() {
         .arg(&runs)
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("not defined for DDPG"), "{err}");
+    common::assert_refused(&out, "not defined for DDPG");
     // DQN on the continuous lander.
     let dqn = std::fs::read_to_string(common::config("default.toml"))
         .unwrap()
@@ -226,12 +224,7 @@ fn mismatched_algorithm_env_or_strategy_exits_2_and_writes_nothing() {
         .arg(&runs)
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("algorithm = \"dqn\" needs a discrete env"),
-        "{err}"
-    );
+    common::assert_refused(&out, "algorithm = \"dqn\" needs a discrete env");
     assert!(!runs.exists());
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -185,11 +185,7 @@ fn fake_run(dir: &std::path::Path, env: &str, strategy: &str, score: f64) {
 
 /// `vec_train(args)`, which must refuse with one line naming `what`, exit 2.
 fn refused(args: &[&str], what: &str) {
-    let r = vec_train(args);
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
-    assert!(err.contains(what), "{args:?}: {err}");
+    common::assert_refused(&vec_train(args), what);
 }
 
 /// A report over runs of two envs, or over a folder holding a run without its summary, is one

@@ -219,24 +219,14 @@ fn a_short_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
         .args(["eval", "--checkpoint", d.to_str().unwrap()])
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("is a folder with no checkpoint.safetensors in it"),
-        "{err}"
-    );
+    common::assert_refused(&out, "is a folder with no checkpoint.safetensors in it");
     // More episodes than one evaluation plays at once: refused, not an allocation abort.
     let out = bin()
         .args(["eval", "--checkpoint", ck.to_str().unwrap()])
         .args(["--episodes", "1000000000"])
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("--episodes 1000000000 is outside 1..=1048576"),
-        "{err}"
-    );
+    common::assert_refused(&out, "--episodes 1000000000 is outside 1..=1048576");
 
     // A config whose network differs from the checkpoint's: a clear error, exit 2.
     let other = small_config(&d, &[("hidden", "[32, 32]")]);

@@ -109,6 +109,18 @@ pub fn assert_success(out: &std::process::Output) {
     );
 }
 
+/// A child `vec-train` refused its input: exit code 2 and one line on stderr that names `what`.
+pub fn assert_refused(out: &std::process::Output, what: &str) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "more than one line: {err}"
+    );
+    assert!(err.contains(what), "no `{what}` in: {err}");
+}
+
 /// The `vec-train` binary built for these tests.
 pub fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_vec-train"))
