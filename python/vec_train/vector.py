@@ -235,17 +235,16 @@ class VecTrainEnv(VectorEnv):
         already), or a TypeError / ValueError naming the expected shape and dtype."""
         if not isinstance(actions, np.ndarray):
             # A list or tuple of actions, as Gymnasium's SyncVectorEnv takes (it iterates them).
-            kind = type(actions).__name__
             try:
-                actions = np.asarray(actions)
-            except (TypeError, ValueError) as e:
+                converted = np.asarray(actions)
+            except (TypeError, ValueError):  # ragged or unconvertible
+                converted = None
+            if converted is None or converted.dtype.kind not in "iuf" or converted.ndim == 0:
                 raise TypeError(
-                    f"actions must be a numpy array or a sequence of numbers, got {kind}"
-                ) from e
-            if actions.dtype.kind not in "iuf" or actions.ndim == 0:
-                raise TypeError(
-                    f"actions must be a numpy array or a sequence of numbers, got {kind}"
+                    "actions must be a numpy array or a sequence of numbers, "
+                    f"got {type(actions).__name__}"
                 )
+            actions = converted
         n = self.num_envs
         if self._discrete:
             if actions.shape != (n,):

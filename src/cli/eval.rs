@@ -31,7 +31,7 @@ pub struct EvalArgs {
 
 /// The checkpoint file a `--checkpoint` names: the file itself, or a run folder's
 /// `checkpoint.safetensors` (a run folder is what `train` prints and what a user has at hand).
-pub fn resolve_checkpoint(path: &std::path::Path) -> anyhow::Result<PathBuf> {
+fn resolve_checkpoint(path: &std::path::Path) -> anyhow::Result<PathBuf> {
     if path.is_dir() {
         let file = path.join(CHECKPOINT_FILE);
         anyhow::ensure!(
