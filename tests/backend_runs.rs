@@ -220,7 +220,8 @@ fn a_shared_backend_names_its_runs() {
     assert!(e.to_string().contains("at least one run"), "{e}");
 }
 
-/// `vec-train bench --runs S` steps S runs in one backend and counts the steps of all of them.
+/// `vec-train bench --runs S` steps S runs in one backend and counts the steps of all of them,
+/// with the networks `--hidden` asks for.
 #[test]
 fn bench_counts_every_run() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_vec-train"))
@@ -234,6 +235,8 @@ fn bench_counts_every_run() {
             "64",
             "--runs",
             "3",
+            "--hidden",
+            "32,16",
         ])
         .args([
             "--steps",
@@ -256,5 +259,6 @@ fn bench_counts_every_run() {
         (v["envs"].as_u64(), v["runs"].as_u64()),
         (Some(64), Some(3))
     );
+    assert_eq!(v["hidden"], serde_json::json!([32, 16]));
     assert!(v["steps_per_sec"].as_f64().unwrap() > 0.0);
 }

@@ -105,6 +105,25 @@ fn bench_zero_runs() {
 }
 
 #[test]
+fn bench_hidden_needs_widths_and_the_mlp_policy() {
+    for (args, says) in [
+        (
+            &["--policy", "mlp", "--hidden", "64,0"][..],
+            "--hidden [64, 0]",
+        ),
+        (&["--hidden", "64,64"][..], "--policy random has none"),
+        (
+            &["--policy", "mlp", "--hidden", "100000000,100000000"][..],
+            "needs at least",
+        ),
+    ] {
+        let mut all = vec!["bench", "--envs", "4"];
+        all.extend_from_slice(args);
+        assert_bad_input(&vec_train(&all), &[says]);
+    }
+}
+
+#[test]
 fn bench_unknown_env_lists_known_ids() {
     let out = vec_train(&["bench", "--env", "Pendulum-v1", "--envs", "4"]);
     assert_bad_input(

@@ -81,9 +81,13 @@ impl MlpShape {
     pub fn num_layers(&self) -> usize {
         self.sizes.len() - 1
     }
-    /// Total f32 count of the flat weight vector.
+    /// Total f32 count of the flat weight vector; saturating, so that an absurd width still
+    /// compares as too large in the memory checks instead of wrapping.
     pub fn num_params(&self) -> usize {
-        self.sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum()
+        self.sizes
+            .windows(2)
+            .map(|w| w[0].saturating_mul(w[1]).saturating_add(w[1]))
+            .fold(0, usize::saturating_add)
     }
     /// (weight offset, bias offset) of layer `l` in the flat vector.
     pub fn offsets(&self, l: usize) -> (usize, usize) {

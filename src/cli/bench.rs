@@ -41,10 +41,14 @@ pub struct BenchArgs {
     /// K in force.
     #[arg(skip)]
     pub steps_per_dispatch: usize,
-    /// random (env only) or mlp (fused act-and-step with random 2×64 networks: a Q-network and
-    /// RBE-Softmax, or for a continuous env an actor and critic and RB-DDPG).
+    /// random (env only) or mlp (fused act-and-step with randomly initialised networks: a
+    /// Q-network and RBE-Softmax, or for a continuous env an actor and critic and RB-DDPG).
     #[arg(long, default_value = "random")]
     pub policy: String,
+    /// Hidden-layer widths of the `--policy mlp` networks (the Q-network, or the actor and the
+    /// critic), comma-separated [default: 64,64]; the Acrobot configs train 96,96.
+    #[arg(long, value_delimiter = ',', value_name = "W,W")]
+    pub hidden: Option<Vec<usize>>,
     /// LunarLander solver velocity iterations (Gymnasium: 180).
     #[arg(long, default_value_t = 180)]
     pub velocity_iterations: u32,
@@ -65,6 +69,39 @@ pub struct BenchArgs {
     pub json: bool,
 }
 
+impl BenchArgs {
+    /// `--hidden`, or the widths the figures in BENCHMARKS.md were measured with.
+    fn hidden_or_default(&self) -> Vec<usize> {
+        self.hidden.clone().unwrap_or_else(|| vec![64, 64])
+    }
+}
+
+/// The DDPG settings of the benchmarked actor-critic policy: `hidden` for both networks, the
+/// rest (candidates, σ_c) as `DdpgConfig::default`.
+fn bench_ddpg(hidden: &[usize]) -> crate::agents::ddpg::DdpgConfig {
+    crate::agents::ddpg::DdpgConfig {
+        actor_hidden: hidden.to_vec(),
+        critic_hidden: hidden.to_vec(),
+        ..Default::default()
+    }
+}
+
+/// A lower bound of one run's `--policy mlp` network memory (f32 parameters), so a width no
+/// machine holds is refused in one line instead of failing an allocation.
+fn networks_bytes(env: EnvId, hidden: &[usize]) -> u64 {
+    use crate::backend::MlpShape;
+    let params = match env.action_space() {
+        ActionSpace::Discrete(na) => MlpShape::with_hidden(env.obs_dim(), hidden, na).num_params(),
+        ActionSpace::Box { dim, .. } => {
+            let d = bench_ddpg(hidden);
+            d.actor_shape(env.obs_dim(), dim)
+                .num_params()
+                .saturating_add(d.critic_shape(env.obs_dim(), dim).num_params())
+        }
+    };
+    (params as u64).saturating_mul(4)
+}
+
 #[derive(Serialize, Debug)]
 pub struct BenchResult {
     pub env: String,
@@ -74,6 +111,8 @@ pub struct BenchResult {
     pub runs: usize,
     pub steps_per_sec: f64,
     pub policy: String,
+    /// Hidden-layer widths of the `--policy mlp` networks; absent for `--policy random`.
+    pub hidden: Option<Vec<usize>>,
     pub steps_per_dispatch: Option<usize>,
     pub precision: String,
     pub adapter: String,
@@ -102,12 +141,39 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
         args.policy
     );
     anyhow::ensure!(args.steps != Some(0), "--steps must be at least 1 (got 0)");
+    if let Some(h) = &args.hidden {
+        anyhow::ensure!(
+            args.policy == "mlp",
+            "--hidden sets the widths of the --policy mlp networks; --policy {} has none",
+            args.policy
+        );
+        anyhow::ensure!(
+            !h.is_empty() && !h.contains(&0),
+            "--hidden {h:?} must list at least one layer width, each ≥ 1"
+        );
+    }
     let instances = (args.envs as u64).saturating_mul(args.runs as u64);
-    crate::memory::ensure_fits(env.instances_bytes(instances), || {
-        (
-            format!("bench of {instances} {env} instances"),
-            "lower --envs or --runs".into(),
-        )
+    let instances_bytes = env.instances_bytes(instances);
+    let networks = if args.policy == "mlp" {
+        networks_bytes(env, &args.hidden_or_default()).saturating_mul(args.runs as u64)
+    } else {
+        0
+    };
+    crate::memory::ensure_fits(instances_bytes.saturating_add(networks), || {
+        if networks > instances_bytes {
+            (
+                format!(
+                    "bench with --policy mlp networks of widths {:?}",
+                    args.hidden_or_default()
+                ),
+                "lower --hidden".into(),
+            )
+        } else {
+            (
+                format!("bench of {instances} {env} instances"),
+                "lower --envs or --runs".into(),
+            )
+        }
     })?;
     anyhow::ensure!(
         args.seconds > 0.0 && args.seconds.is_finite(),
@@ -123,7 +189,7 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
         println!("{}", serde_json::to_string(&result)?);
     } else {
         println!(
-            "{} on {} ({}), N = {}{}, policy {}{}: {:.3} M env steps/s (median of {}; samples {})",
+            "{} on {} ({}), N = {}{}, policy {}{}{}: {:.3} M env steps/s (median of {}; samples {})",
             result.env,
             result.backend,
             result.adapter,
@@ -134,6 +200,11 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
                 String::new()
             },
             result.policy,
+            result
+                .hidden
+                .as_ref()
+                .map(|h| format!(" (hidden {h:?})"))
+                .unwrap_or_default(),
             result
                 .steps_per_dispatch
                 .map(|k| format!(", K = {k}"))
@@ -273,6 +344,7 @@ fn bench_cpu_env(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
         runs: 1,
         steps_per_sec: median(&samples),
         policy: "random".into(),
+        hidden: None,
         steps_per_dispatch: None,
         precision: format!("{:?}", args.precision).to_lowercase(),
         adapter: "cpu".into(),
@@ -285,9 +357,9 @@ fn bench_cpu_env(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
 
 /// Throughput through a [`Backend`] (the CPU fused loop or the WGSL kernels), K steps per call:
 /// `--policy random` is env-only (`run_steps`: only counters cross back), `--policy mlp` is the
-/// fused act-and-step with a randomly initialised obs→64→64→|A| Q-network and RBE-Softmax, or
-/// for a continuous env a 64→64 actor and critic with RB-DDPG (16 critic-scored candidates)
-/// (`collect`: the whole K × N rollout is read back, as the trainer does).
+/// fused act-and-step with a randomly initialised obs→`--hidden`→|A| Q-network and RBE-Softmax, or
+/// for a continuous env an actor and a critic of those widths with RB-DDPG (16 critic-scored
+/// candidates) (`collect`: the whole K × N rollout is read back, as the trainer does).
 fn bench_backend(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
     use crate::backend::group::RunGroup;
     use crate::backend::{BackendChoice, BackendConfig, MlpShape, Policy};
@@ -296,17 +368,14 @@ fn bench_backend(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
     let k = args.steps_per_dispatch;
     anyhow::ensure!(k > 0, "--steps-per-dispatch must be at least 1 (got 0)");
     let strategy = StrategyConfig::RbeSoftmax(RbeParams::default());
+    let hidden = args.hidden_or_default();
     let policy = match (args.policy.as_str(), env.action_space()) {
         ("mlp", ActionSpace::Discrete(na)) => Policy::Mlp {
-            shape: MlpShape::new(vec![env.obs_dim(), 64, 64, na]),
+            shape: MlpShape::with_hidden(env.obs_dim(), &hidden, na),
             strategy,
         },
         ("mlp", ActionSpace::Box { dim, .. }) => {
-            let d = crate::agents::ddpg::DdpgConfig {
-                actor_hidden: vec![64, 64],
-                critic_hidden: vec![64, 64],
-                ..Default::default()
-            };
+            let d = bench_ddpg(&hidden);
             Policy::ActorCritic(crate::backend::ActorCritic {
                 actor: d.actor_shape(env.obs_dim(), dim),
                 critic: d.critic_shape(env.obs_dim(), dim),
@@ -366,6 +435,7 @@ fn bench_backend(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
         runs: args.runs,
         steps_per_sec: median(&samples),
         policy: args.policy.clone(),
+        hidden: fused.then_some(hidden),
         steps_per_dispatch: Some(k),
         precision: format!("{:?}", args.precision).to_lowercase(),
         adapter: backend.adapter(),
