@@ -65,6 +65,16 @@ impl MlpShape {
         Self { sizes }
     }
     /// `input` → each of `hidden` → `output`.
+    /// The check every hidden-layer list passes (a config's `hidden` fields, `bench --hidden`):
+    /// at least one layer, no width 0. `label` names the field, e.g. `dqn.hidden =`.
+    pub fn check_hidden(label: &str, hidden: &[usize]) -> Result<(), String> {
+        if hidden.is_empty() || hidden.contains(&0) {
+            return Err(format!(
+                "{label} {hidden:?} must list at least one layer width, each ≥ 1"
+            ));
+        }
+        Ok(())
+    }
     pub fn with_hidden(input: usize, hidden: &[usize], output: usize) -> Self {
         let mut sizes = Vec::with_capacity(hidden.len() + 2);
         sizes.push(input);
@@ -120,7 +130,8 @@ impl Policy {
         match self {
             Policy::Random => 0,
             Policy::Mlp { shape, .. } => shape.num_params(),
-            Policy::ActorCritic(ac) => ac.actor.num_params() + ac.critic.num_params(),
+            // Saturating as `MlpShape::num_params` is, for the memory checks.
+            Policy::ActorCritic(ac) => ac.actor.num_params().saturating_add(ac.critic.num_params()),
         }
     }
 

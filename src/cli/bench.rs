@@ -1,6 +1,7 @@
 //! `vec-train bench`: environment throughput with random actions and auto-reset, reported as
 //! the median of several timed repetitions after a warm-up (release builds only mean anything).
 
+use crate::backend::{MlpShape, Policy};
 use crate::envs::{registry::make_cpu_env, ActionSpace, Actions, EnvId, EnvOptions, Precision};
 use crate::rng::{u32_to_unit_f32, Philox, Purpose};
 use serde::Serialize;
@@ -76,30 +77,37 @@ impl BenchArgs {
     }
 }
 
-/// The DDPG settings of the benchmarked actor-critic policy: `hidden` for both networks, the
-/// rest (candidates, σ_c) as `DdpgConfig::default`.
-fn bench_ddpg(hidden: &[usize]) -> crate::agents::ddpg::DdpgConfig {
-    crate::agents::ddpg::DdpgConfig {
-        actor_hidden: hidden.to_vec(),
-        critic_hidden: hidden.to_vec(),
-        ..Default::default()
+/// The `--policy` the backend runs: `Random`, or randomly initialised networks of
+/// `--hidden` widths — a Q-network with RBE-Softmax, or for a continuous env an actor and a
+/// critic with RB-DDPG (`DdpgConfig::default`'s 16 critic-scored candidates and σ_c).
+fn bench_policy(env: EnvId, args: &BenchArgs) -> Policy {
+    use crate::explore::{RbeParams, StrategyConfig};
+    if args.policy != "mlp" {
+        return Policy::Random;
     }
-}
-
-/// A lower bound of one run's `--policy mlp` network memory (f32 parameters), so a width no
-/// machine holds is refused in one line instead of failing an allocation.
-fn networks_bytes(env: EnvId, hidden: &[usize]) -> u64 {
-    use crate::backend::MlpShape;
-    let params = match env.action_space() {
-        ActionSpace::Discrete(na) => MlpShape::with_hidden(env.obs_dim(), hidden, na).num_params(),
+    let strategy = StrategyConfig::RbeSoftmax(RbeParams::default());
+    let hidden = args.hidden_or_default();
+    match env.action_space() {
+        ActionSpace::Discrete(na) => Policy::Mlp {
+            shape: MlpShape::with_hidden(env.obs_dim(), &hidden, na),
+            strategy,
+        },
         ActionSpace::Box { dim, .. } => {
-            let d = bench_ddpg(hidden);
-            d.actor_shape(env.obs_dim(), dim)
-                .num_params()
-                .saturating_add(d.critic_shape(env.obs_dim(), dim).num_params())
+            let d = crate::agents::ddpg::DdpgConfig {
+                actor_hidden: hidden.clone(),
+                critic_hidden: hidden,
+                ..Default::default()
+            };
+            Policy::ActorCritic(crate::backend::ActorCritic {
+                actor: d.actor_shape(env.obs_dim(), dim),
+                critic: d.critic_shape(env.obs_dim(), dim),
+                strategy,
+                candidates: d.candidates,
+                candidate_sigma: d.candidate_sigma,
+                action_noise: 0.0,
+            })
         }
-    };
-    (params as u64).saturating_mul(4)
+    }
 }
 
 #[derive(Serialize, Debug)]
@@ -147,18 +155,16 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
             "--hidden sets the widths of the --policy mlp networks; --policy {} has none",
             args.policy
         );
-        anyhow::ensure!(
-            !h.is_empty() && !h.contains(&0),
-            "--hidden {h:?} must list at least one layer width, each ≥ 1"
-        );
+        MlpShape::check_hidden("--hidden", h).map_err(anyhow::Error::msg)?;
     }
     let instances = (args.envs as u64).saturating_mul(args.runs as u64);
     let instances_bytes = env.instances_bytes(instances);
-    let networks = if args.policy == "mlp" {
-        networks_bytes(env, &args.hidden_or_default()).saturating_mul(args.runs as u64)
-    } else {
-        0
-    };
+    let policy = bench_policy(env, &args);
+    // f32 parameters of every run's networks: a lower bound, so that a width no machine holds
+    // is refused in one line instead of failing an allocation.
+    let networks = (policy.num_params() as u64)
+        .saturating_mul(4)
+        .saturating_mul(args.runs as u64);
     crate::memory::ensure_fits(instances_bytes.saturating_add(networks), || {
         if networks > instances_bytes {
             (
@@ -183,7 +189,7 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
     let result = if args.backend == "cpu" && args.policy == "random" && args.runs == 1 {
         bench_cpu_env(env, &args)?
     } else {
-        bench_backend(env, &args)?
+        bench_backend(env, &args, policy)?
     };
     if args.json {
         println!("{}", serde_json::to_string(&result)?);
@@ -357,36 +363,14 @@ fn bench_cpu_env(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
 
 /// Throughput through a [`Backend`] (the CPU fused loop or the WGSL kernels), K steps per call:
 /// `--policy random` is env-only (`run_steps`: only counters cross back), `--policy mlp` is the
-/// fused act-and-step with a randomly initialised obs→`--hidden`→|A| Q-network and RBE-Softmax, or
-/// for a continuous env an actor and a critic of those widths with RB-DDPG (16 critic-scored
-/// candidates) (`collect`: the whole K × N rollout is read back, as the trainer does).
-fn bench_backend(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
+/// fused act-and-step with the networks of [`bench_policy`] (`collect`: the whole K × N rollout
+/// is read back, as the trainer does).
+fn bench_backend(env: EnvId, args: &BenchArgs, policy: Policy) -> anyhow::Result<BenchResult> {
     use crate::backend::group::RunGroup;
-    use crate::backend::{BackendChoice, BackendConfig, MlpShape, Policy};
-    use crate::explore::{RbeParams, StrategyConfig};
+    use crate::backend::{BackendChoice, BackendConfig};
     let choice: BackendChoice = args.backend.parse().map_err(anyhow::Error::msg)?;
     let k = args.steps_per_dispatch;
     anyhow::ensure!(k > 0, "--steps-per-dispatch must be at least 1 (got 0)");
-    let strategy = StrategyConfig::RbeSoftmax(RbeParams::default());
-    let hidden = args.hidden_or_default();
-    let policy = match (args.policy.as_str(), env.action_space()) {
-        ("mlp", ActionSpace::Discrete(na)) => Policy::Mlp {
-            shape: MlpShape::with_hidden(env.obs_dim(), &hidden, na),
-            strategy,
-        },
-        ("mlp", ActionSpace::Box { dim, .. }) => {
-            let d = bench_ddpg(&hidden);
-            Policy::ActorCritic(crate::backend::ActorCritic {
-                actor: d.actor_shape(env.obs_dim(), dim),
-                critic: d.critic_shape(env.obs_dim(), dim),
-                strategy,
-                candidates: d.candidates,
-                candidate_sigma: d.candidate_sigma,
-                action_noise: 0.0,
-            })
-        }
-        _ => Policy::Random,
-    };
     let config = BackendConfig {
         env,
         env_options: EnvOptions {
@@ -435,7 +419,7 @@ fn bench_backend(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
         runs: args.runs,
         steps_per_sec: median(&samples),
         policy: args.policy.clone(),
-        hidden: fused.then_some(hidden),
+        hidden: fused.then(|| args.hidden_or_default()),
         steps_per_dispatch: Some(k),
         precision: format!("{:?}", args.precision).to_lowercase(),
         adapter: backend.adapter(),

@@ -164,11 +164,7 @@ impl DdpgConfig {
             ("actor_hidden", &self.actor_hidden),
             ("critic_hidden", &self.critic_hidden),
         ] {
-            if h.is_empty() || h.contains(&0) {
-                return Err(format!(
-                    "ddpg.{name} = {h:?} must list at least one layer width, each ≥ 1"
-                ));
-            }
+            crate::backend::MlpShape::check_hidden(&format!("ddpg.{name} ="), h)?;
         }
         if !(self.polyak_tau > 0.0 && self.polyak_tau <= 1.0) {
             return Err(format!(

@@ -116,12 +116,7 @@ impl DqnConfig {
                 ));
             }
         }
-        if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return Err(format!(
-                "dqn.hidden = {:?} must list at least one layer width, each ≥ 1",
-                self.hidden
-            ));
-        }
+        crate::backend::MlpShape::check_hidden("dqn.hidden =", &self.hidden)?;
         if self.target_update == 0 {
             return Err("dqn.target_update = 0 must be ≥ 1".into());
         }
