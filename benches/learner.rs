@@ -56,20 +56,25 @@ fn benches(c: &mut Criterion) {
         });
     }
     // `sweep --batch-seeds S`: S learners stacked, one update of all S (per-seed cost = this / S),
-    // at the shipped Acrobot minibatch; a batch of 20 on two cores runs two stacks of 10.
-    for slots in [1usize, 10, 20] {
-        let rngs: Vec<Philox> = (0..slots as u64).map(Philox::new).collect();
-        let cfg = DqnConfig {
-            double_dqn: true,
-            polyak_tau: Some(0.01),
-            ..DqnConfig::default()
-        };
-        let mut l = DqnLearner::stacked(cfg, shape.clone(), &rngs).unwrap();
-        let bs: Vec<Batch> = rngs.iter().map(|r| batch(64, 6, 0, r)).collect();
-        c.bench_function(
-            &format!("dqn_update_6-64-64-3_batch64_stacked{slots}"),
-            |bch| bch.iter(|| l.update_slots(&bs).unwrap()),
-        );
+    // at the shipped Acrobot minibatch; a batch of 20 on two cores runs two stacks of 10. Both
+    // widths: 64-64 is the one the older recorded figures used, 96-96 the one the Acrobot configs
+    // train (docs/method.md §3).
+    for width in [64usize, 96] {
+        let stacked_shape = MlpShape::new(vec![6, width, width, 3]);
+        for slots in [1usize, 10, 20] {
+            let rngs: Vec<Philox> = (0..slots as u64).map(Philox::new).collect();
+            let cfg = DqnConfig {
+                double_dqn: true,
+                polyak_tau: Some(0.01),
+                ..DqnConfig::default()
+            };
+            let mut l = DqnLearner::stacked(cfg, stacked_shape.clone(), &rngs).unwrap();
+            let bs: Vec<Batch> = rngs.iter().map(|r| batch(64, 6, 0, r)).collect();
+            c.bench_function(
+                &format!("dqn_update_6-{width}-{width}-3_batch64_stacked{slots}"),
+                |bch| bch.iter(|| l.update_slots(&bs).unwrap()),
+            );
+        }
     }
     let lunar = ActionBox {
         dim: 2,

@@ -17,5 +17,6 @@ pub mod replay;
 pub mod report;
 pub mod rng;
 pub mod snapshot;
+pub mod stdout;
 pub mod trace;
 pub mod train;

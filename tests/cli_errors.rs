@@ -285,3 +285,44 @@ fn toml_syntax_error_is_one_line_with_line_and_column() {
     let out = vec_train(&["--config", p.to_str().unwrap()]);
     assert_bad_input(&out, &["line 1, column 1", "missing field `env`"]);
 }
+
+/// A reader that has gone (`vec-train envs | head -1`) ends the printing, not the process: no
+/// panic, exit 0. The pipe's read end is closed before the child starts, so its first write fails.
+#[test]
+fn a_closed_stdout_pipe_is_not_a_panic() {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_vec-train"))
+        .args(["envs", "--json"])
+        .env("VEC_TRAIN_THREADS", "1")
+        .env("RUST_BACKTRACE", "1")
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .expect("run vec-train");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "stderr: {stderr}");
+    assert!(stderr.trim().is_empty(), "{stderr}");
+}
+
+/// Output that cannot be written for another reason (a full disk behind `> F`) is said once and
+/// the command exits 1: its result may be that output.
+#[test]
+fn an_unwritable_stdout_exits_1_in_one_line() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        println!("skipped: no /dev/full here");
+        return;
+    };
+    let out = Command::new(env!("CARGO_BIN_EXE_vec-train"))
+        .args(["envs"])
+        .env("VEC_TRAIN_THREADS", "1")
+        .stdout(full)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .expect("run vec-train");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "stderr: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "one line: {stderr}");
+    assert!(stderr.contains("stdout"), "{stderr}");
+}

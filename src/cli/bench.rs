@@ -192,9 +192,9 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
         bench_backend(env, &args, policy)?
     };
     if args.json {
-        println!("{}", serde_json::to_string(&result)?);
+        crate::say!("{}", serde_json::to_string(&result)?);
     } else {
-        println!(
+        crate::say!(
             "{} on {} ({}), N = {}{}, policy {}{}{}: {:.3} M env steps/s (median of {}; samples {})",
             result.env,
             result.backend,

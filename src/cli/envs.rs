@@ -29,18 +29,22 @@ pub fn run(args: EnvsArgs) -> anyhow::Result<i32> {
             .iter()
             .map(|(name, status)| serde_json::json!({"backend": name, "status": status}))
             .collect();
-        println!(
+        crate::say!(
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({"envs": envs, "backends": b}))?
         );
         return Ok(0);
     }
-    println!(
+    crate::say!(
         "{:<26} {:<26} {:<34} {:>9} {:>9}",
-        "id", "observation", "action", "max steps", "solved ≥"
+        "id",
+        "observation",
+        "action",
+        "max steps",
+        "solved ≥"
     );
     for e in EnvId::ALL {
-        println!(
+        crate::say!(
             "{:<26} {:<26} {:<34} {:>9} {:>9}",
             e.as_str(),
             format!("Box(float32, ({},))", e.obs_dim()),
@@ -49,10 +53,10 @@ pub fn run(args: EnvsArgs) -> anyhow::Result<i32> {
             e.reward_threshold()
         );
     }
-    println!();
-    println!("backends on this machine:");
+    crate::say!();
+    crate::say!("backends on this machine:");
     for (name, status) in backends {
-        println!("  {name:<5} {status}");
+        crate::say!("  {name:<5} {status}");
     }
     Ok(0)
 }

@@ -7,7 +7,6 @@ use crate::config::TrainConfig;
 use crate::eval::{load_checkpoint, Evaluator};
 use crate::train::policy_of;
 use crate::train::run_dir::CHECKPOINT_FILE;
-use std::io::Write as _;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -134,11 +133,9 @@ pub fn run(args: EvalArgs) -> anyhow::Result<i32> {
             "solved_threshold": env.reward_threshold(),
             "returns": r.returns,
         });
-        // A closed pipe (`| head`) is not an error worth a panic.
-        let _ = writeln!(std::io::stdout(), "{}", serde_json::to_string_pretty(&v)?);
+        crate::say!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        let _ = writeln!(
-            std::io::stdout(),
+        crate::say!(
             "{}: {} greedy episodes on {env}: mean {:.2} ± {:.2} (min {:.2}, max {:.2}, mean length {:.1})",
             args.checkpoint.display(),
             r.episodes,

@@ -243,23 +243,28 @@ pub fn run(args: HeuristicArgs) -> anyhow::Result<i32> {
         other => anyhow::bail!("unknown --backend `{other}` for heuristic (expected cpu or wgpu)"),
     };
     if args.json {
-        println!("{}", serde_json::to_string(&s)?);
+        crate::say!("{}", serde_json::to_string(&s)?);
     } else {
-        println!(
+        crate::say!(
             "{} heuristic, {} episodes (seed {}, {}/{} solver iterations)",
-            s.env, s.episodes, args.seed, args.velocity_iterations, args.position_iterations
+            s.env,
+            s.episodes,
+            args.seed,
+            args.velocity_iterations,
+            args.position_iterations
         );
-        println!(
+        crate::say!(
             "  return     {:.2} ± {:.2} (std)",
-            s.return_mean, s.return_std
+            s.return_mean,
+            s.return_std
         );
-        println!(
+        crate::say!(
             "  landed     {:.1}%   crashed {:.1}%   truncated {:.1}%",
             100.0 * s.landed_fraction,
             100.0 * s.crashed_fraction,
             100.0 * s.truncated_fraction
         );
-        println!("  length     {:.1} steps (mean)", s.length_mean);
+        crate::say!("  length     {:.1} steps (mean)", s.length_mean);
     }
     Ok(0)
 }

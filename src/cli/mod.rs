@@ -80,6 +80,9 @@ pub fn main() -> i32 {
         Some(Command::Sweep(a)) => sweep::run(a),
     };
     match result {
+        // Printed output that could not be written (other than to a reader that left) is a
+        // failure of a command whose result may be that output (`report --json > F`).
+        Ok(0) if crate::stdout::write_failed() => 1,
         Ok(code) => code,
         Err(e) if e.downcast_ref::<Interrupted>().is_some() => {
             // Not an error: the run stopped where asked and says how to continue.

@@ -116,7 +116,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<i32> {
     std::fs::rename(&tmp, &out)
         .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", out.display()))?;
     let returns: Vec<String> = summary.returns.iter().map(|r| format!("{r:.1}")).collect();
-    println!(
+    crate::say!(
         "wrote {} ({} frames): {} episode(s) of {env}, returns [{}], lengths {:?}",
         out.display(),
         summary.frames,

@@ -55,7 +55,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<i32> {
         other => anyhow::bail!("unknown backend `{other}` for replay (expected cpu or wgpu)"),
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        crate::say!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         print_table(&report);
     }
@@ -72,11 +72,15 @@ fn print_table(r: &ReplayReport) {
         }
         None => "whole episodes".into(),
     };
-    println!(
+    crate::say!(
         "{} replay, {} on {}, tolerance {:e} over {}",
-        r.env, r.precision, r.backend, r.tolerance.max_error, window
+        r.env,
+        r.precision,
+        r.backend,
+        r.tolerance.max_error,
+        window
     );
-    println!(
+    crate::say!(
         "{:>3} {:>5} {:>10} {:>6} {:>8} {:>12} {:>12} {:>12} {:>6}  result",
         "ep",
         "seed",
@@ -89,7 +93,7 @@ fn print_table(r: &ReplayReport) {
         "flags"
     );
     for e in &r.episodes {
-        println!(
+        crate::say!(
             "{:>3} {:>5} {:>10} {:>6} {:>8} {:>12.3e} {:>12} {:>12.3e} {:>6}  {}{}",
             e.index,
             e.seed,
@@ -119,7 +123,7 @@ fn print_table(r: &ReplayReport) {
     } else {
         String::new()
     };
-    println!(
+    crate::say!(
         "{}: {} of {n} episodes within tolerance{allowance}",
         if r.pass { "PASS" } else { "FAIL" },
         n - failed,

@@ -49,12 +49,12 @@ pub fn run(args: ReportArgs) -> anyhow::Result<i32> {
             .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", out.display()))?;
     }
     if args.json {
-        println!(
+        crate::say!(
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({"report": report, "runs": records}))?
         );
     } else {
-        print!("{md}");
+        crate::say_raw!("{md}");
     }
     Ok(0)
 }

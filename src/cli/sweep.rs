@@ -299,7 +299,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             }
             let dir = args.out.join(name);
             if !args.force && completed(&dir) {
-                println!("[{}/{total}] {name}: completed earlier, kept", i + 1);
+                crate::say!("[{}/{total}] {name}: completed earlier, kept", i + 1);
                 continue;
             }
             crate::train::set_learner_threads(cfg.learner_threads);
@@ -338,7 +338,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
                     continue;
                 }
                 let names: Vec<&str> = group.iter().map(|r| r.4.as_str()).collect();
-                println!(
+                crate::say!(
                     "[{}–{}/{total}] {}: {} seeds resumed batched at env step {}",
                     group[0].1 + 1,
                     group[group.len() - 1].1 + 1,
@@ -358,7 +358,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
         }
         for group in fresh.chunks(batch) {
             let names: Vec<&str> = group.iter().map(|(_, _, _, n)| n.as_str()).collect();
-            println!(
+            crate::say!(
                 "[{}–{}/{total}] {}: {} seeds batched",
                 group[0].0 + 1,
                 group[group.len() - 1].0 + 1,
@@ -396,7 +396,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
         serde_json::to_string_pretty(&serde_json::json!({"report": report, "runs": records}))?
             .as_bytes(),
     )?;
-    print!("{md}");
+    crate::say_raw!("{md}");
     Ok(0)
 }
 
@@ -408,7 +408,7 @@ fn resume_one(
     dir: &Path,
     saved: &TrainConfig,
 ) -> anyhow::Result<()> {
-    println!("[{}/{total}] {name}: resuming", i + 1);
+    crate::say!("[{}/{total}] {name}: resuming", i + 1);
     let s = crate::train::resume(dir, saved, Progress::Sweep).map_err(sweep_hint)?;
     print_run(i, total, name, &s);
     Ok(())
@@ -426,7 +426,7 @@ fn report_run(
         Ok(s) => print_run(i, total, name, &s),
         Err(e) => {
             let e = sweep_hint(e);
-            println!("[{}/{total}] {name}: {e:#}", i + 1);
+            crate::say!("[{}/{total}] {name}: {e:#}", i + 1);
             first_error.get_or_insert(e);
         }
     }
@@ -435,7 +435,7 @@ fn report_run(
 /// One line per trained run.
 fn print_run(i: usize, total: usize, name: &str, s: &crate::train::Summary) {
     let f = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.1}"));
-    println!(
+    crate::say!(
         "[{}/{total}] {name}: final eval {}, converged {}, first ≥ {} at {} s, {:.1} s",
         i + 1,
         f(s.final_eval_mean),
@@ -473,7 +473,7 @@ fn emit(args: &SweepArgs, plan: &[(TrainConfig, String, String)]) -> anyhow::Res
         resources: &args.slurm,
     };
     let submit = slurm::write(&spec, &dir)?;
-    println!(
+    crate::say!(
         "wrote a Slurm job array of {} tasks (one per variant and seed) and its report job into `{}`; submit with: {}",
         runs.len(),
         dir.display(),

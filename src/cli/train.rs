@@ -96,7 +96,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<i32> {
         train(&cfg, &opts)?
     };
     let fmt = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.1}"));
-    println!(
+    crate::say!(
         "done: {} {}, {} env steps, {} updates, {:.1} s; final eval {} ± {}, best {}, first ≥ {} at {} s / {} steps → {}",
         s.algorithm,
         s.env,

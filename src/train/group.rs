@@ -620,7 +620,7 @@ pub(super) fn run_group(
     let resumable = g.backends.first().can_save_state();
     if progress.opening_line() {
         let resumed = matches!(start_how, Start::Resume);
-        println!("{}", g.opening_line(&backend_line, resumed, resumable));
+        crate::say!("{}", g.opening_line(&backend_line, resumed, resumable));
     }
     for i in 0..g.slots.len() {
         g.backends.set_weights(i, &g.learner.acting_weights(i)?)?;

@@ -115,7 +115,7 @@ impl Reporter {
                 sps
             };
             let eta = eta(self.total.saturating_sub(steps), rate);
-            println!(
+            crate::say!(
                 "[{wall:7.1}s] steps {steps}/{} ({sps:.0}/s, eta {eta}) {status}",
                 self.total
             );
