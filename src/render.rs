@@ -161,18 +161,19 @@ pub fn render_gif(
     anyhow::ensure!(opts.every > 0, "--every must be at least 1 (got 0)");
     super::report::figures::font_once()?;
     let env = opts.env;
-    // The env the run trained on, with its options and time limit (`make_cpu_env`'s).
+    // The env the run trained on, with its options and time limit (`make_cpu_env`'s). No
+    // auto-reset: an episode's last state is drawn before the next one starts.
     let mut scene = match env {
-        EnvId::Acrobot => Scene::Acrobot(make_cpu_acrobot(1, opts.seed, &opts.env_options)?),
+        EnvId::Acrobot => {
+            Scene::Acrobot(make_cpu_acrobot(1, opts.seed, &opts.env_options)?.without_auto_reset())
+        }
         EnvId::LunarLander | EnvId::LunarLanderContinuous => Scene::Lander(
-            Box::new(make_cpu_lander(env, 1, opts.seed, &opts.env_options)?),
+            Box::new(make_cpu_lander(env, 1, opts.seed, &opts.env_options)?.without_auto_reset()),
             crate::envs::lunar_lander::physics::Model::new(),
         ),
     };
     let size = frame_size(env);
-    // GIF delays are in hundredths of a second.
-    let delay = (100 * opts.every as u32 / fps(env)).max(1) as u16;
-    let mut gif = GifWriter::create(path, size, delay)?;
+    let mut gif = GifWriter::create(path, size, FrameClock::new(opts.every, fps(env)))?;
     let mut summary = RenderSummary {
         frames: 0,
         returns: Vec::new(),
@@ -186,10 +187,15 @@ pub fn render_gif(
     for episode in 0..opts.episodes {
         let (mut ret, mut t) = (0.0f64, 0u32);
         let mut last: Option<Act> = None;
+        let mut done = false;
         loop {
-            if (t as usize).is_multiple_of(opts.every) {
+            // Every K-th step, and the state the episode ended in (Gymnasium's `render()` after
+            // the final step), so a solved Acrobot ends above its goal line and a lander on the
+            // ground.
+            let ended = done || t >= limit;
+            if ended || (t as usize).is_multiple_of(opts.every) {
                 let caption = format!(
-                    "{env}  episode {}/{}  step {t}  return {ret:.1}",
+                    "{env}\nepisode {}/{}  step {t}  return {ret:.1}",
                     episode + 1,
                     opts.episodes
                 );
@@ -200,6 +206,9 @@ pub fn render_gif(
                     }
                 })?;
                 summary.frames += 1;
+            }
+            if ended {
+                break;
             }
             let obs: Vec<f32> = match &scene {
                 Scene::Acrobot(a) => a.obs().to_vec(),
@@ -219,16 +228,14 @@ pub fn render_gif(
             };
             ret += r.reward[0] as f64;
             t += 1;
-            let done = r.done(0);
+            done = r.done(0);
             last = Some(act);
-            if done || t >= limit {
-                break;
-            }
         }
         summary.returns.push(ret);
         summary.lengths.push(t);
-        if t >= limit && t < opts.env_options.time_limit(env) && episode + 1 < opts.episodes {
-            // Cut short by --max-steps: start the next episode from a fresh reset.
+        if episode + 1 < opts.episodes {
+            // The draws the auto-reset would have made (`without_auto_reset`), or, after a cut
+            // by --max-steps, a fresh episode.
             match &mut scene {
                 Scene::Acrobot(a) => {
                     a.reset();
@@ -278,6 +285,33 @@ pub fn frame_rgb(
     Ok((rgb, size))
 }
 
+/// The GIF's frame delays: `every` env steps at the env's `fps` per frame, in the hundredths of a
+/// second GIF counts in, each rounded so that their running sum stays on the exact time (at 15
+/// fps, one step a frame: 7, 6, 7, 7, 6, … rather than 6 throughout, 10 % fast).
+struct FrameClock {
+    every: u128,
+    fps: u128,
+    frames: u128,
+}
+
+impl FrameClock {
+    fn new(every: usize, fps: u32) -> Self {
+        FrameClock {
+            every: every as u128,
+            fps: fps.max(1) as u128,
+            frames: 0,
+        }
+    }
+
+    /// The delay of the next frame (at least 1).
+    fn next_delay(&mut self) -> u16 {
+        let at = |k: u128| (k * self.every * 100 + self.fps / 2) / self.fps;
+        let d = at(self.frames + 1) - at(self.frames);
+        self.frames += 1;
+        d.clamp(1, u16::MAX as u128) as u16
+    }
+}
+
 /// An animated GIF on a fixed palette: the scene's colours and their blends with white and
 /// black (the anti-aliased edges and text), each pixel mapped to the nearest entry. A palette
 /// quantised per frame (plotters' own GIF backend) loses the small coloured shapes of these
@@ -285,14 +319,14 @@ pub fn frame_rgb(
 struct GifWriter {
     encoder: gif::Encoder<std::io::BufWriter<std::fs::File>>,
     size: (u32, u32),
-    delay: u16,
+    clock: FrameClock,
     palette: Vec<[u8; 3]>,
     nearest: std::collections::HashMap<[u8; 3], u8>,
     rgb: Vec<u8>,
 }
 
 impl GifWriter {
-    fn create(path: &Path, size: (u32, u32), delay: u16) -> anyhow::Result<Self> {
+    fn create(path: &Path, size: (u32, u32), clock: FrameClock) -> anyhow::Result<Self> {
         let mut palette: Vec<[u8; 3]> = Vec::new();
         let bases = [
             WHITE,
@@ -333,7 +367,7 @@ impl GifWriter {
         Ok(GifWriter {
             encoder,
             size,
-            delay,
+            clock,
             palette,
             nearest: std::collections::HashMap::new(),
             rgb: vec![0; (size.0 * size.1 * 3) as usize],
@@ -371,7 +405,7 @@ impl GifWriter {
             .collect();
         let mut frame =
             gif::Frame::from_indexed_pixels(self.size.0 as u16, self.size.1 as u16, &pixels, None);
-        frame.delay = self.delay;
+        frame.delay = self.clock.next_delay();
         self.encoder
             .write_frame(&frame)
             .map_err(|e| anyhow::anyhow!("writing a GIF frame: {e}"))
@@ -395,7 +429,8 @@ const FLAME: RGBColor = RGBColor(255, 140, 20);
 const CAPTION_DARK: RGBColor = RGBColor(90, 90, 90);
 const CAPTION_LIGHT: RGBColor = RGBColor(220, 220, 220);
 
-/// A frame's caption in its top-left corner (nothing for an empty one: Python's `rgb_array`).
+/// A frame's caption in its top-left corner, one line under another (nothing for an empty one:
+/// Python's `rgb_array`).
 fn draw_caption<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     caption: &str,
@@ -404,10 +439,11 @@ fn draw_caption<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    if !caption.is_empty() {
+    // Short lines: a single long one ran over the lander where it starts, at the top centre.
+    for (k, line) in caption.lines().enumerate() {
         root.draw(&Text::new(
-            caption.to_string(),
-            (8, 6),
+            line.to_string(),
+            (8, 6 + 20 * k as i32),
             caption_style(colour),
         ))
         .map_err(plot_err)?;
@@ -615,4 +651,30 @@ where
         )))
         .map_err(plot_err)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::FrameClock;
+
+    /// The delays add up to the exact time of the frames drawn: `every` steps at `fps` each.
+    #[test]
+    fn frame_delays_keep_to_the_envs_fps() {
+        for (every, fps) in [(1usize, 15u32), (2, 15), (5, 15), (1, 50), (2, 50), (3, 50)] {
+            let mut clock = FrameClock::new(every, fps);
+            let delays: Vec<u32> = (0..300).map(|_| clock.next_delay() as u32).collect();
+            let exact = 300.0 * every as f64 * 100.0 / fps as f64;
+            let total: u32 = delays.iter().sum();
+            assert!(
+                (total as f64 - exact).abs() <= 0.5,
+                "{every} at {fps}: {total} vs {exact}"
+            );
+            let (lo, hi) = (delays.iter().min().unwrap(), delays.iter().max().unwrap());
+            assert!(hi - lo <= 1, "{every} at {fps}: delays from {lo} to {hi}");
+        }
+        // Acrobot at one step a frame: 7, 6, 7 hundredths, not 6 throughout.
+        let mut clock = FrameClock::new(1, 15);
+        let first: Vec<u16> = (0..3).map(|_| clock.next_delay()).collect();
+        assert_eq!(first, vec![7, 6, 7]);
+    }
 }

@@ -32,8 +32,9 @@ fn policies_render_at_gymnasiums_screen_sizes() {
             .unwrap();
         common::assert_success(&out);
         let said = String::from_utf8_lossy(&out.stdout);
-        // Two episodes of 30 steps, a frame every 5th.
-        assert!(said.contains("(12 frames): 2 episode(s)"), "{env}: {said}");
+        // Two episodes of 30 steps: a frame every 5th step (0, 5, …, 25) and the state each
+        // episode ended in, after step 30.
+        assert!(said.contains("(14 frames): 2 episode(s)"), "{env}: {said}");
         assert_eq!(common::gif_size(&gif), size, "{env}");
     }
     std::fs::remove_dir_all(&d).unwrap();

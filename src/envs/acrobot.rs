@@ -356,6 +356,9 @@ pub struct AcrobotVec {
     kind: RewardKind,
     /// TimeLimit (Gymnasium's `max_episode_steps`; Acrobot-v1 registers 500).
     max_steps: u32,
+    /// Same-step auto-reset (the default); off, a finished instance keeps its last state until
+    /// `reset()` (`without_auto_reset`).
+    auto_reset: bool,
     state: AcrobotState,
     /// Steps taken by each instance since construction: the RNG step counter.
     global_step: Vec<u32>,
@@ -378,6 +381,14 @@ impl AcrobotVec {
 
     /// The same env with another time limit (`EnvOptions::max_episode_steps`, which
     /// `EnvOptions::validate` keeps ≥ 1).
+    /// A finished episode's instance keeps the state it ended in (`obs` is then `final_obs`)
+    /// until the caller's `reset()`, which draws what the auto-reset would have drawn: `render`
+    /// draws that last state, as Gymnasium's `render()` after the final step shows it.
+    pub fn without_auto_reset(mut self) -> Self {
+        self.auto_reset = false;
+        self
+    }
+
     pub fn with_time_limit(mut self, max_steps: u32) -> Self {
         self.max_steps = max_steps;
         self
@@ -393,6 +404,7 @@ impl AcrobotVec {
             rng: Philox::new(seed),
             kind,
             max_steps: MAX_EPISODE_STEPS,
+            auto_reset: true,
             state,
             global_step: vec![0; n],
             ep_step: vec![0; n],
@@ -516,6 +528,8 @@ impl VecEnv for AcrobotVec {
             if self.out.terminated[i] != 0 || truncated {
                 self.out.episode_return[i] = self.ep_return[i];
                 self.out.episode_length[i] = self.ep_step[i];
+            }
+            if (self.out.terminated[i] != 0 || truncated) && self.auto_reset {
                 self.reset_instance(i);
             } else {
                 let (fin, obs) = (&self.out.final_obs[range.clone()], range);
@@ -576,6 +590,38 @@ mod tests {
                 assert_eq!(out.episode_length[0], 500);
                 assert_eq!(out.episode_return[0], -500.0);
                 assert_ne!(out.obs, out.final_obs, "obs is the new episode's");
+            }
+        }
+    }
+
+    /// Without auto-reset a finished instance keeps its last state (obs = final_obs) until
+    /// `reset()`, which then draws the episode the auto-reset would have started.
+    #[test]
+    fn without_auto_reset_holds_the_last_state_until_reset() {
+        let mut auto =
+            AcrobotVec::new(1, 3, Precision::F64, RewardKind::Gymnasium).with_time_limit(20);
+        let mut held = AcrobotVec::new(1, 3, Precision::F64, RewardKind::Gymnasium)
+            .with_time_limit(20)
+            .without_auto_reset();
+        for t in 1..=20u32 {
+            let a = auto.step(Actions::Discrete(&[t % 3])).unwrap().clone();
+            let h = held.step(Actions::Discrete(&[t % 3])).unwrap().clone();
+            assert_eq!(a.final_obs, h.final_obs, "step {t}");
+            assert_eq!(
+                (a.truncated[0], h.truncated[0]),
+                ((t == 20) as u32, (t == 20) as u32)
+            );
+            if t == 20 {
+                assert_eq!(h.episode_length[0], 20);
+                assert_eq!(h.obs, h.final_obs, "held: the last state's observation");
+                assert_eq!(held.obs(), &h.final_obs[..]);
+                assert_eq!(observe(held.state(0))[..], h.final_obs[..]);
+                assert_ne!(a.obs, a.final_obs, "auto: the new episode's");
+                assert_eq!(
+                    held.reset(),
+                    &a.obs[..],
+                    "reset draws the auto-reset's episode"
+                );
             }
         }
     }

@@ -93,6 +93,9 @@ pub struct LunarLanderVec {
     out: StepBatch,
     /// Whether the last episode of each instance ended by landing (sleep), for statistics.
     landed: Vec<u8>,
+    /// Same-step auto-reset (the default); off, a finished instance keeps its last world until
+    /// `reset()` (`without_auto_reset`).
+    auto_reset: bool,
 }
 
 fn env_name(continuous: bool) -> &'static str {
@@ -140,6 +143,7 @@ fn step_chunk(
     meta: &mut [Meta],
     out: ChunkOut<'_>,
     landed: &mut [u8],
+    auto_reset: bool,
 ) {
     let n = worlds.len();
     for i in 0..n {
@@ -165,6 +169,8 @@ fn step_chunk(
             out.episode_return[i] = m.ep_return as f32;
             out.episode_length[i] = m.ep_step;
             landed[i] = r.landed as u8;
+        }
+        if (r.terminated || truncated) && auto_reset {
             let obs = reset_one(model, opts, continuous, rng, first + i, &mut worlds[i], m);
             out.obs[row].copy_from_slice(&obs);
         } else {
@@ -247,6 +253,7 @@ impl LunarLanderVec {
             meta: vec![meta; n],
             out: StepBatch::new(n, OBS_DIM),
             landed: vec![0; n],
+            auto_reset: true,
         };
         env.reset();
         Ok(env)
@@ -255,6 +262,14 @@ impl LunarLanderVec {
     /// 1 where the episode that ended at the last step ended by landing (valid where done).
     pub fn landed(&self) -> &[u8] {
         &self.landed
+    }
+
+    /// A finished episode's instance keeps the world it ended in (`obs` is then `final_obs`)
+    /// until the caller's `reset()`, which draws what the auto-reset would have drawn: `render`
+    /// draws that last world, as Gymnasium's `render()` after the final step shows it.
+    pub fn without_auto_reset(mut self) -> Self {
+        self.auto_reset = false;
+        self
     }
 
     /// Instance `i`'s world (tests, diagnostics).
@@ -328,6 +343,7 @@ impl VecEnv for LunarLanderVec {
         let threads = crate::parallel::threads_for(self.n, PAR_CHUNK);
         let per = self.n.div_ceil(threads);
         let (model, opts, cont, rng) = (&self.model, &self.options, self.continuous, &self.rng);
+        let auto_reset = self.auto_reset;
         let out = &mut self.out;
         let parts = self
             .worlds
@@ -354,7 +370,7 @@ impl VecEnv for LunarLanderVec {
                     episode_return: er,
                     episode_length: el,
                 };
-                move || step_chunk(model, opts, cont, rng, k * per, a, w, m, co, la)
+                move || step_chunk(model, opts, cont, rng, k * per, a, w, m, co, la, auto_reset)
             },
         );
         if threads <= 1 {
@@ -449,6 +465,35 @@ mod tests {
                 assert!(d < 0.005, "instance {i} leg {leg}: anchor gap {d}");
             }
         }
+    }
+
+    /// Without auto-reset a finished instance keeps the world it ended in (obs = final_obs)
+    /// until `reset()`, which then draws the episode the auto-reset would have started.
+    #[test]
+    fn without_auto_reset_holds_the_last_world_until_reset() {
+        let mut auto = env(false, 1);
+        let mut held = env(false, 1).without_auto_reset();
+        for t in 0..400 {
+            let a = auto.step(Actions::Discrete(&[0])).unwrap().clone();
+            let h = held.step(Actions::Discrete(&[0])).unwrap().clone();
+            assert_eq!(a.final_obs, h.final_obs, "step {t}");
+            if h.done(0) {
+                assert_eq!(h.obs, h.final_obs, "held: the last world's observation");
+                let hull = &held.world(0).bodies[HULL];
+                assert!(
+                    hull.c[1] < 8.0,
+                    "near the ground, not back at the top: {}",
+                    hull.c[1]
+                );
+                assert_eq!(
+                    held.reset(),
+                    &a.obs[..],
+                    "reset draws the auto-reset's episode"
+                );
+                return;
+            }
+        }
+        panic!("free fall never ended");
     }
 
     /// Same-step auto-reset: `final_obs` keeps the finished episode's last observation.
