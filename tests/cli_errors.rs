@@ -235,9 +235,14 @@ fn replay_lunar_lander_traces_pass() {
         assert_eq!(out.status.code(), Some(0), "{f}");
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(v["pass"], true);
+        // The lander's arithmetic is f32 and the report says so.
+        assert_eq!(v["precision"], "f32", "{f}");
         for e in v["episodes"].as_array().unwrap() {
             assert!(e["max_obs_error"].as_f64().unwrap() <= 1e-3, "{f}: {e}");
         }
+        // Asking for f64 there is refused, not ignored.
+        let out = vec_train(&["replay", path.to_str().unwrap(), "--precision", "f64"]);
+        assert_bad_input(&out, &["--precision f64", "lander", "f32 only"]);
     }
 }
 

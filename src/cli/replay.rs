@@ -12,9 +12,10 @@ use std::path::PathBuf;
 pub struct ReplayArgs {
     /// A `vec-train-trace/1` JSON file (e.g. tests/data/traces/acrobot-v1.json).
     pub trace: PathBuf,
-    /// Arithmetic of the CPU environment: f64 reproduces Gymnasium, f32 is the shader's.
-    #[arg(long, default_value = "f64")]
-    pub precision: Precision,
+    /// Arithmetic of Acrobot-v1 on the CPU: f64 (the default) reproduces Gymnasium, f32 is the
+    /// shader's. The landers and the wgpu backend are f32 only.
+    #[arg(long)]
+    pub precision: Option<Precision>,
     /// Where to run: cpu, or wgpu (the WGSL kernels; always f32).
     #[arg(long, default_value = "cpu")]
     pub backend: String,
@@ -32,10 +33,21 @@ pub struct ReplayArgs {
 
 pub fn run(args: ReplayArgs) -> anyhow::Result<i32> {
     let trace = Trace::load(&args.trace)?;
-    let precision = if args.backend == "wgpu" {
-        Precision::F32
+    // One arithmetic per case, and a request for another one refused rather than ignored.
+    let f32_only = if args.backend == "wgpu" {
+        Some("the wgpu backend (WGSL has no f64)")
+    } else if trace.env != crate::envs::EnvId::Acrobot {
+        Some("the lander (Box2D's own arithmetic)")
     } else {
-        args.precision
+        None
+    };
+    let precision = match (args.precision, f32_only) {
+        (Some(Precision::F64), Some(what)) => {
+            anyhow::bail!("--precision f64: {} replays in f32 only", what)
+        }
+        (Some(p), _) => p,
+        (None, Some(_)) => Precision::F32,
+        (None, None) => Precision::F64,
     };
     let mut tol = Tolerance::default_for(trace.env, precision);
     if let Some(t) = args.tolerance {

@@ -354,16 +354,23 @@ impl EpisodeReplay {
             } else {
                 self.steps.abs_diff(n) <= END_STEP_TOLERANCE
             };
+        // Steps counted from 1, as `length` counts them; the reset's observation is compared too.
+        let compared = if self.window < n {
+            format!(
+                "obs compared at reset and over the {} steps before the first contact (step {})",
+                self.window,
+                self.window + 1
+            )
+        } else {
+            format!("obs compared at reset and over all {n} steps (no contact)")
+        };
         let note = format!(
-            "{} after {} steps, return {:.2}; trace {} after {n} steps, return {:.2}; \
-             obs compared over {} steps (first contact at step {})",
+            "{} after {} steps, return {:.2}; trace {} after {n} steps, return {:.2}; {compared}",
             mine.name(),
             self.steps,
             self.ret,
             theirs.name(),
             r.ret,
-            self.window.min(n) + 1,
-            self.window
         );
         EpisodeReport {
             index,
