@@ -125,7 +125,7 @@ impl Evaluator {
         let mut lengths = vec![0u32; n];
         let mut left = n;
         // The time limit ends every episode, so this loop ends (the bound is a safeguard).
-        let max_chunks = (self.env.max_episode_steps() as usize).div_ceil(EVAL_CHUNK) + 1;
+        let max_chunks = (self.env_options.time_limit(self.env) as usize).div_ceil(EVAL_CHUNK) + 1;
         for _ in 0..max_chunks {
             let r = actor.collect(EVAL_CHUNK)?;
             for t in 0..r.k {
@@ -314,5 +314,20 @@ mod tests {
         }
         assert_eq!(ev.evaluate(&policy, &w, 0).unwrap().returns, a.returns);
         assert_ne!(ev.seed_for(0), ev.seed_for(1));
+    }
+
+    /// A configured time limit above the registered one is the evaluation's too: it plays the
+    /// longer episodes to their end instead of failing when the registered 500 steps run out.
+    #[test]
+    fn evaluation_keeps_to_the_configured_time_limit() {
+        let opts = EnvOptions {
+            max_episode_steps: Some(700),
+            ..EnvOptions::default()
+        };
+        let ev = Evaluator::new(EnvId::Acrobot, opts, 16, 3);
+        let r = ev.evaluate(&Policy::Random, &[], 0).unwrap();
+        assert!(r.lengths.iter().all(|&l| (1..=700).contains(&l)));
+        // Uniform random actions rarely swing up: most episodes run past 500 steps.
+        assert!(r.lengths.iter().any(|&l| l > 500), "{:?}", r.lengths);
     }
 }

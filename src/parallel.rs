@@ -29,6 +29,12 @@ pub fn map_chunked<T: Send, R: Send>(items: &mut [T], f: impl Fn(&mut T) -> R + 
     })
 }
 
+/// How the CPU is named where a GPU's adapter would be (`bench`, the run's opening line).
+pub fn cpu_adapter_name(threads: usize) -> String {
+    let plural = if threads == 1 { "" } else { "s" };
+    format!("CPU ({threads} worker thread{plural})")
+}
+
 /// The machine's available parallelism, or `VEC_TRAIN_THREADS` if set, read once per process:
 /// `available_parallelism` reads the cgroup files under /proc on every call, which cost a batched
 /// env step a sizeable share of its time when asked per step.

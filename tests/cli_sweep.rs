@@ -235,6 +235,16 @@ fn report_and_sweep_refuse_mixed_envs_and_unfinished_runs() {
     );
     std::fs::remove_dir_all(&unfinished).unwrap();
 
+    // A run named twice, directly or inside a folder also named, would count twice.
+    refused(
+        &["report", &s(&acro), &s(&acro.join("a-s0"))],
+        "a-s0` is given twice",
+    );
+    refused(
+        &["report", &s(&root.join("nowhere"))],
+        "nowhere` does not exist",
+    );
+
     let config = |name: &str| common::config(name).display().to_string();
     let fresh = root.join("fresh");
     let two_envs = format!(

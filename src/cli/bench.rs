@@ -165,28 +165,50 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
     let networks = (policy.num_params() as u64)
         .saturating_mul(4)
         .saturating_mul(args.runs as u64);
-    crate::memory::ensure_fits(instances_bytes.saturating_add(networks), || {
-        if networks > instances_bytes {
-            (
-                format!(
-                    "bench with --policy mlp networks of widths {:?}",
-                    args.hidden_or_default()
-                ),
-                "lower --hidden".into(),
-            )
-        } else {
-            (
-                format!("bench of {instances} {env} instances"),
-                "lower --envs or --runs".into(),
-            )
-        }
+    // The backends' rollouts of K steps: at least each step's observations (the plain env loop
+    // of `bench_cpu_env` keeps none).
+    let env_loop_only = args.backend == "cpu" && args.policy == "random" && args.runs == 1;
+    let rollouts = if env_loop_only {
+        0
+    } else {
+        instances
+            .saturating_mul(args.steps_per_dispatch as u64)
+            .saturating_mul(env.obs_dim() as u64 * 4)
+    };
+    let parts = [
+        (
+            instances_bytes,
+            format!("bench of {instances} {env} instances"),
+            "lower --envs or --runs",
+        ),
+        (
+            networks,
+            format!(
+                "bench with --policy mlp networks of widths {:?}",
+                args.hidden_or_default()
+            ),
+            "lower --hidden",
+        ),
+        (
+            rollouts,
+            format!(
+                "bench's rollouts of {} steps of {instances} instances",
+                args.steps_per_dispatch
+            ),
+            "lower --steps-per-dispatch",
+        ),
+    ];
+    let need = parts.iter().fold(0u64, |a, p| a.saturating_add(p.0));
+    crate::memory::ensure_fits(need, || {
+        let largest = parts.iter().max_by_key(|p| p.0).unwrap_or(&parts[0]);
+        (largest.1.clone(), largest.2.into())
     })?;
     anyhow::ensure!(
         args.seconds > 0.0 && args.seconds.is_finite(),
         "--seconds must be a positive number of seconds (got {})",
         args.seconds
     );
-    let result = if args.backend == "cpu" && args.policy == "random" && args.runs == 1 {
+    let result = if env_loop_only {
         bench_cpu_env(env, &args)?
     } else {
         bench_backend(env, &args, policy)?
@@ -353,7 +375,7 @@ fn bench_cpu_env(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
         hidden: None,
         steps_per_dispatch: None,
         precision: format!("{:?}", args.precision).to_lowercase(),
-        adapter: "cpu".into(),
+        adapter: crate::parallel::cpu_adapter_name(crate::parallel::max_threads()),
         repeats: args.repeats,
         steps_per_repeat: steps,
         samples,

@@ -74,6 +74,17 @@ pub fn validate(r: &SlurmArgs) -> anyhow::Result<()> {
         "--slurm-time `{}` is not a Slurm time (minutes, MM:SS, HH:MM:SS or D-HH:MM:SS)",
         r.slurm_time
     );
+    if let Some(p) = &r.slurm_partition {
+        // `#SBATCH` lines are not shell words: a partition (or a comma-separated list of them)
+        // is one token of name characters.
+        anyhow::ensure!(
+            !p.is_empty()
+                && p.bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b"-_.,".contains(&b)),
+            "--slurm-partition `{p}` is not a Slurm partition name (letters, digits, `-_.`; a \
+             list separated by commas)"
+        );
+    }
     if let Some(m) = &r.slurm_mem {
         let digits = m.trim_end_matches(['K', 'M', 'G', 'T']);
         anyhow::ensure!(
@@ -158,8 +169,9 @@ pub fn job_files(spec: &JobSpec<'_>, dir: &Path) -> Vec<(&'static str, String, b
     );
 
     let submit = format!(
-        "#!/bin/sh\n# Submit the sweep's job array and its report job (after every task ends well).\n# Submitting again after a stop continues: completed runs are kept, stopped ones resume.\nset -eu\ncd \"$(dirname \"$0\")\"\nmkdir -p logs\narray=$(sbatch --parsable sweep.sbatch)\narray=${{array%%;*}}\nreport=$(sbatch --parsable --dependency=afterok:\"$array\" report.sbatch)\nreport=${{report%%;*}}\necho \"submitted job array $array ({n} tasks) and report job $report; the report: {}\"\necho \"$array $report\" > submitted\n",
-        spec.out.join("report.md").display()
+        "#!/bin/sh\n# Submit the sweep's job array and its report job (after every task ends well).\n# Submitting again after a stop continues: completed runs are kept, stopped ones resume.\nset -eu\ncd \"$(dirname \"$0\")\"\nmkdir -p logs\narray=$(sbatch --parsable sweep.sbatch)\narray=${{array%%;*}}\nreport=$(sbatch --parsable --dependency=afterok:\"$array\" report.sbatch)\nreport=${{report%%;*}}\necho \"submitted job array $array ({n} tasks) and report job $report; the report:\" {}\necho \"$array $report\" > submitted\n",
+        // One shell word, outside the double quotes: a path may hold `"` or `$(…)`.
+        path_word(&spec.out.join("report.md"))
     );
 
     let mut plan = String::from("task\trun\n");
@@ -294,5 +306,62 @@ mod tests {
         })
         .unwrap_err();
         assert!(e.to_string().contains("--slurm-mem `lots`"), "{e}");
+        for bad in ["", "a b", "gpu\n#SBATCH --x"] {
+            let e = validate(&SlurmArgs {
+                slurm_partition: Some(bad.into()),
+                ..ok.clone()
+            })
+            .unwrap_err();
+            assert!(e.to_string().contains("--slurm-partition"), "{e}");
+        }
+        assert!(validate(&SlurmArgs {
+            slurm_partition: Some("gpu,cpu-long".into()),
+            ..ok.clone()
+        })
+        .is_ok());
+    }
+
+    /// A `--out` path with shell syntax in it is one quoted word in every file, `submit.sh`'s
+    /// last message included: `sh -n` parses it and nothing in the path would run.
+    #[test]
+    fn an_out_path_with_quotes_and_dollars_stays_one_word() {
+        let r = SlurmArgs {
+            slurm_cpus: 1,
+            slurm_time: "30".into(),
+            ..SlurmArgs::default()
+        };
+        let runs = vec!["v-s0".to_string()];
+        let out = Path::new("/shared/q\"uote$(touch pwned)");
+        let spec = JobSpec {
+            binary: Path::new("/opt/vec-train"),
+            workdir: Path::new("/w"),
+            sweep_args: &[],
+            out,
+            runs: &runs,
+            ours: None,
+            resources: &r,
+        };
+        let files = job_files(&spec, Path::new("/jobs"));
+        let quoted = shell_word(&out.join("report.md").to_string_lossy());
+        let submit = &files[2].1;
+        assert!(
+            submit.contains(&format!("the report:\" {quoted}\n")),
+            "{submit}"
+        );
+        let dir = std::env::temp_dir().join(format!("vec-train-slurm-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (name, text, _) in &files[..3] {
+            let path = dir.join(name);
+            std::fs::write(&path, text).unwrap();
+            let Ok(check) = std::process::Command::new("sh")
+                .arg("-n")
+                .arg(&path)
+                .output()
+            else {
+                continue; // no sh here
+            };
+            assert!(check.status.success(), "{name}: {check:?}\n{text}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -285,7 +285,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     let total = plan.len();
     super::train::install_signal_handlers()?;
     let per_variant = args.seeds as usize;
-    let mut first_error: Option<anyhow::Error> = None;
+    let mut failed = Failures::default();
     for (v, variant) in plan.chunks(per_variant).enumerate() {
         // Runs of this variant still to train from the start: `--batch-seeds` trains them in
         // groups of S; without it, one by one. Interrupted runs likewise continue in groups
@@ -352,7 +352,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
                     .collect();
                 let results = crate::train::resume_batch(runs, Progress::Sweep)?;
                 for ((_, i, _, _, name), r) in group.iter().zip(results) {
-                    report_run(*i, total, name, r, &mut first_error);
+                    report_run(*i, total, name, r, &mut failed);
                 }
             }
         }
@@ -371,11 +371,11 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
                 .collect();
             let results = crate::train::train_batch(runs, group[0].2, Progress::Sweep)?;
             for ((i, _, _, name), r) in group.iter().zip(results) {
-                report_run(*i, total, name, r, &mut first_error);
+                report_run(*i, total, name, r, &mut failed);
             }
         }
-        if let Some(e) = first_error.take() {
-            return Err(e);
+        if let Some(e) = failed.first.take() {
+            return Err(name_every_interrupted_run(e, failed.interrupted, &args.out));
         }
     }
     if args.task.is_some() {
@@ -397,6 +397,10 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             .as_bytes(),
     )?;
     crate::say_raw!("{md}");
+    crate::say!(
+        "wrote {0}/report.md, {0}/report.json and the figures in {0}/figures/",
+        args.out.display()
+    );
     Ok(0)
 }
 
@@ -414,22 +418,51 @@ fn resume_one(
     Ok(())
 }
 
-/// The line of a run of a batch; the first failure is kept for the sweep's exit.
+/// The line of a run of a batch; a failure is kept in `failed`.
 fn report_run(
     i: usize,
     total: usize,
     name: &str,
     r: anyhow::Result<crate::train::Summary>,
-    first_error: &mut Option<anyhow::Error>,
+    failed: &mut Failures,
 ) {
     match r {
         Ok(s) => print_run(i, total, name, &s),
         Err(e) => {
             let e = sweep_hint(e);
+            if e.downcast_ref::<Interrupted>().is_some() {
+                failed.interrupted += 1;
+            }
             crate::say!("[{}/{total}] {name}: {e:#}", i + 1);
-            first_error.get_or_insert(e);
+            failed.first.get_or_insert(e);
         }
     }
+}
+
+/// A batch stops all its runs at once, and each says where its files are; the sweep's last
+/// line names the first and counts the others, which the lines above it list.
+fn name_every_interrupted_run(e: anyhow::Error, stopped: usize, out: &Path) -> anyhow::Error {
+    match e.downcast::<Interrupted>() {
+        Ok(mut i) if stopped > 1 => {
+            i.dir = format!(
+                "{} and the {} other interrupted runs' folders in {}",
+                i.dir,
+                stopped - 1,
+                out.display()
+            );
+            i.into()
+        }
+        Ok(i) => i.into(),
+        Err(e) => e,
+    }
+}
+
+/// The batches' runs that did not complete: the first error, kept for the sweep's exit, and how
+/// many runs stopped on a signal.
+#[derive(Default)]
+struct Failures {
+    first: Option<anyhow::Error>,
+    interrupted: usize,
 }
 
 /// One line per trained run.

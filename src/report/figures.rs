@@ -2,7 +2,8 @@
 //! from it), the paper's Figures 3–4 and what a reader looks at next, one set per env:
 //! - greedy evaluation return against env steps and against wall time, one line per variant,
 //!   the mean over its runs with a ± std band (`eval.csv`);
-//! - the variant's mean ε and mean Δr = |r_LT − r_MT| over training (`metrics.csv`);
+//! - the variant's mean ε and, for RBE-Softmax variants, mean Δr = |r_LT − r_MT| over training
+//!   (`metrics.csv`; a report with none has no Δr figure);
 //! - the converged scores of every run, per variant, as a box (quartiles, median) with the
 //!   runs' points beside it.
 //!
@@ -219,8 +220,14 @@ fn slug(s: &str) -> String {
         .join("-")
 }
 
-/// One variant's line: its label and its (x, mean, std) points.
-type Line = (String, Vec<(f64, f64, f64)>);
+/// One variant's line.
+struct Line {
+    /// The variant's place in the report: its colour, the same in every figure.
+    colour: usize,
+    label: String,
+    /// (x, mean, std) points.
+    points: Vec<(f64, f64, f64)>,
+}
 
 /// What one line figure shows.
 struct LinePlot<'a> {
@@ -243,7 +250,7 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(plot_err)?;
-    let pts = p.lines.iter().flat_map(|(_, v)| v.iter());
+    let pts = p.lines.iter().flat_map(|l| l.points.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for &(x, m, s) in pts {
         x0 = x0.min(x);
@@ -280,8 +287,13 @@ where
         .draw()
         .map_err(plot_err)?;
     let plot_height = chart.plotting_area().dim_in_pixel().1;
-    for (k, (label, v)) in p.lines.iter().enumerate() {
-        let colour = COLOURS[k % COLOURS.len()];
+    for Line {
+        colour,
+        label,
+        points: v,
+    } in &p.lines
+    {
+        let colour = COLOURS[colour % COLOURS.len()];
         let mut poly: Vec<(f64, f64)> = v.iter().map(|&(x, m, s)| (x, m + s)).collect();
         poly.extend(v.iter().rev().map(|&(x, m, s)| (x, m - s)));
         chart
@@ -339,7 +351,7 @@ fn legend_corner(
     let covered = |lo: f64, hi: f64| {
         lines
             .iter()
-            .flat_map(|(_, v)| v.iter())
+            .flat_map(|l| l.points.iter())
             .filter(|&&(x, m, s)| x >= right && m + s >= lo && m - s <= hi)
             .count()
     };
@@ -549,12 +561,20 @@ pub fn write_all(dir: &Path, rel: &str, variants: &[Variant<'_>]) -> anyhow::Res
         svg: format!("{rel}/{stem}.svg"),
     };
     for (env, vs, curves) in per_env {
-        let lines = |pick: fn(&RunCurves) -> &Series| -> Vec<Line> {
+        // Only RBE-Softmax keeps the reward traces of Δr (Eqs. 3–5); the other strategies log
+        // 0 there, which is "none", not a level, so their lines are left out of that figure.
+        let lines = |pick: fn(&RunCurves) -> &Series, only_rbe: bool| -> Vec<Line> {
             vs.iter()
                 .zip(&curves)
-                .map(|(v, cs)| {
+                .enumerate()
+                .filter(|(_, (v, _))| !only_rbe || v.strategy == "rbe-softmax")
+                .map(|(colour, (v, cs))| {
                     let s: Vec<&Series> = cs.iter().map(pick).collect();
-                    (format!("{} ({} runs)", v.label, cs.len()), band(&s))
+                    Line {
+                        colour,
+                        label: format!("{} ({} runs)", v.label, cs.len()),
+                        points: band(&s),
+                    }
                 })
                 .collect()
         };
@@ -586,7 +606,7 @@ pub fn write_all(dir: &Path, rel: &str, variants: &[Variant<'_>]) -> anyhow::Res
             ),
             (
                 "delta-r",
-                format!("{env}: mean Δr = |r_LT − r_MT| over the instances"),
+                format!("{env}: RBE-Softmax's mean Δr = |r_LT − r_MT| over the instances"),
                 STEPS,
                 "mean Δr (reward units)",
                 |c| &c.delta_r,
@@ -594,11 +614,15 @@ pub fn write_all(dir: &Path, rel: &str, variants: &[Variant<'_>]) -> anyhow::Res
         ];
         for (suffix, title, x_label, y_label, pick) in specs {
             let stem = format!("{e}-{suffix}");
+            let drawn = lines(pick, suffix == "delta-r");
+            if drawn.is_empty() {
+                continue; // Δr of a report without RBE-Softmax runs
+            }
             let plot = LinePlot {
                 title,
                 x_label,
                 y_label,
-                lines: lines(pick),
+                lines: drawn,
             };
             render(
                 dir,
@@ -656,7 +680,11 @@ mod tests {
     fn the_legend_takes_the_corner_the_lines_leave_free() {
         let line = |ys: &[f64]| -> Line {
             let v = ys.iter().enumerate().map(|(i, &y)| (i as f64, y, 0.0));
-            ("a".into(), v.collect())
+            Line {
+                colour: 0,
+                label: "a".into(),
+                points: v.collect(),
+            }
         };
         let falling = [line(&[0.5, 0.3, 0.16, 0.16, 0.16])];
         let rising = [line(&[-500.0, -100.0, -80.0, -80.0, -80.0])];

@@ -21,7 +21,10 @@ pub fn document(
     let ours = runs::resolve_ours(ours, &strategies)?;
     let (differing, variants) = runs::variants(records);
     let report = runs::build(differing, &variants, ours, alpha);
-    let mut md = runs::to_markdown(&report);
+    // `collect` has refused an empty set and mixed envs.
+    let env = records.first().map_or("", |r| r.env.as_str());
+    let mut md = format!("# {env}: {} runs\n\n", records.len());
+    md.push_str(&runs::to_markdown(&report));
     if report.comparisons.is_empty() && variants.len() > 1 {
         md.push_str(&format!(
             "\nNo variant is {ours}, so none is compared with the others; `--ours STRATEGY` names \

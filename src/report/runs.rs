@@ -57,9 +57,25 @@ pub struct RunRecord {
 /// env are refused: a report compares the finished variants of one env.
 pub fn collect(paths: &[PathBuf]) -> anyhow::Result<Vec<RunRecord>> {
     let mut runs = Vec::new();
+    // Each run once: the same folder given twice (or inside a folder also given) would count
+    // twice in every mean and test.
+    let mut seen: BTreeMap<PathBuf, PathBuf> = BTreeMap::new();
+    let mut add = |dir: &Path, runs: &mut Vec<RunRecord>| -> anyhow::Result<()> {
+        let key = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+        if let Some(first) = seen.insert(key, dir.to_path_buf()) {
+            anyhow::bail!(
+                "run `{}` is given twice (also as `{}`); a report counts each run once, so \
+                 name it once",
+                dir.display(),
+                first.display()
+            );
+        }
+        runs.push(read_run(dir)?);
+        Ok(())
+    };
     for p in paths {
-        if is_run_folder(p) {
-            runs.push(read_run(p)?);
+        if is_run_folder(p)? {
+            add(p, &mut runs)?;
         } else if p.is_dir() {
             let subs = run_folders(p)?;
             anyhow::ensure!(
@@ -68,10 +84,12 @@ pub fn collect(paths: &[PathBuf]) -> anyhow::Result<Vec<RunRecord>> {
                 p.display()
             );
             for s in subs {
-                runs.push(read_run(&s)?);
+                add(&s, &mut runs)?;
             }
-        } else {
+        } else if p.exists() {
             anyhow::bail!("`{}` is not a run folder", p.display());
+        } else {
+            anyhow::bail!("`{}` does not exist", p.display());
         }
     }
     one_env(&runs)?;
@@ -79,18 +97,37 @@ pub fn collect(paths: &[PathBuf]) -> anyhow::Result<Vec<RunRecord>> {
 }
 
 /// A run's folder: it has a `summary.json`, or a `config.toml` (a run that has not written its
-/// summary yet).
-fn is_run_folder(d: &Path) -> bool {
-    d.join("summary.json").is_file() || d.join("config.toml").is_file()
+/// summary yet). A folder that cannot be looked into is an error, not "no run": a report that
+/// left it out would quietly count fewer runs.
+fn is_run_folder(d: &Path) -> anyhow::Result<bool> {
+    for f in ["summary.json", "config.toml"] {
+        match std::fs::metadata(d.join(f)) {
+            Ok(m) if m.is_file() => return Ok(true),
+            Ok(_) => {}
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory
+                ) => {}
+            Err(e) => anyhow::bail!("cannot look into `{}`: {e}", d.display()),
+        }
+    }
+    Ok(false)
 }
 
 /// The run folders directly inside `dir` (`is_run_folder`), sorted.
 pub fn run_folders(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let mut subs: Vec<PathBuf> = std::fs::read_dir(dir)
+    let mut subs = Vec::new();
+    for entry in std::fs::read_dir(dir)
         .map_err(|e| anyhow::anyhow!("cannot list `{}`: {e}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|d| is_run_folder(d))
-        .collect();
+    {
+        let d = entry
+            .map_err(|e| anyhow::anyhow!("cannot list `{}`: {e}", dir.display()))?
+            .path();
+        if is_run_folder(&d)? {
+            subs.push(d);
+        }
+    }
     subs.sort();
     Ok(subs)
 }

@@ -276,7 +276,7 @@ impl Backend for CpuBackend {
         "cpu"
     }
     fn adapter(&self) -> String {
-        format!("CPU ({} worker threads)", self.threads)
+        crate::parallel::cpu_adapter_name(self.threads)
     }
     fn env_id(&self) -> EnvId {
         self.config.env
