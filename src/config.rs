@@ -38,6 +38,39 @@ fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
     }
 }
 
+/// ε-greedy keys of which one would be ignored: `epsilon` is the fixed ε and `epsilon_start` /
+/// `epsilon_end` the schedule's ends, and `decay_steps` picks one of the two (Eq. 1's ε fixed or
+/// decayed), so a file that sets the other side meant something it would not get.
+fn epsilon_schedule_conflict(file: &toml::Table) -> Option<String> {
+    let s = file.get("strategy")?.as_table()?;
+    if s.get("strategy")?.as_str()? != "epsilon-greedy" {
+        return None;
+    }
+    let decays = s
+        .get("decay_steps")
+        .and_then(|v| v.as_integer())
+        .is_some_and(|d| d > 0);
+    let ends: Vec<&str> = ["epsilon_start", "epsilon_end"]
+        .into_iter()
+        .filter(|k| s.contains_key(*k))
+        .collect();
+    if !decays && !ends.is_empty() {
+        return Some(format!(
+            "[strategy] {} set the ε schedule, which runs only with decay_steps > 0; set \
+             decay_steps, or leave them out for the fixed `epsilon`",
+            ends.join(" and ")
+        ));
+    }
+    if decays && s.contains_key("epsilon") {
+        return Some(
+            "[strategy] epsilon is the fixed ε, and decay_steps > 0 runs the schedule \
+             epsilon_start → epsilon_end instead; give one of the two"
+                .into(),
+        );
+    }
+    None
+}
+
 /// One training run, as a TOML file describes it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -335,11 +368,18 @@ impl TrainConfig {
             path: path.to_string(),
             message: toml_error_line(text, &e),
         })?;
+        let table = text.parse::<toml::Table>().ok();
+        if let Some(message) = table.as_ref().and_then(epsilon_schedule_conflict) {
+            return Err(ConfigError::Invalid {
+                path: path.to_string(),
+                message,
+            });
+        }
         // `total_steps` has a per-env default; an explicit 0 stays 0 (and `validate` names it).
         let left_out = c.total_steps == 0
-            && !text
-                .parse::<toml::Table>()
-                .is_ok_and(|t| t.contains_key("total_steps"));
+            && !table
+                .as_ref()
+                .is_some_and(|t| t.contains_key("total_steps"));
         if left_out {
             if let Ok(env) = EnvId::parse(&c.env) {
                 c.total_steps = default_total_steps(env);

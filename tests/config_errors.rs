@@ -357,3 +357,47 @@ fn a_one_line_config_takes_the_documented_defaults() {
     let e = check("env = \"Acrobot-v1\"\nnum_env = 64\n").unwrap_err();
     assert!(e.to_string().contains("num_env"), "{e}");
 }
+
+/// ε-greedy keys that `decay_steps` would leave unused are refused, naming them: the schedule's
+/// ends without a schedule, or the fixed ε beside one. VDBE's α is checked like τ and σ.
+#[test]
+fn strategy_keys_that_would_be_ignored_are_named() {
+    let eg = |body: &str| {
+        format!("env = \"Acrobot-v1\"\n[strategy]\nstrategy = \"epsilon-greedy\"\n{body}\n")
+    };
+    for body in [
+        "epsilon_start = 1.0\nepsilon_end = 0.5",
+        "epsilon_end = 0.5\ndecay_steps = 0",
+    ] {
+        let e = check(&eg(body)).unwrap_err();
+        assert!(matches!(e, ConfigError::Invalid { .. }), "{body}: {e}");
+        let m = e.to_string();
+        assert!(
+            m.contains("epsilon_end") && m.contains("decay_steps > 0"),
+            "{m}"
+        );
+        assert!(m.contains("test.toml"), "{m}");
+    }
+    let m = check(&eg("epsilon = 0.2\ndecay_steps = 1000"))
+        .unwrap_err()
+        .to_string();
+    assert!(m.contains("epsilon is the fixed ε"), "{m}");
+    // What the shipped configs write, and a schedule, are fine.
+    check(&eg("epsilon = 0.1\ndecay_steps = 0")).unwrap();
+    check(&eg(
+        "epsilon_start = 1.0\nepsilon_end = 0.05\ndecay_steps = 100000",
+    ))
+    .unwrap();
+
+    let vdbe = |alpha: &str| {
+        format!("env = \"Acrobot-v1\"\n[strategy]\nstrategy = \"vdbe-softmax\"\nalpha = {alpha}\n")
+    };
+    for bad in ["nan", "0.0", "-1.0", "inf"] {
+        let m = check(&vdbe(bad)).unwrap_err().to_string();
+        assert!(
+            m.contains("alpha") && m.contains("must be > 0"),
+            "{bad}: {m}"
+        );
+    }
+    check(&vdbe("0.5")).unwrap();
+}

@@ -31,7 +31,11 @@ impl Default for VdbeParams {
 
 impl VdbeParams {
     pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [("tau", self.tau), ("sigma", self.sigma)] {
+        for (name, v) in [
+            ("tau", self.tau),
+            ("sigma", self.sigma),
+            ("alpha", self.alpha),
+        ] {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(format!("{name} = {v} must be > 0"));
             }
