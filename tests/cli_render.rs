@@ -90,5 +90,35 @@ fn bad_render_input_is_one_line_and_exit_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("exists; pass --force"));
     assert_eq!(std::fs::read(&kept).unwrap(), b"not to be overwritten");
+    // An --out that is not a GIF's name in an existing folder, and a zero step budget.
+    let random = ["render", "--env", "Acrobot-v1", "--policy", "random"];
+    for (out_path, extra, want) in [
+        (d.join("frames.png"), None, "must end in .gif"),
+        (d.clone(), None, "is a folder"),
+        (d.join("nowhere").join("x.gif"), None, "does not exist"),
+        (
+            d.join("new.gif"),
+            Some("--max-steps=0"),
+            "--max-steps must be at least 1",
+        ),
+    ] {
+        let out = bin()
+            .args(random)
+            .args(extra)
+            .arg("--out")
+            .arg(&out_path)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{want}: {err}");
+        assert!(err.contains(want), "{want}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{want}: {err}");
+    }
+    let mut left: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["kept.gif"], "a refused render wrote a file");
     std::fs::remove_dir_all(&d).unwrap();
 }

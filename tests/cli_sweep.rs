@@ -68,6 +68,15 @@ fn sweep_trains_reports_and_resumes() {
     let md = other.join("report.md");
     vec_train_ok(&["report", o, "--out", md.to_str().unwrap()]);
     check_figures(&other, &std::fs::read_to_string(&md).unwrap());
+    // An existing file is kept unless --force.
+    std::fs::write(&md, "notes\n").unwrap();
+    refused(
+        &["report", o, "--out", md.to_str().unwrap()],
+        "exists; pass --force",
+    );
+    assert_eq!(std::fs::read_to_string(&md).unwrap(), "notes\n");
+    vec_train_ok(&["report", o, "--out", md.to_str().unwrap(), "--force"]);
+    check_figures(&other, &std::fs::read_to_string(&md).unwrap());
     std::fs::remove_dir_all(&other).unwrap();
     // Second invocation: nothing is retrained.
     let r = vec_train(&args);
@@ -98,6 +107,12 @@ fn sweep_trains_reports_and_resumes() {
         std::fs::read(out.join("softmax-s1").join("summary.json")).unwrap(),
         before
     );
+    // So is a Slurm job of that plan: refused when it is written, not by each of its tasks.
+    let jobs = out.with_extension("jobs");
+    let mut emit: Vec<&str> = other_budget.to_vec();
+    emit.extend(["--emit", "slurm", jobs.to_str().unwrap()]);
+    refused(&emit, "rbe-softmax-s0 holds a run of another config");
+    assert!(!jobs.exists(), "a refused --emit wrote its folder");
     let _ = std::fs::remove_dir_all(&out);
 }
 

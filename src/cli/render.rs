@@ -86,10 +86,35 @@ pub fn run(args: RenderArgs) -> anyhow::Result<i32> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("render-{}.gif", env.as_str())));
+    // What is written is a GIF, under the name given, into a folder that exists.
+    anyhow::ensure!(
+        out.extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("gif")),
+        "--out `{}`: render writes a GIF, so the file must end in .gif",
+        out.display()
+    );
+    anyhow::ensure!(
+        !out.is_dir(),
+        "--out `{}` is a folder; name the GIF to write (e.g. `{}`)",
+        out.display(),
+        out.join(format!("render-{}.gif", env.as_str())).display()
+    );
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        anyhow::ensure!(
+            parent.is_dir(),
+            "--out `{}`: folder `{}` does not exist",
+            out.display(),
+            parent.display()
+        );
+    }
     anyhow::ensure!(
         args.force || !out.exists(),
         "`{}` exists; pass --force to overwrite it, or --out another file",
         out.display()
+    );
+    anyhow::ensure!(
+        args.max_steps != Some(0),
+        "--max-steps must be at least 1 (got 0)"
     );
     let mut actor = if args.policy.as_deref() == Some("heuristic") {
         Actor::Heuristic

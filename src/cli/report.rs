@@ -23,8 +23,11 @@ pub struct ReportArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// With --out: write the tables only, no figures.
-    #[arg(long)]
+    #[arg(long, requires = "out")]
     pub no_figures: bool,
+    /// With --out: overwrite an existing file (and the figures beside it).
+    #[arg(long, requires = "out")]
+    pub force: bool,
     /// Print one JSON object instead of Markdown.
     #[arg(long)]
     pub json: bool,
@@ -36,6 +39,14 @@ pub fn run(args: ReportArgs) -> anyhow::Result<i32> {
         "--alpha must be in (0, 1) (got {})",
         args.alpha
     );
+    if let Some(out) = &args.out {
+        anyhow::ensure!(
+            args.force || !out.exists(),
+            "`{}` exists; pass --force to overwrite it (and the figures beside it), or --out \
+             another file",
+            out.display()
+        );
+    }
     let records = runs::collect(&args.runs)?;
     let figures_in = args.out.as_ref().filter(|_| !args.no_figures).map(|out| {
         out.parent()

@@ -162,7 +162,7 @@ pub fn job_files(spec: &JobSpec<'_>, dir: &Path) -> Vec<(&'static str, String, b
         .unwrap_or_default();
     let _ = writeln!(
         report,
-        "exec {} report {}{ours} --out {}",
+        "exec {} report {}{ours} --out {} --force",
         path_word(spec.binary),
         path_word(spec.out),
         path_word(&spec.out.join("report.md"))
@@ -265,7 +265,7 @@ mod tests {
             assert!(array.lines().any(|l| l == line), "{line} not in\n{array}");
         }
         assert!(files[1].1.contains(
-            "exec /opt/vec-train report /shared/out --ours rbe-softmax --out /shared/out/report.md"
+            "exec /opt/vec-train report /shared/out --ours rbe-softmax --out /shared/out/report.md --force"
         ));
         assert!(files[2].1.contains("--dependency=afterok:"));
         assert_eq!(files[3].1.lines().count(), 7);

@@ -192,8 +192,18 @@ fn check_report_inputs(
     Ok(())
 }
 
+/// The most seeds per variant one sweep plans.
+pub const MAX_SEEDS: u64 = 100_000;
+
 pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1 (got 0)");
+    // The plan holds every (variant, seed) before anything starts: a count no sweep means
+    // (a typo of a few digits) would fill the memory instead.
+    anyhow::ensure!(
+        args.seeds <= MAX_SEEDS,
+        "--seeds {} is more than the {MAX_SEEDS} a sweep plans",
+        args.seeds
+    );
     // Every variant's config is loaded and validated before anything is trained or written.
     let base = |config: Option<PathBuf>, strategy: Option<String>| TrainArgs {
         config,
@@ -250,6 +260,15 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
         }
     }
     check_report_inputs(&args.out, &plan, args.ours.as_deref())?;
+    // A folder of this plan holding another config's run: refused here, not by every array
+    // task of an emitted job (`--emit` goes without --force).
+    if !args.force {
+        for (i, (cfg, path, name)) in plan.iter().enumerate() {
+            if args.task.is_none_or(|t| t == i) {
+                check_same_config(&args.out.join(name), cfg, path)?;
+            }
+        }
+    }
     if !args.emit.is_empty() {
         return emit(&args, &plan);
     }
@@ -272,13 +291,6 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             .map(|(cfg, _, name)| (cfg.clone(), args.out.join(name)))
             .collect();
         crate::train::check_memory(&group)?;
-    }
-    if !args.force {
-        for (i, (cfg, path, name)) in plan.iter().enumerate() {
-            if args.task.is_none_or(|t| t == i) {
-                check_same_config(&args.out.join(name), cfg, path)?;
-            }
-        }
     }
     std::fs::create_dir_all(&args.out)
         .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", args.out.display()))?;
