@@ -318,3 +318,53 @@ fn a_non_finite_loss_exits_1_naming_the_update_and_keeps_the_metrics() {
     assert!(s["status"].as_str().unwrap().starts_with("failed"), "{s}");
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// A run folder in use by one process is refused to a second one (`--force` over it, or a
+/// `--resume` of it), which would remove or rewrite the first one's files; the first runs on,
+/// and once it has gone (killed, so no clean exit released anything) the folder is free again.
+#[test]
+fn a_run_folder_in_use_is_refused_to_a_second_process() {
+    let d = tmp("in-use");
+    let cfg = small_config(&d, &[("total_steps", "2_000_000_000")]);
+    let run = |extra: &[&str]| {
+        let mut c = bin();
+        c.args([
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            d.to_str().unwrap(),
+        ])
+        .args(["--name", "busy", "--backend", "cpu"])
+        .args(extra);
+        c
+    };
+    let mut first = run(&[])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let dir = d.join("busy");
+    let t0 = std::time::Instant::now();
+    // Its first evaluation writes the resume state a `--resume` reads.
+    while !dir.join("resume.bin").is_file() {
+        assert!(t0.elapsed().as_secs() < 120, "the first run never evaluated");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let second = run(&["--force"]).output().unwrap();
+    common::assert_refused(&second, "is in use by another vec-train process");
+    let resumed = bin()
+        .args(["--resume", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    common::assert_refused(&resumed, "is in use by another vec-train process");
+    assert!(first.try_wait().unwrap().is_none(), "the first run stopped");
+    assert!(
+        dir.join("config.toml").is_file(),
+        "the first run's files were removed"
+    );
+    first.kill().unwrap();
+    first.wait().unwrap();
+    let third = run(&["--force", "--total-steps", "1280"]).output().unwrap();
+    common::assert_success(&third);
+    std::fs::remove_dir_all(&d).unwrap();
+}

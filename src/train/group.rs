@@ -7,8 +7,8 @@
 use super::learner::{build_learner, policy_of, Learner};
 use super::progress::{Progress, Reporter};
 use super::run_dir::{
-    prepare_run_dir, write_atomic, Interrupted, MetricRow, Record, RunFailure, Summary,
-    CHECKPOINT_FILE,
+    lock_run_dir, prepare_run_dir, write_atomic, Interrupted, MetricRow, Record, RunFailure,
+    Summary, CHECKPOINT_FILE,
 };
 use super::{interrupt, resume};
 use crate::agents::replay_buffer::{Batch, ReplayBuffer};
@@ -54,6 +54,8 @@ struct Slot {
     end: Option<End>,
     /// Gradient updates and wall time when the run ended early.
     ended_at: Option<(u64, f64)>,
+    /// This process's lock on `dir` (`run_dir::lock_run_dir`), held until the slot is dropped.
+    lock: Option<std::fs::File>,
 }
 
 impl Slot {
@@ -274,6 +276,7 @@ impl Group {
                 last_state: None,
                 end: None,
                 ended_at: None,
+                lock: None,
             });
         }
         let rows = lp.rollout_steps * cfg.num_envs;
@@ -294,8 +297,8 @@ impl Group {
         };
         match start_how {
             Start::Fresh { force } => {
-                for s in &g.slots {
-                    prepare_run_dir(&s.dir, *force)?;
+                for s in &mut g.slots {
+                    s.lock = Some(prepare_run_dir(&s.dir, *force)?);
                     write_atomic(&s.dir.join("config.toml"), s.config_text.as_bytes())?;
                 }
             }
@@ -315,6 +318,7 @@ impl Group {
             ..
         } = self;
         for (i, (s, replay)) in slots.iter_mut().zip(replays.iter_mut()).enumerate() {
+            s.lock = Some(lock_run_dir(&s.dir)?);
             let (backend, run) = backends.of(i);
             resume::load(
                 &s.dir.clone(),

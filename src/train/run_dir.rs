@@ -53,6 +53,38 @@ pub enum RunDirError {
     BadName(String),
     #[error("cannot create run folder `{path}`: {cause}")]
     Create { path: String, cause: std::io::Error },
+    #[error(
+        "run folder `{0}` is in use by another vec-train process (training or resuming it); \
+         let it finish or stop it first, or use another --name / --out"
+    )]
+    InUse(String),
+}
+
+/// The file a process holds locked while it writes a run folder.
+pub const LOCK_FILE: &str = ".vec-train.lock";
+
+/// Lock the run folder `dir` (which exists) for this process: two processes writing one run's
+/// files would each leave the other's half (the first then failing on a file the second
+/// removed). The lock lasts as long as the returned file is open, and the kernel drops it when
+/// the process ends however it ends, so a killed run leaves no stale lock.
+pub fn lock_run_dir(dir: &Path) -> Result<std::fs::File, RunDirError> {
+    let p = dir.display().to_string();
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(dir.join(LOCK_FILE))
+        .map_err(|cause| RunDirError::Create {
+            path: p.clone(),
+            cause,
+        })?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(RunDirError::InUse(p)),
+        // A file system without locks (some network mounts answer ENOLCK): the run goes on
+        // unguarded rather than not at all.
+        Err(std::fs::TryLockError::Error(_)) => Ok(file),
+    }
 }
 
 /// `summary.json`.
@@ -98,18 +130,22 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
     std::fs::rename(&tmp, path)
 }
 
-/// Create (or with `force`, empty) the run folder.
-pub fn prepare_run_dir(dir: &Path, force: bool) -> Result<(), RunDirError> {
+/// Create (or with `force`, empty) the run folder, locked for this process (`lock_run_dir`)
+/// before anything in it is removed.
+pub fn prepare_run_dir(dir: &Path, force: bool) -> Result<std::fs::File, RunDirError> {
     let p = dir.display().to_string();
     if dir.exists() {
         if !force {
             return Err(RunDirError::Exists(p));
         }
+        let lock = lock_run_dir(dir)?;
         for f in RUN_FILES.iter().chain(&[super::resume::STATE_FILE]) {
             let _ = std::fs::remove_file(dir.join(f));
         }
+        return Ok(lock);
     }
-    std::fs::create_dir_all(dir).map_err(|cause| RunDirError::Create { path: p, cause })
+    std::fs::create_dir_all(dir).map_err(|cause| RunDirError::Create { path: p, cause })?;
+    lock_run_dir(dir)
 }
 
 /// One row of `metrics.csv`.
