@@ -347,7 +347,10 @@ fn a_run_folder_in_use_is_refused_to_a_second_process() {
     let t0 = std::time::Instant::now();
     // Its first evaluation writes the resume state a `--resume` reads.
     while !dir.join("resume.bin").is_file() {
-        assert!(t0.elapsed().as_secs() < 120, "the first run never evaluated");
+        assert!(
+            t0.elapsed().as_secs() < 120,
+            "the first run never evaluated"
+        );
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
     let second = run(&["--force"]).output().unwrap();

@@ -61,10 +61,14 @@ pub enum Command {
 pub fn main() -> i32 {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
-        Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
+        Err(e) if !e.use_stderr() => {
+            // --help, --version: clap's own text on stdout.
             let _ = e.print();
-            return code;
+            return 0;
+        }
+        Err(e) => {
+            eprintln!("{}", one_line(&e.render().to_string()));
+            return 2;
         }
     };
     let result = match cli.command {
@@ -101,4 +105,18 @@ pub fn main() -> i32 {
             }
         }
     }
+}
+
+/// clap's error text as the one line every other error is: its paragraphs (the error, the
+/// arguments it lists, a tip) joined, without the usage block that `--help` gives in full.
+fn one_line(text: &str) -> String {
+    let parts: Vec<String> = text
+        .split("\n\n")
+        .map(str::trim)
+        .filter(|p| {
+            !p.is_empty() && !p.starts_with("Usage:") && !p.starts_with("For more information")
+        })
+        .map(|p| p.split_whitespace().collect::<Vec<_>>().join(" "))
+        .collect();
+    format!("{} (`--help` lists the options)", parts.join("; "))
 }
