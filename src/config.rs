@@ -24,9 +24,18 @@ pub enum ConfigError {
     Invalid { path: String, message: String },
 }
 
+/// The first line where two config texts differ, as `(line of a, line of b)` trimmed; `None`
+/// when one is the other's start (or they are equal).
+pub fn first_difference<'a>(a: &'a str, b: &'a str) -> Option<(&'a str, &'a str)> {
+    a.lines()
+        .zip(b.lines())
+        .find(|(x, y)| x != y)
+        .map(|(x, y)| (x.trim(), y.trim()))
+}
+
 /// A TOML error as one line, `line L, column C: message` (toml's own text draws the offending
 /// line across several lines).
-fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
+pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
     let message = e.message().trim_end().replace('\n', " ");
     match e.span().and_then(|span| text.get(..span.start)) {
         Some(before) => {
@@ -305,6 +314,12 @@ impl LoopParams {
     }
 }
 
+/// The most gradient updates one collect may ask for (`TrainConfig::validate`).
+pub const MAX_UPDATES_PER_COLLECT: usize = 1 << 16;
+
+/// The most candle threads a learner may ask for.
+pub const MAX_LEARNER_THREADS: usize = 256;
+
 fn default_num_envs() -> usize {
     1024
 }
@@ -364,11 +379,25 @@ impl TrainConfig {
 
     /// Parse TOML text and fill in the algorithm and its table where the file leaves them out.
     pub fn parse(path: &str, text: &str) -> Result<Self, ConfigError> {
+        let table = text.parse::<toml::Table>().ok();
+        // serde's words for a `strategy = "…"` at the top ("internally tagged enum") name a
+        // Rust type; say where the key goes instead.
+        if table
+            .as_ref()
+            .and_then(|t| t.get("strategy"))
+            .is_some_and(|v| !v.is_table())
+        {
+            return Err(ConfigError::Parse {
+                path: path.to_string(),
+                message: "`strategy` is a table: write `[strategy]` on a line of its own and \
+                          `strategy = \"…\"` under it, with the strategy's other keys"
+                    .into(),
+            });
+        }
         let mut c: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
             path: path.to_string(),
             message: toml_error_line(text, &e),
         })?;
-        let table = text.parse::<toml::Table>().ok();
         if let Some(message) = table.as_ref().and_then(epsilon_schedule_conflict) {
             return Err(ConfigError::Invalid {
                 path: path.to_string(),
@@ -552,8 +581,11 @@ impl TrainConfig {
         if self.total_steps == 0 {
             return Err(invalid("total_steps = 0 must be ≥ 1".into()));
         }
-        if self.learner_threads == 0 {
-            return Err(invalid("learner_threads = 0 must be ≥ 1".into()));
+        if !(1..=MAX_LEARNER_THREADS).contains(&self.learner_threads) {
+            return Err(invalid(format!(
+                "learner_threads = {} is outside 1..={MAX_LEARNER_THREADS}",
+                self.learner_threads
+            )));
         }
         if !(1..=crate::eval::MAX_EVAL_EPISODES).contains(&self.eval_episodes) {
             return Err(invalid(format!(
@@ -582,6 +614,18 @@ impl TrainConfig {
         match algorithm {
             Algorithm::Dqn => self.dqn().validate().map_err(invalid)?,
             Algorithm::Ddpg => self.ddpg().validate().map_err(invalid)?,
+        }
+        // A stop signal (Ctrl-C, Slurm's SIGTERM before the time limit) is answered between
+        // collects, after the collect's updates: a U far past any run's would keep it waiting.
+        let lp = self.loop_params();
+        let u = lp.updates_for(self.num_envs.saturating_mul(lp.rollout_steps));
+        if u > MAX_UPDATES_PER_COLLECT {
+            return Err(invalid(format!(
+                "{}.updates_per_collect (or replay_ratio) gives {u} gradient updates per collect, \
+                 more than {MAX_UPDATES_PER_COLLECT}: a stop signal waits for a collect's updates \
+                 to end, so set fewer",
+                algorithm.name()
+            )));
         }
         Ok(())
     }

@@ -196,6 +196,8 @@ fn fake_run(dir: &std::path::Path, env: &str, strategy: &str, score: f64) {
         "final_eval_mean": score,
     });
     std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+    let config = format!("env = \"{env}\"\n[strategy]\nstrategy = \"{strategy}\"\n");
+    std::fs::write(dir.join("config.toml"), config).unwrap();
 }
 
 /// `vec_train(args)`, which must refuse with one line naming `what`, exit 2.

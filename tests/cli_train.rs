@@ -98,7 +98,7 @@ fn bad_values_exit_2_with_one_line_and_write_nothing() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown strategy `greedy-ish`"));
     // A run name is one folder inside --out, never a path out of it.
-    for name in ["../escaped", "a/b", "", ".."] {
+    for name in ["../escaped", "a/b", "", "..", "two\nlines"] {
         let out = bin()
             .args(["--config", cfg.to_str().unwrap(), "--name", name, "--out"])
             .arg(d.join("runs"))
@@ -258,7 +258,9 @@ fn a_short_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
         .output()
         .unwrap();
     common::assert_success(&out);
-    assert!(String::from_utf8_lossy(&out.stdout).contains("(4 frames)"));
+    // Steps 0, 3, 6, 9 and the state after step 12, where --max-steps cut the episode.
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(said.contains("(5 frames)"), "{said}");
     assert_eq!(common::gif_size(&gif), (500, 500));
     let other_gif = d.join("other.gif");
     let out = bin()

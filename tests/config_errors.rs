@@ -401,3 +401,21 @@ fn strategy_keys_that_would_be_ignored_are_named() {
     }
     check(&vdbe("0.5")).unwrap();
 }
+
+/// `strategy` written as a key at the top (or as an array of tables) is named as the table it is.
+#[test]
+fn a_strategy_outside_its_table_says_where_it_goes() {
+    for text in [
+        "env = \"Acrobot-v1\"\nstrategy = \"softmax\"\n",
+        "env = \"Acrobot-v1\"\n[[strategy]]\nstrategy = \"softmax\"\n",
+    ] {
+        let e = check(text).unwrap_err();
+        assert!(matches!(e, ConfigError::Parse { .. }), "{e}");
+        let m = e.to_string();
+        assert!(
+            m.contains("`strategy` is a table") && m.contains("[strategy]"),
+            "{m}"
+        );
+        assert!(!m.contains("enum"), "{m}");
+    }
+}

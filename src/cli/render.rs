@@ -88,16 +88,16 @@ pub fn run(args: RenderArgs) -> anyhow::Result<i32> {
         .unwrap_or_else(|| PathBuf::from(format!("render-{}.gif", env.as_str())));
     // What is written is a GIF, under the name given, into a folder that exists.
     anyhow::ensure!(
-        out.extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("gif")),
-        "--out `{}`: render writes a GIF, so the file must end in .gif",
-        out.display()
-    );
-    anyhow::ensure!(
         !out.is_dir(),
         "--out `{}` is a folder; name the GIF to write (e.g. `{}`)",
         out.display(),
         out.join(format!("render-{}.gif", env.as_str())).display()
+    );
+    anyhow::ensure!(
+        out.extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("gif")),
+        "--out `{}`: render writes a GIF, so the file must end in .gif",
+        out.display()
     );
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         anyhow::ensure!(

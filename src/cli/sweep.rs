@@ -123,11 +123,8 @@ fn check_same_config(dir: &Path, cfg: &TrainConfig, path: &str) -> anyhow::Resul
     if there == here {
         return Ok(());
     }
-    let (a, b) = (there.lines(), here.lines());
-    let first = a
-        .zip(b)
-        .find(|(x, y)| x != y)
-        .map(|(x, y)| format!(" (`{}` there, `{}` in the plan)", x.trim(), y.trim()))
+    let first = crate::config::first_difference(&there, &here)
+        .map(|(x, y)| format!(" (`{x}` there, `{y}` in the plan)"))
         .unwrap_or_default();
     anyhow::bail!(
         "{} holds a run of another config than {} with seed {}{first}; rerun with the config it \

@@ -174,15 +174,22 @@ pub fn read_run(dir: &Path) -> anyhow::Result<RunRecord> {
             .ok_or_else(|| anyhow::anyhow!("`{}` has no string field \"{k}\"", path.display()))
     };
     let f = |k: &str| v.get(k).and_then(|x| x.as_f64());
-    let score = f("converged_eval_mean")
-        .or_else(|| f("final_eval_mean"))
-        .ok_or_else(|| anyhow::anyhow!("`{}` has no evaluation score yet", path.display()))?;
+    // The status first: a run that failed or stopped says so, rather than "no score".
     let status = s("status")?;
     anyhow::ensure!(
         status == "completed",
         "`{}` is not a completed run (status: {status}); finish it (rerun the sweep) or leave it out",
         path.display()
     );
+    let score = f("converged_eval_mean")
+        .or_else(|| f("final_eval_mean"))
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "`{}` has no evaluation score (its budget ended before the first evaluation); \
+                 leave it out",
+                path.display()
+            )
+        })?;
     Ok(RunRecord {
         dir: dir.display().to_string(),
         env: s("env")?,
@@ -200,14 +207,22 @@ pub fn read_run(dir: &Path) -> anyhow::Result<RunRecord> {
 fn read_config(dir: &Path) -> anyhow::Result<BTreeMap<String, String>> {
     let path = dir.join("config.toml");
     let mut out = BTreeMap::new();
-    if !path.is_file() {
-        return Ok(out);
-    }
+    // Runs pool by their configs: one without would be a variant of its own.
+    anyhow::ensure!(
+        path.is_file(),
+        "`{}` has a summary.json but no config.toml, which the report groups runs by; put it \
+         back or leave the run out",
+        dir.display()
+    );
     let text = std::fs::read_to_string(&path)
         .map_err(|e| anyhow::anyhow!("cannot read `{}`: {e}", path.display()))?;
-    let v: toml::Table = text
-        .parse()
-        .map_err(|e| anyhow::anyhow!("`{}` is not TOML: {e}", path.display()))?;
+    let v: toml::Table = text.parse().map_err(|e| {
+        anyhow::anyhow!(
+            "`{}` is not TOML: {}",
+            path.display(),
+            crate::config::toml_error_line(&text, &e)
+        )
+    })?;
     fn walk(prefix: &str, t: &toml::Table, out: &mut BTreeMap<String, String>) {
         for (k, v) in t {
             let key = if prefix.is_empty() {

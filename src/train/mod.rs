@@ -109,11 +109,14 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
     };
     // One component, so the run lands in --out and nowhere else (`--name ../x` would not).
     let mut parts = std::path::Path::new(&name).components();
+    // No control characters either: a newline in a folder name breaks every line-based tool
+    // that lists runs (plan.tsv among them).
     if !matches!(
         (parts.next(), parts.next()),
         (Some(std::path::Component::Normal(_)), None)
-    ) {
-        return Err(RunDirError::BadName(name).into());
+    ) || name.chars().any(char::is_control)
+    {
+        return Err(RunDirError::BadName(name.escape_debug().to_string()).into());
     }
     let dir = opts.out.join(&name);
     if dir.exists() && !opts.force {

@@ -170,9 +170,13 @@ pub(crate) fn load(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
     })?;
     let saved: String = r.get().map_err(|e| fail(&e))?;
     if saved != p.config {
-        return Err(fail(
-            &"the run folder's config.toml differs from the config this state was saved with",
-        ));
+        let first = crate::config::first_difference(p.config, &saved)
+            .map(|(x, y)| format!(" (`{x}` there, `{y}` when it was saved)"))
+            .unwrap_or_default();
+        return Err(fail(&format!(
+            "the run folder's config.toml differs from the config this state was saved \
+             with{first}; put the saved value back to continue the run"
+        )));
     }
     (|| -> anyhow::Result<()> {
         r.section("loop")?;

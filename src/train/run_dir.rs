@@ -48,7 +48,7 @@ pub enum RunDirError {
     Exists(String),
     #[error(
         "--name `{0}` is not a folder name: a run's name is one path component (no `/`, not \
-         empty, `.` or `..`); --out picks the folder it goes in"
+         empty, `.` or `..`, no control characters); --out picks the folder it goes in"
     )]
     BadName(String),
     #[error("cannot create run folder `{path}`: {cause}")]
