@@ -569,9 +569,16 @@ impl TrainConfig {
             }
             _ => {}
         }
-        self.precision
+        let precision = self
+            .precision
             .parse::<Precision>()
             .map_err(|e| invalid(format!("precision: {e}")))?;
+        if precision == Precision::F64 && env != EnvId::Acrobot {
+            return Err(invalid(format!(
+                "precision = \"f64\" is Acrobot-v1's choice; {env} computes in f32 only (as \
+                 Box2D does), so leave `precision` out"
+            )));
+        }
         if self.num_envs == 0 {
             return Err(invalid("num_envs = 0 must be ≥ 1 (--envs)".into()));
         }

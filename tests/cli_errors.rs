@@ -123,6 +123,24 @@ fn bench_hidden_needs_widths_and_the_mlp_policy() {
     }
 }
 
+/// Options that do not apply are refused, not ignored: f64 for a lander, and solver iterations
+/// no step would finish.
+#[test]
+fn bench_and_heuristic_refuse_options_that_would_be_ignored_or_hang() {
+    let out = vec_train(&["bench", "--env", "LunarLander-v3", "--precision", "f64"]);
+    assert_bad_input(&out, &["--precision f64", "f32 only"]);
+    let out = vec_train(&[
+        "heuristic",
+        "--env",
+        "LunarLander-v3",
+        "--episodes",
+        "1",
+        "--velocity-iterations",
+        "100000000",
+    ]);
+    assert_bad_input(&out, &["velocity_iterations = 100000000", "outside 1..="]);
+}
+
 #[test]
 fn bench_unknown_env_lists_known_ids() {
     let out = vec_train(&["bench", "--env", "Pendulum-v1", "--envs", "4"]);

@@ -419,3 +419,17 @@ fn a_strategy_outside_its_table_says_where_it_goes() {
         assert!(!m.contains("enum"), "{m}");
     }
 }
+
+/// `precision = "f64"` is Acrobot-v1's; a lander config asking for it is refused, not run in f32.
+#[test]
+fn f64_precision_on_a_lander_is_refused() {
+    let m = check("env = \"LunarLanderContinuous-v3\"\nprecision = \"f64\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        m.contains("precision = \"f64\"") && m.contains("f32 only"),
+        "{m}"
+    );
+    check("env = \"LunarLanderContinuous-v3\"\nprecision = \"f32\"\n").unwrap();
+    check("env = \"Acrobot-v1\"\nprecision = \"f64\"\n").unwrap();
+}

@@ -234,8 +234,13 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     let mut stems: Vec<&String> = variants.iter().map(|(n, _)| n).collect();
     stems.sort();
     if let Some(w) = stems.windows(2).find(|w| w[0] == w[1]) {
+        let fix = if args.configs.is_empty() {
+            "--strategies names it twice; name each strategy once"
+        } else {
+            "give the configs different file names"
+        };
         anyhow::bail!(
-            "two variants would share the run folders `{}-s*`; give the configs different file names",
+            "two variants would share the run folders `{}-s*`; {fix}",
             w[0]
         );
     }

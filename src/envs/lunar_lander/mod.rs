@@ -42,14 +42,28 @@ impl Default for LunarOptions {
     }
 }
 
+/// The most solver iterations of either kind a step may ask for (`LunarOptions::validate`).
+pub const MAX_ITERATIONS: u32 = 10_000;
+
 impl LunarOptions {
     /// Reject settings the solver cannot run with.
     pub fn validate(&self) -> Result<(), String> {
         if self.max_episode_steps == 0 {
             return Err("max_episode_steps must be at least 1".into());
         }
-        if self.velocity_iterations == 0 {
-            return Err("lunar velocity_iterations must be at least 1".into());
+        // Box2D's solver loops: 0 position iterations is a valid (uncorrected) solver, 0
+        // velocity iterations is none; past MAX_ITERATIONS a step would take minutes.
+        if !(1..=MAX_ITERATIONS).contains(&self.velocity_iterations) {
+            return Err(format!(
+                "lunar velocity_iterations = {} is outside 1..={MAX_ITERATIONS}",
+                self.velocity_iterations
+            ));
+        }
+        if self.position_iterations > MAX_ITERATIONS {
+            return Err(format!(
+                "lunar position_iterations = {} is outside 0..={MAX_ITERATIONS}",
+                self.position_iterations
+            ));
         }
         if !self.wind_power.is_finite() || !self.turbulence_power.is_finite() {
             return Err("lunar wind_power and turbulence_power must be finite".into());
