@@ -377,6 +377,31 @@ impl TrainConfig {
         Self::parse(&p, &text)
     }
 
+    /// `load` for a file a user wrote (`--config`, `--configs`), which is also refused where it
+    /// sets keys the run would leave unused (`epsilon_schedule_conflict`). A run folder's
+    /// `config.toml` writes every key out, the unused ones too, and is read with `load`.
+    pub fn load_user(path: &Path) -> Result<Self, ConfigError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Io {
+            path: p.clone(),
+            cause,
+        })?;
+        Self::parse_user(&p, &text)
+    }
+
+    /// `parse` with `load_user`'s check.
+    pub fn parse_user(path: &str, text: &str) -> Result<Self, ConfigError> {
+        let c = Self::parse(path, text)?;
+        let table = text.parse::<toml::Table>().ok();
+        if let Some(message) = table.as_ref().and_then(epsilon_schedule_conflict) {
+            return Err(ConfigError::Invalid {
+                path: path.to_string(),
+                message,
+            });
+        }
+        Ok(c)
+    }
+
     /// Parse TOML text and fill in the algorithm and its table where the file leaves them out.
     pub fn parse(path: &str, text: &str) -> Result<Self, ConfigError> {
         let table = text.parse::<toml::Table>().ok();
@@ -398,12 +423,6 @@ impl TrainConfig {
             path: path.to_string(),
             message: toml_error_line(text, &e),
         })?;
-        if let Some(message) = table.as_ref().and_then(epsilon_schedule_conflict) {
-            return Err(ConfigError::Invalid {
-                path: path.to_string(),
-                message,
-            });
-        }
         // `total_steps` has a per-env default; an explicit 0 stays 0 (and `validate` names it).
         let left_out = c.total_steps == 0
             && !table

@@ -12,6 +12,13 @@ fn load_default() -> String {
     std::fs::read_to_string(common::config("default.toml")).expect("configs/default.toml")
 }
 
+/// `check` as for a file the user wrote (`--config`): keys the run would not use are refused.
+fn check_user(text: &str) -> Result<TrainConfig, ConfigError> {
+    let c = TrainConfig::parse_user("test.toml", text)?;
+    c.validate("test.toml")?;
+    Ok(c)
+}
+
 fn check(text: &str) -> Result<TrainConfig, ConfigError> {
     let c = TrainConfig::parse("test.toml", text)?;
     c.validate("test.toml")?;
@@ -369,7 +376,7 @@ fn strategy_keys_that_would_be_ignored_are_named() {
         "epsilon_start = 1.0\nepsilon_end = 0.5",
         "epsilon_end = 0.5\ndecay_steps = 0",
     ] {
-        let e = check(&eg(body)).unwrap_err();
+        let e = check_user(&eg(body)).unwrap_err();
         assert!(matches!(e, ConfigError::Invalid { .. }), "{body}: {e}");
         let m = e.to_string();
         assert!(
@@ -378,13 +385,17 @@ fn strategy_keys_that_would_be_ignored_are_named() {
         );
         assert!(m.contains("test.toml"), "{m}");
     }
-    let m = check(&eg("epsilon = 0.2\ndecay_steps = 1000"))
+    let m = check_user(&eg("epsilon = 0.2\ndecay_steps = 1000"))
         .unwrap_err()
         .to_string();
     assert!(m.contains("epsilon is the fixed ε"), "{m}");
     // What the shipped configs write, and a schedule, are fine.
-    check(&eg("epsilon = 0.1\ndecay_steps = 0")).unwrap();
-    check(&eg(
+    check_user(&eg("epsilon = 0.1\ndecay_steps = 0")).unwrap();
+    // A run folder's config.toml writes every key out, the unused ones too: it reads back.
+    let written = check(&eg("epsilon = 0.1")).unwrap().to_toml().unwrap();
+    assert!(written.contains("epsilon_start"), "{written}");
+    TrainConfig::parse("config.toml", &written).unwrap();
+    check_user(&eg(
         "epsilon_start = 1.0\nepsilon_end = 0.05\ndecay_steps = 100000",
     ))
     .unwrap();

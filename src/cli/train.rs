@@ -54,7 +54,7 @@ pub struct TrainArgs {
 pub fn resolve(args: &TrainArgs) -> anyhow::Result<(TrainConfig, String)> {
     let path = args.config.clone().unwrap_or_else(default_config_path);
     let p = path.display().to_string();
-    let mut cfg = TrainConfig::load(&path)?;
+    let mut cfg = TrainConfig::load_user(&path)?;
     cfg.apply(
         &Overrides {
             envs: args.envs,
