@@ -47,6 +47,15 @@ pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
     }
 }
 
+/// A config file's path as messages name it, and its text.
+fn read_config_file(path: &Path) -> Result<(String, String), ConfigError> {
+    let p = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok((p, text)),
+        Err(cause) => Err(ConfigError::Io { path: p, cause }),
+    }
+}
+
 /// ε-greedy keys of which one would be ignored: `epsilon` is the fixed ε and `epsilon_start` /
 /// `epsilon_end` the schedule's ends, and `decay_steps` picks one of the two (Eq. 1's ε fixed or
 /// decayed), so a file that sets the other side meant something it would not get.
@@ -369,11 +378,7 @@ pub struct Overrides {
 impl TrainConfig {
     /// Read and parse a TOML file (not yet validated).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Io {
-            path: p.clone(),
-            cause,
-        })?;
+        let (p, text) = read_config_file(path)?;
         Self::parse(&p, &text)
     }
 
@@ -381,11 +386,7 @@ impl TrainConfig {
     /// sets keys the run would leave unused (`epsilon_schedule_conflict`). A run folder's
     /// `config.toml` writes every key out, the unused ones too, and is read with `load`.
     pub fn load_user(path: &Path) -> Result<Self, ConfigError> {
-        let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Io {
-            path: p.clone(),
-            cause,
-        })?;
+        let (p, text) = read_config_file(path)?;
         Self::parse_user(&p, &text)
     }
 
@@ -592,12 +593,8 @@ impl TrainConfig {
             .precision
             .parse::<Precision>()
             .map_err(|e| invalid(format!("precision: {e}")))?;
-        if precision == Precision::F64 && env != EnvId::Acrobot {
-            return Err(invalid(format!(
-                "precision = \"f64\" is Acrobot-v1's choice; {env} computes in f32 only (as \
-                 Box2D does), so leave `precision` out"
-            )));
-        }
+        env.check_precision(precision)
+            .map_err(|m| invalid(format!("precision = \"f64\": {m}; leave `precision` out")))?;
         if self.num_envs == 0 {
             return Err(invalid("num_envs = 0 must be ≥ 1 (--envs)".into()));
         }

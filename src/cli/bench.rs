@@ -141,10 +141,8 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
         args.steps_per_dispatch_flag
             .unwrap_or(if acrobot { 128 } else { 16 });
     anyhow::ensure!(args.envs > 0, "--envs must be at least 1 (got 0)");
-    anyhow::ensure!(
-        acrobot || args.precision == Precision::F32,
-        "--precision f64 is Acrobot-v1's choice; {env} computes in f32 only"
-    );
+    env.check_precision(args.precision)
+        .map_err(|m| anyhow::anyhow!("--precision f64: {m}"))?;
     anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1 (got 0)");
     anyhow::ensure!(args.runs > 0, "--runs must be at least 1 (got 0)");
     anyhow::ensure!(

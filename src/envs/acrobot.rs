@@ -525,11 +525,12 @@ impl VecEnv for AcrobotVec {
             let truncated = self.out.terminated[i] == 0 && self.ep_step[i] >= self.max_steps;
             self.out.truncated[i] = truncated as u32;
             let range = i * OBS_DIM..(i + 1) * OBS_DIM;
-            if self.out.terminated[i] != 0 || truncated {
+            let ended = self.out.terminated[i] != 0 || truncated;
+            if ended {
                 self.out.episode_return[i] = self.ep_return[i];
                 self.out.episode_length[i] = self.ep_step[i];
             }
-            if (self.out.terminated[i] != 0 || truncated) && self.auto_reset {
+            if ended && self.auto_reset {
                 self.reset_instance(i);
             } else {
                 let (fin, obs) = (&self.out.final_obs[range.clone()], range);

@@ -83,6 +83,17 @@ impl EnvId {
         }
     }
 
+    /// Whether this env computes in `p`: Acrobot-v1 in f32 or f64, the landers in f32 only
+    /// (Box2D's arithmetic). The message names the env and what to do.
+    pub fn check_precision(&self, p: Precision) -> Result<(), String> {
+        if p == Precision::F64 && *self != EnvId::Acrobot {
+            return Err(format!(
+                "{self} computes in f32 only (as Box2D does); f64 is Acrobot-v1's choice"
+            ));
+        }
+        Ok(())
+    }
+
     /// Gymnasium's `reward_threshold` ("solved").
     pub fn reward_threshold(&self) -> f64 {
         match self {

@@ -165,12 +165,13 @@ fn step_chunk(
         out.reward[i] = r.reward as f32;
         out.terminated[i] = r.terminated as u32;
         out.truncated[i] = truncated as u32;
-        if r.terminated || truncated {
+        let ended = r.terminated || truncated;
+        if ended {
             out.episode_return[i] = m.ep_return as f32;
             out.episode_length[i] = m.ep_step;
             landed[i] = r.landed as u8;
         }
-        if (r.terminated || truncated) && auto_reset {
+        if ended && auto_reset {
             let obs = reset_one(model, opts, continuous, rng, first + i, &mut worlds[i], m);
             out.obs[row].copy_from_slice(&obs);
         } else {
