@@ -122,6 +122,35 @@ pub struct EpisodeReport {
 pub mod json {
     use serde_json::Value;
 
+    /// An episode's `seed` and `policy`, which every trace records.
+    pub fn seed_and_policy(ep: &Value) -> Result<(i64, String), String> {
+        let seed = field(ep, &["seed"])?
+            .as_i64()
+            .ok_or("\"seed\" is not an integer")?;
+        let policy = field(ep, &["policy"])?
+            .as_str()
+            .ok_or("\"policy\" is not a string")?
+            .to_string();
+        Ok((seed, policy))
+    }
+
+    /// An episode of `steps` rows has at least one and says so in its `length`: a trace whose
+    /// columns were cut or padded would otherwise replay as a shorter (passing) episode.
+    pub fn check_length(ep: &Value, steps: usize) -> Result<(), String> {
+        if steps == 0 {
+            return Err("the episode has no steps".into());
+        }
+        let length = field(ep, &["length"])?
+            .as_u64()
+            .ok_or("\"length\" is not a whole number")?;
+        if length != steps as u64 {
+            return Err(format!(
+                "\"length\" is {length} but \"steps.action\" has {steps} rows"
+            ));
+        }
+        Ok(())
+    }
+
     pub fn field<'a>(v: &'a Value, path: &[&str]) -> Result<&'a Value, String> {
         let mut cur = v;
         for k in path {

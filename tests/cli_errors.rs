@@ -88,6 +88,34 @@ fn replay_malformed_episode_names_it() {
     assert_bad_input(&out, &["episode 0", "reset.state"]);
 }
 
+/// An episode whose `length` disagrees with its step columns, or that has no steps, is refused
+/// (it replayed as a shorter episode, and passed), in the Acrobot and the lander parser alike.
+#[test]
+fn replay_refuses_an_episode_cut_short_or_empty() {
+    for name in ["acrobot-v1", "lunar-lander-v3"] {
+        let path = common::reference(&format!("traces/{name}.json"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let trace: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let mut cut = trace.clone();
+        let steps = cut["episodes"][1]["steps"].as_object_mut().unwrap();
+        for column in steps.values_mut() {
+            column.as_array_mut().unwrap().truncate(3);
+        }
+        let p = temp_file(&format!("{name}-cut.json"), &cut.to_string());
+        let out = vec_train(&["replay", p.to_str().unwrap()]);
+        assert_bad_input(&out, &["episode 1", "\"length\" is", "has 3 rows"]);
+        let mut empty = trace;
+        let ep = &mut empty["episodes"][0];
+        for column in ep["steps"].as_object_mut().unwrap().values_mut() {
+            column.as_array_mut().unwrap().clear();
+        }
+        ep["length"] = 0.into();
+        let p = temp_file(&format!("{name}-empty.json"), &empty.to_string());
+        let out = vec_train(&["replay", p.to_str().unwrap()]);
+        assert_bad_input(&out, &["episode 0", "no steps"]);
+    }
+}
+
 #[test]
 fn bench_zero_envs() {
     assert_bad_input(
@@ -139,6 +167,10 @@ fn bench_and_heuristic_refuse_options_that_would_be_ignored_or_hang() {
         "100000000",
     ]);
     assert_bad_input(&out, &["velocity_iterations = 100000000", "outside 1..="]);
+    for flag in ["--velocity-iterations", "--position-iterations"] {
+        let out = vec_train(&["bench", "--env", "Acrobot-v1", flag, "10"]);
+        assert_bad_input(&out, &[flag, "Acrobot-v1 has none"]);
+    }
 }
 
 #[test]

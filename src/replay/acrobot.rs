@@ -48,13 +48,11 @@ impl AcrobotEpisode {
             })
             .collect::<Result<Vec<_>, _>>()?;
         let n = actions.len();
+        json::check_length(ep, n)?;
+        let (seed, policy) = json::seed_and_policy(ep)?;
         let e = AcrobotEpisode {
-            seed: ep.get("seed").and_then(|s| s.as_i64()).unwrap_or(-1),
-            policy: ep
-                .get("policy")
-                .and_then(|s| s.as_str())
-                .unwrap_or("?")
-                .to_string(),
+            seed,
+            policy,
             reset_state,
             reset_obs: json::f64_vec(ep, &["reset_obs"])?,
             obs: json::f64_rows(ep, &["steps", "obs"], acrobot::OBS_DIM)?,

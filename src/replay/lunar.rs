@@ -19,7 +19,7 @@ use crate::envs::lunar_lander::lander::{Action, Lander};
 use crate::envs::lunar_lander::physics::{Model, Terrain};
 use crate::envs::lunar_lander::LunarOptions;
 use crate::rng::{u32_to_unit_f32, Philox, Purpose};
-use crate::trace::json::{bool_vec, f64_rows, f64_vec, field};
+use crate::trace::json::{bool_vec, check_length, f64_rows, f64_vec, field, seed_and_policy};
 use crate::trace::EpisodeReport;
 use serde_json::Value;
 
@@ -98,13 +98,7 @@ struct Recorded {
 }
 
 fn parse(continuous: bool, ep: &Value) -> Result<Recorded, String> {
-    let seed = field(ep, &["seed"])?
-        .as_i64()
-        .ok_or("\"seed\" is not an integer")?;
-    let policy = field(ep, &["policy"])?
-        .as_str()
-        .ok_or("\"policy\" is not a string")?
-        .to_string();
+    let (seed, policy) = seed_and_policy(ep)?;
     let heights = fixed::<{ CHUNKS + 1 }>(ep, &["reset", "terrain_heights"])?;
     Terrain::from_heights(&heights).map_err(|e| format!("reset.terrain_heights: {e}"))?;
     let force = fixed::<2>(ep, &["reset", "initial_force"])?;
@@ -144,9 +138,7 @@ fn parse(continuous: bool, ep: &Value) -> Result<Recorded, String> {
     let truncated = bool_vec(ep, &["steps", "truncated"])?;
     let lander = f64_rows(ep, &["steps", "lander"], 6).ok();
     let n = actions.len();
-    if n == 0 {
-        return Err("the episode has no steps".into());
-    }
+    check_length(ep, n)?;
     for (name, len) in [
         ("dispersion", dispersion.len()),
         ("obs", obs.len()),
