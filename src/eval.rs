@@ -238,6 +238,15 @@ pub fn load_checkpoint(
                     t.dims()
                 )));
             }
+            // Parameters are floats; a float of another width (a PyTorch export in f16 or f64)
+            // converts exactly or by rounding, while integers would be read as numbers that
+            // were never weights.
+            if !t.dtype().is_float() {
+                return Err(mismatch(format!(
+                    "`{name}` holds {:?}, not floating-point parameters",
+                    t.dtype()
+                )));
+            }
             let v = t
                 .flatten_all()
                 .and_then(|t| t.to_dtype(candle_core::DType::F32))
@@ -264,6 +273,10 @@ mod tests {
     use super::*;
     use crate::backend::mlp::init_weights;
 
+    fn load_tensors(path: &Path) -> HashMap<String, Tensor> {
+        candle_core::safetensors::load(path, &Device::Cpu).unwrap()
+    }
+
     #[test]
     fn checkpoint_round_trip_and_mismatch_errors() {
         let dir = std::env::temp_dir().join(format!("vt-ckpt-{}", std::process::id()));
@@ -289,6 +302,22 @@ mod tests {
             e.contains("does not match the network [6, 16, 16, 3]"),
             "{e}"
         );
+        let ints: HashMap<String, Tensor> = load_tensors(&path)
+            .into_iter()
+            .map(|(k, t)| (k, t.to_dtype(candle_core::DType::I64).unwrap()))
+            .collect();
+        candle_core::safetensors::save(&ints, &path).unwrap();
+        let e = load_checkpoint(&path, &shape, "q").unwrap_err().to_string();
+        assert!(
+            e.contains("holds I64, not floating-point parameters"),
+            "{e}"
+        );
+        let doubles: HashMap<String, Tensor> = load_tensors(&path)
+            .into_iter()
+            .map(|(k, t)| (k, t.to_dtype(candle_core::DType::F64).unwrap()))
+            .collect();
+        candle_core::safetensors::save(&doubles, &path).unwrap();
+        assert!(load_checkpoint(&path, &shape, "q").is_ok());
         std::fs::write(&path, b"not a safetensors file").unwrap();
         let e = load_checkpoint(&path, &shape, "q").unwrap_err().to_string();
         assert!(e.starts_with("cannot read checkpoint"), "{e}");
