@@ -210,6 +210,7 @@ pub fn render_gif(
             if ended {
                 break;
             }
+            crate::train::interrupt::check("no GIF written")?;
             let obs: Vec<f32> = match &scene {
                 Scene::Acrobot(a) => a.obs().to_vec(),
                 Scene::Lander(l, _) => l.obs().to_vec(),

@@ -14,6 +14,7 @@ pub mod train;
 
 use clap::{Parser, Subcommand};
 
+use crate::train::interrupt::Abandoned;
 use crate::train::{Interrupted, RunFailure};
 
 #[derive(Parser, Debug)]
@@ -88,6 +89,10 @@ pub fn main() -> i32 {
         // failure of a command whose result may be that output (`report --json > F`).
         Ok(0) if crate::stdout::write_failed() => 1,
         Ok(code) => code,
+        Err(e) if e.downcast_ref::<Abandoned>().is_some() => {
+            eprintln!("vec-train: {e}");
+            e.downcast_ref::<Abandoned>().map_or(1, |a| 128 + a.signal)
+        }
         Err(e) if e.downcast_ref::<Interrupted>().is_some() => {
             // Not an error: the run stopped where asked and says how to continue.
             eprintln!("vec-train: {e}");

@@ -129,7 +129,9 @@ pub fn run(args: RenderArgs) -> anyhow::Result<i32> {
         every: args.every,
         max_steps: args.max_steps,
     };
-    // Drawn into a temporary file and renamed, so a failure leaves no half-written GIF.
+    // Drawn into a temporary file and renamed, so a failure or a signal leaves no half-written
+    // GIF.
+    super::train::install_signal_handlers()?;
     let tmp = out.with_extension("gif.tmp");
     let summary = match render_gif(&tmp, &opts, &mut actor) {
         Ok(s) => s,

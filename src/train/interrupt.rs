@@ -38,6 +38,27 @@ pub fn requested() -> Option<i32> {
     }
 }
 
+/// A command that writes its output at the end (`render`) stopped by SIGINT / SIGTERM before
+/// it did, having removed what it had begun (exit code 128 + signal, as a stopped run).
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted by {}; {left}", signal_name(*signal))]
+pub struct Abandoned {
+    pub signal: i32,
+    /// What the command leaves behind, e.g. "no GIF written".
+    pub left: String,
+}
+
+/// `Err(Abandoned)` once a signal has asked the process to stop.
+pub fn check(left: &str) -> Result<(), Abandoned> {
+    match requested() {
+        Some(signal) => Err(Abandoned {
+            signal,
+            left: left.to_string(),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// `SIGINT` / `SIGTERM` by name.
 pub fn signal_name(sig: i32) -> &'static str {
     match sig {
