@@ -36,7 +36,15 @@ pub fn first_difference<'a>(a: &'a str, b: &'a str) -> Option<(&'a str, &'a str)
 /// A TOML error as one line, `line L, column C: message` (toml's own text draws the offending
 /// line across several lines).
 pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
-    let message = e.message().trim_end().replace('\n', " ");
+    let mut message = e.message().trim_end().replace('\n', " ");
+    // The text the error points at, where the message does not already quote it: a duplicate
+    // key's message is only "duplicate key".
+    if let Some(at) = e.span().and_then(|span| text.get(span)) {
+        let at = at.trim();
+        if !at.is_empty() && at.len() <= 60 && !at.contains('\n') && !message.contains(at) {
+            message = format!("{message} `{at}`");
+        }
+    }
     match e.span().and_then(|span| text.get(..span.start)) {
         Some(before) => {
             let line = before.matches('\n').count() + 1;

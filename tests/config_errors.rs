@@ -74,6 +74,26 @@ fn unknown_keys_are_named_with_the_file() {
     assert!(e.contains("tau_mid"), "{e}");
 }
 
+/// TOML's own errors are one line with the place, and the key where the message alone does not
+/// say which ("duplicate key").
+#[test]
+fn a_key_given_twice_is_named_with_its_line() {
+    let base = load_default();
+    let twice = base.replacen("\nseed = ", "\nseed = 1\nseed = ", 1);
+    assert_ne!(twice, base);
+    let line = twice
+        .lines()
+        .position(|l| l.starts_with("seed = "))
+        .unwrap()
+        + 2;
+    let e = check(&twice).unwrap_err().to_string();
+    assert!(
+        e.contains(&format!("line {line}, column 1: duplicate key `seed`")),
+        "{e}"
+    );
+    assert_eq!(e.lines().count(), 1, "{e}");
+}
+
 #[test]
 fn wrong_types_are_errors() {
     let e = check(&set(&load_default(), "num_envs", "\"many\""))
