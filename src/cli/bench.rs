@@ -50,12 +50,12 @@ pub struct BenchArgs {
     /// critic), comma-separated [default: 64,64]; the Acrobot configs train 96,96.
     #[arg(long, value_delimiter = ',', value_name = "W,W")]
     pub hidden: Option<Vec<usize>>,
-    /// LunarLander solver velocity iterations (Gymnasium: 180).
-    #[arg(long, default_value_t = 180)]
-    pub velocity_iterations: u32,
-    /// LunarLander solver position iterations (Gymnasium: 60).
-    #[arg(long, default_value_t = 60)]
-    pub position_iterations: u32,
+    /// LunarLander solver velocity iterations [default: Gymnasium's 180]; not for Acrobot-v1.
+    #[arg(long)]
+    pub velocity_iterations: Option<u32>,
+    /// LunarLander solver position iterations [default: Gymnasium's 60]; not for Acrobot-v1.
+    #[arg(long)]
+    pub position_iterations: Option<u32>,
     /// Seed of the random actions and resets (of the first run).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -143,6 +143,17 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
     anyhow::ensure!(args.envs > 0, "--envs must be at least 1 (got 0)");
     env.check_precision(args.precision)
         .map_err(|m| anyhow::anyhow!("--precision f64: {m}"))?;
+    if acrobot {
+        for (flag, given) in [
+            ("--velocity-iterations", args.velocity_iterations),
+            ("--position-iterations", args.position_iterations),
+        ] {
+            anyhow::ensure!(
+                given.is_none(),
+                "{flag} sets LunarLander's Box2D solver; {env} has none"
+            );
+        }
+    }
     anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1 (got 0)");
     anyhow::ensure!(args.runs > 0, "--runs must be at least 1 (got 0)");
     anyhow::ensure!(
@@ -341,15 +352,25 @@ impl RandomActions {
     }
 }
 
-/// Env-only throughput of the CPU `VecEnv` (actions drawn inside the timed loop).
-fn bench_cpu_env(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
+/// The env options the flags give, for every backend and policy alike.
+fn env_options(args: &BenchArgs) -> EnvOptions {
     let mut options = EnvOptions {
         precision: args.precision,
         ..EnvOptions::default()
     };
-    options.lunar.velocity_iterations = args.velocity_iterations;
-    options.lunar.position_iterations = args.position_iterations;
-    let mut venv = make_cpu_env(env, args.envs, args.seed, &options)?;
+    let lunar = &mut options.lunar;
+    lunar.velocity_iterations = args
+        .velocity_iterations
+        .unwrap_or(lunar.velocity_iterations);
+    lunar.position_iterations = args
+        .position_iterations
+        .unwrap_or(lunar.position_iterations);
+    options
+}
+
+/// Env-only throughput of the CPU `VecEnv` (actions drawn inside the timed loop).
+fn bench_cpu_env(env: EnvId, args: &BenchArgs) -> anyhow::Result<BenchResult> {
+    let mut venv = make_cpu_env(env, args.envs, args.seed, &env_options(args))?;
     let space = venv.action_space();
     let mut actions = RandomActions::new(Philox::new(args.seed).derive(0xBE4C), space, args.envs);
     let mut t = 0u32;
@@ -397,10 +418,7 @@ fn bench_backend(env: EnvId, args: &BenchArgs, policy: Policy) -> anyhow::Result
     anyhow::ensure!(k > 0, "--steps-per-dispatch must be at least 1 (got 0)");
     let config = BackendConfig {
         env,
-        env_options: EnvOptions {
-            precision: args.precision,
-            ..EnvOptions::default()
-        },
+        env_options: env_options(args),
         num_envs: args.envs,
         seed: args.seed,
         policy,
