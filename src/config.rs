@@ -304,6 +304,15 @@ impl LoopParams {
                 self.buffer_size, self.batch_size
             ));
         }
+        // Updates wait for the buffer to hold `learning_starts` rows, which it never does past
+        // its capacity: the run would only collect.
+        if self.learning_starts > self.buffer_size {
+            return Err(format!(
+                "{table}.learning_starts = {} is more than {table}.buffer_size = {}: the buffer \
+                 never holds that many rows, so no update would run",
+                self.learning_starts, self.buffer_size
+            ));
+        }
         match (self.updates_per_collect, self.replay_ratio) {
             (Some(_), Some(_)) => Err(format!(
                 "{table}.updates_per_collect and {table}.replay_ratio are exclusive; set one"

@@ -31,6 +31,25 @@ fn small_config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
     common::edited_config("default.toml", dir, &all)
 }
 
+/// With `learning_starts = 0` the first updates come after a collect that put no rows into the
+/// buffer (its n-step queues hold the steps until n have passed): they wait for a row instead of
+/// sampling an empty buffer.
+#[test]
+fn updates_wait_for_a_first_row_of_n_step_returns() {
+    let d = tmp("nstep0");
+    let cfg = small_config(&d, &[("learning_starts", "0"), ("total_steps", "3200")]);
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    assert!(text.contains("\n[dqn]\n"));
+    std::fs::write(&cfg, text.replace("\n[dqn]\n", "\n[dqn]\nn_step = 12\n")).unwrap();
+    let out = bin()
+        .args(["--config", cfg.to_str().unwrap(), "--out"])
+        .arg(d.join("runs"))
+        .output()
+        .unwrap();
+    common::assert_success(&out);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
 #[test]
 fn bad_values_exit_2_with_one_line_and_write_nothing() {
     let d = tmp("bad");
@@ -47,6 +66,11 @@ fn bad_values_exit_2_with_one_line_and_write_nothing() {
             "buffer_size",
             "8",
             "buffer_size = 8 is smaller than dqn.batch_size",
+        ),
+        (
+            "learning_starts",
+            "10_001",
+            "dqn.learning_starts = 10001 is more than dqn.buffer_size = 10000",
         ),
         // More memory than any machine here has, for a budget that would fill it: refused
         // before the allocation could abort the process.

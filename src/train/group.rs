@@ -465,7 +465,7 @@ impl Group {
                     st.recent.push(r.episode_return[row]);
                 }
             }
-            st.pending_updates = if replays[i].len() >= self.lp.learning_starts {
+            st.pending_updates = if replays[i].len() >= self.lp.learning_starts.max(1) {
                 self.u_per
             } else {
                 0
