@@ -340,6 +340,24 @@ impl LoopParams {
     }
 }
 
+/// A learner setting written as a TOML float (f64) that the learner computes with in f32 (a
+/// learning rate, a Huber δ, Adam's ε): a finite number > 0 whose f32 is neither 0 nor infinite,
+/// since one that rounds to 0 or overflows turns the first update's loss into NaN.
+pub fn check_positive_f32(name: &str, v: f64) -> Result<(), String> {
+    if !(v > 0.0 && v.is_finite()) {
+        return Err(format!("{name} = {v} must be a finite number > 0"));
+    }
+    let x = v as f32;
+    if x.is_infinite() || x < f32::MIN_POSITIVE {
+        return Err(format!(
+            "{name} = {v:e} is outside the learner's f32 range ({:e} to {:e})",
+            f32::MIN_POSITIVE,
+            f32::MAX
+        ));
+    }
+    Ok(())
+}
+
 /// The most gradient updates one collect may ask for (`TrainConfig::validate`).
 pub const MAX_UPDATES_PER_COLLECT: usize = 1 << 16;
 

@@ -110,13 +110,6 @@ impl StrategyConfig {
                 Err(format!("{name} = {v} is outside [0, 1]"))
             }
         };
-        let positive = |name: &str, v: f32| {
-            if v > 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                Err(format!("{name} = {v} must be > 0"))
-            }
-        };
         match self {
             StrategyConfig::EpsilonGreedy {
                 epsilon,
@@ -128,7 +121,7 @@ impl StrategyConfig {
                 unit("epsilon_start", *epsilon_start)?;
                 unit("epsilon_end", *epsilon_end)
             }
-            StrategyConfig::Softmax { tau } => positive("tau", *tau),
+            StrategyConfig::Softmax { tau } => sampling::check_tau(*tau),
             StrategyConfig::RbeSoftmax(p) => p.validate(),
             StrategyConfig::VdbeSoftmax(p) => p.validate(),
             StrategyConfig::Greedy => Ok(()),

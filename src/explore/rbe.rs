@@ -50,9 +50,7 @@ impl Default for RbeParams {
 
 impl RbeParams {
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.tau > 0.0 && self.tau.is_finite()) {
-            return Err(format!("tau = {} must be > 0", self.tau));
-        }
+        super::sampling::check_tau(self.tau)?;
         // Eqs. 3–4 divide the previous trace by τ_MT / τ_LT every step: below 1 that multiplies
         // it, so a trace grows geometrically to infinity within a run and ε becomes NaN.
         for (name, v) in [("tau_mt", self.tau_mt), ("tau_lt", self.tau_lt)] {

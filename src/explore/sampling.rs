@@ -20,6 +20,22 @@ pub fn uniform_action(u: f32, n: usize) -> u32 {
     ((u * n as f32) as u32).min(n as u32 - 1)
 }
 
+/// τ as Eq. 2's sampler takes it: > 0, and large enough that its f32 reciprocal (the
+/// `inv_tau` below, and its WGSL twin's) is finite. Past that 0 · ∞ is NaN in every weight, and
+/// the sampler returns its last action whatever the Q-values.
+pub fn check_tau(tau: f32) -> Result<(), String> {
+    if !(tau > 0.0 && tau.is_finite()) {
+        return Err(format!("tau = {tau} must be > 0"));
+    }
+    if !(1.0 / tau).is_finite() {
+        return Err(format!(
+            "tau = {tau:e} is too small: 1/tau overflows f32 (tau must be at least {:e})",
+            1.0 / f32::MAX
+        ));
+    }
+    Ok(())
+}
+
 /// Eq. 2: sample a ~ exp(Q(s,a)/τ) / Σ_b exp(Q(s,b)/τ) by inverse CDF with u ∈ [0, 1).
 /// The max is subtracted first, so no exponent is positive and nothing overflows.
 #[inline]

@@ -31,8 +31,8 @@ impl Default for VdbeParams {
 
 impl VdbeParams {
     pub fn validate(&self) -> Result<(), String> {
+        super::sampling::check_tau(self.tau)?;
         for (name, v) in [
-            ("tau", self.tau),
             ("sigma", self.sigma),
             ("alpha", self.alpha),
         ] {

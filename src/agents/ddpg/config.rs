@@ -2,7 +2,9 @@
 //! checks, and the network shapes they give.
 
 use crate::backend::MlpShape;
-use crate::config::{is_default, is_one, ActingNetwork, LoopParams, LrSchedule, Updates};
+use crate::config::{
+    check_positive_f32, is_default, is_one, ActingNetwork, LoopParams, LrSchedule, Updates,
+};
 use serde::{Deserialize, Serialize};
 
 /// The checkpoint entry of the evaluated average actor (`eval_polyak_tau`).
@@ -156,9 +158,7 @@ impl DdpgConfig {
             ("adam_eps", Some(self.adam_eps)),
         ] {
             let Some(v) = v else { continue };
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(format!("ddpg.{name} = {v} must be a finite number > 0"));
-            }
+            check_positive_f32(&format!("ddpg.{name}"), v)?;
         }
         for (name, h) in [
             ("actor_hidden", &self.actor_hidden),
@@ -195,7 +195,7 @@ impl DdpgConfig {
                 self.candidates
             ));
         }
-        if !(self.critic_huber_delta >= 0.0 && self.critic_huber_delta.is_finite()) {
+        if !(self.critic_huber_delta >= 0.0 && (self.critic_huber_delta as f32).is_finite()) {
             return Err(format!(
                 "ddpg.critic_huber_delta = {} must be ≥ 0 (0 = squared error)",
                 self.critic_huber_delta

@@ -2,7 +2,9 @@
 //! checks, and the Q-network's shape.
 
 use crate::backend::MlpShape;
-use crate::config::{is_default, is_one, ActingNetwork, LoopParams, LrSchedule, Updates};
+use crate::config::{
+    check_positive_f32, is_default, is_one, ActingNetwork, LoopParams, LrSchedule, Updates,
+};
 use serde::{Deserialize, Serialize};
 
 /// The most quantiles `dqn.quantiles` takes (the loss compares every pair, K² per transition).
@@ -103,18 +105,9 @@ impl DqnConfig {
     /// Range checks; the message names the field (as `dqn.<field>`) and the allowed range.
     pub fn validate(&self) -> Result<(), String> {
         self.loop_params().validate("dqn")?;
-        if !(self.learning_rate > 0.0 && self.learning_rate.is_finite()) {
-            return Err(format!(
-                "dqn.learning_rate = {} must be a finite number > 0",
-                self.learning_rate
-            ));
-        }
+        check_positive_f32("dqn.learning_rate", self.learning_rate)?;
         if let Some(end) = self.learning_rate_end {
-            if !(end > 0.0 && end.is_finite()) {
-                return Err(format!(
-                    "dqn.learning_rate_end = {end} must be a finite number > 0"
-                ));
-            }
+            check_positive_f32("dqn.learning_rate_end", end)?;
         }
         crate::backend::MlpShape::check_hidden("dqn.hidden =", &self.hidden)?;
         if self.target_update == 0 {
@@ -132,21 +125,14 @@ impl DqnConfig {
                     .into(),
             );
         }
-        if !(self.huber_delta > 0.0 && self.huber_delta.is_finite()) {
-            return Err(format!(
-                "dqn.huber_delta = {} must be a finite number > 0",
-                self.huber_delta
-            ));
-        }
+        check_positive_f32("dqn.huber_delta", self.huber_delta)?;
         if !(self.max_grad_norm >= 0.0 && self.max_grad_norm.is_finite()) {
             return Err(format!(
                 "dqn.max_grad_norm = {} must be ≥ 0 (0 disables clipping)",
                 self.max_grad_norm
             ));
         }
-        if !(self.adam_eps > 0.0 && self.adam_eps.is_finite()) {
-            return Err(format!("dqn.adam_eps = {} must be > 0", self.adam_eps));
-        }
+        check_positive_f32("dqn.adam_eps", self.adam_eps)?;
         if !(1..=MAX_QUANTILES).contains(&self.quantiles) {
             return Err(format!(
                 "dqn.quantiles = {} is outside 1..={MAX_QUANTILES} (1 = the expected-value DQN)",
