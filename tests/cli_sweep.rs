@@ -78,6 +78,15 @@ fn sweep_trains_reports_and_resumes() {
     vec_train_ok(&["report", o, "--out", md.to_str().unwrap(), "--force"]);
     check_figures(&other, &std::fs::read_to_string(&md).unwrap());
     std::fs::remove_dir_all(&other).unwrap();
+    // A folder is not a file to write, --force or not, and nothing is drawn beside it.
+    let folder = other.join("od");
+    std::fs::create_dir_all(&folder).unwrap();
+    refused(
+        &["report", o, "--out", folder.to_str().unwrap(), "--force"],
+        "is a folder; name the Markdown file to write",
+    );
+    assert_eq!(std::fs::read_dir(&other).unwrap().count(), 1, "only od/");
+    std::fs::remove_dir_all(&other).unwrap();
     // Second invocation: nothing is retrained.
     let r = vec_train(&args);
     assert_eq!(r.status.code(), Some(0));

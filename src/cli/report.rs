@@ -40,6 +40,13 @@ pub fn run(args: ReportArgs) -> anyhow::Result<i32> {
         args.alpha
     );
     if let Some(out) = &args.out {
+        // Checked before the figures are drawn beside it, so a bad --out writes nothing.
+        anyhow::ensure!(
+            !out.is_dir(),
+            "--out `{}` is a folder; name the Markdown file to write (e.g. `{}`)",
+            out.display(),
+            out.join("report.md").display()
+        );
         anyhow::ensure!(
             args.force || !out.exists(),
             "`{}` exists; pass --force to overwrite it (and the figures beside it), or --out \

@@ -4,6 +4,7 @@
 //! report's runs used, and the reward, evaluation cadence and budget of those runs, since the
 //! paper's scale depends on all three (docs/method.md §4).
 
+use super::stats;
 use super::runs::{Report, RunRecord, Variant};
 use crate::config::TrainConfig;
 use crate::envs::acrobot::RewardKind;
@@ -190,8 +191,10 @@ pub fn to_markdown(report: &Report, variants: &[Variant<'_>]) -> anyhow::Result<
                     .find(|(k, _, _)| *k == strategy)
                     .map_or("–".to_string(), |(_, i, r)| format!("{i:.1} %, {r:.1} %"));
                 s.push_str(&format!(
-                    "| {} | {:.1} %, {:.1} % | {theirs} |\n",
-                    cmp.baseline, cmp.percent_improvement, cmp.percent_std_reduction
+                    "| {} | {}, {} | {theirs} |\n",
+                    cmp.baseline,
+                    stats::fmt_percent(cmp.percent_improvement),
+                    stats::fmt_percent(cmp.percent_std_reduction)
                 ));
             }
         }

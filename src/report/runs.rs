@@ -487,11 +487,11 @@ pub fn to_markdown(r: &Report) -> String {
         };
         for c in &r.comparisons {
             s.push_str(&format!(
-                "| {} | {} | {:.1} % | {:.1} % | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} |\n",
                 c.env,
                 c.baseline,
-                c.percent_improvement,
-                c.percent_std_reduction,
+                stats::fmt_percent(c.percent_improvement),
+                stats::fmt_percent(c.percent_std_reduction),
                 test(&c.welch),
                 test(&c.mann_whitney)
             ));
@@ -613,5 +613,18 @@ mod tests {
             md.contains("| Acrobot-v1 | epsilon-greedy | 34.9 % |"),
             "{md}"
         );
+        // A baseline whose scores are all the same has std 0: its std reduction is undefined,
+        // "–" in the table as `null` in report.json, not "-inf %".
+        let flat: Vec<RunRecord> = (0..5)
+            .map(|s| rec("rbe-softmax", s, -80.0 - s as f64))
+            .chain((0..5).map(|s| rec("epsilon-greedy", s, -120.0)))
+            .collect();
+        let (differing, vs) = variants(&flat);
+        let md = to_markdown(&build(differing, &vs, "rbe-softmax", 0.05));
+        assert!(
+            md.contains("| Acrobot-v1 | epsilon-greedy | 31.7 % | – |"),
+            "{md}"
+        );
+        assert!(!md.contains("inf") && !md.contains("NaN"), "{md}");
     }
 }

@@ -29,6 +29,16 @@ pub fn percent_std_reduction(ours: f64, baseline: f64) -> f64 {
     100.0 * (baseline - ours) / baseline
 }
 
+/// A percentage as the Markdown tables print it: one decimal, or "–" where it is undefined (a
+/// baseline whose std or score is 0, as `report.json`'s `null`).
+pub fn fmt_percent(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.1} %")
+    } else {
+        "–".to_string()
+    }
+}
+
 /// A one-sided test result for H1: `a` scores higher than `b`.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct OneSided {
