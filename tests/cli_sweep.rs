@@ -354,11 +354,27 @@ fn report_and_sweep_refuse_an_ours_of_no_run() {
         &args.iter().map(String::as_str).collect::<Vec<_>>(),
         "--ours rbe-softmax: no run of the report has that strategy (its runs': softmax)",
     );
+    // Seeds u64::MAX − 1 and u64::MAX are the two largest; one more is past them.
     let args = sweep(&["--seed-start", "18446744073709551615"]);
     refused(
         &args.iter().map(String::as_str).collect::<Vec<_>>(),
         "runs past the largest seed",
     );
+    let jobs = root.join("jobs");
+    let args = sweep(&[
+        "--seed-start",
+        "18446744073709551614",
+        "--emit",
+        "slurm",
+        jobs.to_str().unwrap(),
+    ]);
+    vec_train_ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let array = std::fs::read_dir(&jobs)
+        .unwrap()
+        .map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap_or_default())
+        .find(|t| t.contains("#SBATCH --array"))
+        .expect("a job-array script");
+    assert!(array.contains("#SBATCH --array=0-1"), "{array}");
     assert!(!fresh.exists(), "a refused sweep created its --out");
     let _ = std::fs::remove_dir_all(&root);
 }

@@ -247,7 +247,8 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     let mut plan = Vec::new();
     for (variant, v) in &variants {
         let (cfg, path) = resolve(v)?;
-        let end = args.seed_start.checked_add(args.seeds).ok_or_else(|| {
+        // The last seed, not one past it: seed u64::MAX is a seed like any other.
+        let last = args.seed_start.checked_add(args.seeds - 1).ok_or_else(|| {
             anyhow::anyhow!(
                 "--seed-start {} with --seeds {} runs past the largest seed, {}",
                 args.seed_start,
@@ -255,7 +256,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
                 u64::MAX
             )
         })?;
-        for seed in args.seed_start..end {
+        for seed in args.seed_start..=last {
             let mut cfg = cfg.clone();
             cfg.seed = seed;
             plan.push((cfg, path.clone(), format!("{variant}-s{seed}")));
