@@ -255,11 +255,24 @@ fn report_and_sweep_refuse_mixed_envs_and_unfinished_runs() {
         &["report", &s(&acro)],
         "a-s1` is a run without a summary.json",
     );
+    // With no resume state it cannot be resumed, and the message does not say to.
     refused(
         &["report", &s(&unfinished)],
-        "a-s1` is a run without a summary.json",
+        "or train it again with --force; it has no resume state",
+    );
+    std::fs::write(unfinished.join("resume.bin"), "").unwrap();
+    refused(
+        &["report", &s(&unfinished)],
+        &format!("or `vec-train --resume {}`", unfinished.display()),
     );
     std::fs::remove_dir_all(&unfinished).unwrap();
+    // A sweep's --out is a folder.
+    let file = root.join("a-file");
+    std::fs::write(&file, "").unwrap();
+    refused(
+        &["sweep", "--strategies", "softmax", "--out", &s(&file)],
+        "is a file; the sweep writes its runs and report into a folder",
+    );
 
     // A run named twice, directly or inside a folder also named, would count twice.
     refused(

@@ -194,6 +194,11 @@ pub const MAX_SEEDS: u64 = 100_000;
 
 pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1 (got 0)");
+    anyhow::ensure!(
+        !args.out.exists() || args.out.is_dir(),
+        "--out `{}` is a file; the sweep writes its runs and report into a folder",
+        args.out.display()
+    );
     // The plan holds every (variant, seed) before anything starts: a count no sweep means
     // (a typo of a few digits) would fill the memory instead.
     anyhow::ensure!(

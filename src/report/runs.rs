@@ -156,13 +156,20 @@ fn one_env(runs: &[RunRecord]) -> anyhow::Result<()> {
 /// naming the folder.
 pub fn read_run(dir: &Path) -> anyhow::Result<RunRecord> {
     let path = dir.join("summary.json");
-    anyhow::ensure!(
-        path.is_file(),
-        "`{}` is a run without a summary.json (still training, or stopped before it wrote one); \
-         finish it (rerun the sweep, or `vec-train --resume {}`) or leave it out",
-        dir.display(),
-        dir.display()
-    );
+    if !path.is_file() {
+        // `--resume` needs the resume state; a run stopped before its first one (a second
+        // Ctrl-C during its first evaluation) can only be trained again.
+        let finish = if dir.join(crate::train::resume::STATE_FILE).is_file() {
+            format!("rerun the sweep, or `vec-train --resume {}`", dir.display())
+        } else {
+            "rerun the sweep, or train it again with --force; it has no resume state".to_string()
+        };
+        anyhow::bail!(
+            "`{}` is a run without a summary.json (still training, or stopped before it wrote \
+             one); finish it ({finish}) or leave it out",
+            dir.display()
+        );
+    }
     let text = std::fs::read_to_string(&path)
         .map_err(|e| anyhow::anyhow!("cannot read `{}`: {e}", path.display()))?;
     let v: serde_json::Value = serde_json::from_str(&text)
