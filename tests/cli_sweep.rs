@@ -771,3 +771,30 @@ fn batch_seeds_bad_input_is_one_line_and_exit_2() {
     assert!(!out.exists(), "nothing written");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A run with fewer evaluations than `converged_evals` scores the mean of all it made, and the
+/// report says so rather than "the mean of the last 5".
+#[test]
+fn report_says_when_a_run_had_fewer_evaluations_than_it_averages() {
+    let root = std::env::temp_dir().join(format!("vec-train-fewer-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    for (name, strategy, evaluations) in [("a-s0", "rbe-softmax", 3), ("b-s0", "softmax", 7)] {
+        let dir = root.join(name);
+        fake_run(&dir, "Acrobot-v1", strategy, -90.0);
+        let p = dir.join("summary.json");
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        v["evaluations"] = evaluations.into();
+        std::fs::write(&p, v.to_string()).unwrap();
+    }
+    let r = vec_train_ok(&["report", root.to_str().unwrap()]);
+    let md = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        md.contains(
+            "mean of the last 5 evaluations, or of all of a run's evaluations where it made \
+             fewer (the fewest: 3)"
+        ),
+        "{md}"
+    );
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -134,10 +134,20 @@ pub fn to_markdown(report: &Report, variants: &[Variant<'_>]) -> anyhow::Result<
         } else {
             format!("every {} training episodes", c.eval_every_episodes)
         };
+        // A run with fewer evaluations than `converged_evals` scores the mean of all it made.
+        let fewest = vs
+            .iter()
+            .flat_map(|v| v.runs.iter())
+            .filter_map(|r| r.evaluations)
+            .min()
+            .filter(|&n| n < c.converged_evals as u64)
+            .map_or(String::new(), |n| {
+                format!(", or of all of a run's evaluations where it made fewer (the fewest: {n})")
+            });
         s.push_str(&format!(
             "\n### {env_name}, {} reward\n\nReward: {}. Budget: {} env steps over {} instances; greedy \
              evaluation of {} episodes {cadence}; converged score = mean of the last {} \
-             evaluations. Random policy here: {rand_mean:.1} ± {rand_std:.1} ({RANDOM_EPISODES} \
+             evaluations{fewest}. Random policy here: {rand_mean:.1} ± {rand_std:.1} ({RANDOM_EPISODES} \
              episodes of uniform random actions).\n",
             match c.reward {
                 RewardKind::Gymnasium => "Gymnasium's",

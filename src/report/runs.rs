@@ -50,6 +50,8 @@ pub struct RunRecord {
     pub final_eval_mean: Option<f64>,
     pub first_solved_wall_seconds: Option<f64>,
     pub first_solved_env_steps: Option<f64>,
+    /// Evaluations the run made (fewer than `converged_evals`: the score is the mean of all).
+    pub evaluations: Option<u64>,
 }
 
 /// Read `summary.json` from each given folder, or from each run folder inside a folder that has
@@ -207,6 +209,7 @@ pub fn read_run(dir: &Path) -> anyhow::Result<RunRecord> {
         final_eval_mean: f("final_eval_mean"),
         first_solved_wall_seconds: f("first_solved_wall_seconds"),
         first_solved_env_steps: f("first_solved_env_steps"),
+        evaluations: v.get("evaluations").and_then(|x| x.as_u64()),
     })
 }
 
@@ -526,6 +529,7 @@ mod tests {
             final_eval_mean: Some(score),
             first_solved_wall_seconds: (score >= -100.0).then_some(10.0 + seed as f64),
             first_solved_env_steps: None,
+            evaluations: Some(46),
         }
     }
 
