@@ -151,6 +151,21 @@ pub mod json {
         Ok(())
     }
 
+    /// An episode's `return` is the sum of its step rewards (Gymnasium's float64 sum, in step
+    /// order): a trace with one edited would be replayed against rewards it does not total.
+    pub fn check_return(ep: &Value, rewards: &[f64]) -> Result<f64, String> {
+        let ret = field(ep, &["return"])?
+            .as_f64()
+            .ok_or("\"return\" is not a number")?;
+        let sum: f64 = rewards.iter().sum();
+        if (sum - ret).abs() > 1e-9 * ret.abs().max(1.0) {
+            return Err(format!(
+                "\"return\" is {ret} but \"steps.reward\" sums to {sum}"
+            ));
+        }
+        Ok(ret)
+    }
+
     pub fn field<'a>(v: &'a Value, path: &[&str]) -> Result<&'a Value, String> {
         let mut cur = v;
         for k in path {

@@ -88,7 +88,7 @@ fn replay_malformed_episode_names_it() {
     assert_bad_input(&out, &["episode 0", "reset.state"]);
 }
 
-/// An episode whose `length` disagrees with its step columns, or that has no steps, is refused
+/// An episode whose `length` or `return` disagrees with its step columns, or that has no steps, is refused
 /// (it replayed as a shorter episode, and passed), in the Acrobot and the lander parser alike.
 #[test]
 fn replay_refuses_an_episode_cut_short_or_empty() {
@@ -113,6 +113,11 @@ fn replay_refuses_an_episode_cut_short_or_empty() {
         let p = temp_file(&format!("{name}-empty.json"), &empty.to_string());
         let out = vec_train(&["replay", p.to_str().unwrap()]);
         assert_bad_input(&out, &["episode 0", "no steps"]);
+        let mut edited: serde_json::Value = serde_json::from_str(&text).unwrap();
+        edited["episodes"][2]["return"] = (-5.0).into();
+        let p = temp_file(&format!("{name}-return.json"), &edited.to_string());
+        let out = vec_train(&["replay", p.to_str().unwrap()]);
+        assert_bad_input(&out, &["episode 2", "\"return\" is -5 but"]);
     }
 }
 

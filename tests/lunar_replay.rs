@@ -99,8 +99,14 @@ fn heuristic_endings_are_judged_against_the_trace() {
         let n = ep["length"].as_u64().unwrap() as usize;
         let landed = ep["steps"]["reward"][n - 1].as_f64() == Some(100.0);
         assert!(replay_episode(false, i, ep, &opts).unwrap().pass, "#{i}");
+        // The last reward and the return with it (a return that is not the rewards' sum is
+        // refused as a malformed episode).
         let mut edited = ep.clone();
-        edited["steps"]["reward"][n - 1] = serde_json::json!(if landed { -100.0 } else { 100.0 });
+        let new = if landed { -100.0 } else { 100.0 };
+        let last = ep["steps"]["reward"][n - 1].as_f64().unwrap();
+        edited["steps"]["reward"][n - 1] = serde_json::json!(new);
+        let ret = ep["return"].as_f64().unwrap();
+        edited["return"] = serde_json::json!(ret - last + new);
         let r = replay_episode(false, i, &edited, &opts).unwrap();
         assert!(!r.pass, "#{i}: an edited ending must fail: {:?}", r.note);
         crashed += usize::from(!landed);

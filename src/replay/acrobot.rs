@@ -75,6 +75,7 @@ impl AcrobotEpisode {
                 ));
             }
         }
+        json::check_return(ep, &e.rewards)?;
         if e.reset_obs.len() != acrobot::OBS_DIM {
             return Err(format!(
                 "reset_obs has {} values, expected {}",

@@ -19,7 +19,9 @@ use crate::envs::lunar_lander::lander::{Action, Lander};
 use crate::envs::lunar_lander::physics::{Model, Terrain};
 use crate::envs::lunar_lander::LunarOptions;
 use crate::rng::{u32_to_unit_f32, Philox, Purpose};
-use crate::trace::json::{bool_vec, check_length, f64_rows, f64_vec, field, seed_and_policy};
+use crate::trace::json::{
+    bool_vec, check_length, check_return, f64_rows, f64_vec, field, seed_and_policy,
+};
 use crate::trace::EpisodeReport;
 use serde_json::Value;
 
@@ -152,9 +154,7 @@ fn parse(continuous: bool, ep: &Value) -> Result<Recorded, String> {
             ));
         }
     }
-    let ret = field(ep, &["return"])?
-        .as_f64()
-        .ok_or("\"return\" is not a number")?;
+    let ret = check_return(ep, &reward)?;
     Ok(Recorded {
         seed,
         policy,
