@@ -43,8 +43,11 @@ run() { # backend policy N K [env]
     local steps=$(( 2097152 / $3 ))
     (( steps < $4 )) && steps=$4
     local env=${5:-Acrobot-v1}
+    # The CPU env-only bench is the VecEnv loop, which has no K (bench refuses one).
+    local k_flag=(--steps-per-dispatch "$4")
+    [[ $1 == cpu && $2 == random ]] && k_flag=()
     if ! timeout 60 "$BIN" bench --env "$env" --backend "$1" --policy "$2" --envs "$3" \
-        --steps-per-dispatch "$4" --steps "$steps" --repeats 3 --json >>"$JSONL"; then
+        ${k_flag[@]+"${k_flag[@]}"} --steps "$steps" --repeats 3 --json >>"$JSONL"; then
         echo "bench --env $env --backend $1 --policy $2 --envs $3 --steps-per-dispatch $4 failed or timed out" >&2
     fi
 }

@@ -176,6 +176,8 @@ fn bench_and_heuristic_refuse_options_that_would_be_ignored_or_hang() {
         let out = vec_train(&["bench", "--env", "Acrobot-v1", flag, "10"]);
         assert_bad_input(&out, &[flag, "Acrobot-v1 has none"]);
     }
+    let out = vec_train(&["bench", "--envs", "4", "--steps-per-dispatch", "5"]);
+    assert_bad_input(&out, &["--steps-per-dispatch sets K", "steps one step at a time"]);
 }
 
 #[test]

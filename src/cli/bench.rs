@@ -36,7 +36,7 @@ pub struct BenchArgs {
     #[arg(long, default_value = "f32")]
     pub precision: Precision,
     /// Steps per dispatch K of the fused backends (default: 128 for Acrobot-v1, 16 for the
-    /// landers).
+    /// landers); not for the CPU env loop (`--backend cpu --policy random`, one run).
     #[arg(long = "steps-per-dispatch", value_name = "K")]
     pub steps_per_dispatch_flag: Option<usize>,
     /// K in force.
@@ -181,6 +181,11 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
     // The backends' rollouts of K steps: at least each step's observations (the plain env loop
     // of `bench_cpu_env` keeps none).
     let env_loop_only = args.backend == "cpu" && args.policy == "random" && args.runs == 1;
+    anyhow::ensure!(
+        !(env_loop_only && args.steps_per_dispatch_flag.is_some()),
+        "--steps-per-dispatch sets K of the backends' rollouts (--policy mlp, --backend wgpu or \
+         auto, --runs > 1); the CPU env loop of --policy random steps one step at a time"
+    );
     let rollouts = if env_loop_only {
         0
     } else {
