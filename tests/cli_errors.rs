@@ -177,7 +177,10 @@ fn bench_and_heuristic_refuse_options_that_would_be_ignored_or_hang() {
         assert_bad_input(&out, &[flag, "Acrobot-v1 has none"]);
     }
     let out = vec_train(&["bench", "--envs", "4", "--steps-per-dispatch", "5"]);
-    assert_bad_input(&out, &["--steps-per-dispatch sets K", "steps one step at a time"]);
+    assert_bad_input(
+        &out,
+        &["--steps-per-dispatch sets K", "steps one step at a time"],
+    );
 }
 
 #[test]

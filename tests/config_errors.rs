@@ -124,7 +124,11 @@ fn out_of_range_values_name_the_field_and_range() {
         ("learning_rate", "0.0", "dqn.learning_rate = 0 must be"),
         // Values a TOML float holds and the learner's f32 does not: 1/τ overflows, ε rounds to
         // 0, δ to infinity (each a NaN at the first update or the first sample).
-        ("tau", "1e-40", "strategy.tau = 1e-40 is too small: 1/tau overflows f32"),
+        (
+            "tau",
+            "1e-40",
+            "strategy.tau = 1e-40 is too small: 1/tau overflows f32",
+        ),
         (
             "adam_eps",
             "1e-50",

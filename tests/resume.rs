@@ -243,6 +243,13 @@ fn an_auto_run_that_ran_on_wgpu_resumes_on_wgpu() {
                 .position(|w| w == from)
                 .unwrap_or_else(|| panic!("{f} names no wgpu backend"));
             bytes[at..at + to.len()].copy_from_slice(to);
+            if f == "resume.bin" {
+                // The state ends with the CRC-32 of the bytes before it: written anew, as
+                // vec-train would have written this state.
+                let body = bytes.len() - 4;
+                let crc = crc32fast::hash(&bytes[..body]);
+                bytes[body..].copy_from_slice(&crc.to_le_bytes());
+            }
             std::fs::write(&path, bytes).unwrap();
         }
     });
@@ -388,7 +395,12 @@ fn resume_refuses_what_it_cannot_continue_with_one_line_and_exit_2() {
     let state = std::fs::read(dir.join("resume.bin")).unwrap();
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
     std::fs::write(dir.join("resume.bin"), &state[..state.len() / 2]).unwrap();
-    check(&dir, "ends early");
+    check(&dir, "cut short or altered");
+    // One bit flipped inside: every length and section still reads, the CRC does not.
+    let mut flipped = state.clone();
+    flipped[state.len() * 6 / 10] ^= 0x40;
+    std::fs::write(dir.join("resume.bin"), &flipped).unwrap();
+    check(&dir, "its CRC-32 does not match its contents");
     std::fs::write(dir.join("resume.bin"), b"something else entirely").unwrap();
     check(&dir, "resume.bin");
     std::fs::write(dir.join("resume.bin"), &state).unwrap();

@@ -32,10 +32,7 @@ impl Default for VdbeParams {
 impl VdbeParams {
     pub fn validate(&self) -> Result<(), String> {
         super::sampling::check_tau(self.tau)?;
-        for (name, v) in [
-            ("sigma", self.sigma),
-            ("alpha", self.alpha),
-        ] {
+        for (name, v) in [("sigma", self.sigma), ("alpha", self.alpha)] {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(format!("{name} = {v} must be > 0"));
             }

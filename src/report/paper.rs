@@ -4,8 +4,8 @@
 //! report's runs used, and the reward, evaluation cadence and budget of those runs, since the
 //! paper's scale depends on all three (docs/method.md §4).
 
-use super::stats;
 use super::runs::{Report, RunRecord, Variant};
+use super::stats;
 use crate::config::TrainConfig;
 use crate::envs::acrobot::RewardKind;
 use crate::envs::EnvId;

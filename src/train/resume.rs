@@ -60,8 +60,49 @@ impl StateCadence {
         }
     }
 }
-/// First section of the file: names the format and its version.
-const MAGIC: &str = "vec-train-resume/1";
+/// First section of the file: names the format and its version. Version 2 ends with the CRC-32
+/// of every byte before it (little-endian); version 1, which has none, still loads.
+const MAGIC: &str = "vec-train-resume/2";
+const MAGIC_V1: &str = "vec-train-resume/1";
+
+/// The sections of a state file, its version's CRC-32 checked: a bit flipped on the disk or a
+/// cut-short copy would otherwise resume into another run than the one that stopped.
+fn checked_body(bytes: &[u8]) -> Result<&[u8], String> {
+    let mut r = Reader::new(bytes);
+    match r.any_section().ok().as_deref() {
+        Some(MAGIC) => {
+            let Some(split) = bytes.len().checked_sub(4) else {
+                return Err("it ends early (cut short)".into());
+            };
+            let (body, tail) = bytes.split_at(split);
+            let stored = u32::from_le_bytes([tail[0], tail[1], tail[2], tail[3]]);
+            if crc32fast::hash(body) != stored {
+                return Err(
+                    "the state file is damaged: its CRC-32 does not match its contents (cut \
+                     short or altered after it was written)"
+                        .into(),
+                );
+            }
+            Ok(body)
+        }
+        Some(MAGIC_V1) => Ok(bytes),
+        _ => Err(format!(
+            "not a {MAGIC} file (written by another version of vec-train?)"
+        )),
+    }
+}
+
+/// Expect either version's first section.
+fn read_magic(r: &mut Reader<'_>) -> Result<(), crate::snapshot::SnapshotError> {
+    let name = r.any_section()?;
+    if name == MAGIC || name == MAGIC_V1 {
+        Ok(())
+    } else {
+        Err(crate::snapshot::SnapshotError::Invalid(format!(
+            "not a {MAGIC} file"
+        )))
+    }
+}
 
 /// The loop's own counters between two iterations.
 #[derive(Default)]
@@ -121,6 +162,8 @@ pub(crate) fn save(dir: &Path, p: Parts<'_>) -> anyhow::Result<u64> {
     p.learner.save_state(p.slot, &mut w)?;
     p.replay.save_state(&mut w);
     p.backend.save_run_state(p.run, &mut w)?;
+    let crc = crc32fast::hash(&w.buf);
+    w.buf.extend_from_slice(&crc.to_le_bytes());
     let path = dir.join(STATE_FILE);
     write_atomic(&path, &w.buf).with_context(|| format!("writing {}", path.display()))?;
     Ok(w.buf.len() as u64)
@@ -140,7 +183,7 @@ pub fn saved_env_steps(dir: &Path) -> anyhow::Result<u64> {
         .map_err(|e| fail(&e))?;
     let mut r = Reader::new(&head);
     (|| -> Result<u64, crate::snapshot::SnapshotError> {
-        r.section(MAGIC)?;
+        read_magic(&mut r)?;
         let _config: String = r.get()?;
         r.section("loop")?;
         let st: LoopState = r.get()?;
@@ -162,12 +205,9 @@ pub(crate) fn load(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
     })?;
     let name = path.display().to_string();
     let fail = |e: &dyn std::fmt::Display| anyhow::anyhow!("cannot resume from {name}: {e}");
-    let mut r = Reader::new(&bytes);
-    r.section(MAGIC).map_err(|_| {
-        fail(&format!(
-            "not a {MAGIC} file (written by another version of vec-train?)"
-        ))
-    })?;
+    let body = checked_body(&bytes).map_err(|e| fail(&e))?;
+    let mut r = Reader::new(body);
+    read_magic(&mut r).map_err(|e| fail(&e))?;
     let saved: String = r.get().map_err(|e| fail(&e))?;
     if saved != p.config {
         let first = crate::config::first_difference(p.config, &saved)
