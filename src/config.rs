@@ -66,8 +66,11 @@ fn read_config_file(path: &Path) -> Result<(String, String), ConfigError> {
 
 /// ε-greedy keys of which one would be ignored: `epsilon` is the fixed ε and `epsilon_start` /
 /// `epsilon_end` the schedule's ends, and `decay_steps` picks one of the two (Eq. 1's ε fixed or
-/// decayed), so a file that sets the other side meant something it would not get.
+/// decayed), so a file that sets the other side meant something it would not get. A key at its
+/// default value sets nothing: a run folder's `config.toml` writes every key, the unused side at
+/// its default, and is a config a user may train from again.
 fn epsilon_schedule_conflict(file: &toml::Table) -> Option<String> {
+    use crate::explore::defaults;
     let s = file.get("strategy")?.as_table()?;
     if s.get("strategy")?.as_str()? != "epsilon-greedy" {
         return None;
@@ -76,10 +79,20 @@ fn epsilon_schedule_conflict(file: &toml::Table) -> Option<String> {
         .get("decay_steps")
         .and_then(|v| v.as_integer())
         .is_some_and(|d| d > 0);
-    let ends: Vec<&str> = ["epsilon_start", "epsilon_end"]
-        .into_iter()
-        .filter(|k| s.contains_key(*k))
-        .collect();
+    let set = |key: &str, default: f32| {
+        s.get(key).is_some_and(|v| {
+            let x = v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+            x.is_none_or(|x| x as f32 != default)
+        })
+    };
+    let ends: Vec<&str> = [
+        ("epsilon_start", defaults::one()),
+        ("epsilon_end", defaults::epsilon_end()),
+    ]
+    .into_iter()
+    .filter(|(k, d)| set(k, *d))
+    .map(|(k, _)| k)
+    .collect();
     if !decays && !ends.is_empty() {
         return Some(format!(
             "[strategy] {} set the ε schedule, which runs only with decay_steps > 0; set \
@@ -87,7 +100,7 @@ fn epsilon_schedule_conflict(file: &toml::Table) -> Option<String> {
             ends.join(" and ")
         ));
     }
-    if decays && s.contains_key("epsilon") {
+    if decays && set("epsilon", defaults::epsilon()) {
         return Some(
             "[strategy] epsilon is the fixed ε, and decay_steps > 0 runs the schedule \
              epsilon_start → epsilon_end instead; give one of the two"

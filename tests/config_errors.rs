@@ -432,6 +432,13 @@ fn strategy_keys_that_would_be_ignored_are_named() {
     let written = check(&eg("epsilon = 0.1")).unwrap().to_toml().unwrap();
     assert!(written.contains("epsilon_start"), "{written}");
     TrainConfig::parse("config.toml", &written).unwrap();
+    // And trains again as a user's --config: the unused side is at its defaults, which set
+    // nothing; so for a schedule's run folder.
+    check_user(&written).unwrap();
+    let schedule = eg("epsilon_start = 0.9\nepsilon_end = 0.02\ndecay_steps = 5000");
+    let written = check_user(&schedule).unwrap().to_toml().unwrap();
+    assert!(written.contains("epsilon = 0.1"), "{written}");
+    check_user(&written).unwrap();
     check_user(&eg(
         "epsilon_start = 1.0\nepsilon_end = 0.05\ndecay_steps = 100000",
     ))
