@@ -374,6 +374,10 @@ pub fn check_positive_f32(name: &str, v: f64) -> Result<(), String> {
 /// The most gradient updates one collect may ask for (`TrainConfig::validate`).
 pub const MAX_UPDATES_PER_COLLECT: usize = 1 << 16;
 
+/// The longest time limit a run may set: 200 times Acrobot-v1's, 100 times the landers'. An
+/// evaluation of episodes that long takes seconds on the CPU; the wait of a signal is bounded.
+pub const MAX_EPISODE_STEPS: u32 = 100_000;
+
 /// The most candle threads a learner may ask for.
 pub const MAX_LEARNER_THREADS: usize = 256;
 
@@ -648,6 +652,13 @@ impl TrainConfig {
         }
         if self.max_episode_steps == Some(0) {
             return Err(invalid("max_episode_steps = 0 must be ≥ 1".into()));
+        }
+        if let Some(limit) = self.max_episode_steps.filter(|&l| l > MAX_EPISODE_STEPS) {
+            return Err(invalid(format!(
+                "max_episode_steps = {limit} is more than {MAX_EPISODE_STEPS}: an evaluation \
+                 plays its episodes to their end, and a stop signal (Ctrl-C, Slurm's SIGTERM) \
+                 waits for it"
+            )));
         }
         if self.total_steps == 0 {
             return Err(invalid("total_steps = 0 must be ≥ 1".into()));
