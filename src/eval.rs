@@ -45,6 +45,14 @@ crate::snapshot_struct!(EvalResult {
 });
 
 impl EvalResult {
+    /// Whether this evaluation solves the env: a mean return at Gymnasium's `reward_threshold`
+    /// or above, with at least one episode ended before the time limit `limit`. A limit short
+    /// enough that a truncated episode scores the threshold (Acrobot-v1 at 100 steps or fewer:
+    /// −100) would otherwise count a policy that never swings up as solved.
+    pub fn solves(&self, threshold: f64, limit: u32) -> bool {
+        self.mean >= threshold && self.lengths.iter().any(|&l| l < limit)
+    }
+
     pub fn from_episodes(returns: Vec<f32>, lengths: Vec<u32>) -> Self {
         let n = returns.len().max(1) as f64;
         let mean = returns.iter().map(|&r| r as f64).sum::<f64>() / n;
@@ -343,6 +351,19 @@ mod tests {
         }
         assert_eq!(ev.evaluate(&policy, &w, 0).unwrap().returns, a.returns);
         assert_ne!(ev.seed_for(0), ev.seed_for(1));
+    }
+
+    /// Solving needs the threshold and an episode that ended before the limit: at a limit of
+    /// 100, Acrobot-v1's truncated episodes score −100, its threshold, having never swung up.
+    #[test]
+    fn an_evaluation_of_truncated_episodes_only_does_not_solve() {
+        let truncated = EvalResult::from_episodes(vec![-100.0; 4], vec![100; 4]);
+        assert!(!truncated.solves(-100.0, 100));
+        let one_ended =
+            EvalResult::from_episodes(vec![-100.0, -100.0, -100.0, -80.0], vec![100, 100, 100, 81]);
+        assert!(one_ended.solves(-100.0, 100));
+        let solved = EvalResult::from_episodes(vec![-80.0; 4], vec![81; 4]);
+        assert!(solved.solves(-100.0, 500) && !solved.solves(-70.0, 500));
     }
 
     /// A configured time limit above the registered one is the evaluation's too: it plays the

@@ -156,7 +156,10 @@ fn out_of_range_values_name_the_field_and_range() {
     let e = check(&with_limit("0")).unwrap_err().to_string();
     assert!(e.contains("max_episode_steps = 0 must be ≥ 1"), "{e}");
     let e = check(&with_limit("100001")).unwrap_err().to_string();
-    assert!(e.contains("max_episode_steps = 100001 is more than 100000"), "{e}");
+    assert!(
+        e.contains("max_episode_steps = 100001 is more than 100000"),
+        "{e}"
+    );
     check(&with_limit("100000")).unwrap();
     let c = check(&with_limit("200")).unwrap();
     assert_eq!(c.env_options().max_episode_steps, Some(200));

@@ -105,8 +105,13 @@ impl Slot {
     fn record_eval(&mut self, e: EvalResult, updates: u64, start: Instant) {
         let wall = self.wall(start);
         let mean = e.mean;
+        let env = self.cfg.env_id();
+        let solves = e.solves(
+            env.reward_threshold(),
+            self.cfg.env_options().time_limit(env),
+        );
         let st = &mut self.st;
-        if st.first_solved.is_none() && mean >= self.cfg.env_id().reward_threshold() {
+        if st.first_solved.is_none() && solves {
             st.first_solved = Some((st.env_steps, wall));
         }
         st.best = Some(st.best.map_or(mean, |b: f64| b.max(mean)));
