@@ -76,7 +76,7 @@ pub struct RunCurves {
 /// metrics row before the first evaluation has an empty `eval_return`, for example). A cell
 /// that is neither empty nor a finite number, or a row short of a column, is a damaged file:
 /// an error naming its line, not a row left out of the figures without a word.
-fn read_columns(path: &Path, names: &[&str]) -> anyhow::Result<Vec<Vec<f64>>> {
+pub(crate) fn read_columns(path: &Path, names: &[&str]) -> anyhow::Result<Vec<Vec<f64>>> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| anyhow::anyhow!("cannot read `{}`: {e}", path.display()))?;
     let mut lines = text.lines();

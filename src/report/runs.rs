@@ -52,6 +52,53 @@ pub struct RunRecord {
     pub first_solved_env_steps: Option<f64>,
     /// Evaluations the run made (fewer than `converged_evals`: the score is the mean of all).
     pub evaluations: Option<u64>,
+    /// Whether the run stays learned ([`stays_learned`]); None without its `eval.csv`.
+    pub stays_learned: Option<bool>,
+}
+
+/// A run "stays learned" when it solved and, after its first solve, no greedy evaluation in the
+/// last half of the run (by env steps) scores below the threshold by more than the threshold's
+/// magnitude: below −200 on Acrobot-v1 (issue 13's criterion), below 0 on the landers.
+pub fn stays_learned(
+    evals: &[(f64, f64)],
+    first_solved_steps: Option<f64>,
+    total_steps: f64,
+    threshold: f64,
+) -> bool {
+    let Some(solved_at) = first_solved_steps else {
+        return false;
+    };
+    let floor = threshold - threshold.abs();
+    evals
+        .iter()
+        .filter(|(steps, _)| *steps > solved_at && *steps >= total_steps / 2.0)
+        .all(|(_, mean)| *mean >= floor)
+}
+
+/// [`stays_learned`] from a run folder's `eval.csv` (None where it has none).
+fn read_stays_learned(
+    dir: &Path,
+    env: &str,
+    first_solved_steps: Option<f64>,
+    total_steps: Option<f64>,
+) -> anyhow::Result<Option<bool>> {
+    let path = dir.join("eval.csv");
+    let (Ok(id), Some(total), true) = (crate::envs::EnvId::parse(env), total_steps, path.is_file())
+    else {
+        return Ok(None);
+    };
+    let cols = super::figures::read_columns(&path, &["env_steps", "mean"])?;
+    let evals: Vec<(f64, f64)> = cols[0]
+        .iter()
+        .copied()
+        .zip(cols[1].iter().copied())
+        .collect();
+    Ok(Some(stays_learned(
+        &evals,
+        first_solved_steps,
+        total,
+        id.reward_threshold(),
+    )))
 }
 
 /// Read `summary.json` from each given folder, or from each run folder inside a folder that has
@@ -199,9 +246,11 @@ pub fn read_run(dir: &Path) -> anyhow::Result<RunRecord> {
                 path.display()
             )
         })?;
+    let env = s("env")?;
+    let stays = read_stays_learned(dir, &env, f("first_solved_env_steps"), f("env_steps"))?;
     Ok(RunRecord {
         dir: dir.display().to_string(),
-        env: s("env")?,
+        env,
         strategy: s("strategy")?,
         config: read_config(dir)?,
         seed: v.get("seed").and_then(|x| x.as_u64()).unwrap_or(0),
@@ -210,6 +259,7 @@ pub fn read_run(dir: &Path) -> anyhow::Result<RunRecord> {
         first_solved_wall_seconds: f("first_solved_wall_seconds"),
         first_solved_env_steps: f("first_solved_env_steps"),
         evaluations: v.get("evaluations").and_then(|x| x.as_u64()),
+        stays_learned: stays,
     })
 }
 
@@ -284,7 +334,12 @@ pub struct StrategyRow {
     pub runs: usize,
     pub score_mean: f64,
     pub score_std: f64,
+    pub score_median: f64,
+    pub score_min: f64,
+    pub score_max: f64,
     pub solved_runs: usize,
+    /// Runs that stay learned ([`stays_learned`]); None where a run has no `eval.csv`.
+    pub stays_learned_runs: Option<usize>,
     pub median_seconds_to_solve: Option<f64>,
     pub median_steps_to_solve: Option<f64>,
 }
@@ -400,7 +455,8 @@ pub fn build(differing: Vec<String>, variants: &[Variant<'_>], ours: &str, alpha
         .iter()
         .map(|v| {
             let g = &v.runs;
-            let (m, s) = stats::mean_std(&scores(g));
+            let all = scores(g);
+            let (m, s) = stats::mean_std(&all);
             StrategyRow {
                 env: v.env.clone(),
                 strategy: v.strategy.clone(),
@@ -408,6 +464,13 @@ pub fn build(differing: Vec<String>, variants: &[Variant<'_>], ours: &str, alpha
                 runs: g.len(),
                 score_mean: m,
                 score_std: s,
+                score_median: median(all.clone()).unwrap_or(f64::NAN),
+                score_min: all.iter().copied().fold(f64::INFINITY, f64::min),
+                score_max: all.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                stays_learned_runs: g
+                    .iter()
+                    .map(|r| r.stays_learned.map(usize::from))
+                    .sum::<Option<usize>>(),
                 solved_runs: g
                     .iter()
                     .filter(|r| r.first_solved_wall_seconds.is_some())
@@ -459,21 +522,31 @@ pub fn build(differing: Vec<String>, variants: &[Variant<'_>], ours: &str, alpha
 pub fn to_markdown(r: &Report) -> String {
     let opt = |x: Option<f64>, p: usize| x.map(|v| format!("{v:.p$}")).unwrap_or("–".into());
     let mut s = String::new();
-    s.push_str("| env | variant | runs | converged score (mean, std) | solved runs | median s to solve | median steps to solve |\n|---|---|---|---|---|---|---|\n");
+    s.push_str("| env | variant | runs | converged score (mean, std) | median [min, max] | solved runs | stays learned | median s to solve | median steps to solve |\n|---|---|---|---|---|---|---|---|---|\n");
     for row in &r.rows {
         s.push_str(&format!(
-            "| {} | {} | {} | ({:.1}, {:.1}) | {}/{} | {} | {} |\n",
+            "| {} | {} | {} | ({:.1}, {:.1}) | {:.2} [{:.1}, {:.1}] | {}/{} | {} | {} | {} |\n",
             row.env,
             row.variant,
             row.runs,
             row.score_mean,
             row.score_std,
+            row.score_median,
+            row.score_min,
+            row.score_max,
             row.solved_runs,
             row.runs,
+            row.stays_learned_runs
+                .map_or("–".into(), |n| format!("{n}/{}", row.runs)),
             opt(row.median_seconds_to_solve, 1),
             opt(row.median_steps_to_solve, 0)
         ));
     }
+    s.push_str(
+        "\nA run stays learned when it solved and, after its first solve, no greedy evaluation \
+         in the last half of the run scores below the solve threshold by more than the \
+         threshold's magnitude (Acrobot-v1: below −200; the landers: below 0).\n",
+    );
     let named: Vec<&String> = r.differing.iter().filter(|k| k.as_str() != "env").collect();
     if !named.is_empty() {
         s.push_str(&format!(
@@ -530,7 +603,30 @@ mod tests {
             first_solved_wall_seconds: (score >= -100.0).then_some(10.0 + seed as f64),
             first_solved_env_steps: None,
             evaluations: Some(46),
+            stays_learned: None,
         }
+    }
+
+    /// Issue 13's rule on Acrobot-v1: after the first solve, nothing below −200 in the last
+    /// half; a dip before the half or before the solve does not count, and a run that never
+    /// solves does not stay learned.
+    #[test]
+    fn stays_learned_is_judged_after_the_first_solve_in_the_last_half() {
+        let evals = [
+            (1e6, -500.0),
+            (2e6, -90.0),
+            (4e6, -300.0),
+            (7e6, -150.0),
+            (10e6, -80.0),
+        ];
+        assert!(stays_learned(&evals, Some(2e6), 12e6, -100.0));
+        let mut dip = evals.to_vec();
+        dip.push((11e6, -500.0));
+        assert!(!stays_learned(&dip, Some(2e6), 12e6, -100.0));
+        assert!(!stays_learned(&evals, None, 12e6, -100.0));
+        // The landers: 200 to solve, a fall below 0 counts.
+        assert!(stays_learned(&[(8e6, 10.0)], Some(1e6), 10e6, 200.0));
+        assert!(!stays_learned(&[(8e6, -10.0)], Some(1e6), 10e6, 200.0));
     }
 
     fn with_config(strategy: &str, seed: u64, score: f64, reward: &str) -> RunRecord {
@@ -622,6 +718,13 @@ mod tests {
         let md = to_markdown(&r);
         assert!(
             md.contains("| Acrobot-v1 | epsilon-greedy | 34.9 % |"),
+            "{md}"
+        );
+        // Scores −80, −81, …, −84: median −82, range [−84, −80]; no eval.csv, no stays-learned.
+        assert!(
+            md.contains(
+                "| Acrobot-v1 | rbe-softmax | 5 | (-82.0, 1.6) | -82.00 [-84.0, -80.0] | 5/5 | – |"
+            ),
             "{md}"
         );
         // A baseline whose scores are all the same has std 0: its std reduction is undefined,
