@@ -41,7 +41,8 @@ pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
     // key's message is only "duplicate key".
     if let Some(at) = e.span().and_then(|span| text.get(span)) {
         let at = at.trim();
-        if !at.is_empty() && at.len() <= 60 && !at.contains('\n') && !message.contains(at) {
+        let bare = at.trim_matches(|c| c == '"' || c == '\'');
+        if !at.is_empty() && at.len() <= 60 && !at.contains('\n') && !message.contains(bare) {
             message = format!("{message} `{at}`");
         }
     }
@@ -53,6 +54,57 @@ pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
         }
         None => message,
     }
+}
+
+/// The `[strategy]` key an error is about, where toml can only point at the table: the table is
+/// an internally tagged enum, which serde reads as a whole, so its errors lose the key and its
+/// line. Each key is tried alone beside `strategy = "…"` (the variant's defaults fill the rest), in
+/// the order the file writes them; the first that fails is named, with its line.
+fn strategy_key_error(text: &str, file: &toml::Table, e: &toml::de::Error) -> Option<String> {
+    let table = file.get("strategy")?.as_table()?;
+    let header = text
+        .lines()
+        .position(|l| l.trim_start().starts_with("[strategy]"))?;
+    let at = e
+        .span()
+        .and_then(|s| text.get(..s.start))?
+        .matches('\n')
+        .count();
+    if at != header {
+        return None;
+    }
+    let name = table.get("strategy")?.clone();
+    let line_of = |key: &str| {
+        text.lines()
+            .enumerate()
+            .skip(header + 1)
+            .take_while(|(_, l)| !l.trim_start().starts_with('['))
+            .find(|(_, l)| {
+                l.trim_start()
+                    .strip_prefix(key)
+                    .is_some_and(|rest| rest.trim_start().starts_with('='))
+            })
+            .map(|(i, _)| i + 1)
+    };
+    let mut keys: Vec<(Option<usize>, &String)> = table
+        .keys()
+        .filter(|k| k.as_str() != "strategy")
+        .map(|k| (line_of(k), k))
+        .collect();
+    keys.sort_by_key(|(line, _)| line.unwrap_or(usize::MAX));
+    keys.into_iter().find_map(|(line, key)| {
+        let mut alone = toml::Table::new();
+        alone.insert("strategy".into(), name.clone());
+        alone.insert(key.clone(), table[key].clone());
+        let why = toml::Value::Table(alone)
+            .try_into::<crate::explore::StrategyConfig>()
+            .err()?;
+        let message = why.message().trim_end().replace('\n', " ");
+        Some(match line {
+            Some(l) => format!("line {l}: [strategy] {key}: {message}"),
+            None => format!("[strategy] {key}: {message}"),
+        })
+    })
 }
 
 /// A config file's path as messages name it, and its text.
@@ -474,7 +526,10 @@ impl TrainConfig {
         }
         let mut c: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
             path: path.to_string(),
-            message: toml_error_line(text, &e),
+            message: table
+                .as_ref()
+                .and_then(|t| strategy_key_error(text, t, &e))
+                .unwrap_or_else(|| toml_error_line(text, &e)),
         })?;
         // `total_steps` has a per-env default; an explicit 0 stays 0 (and `validate` names it).
         let left_out = c.total_steps == 0

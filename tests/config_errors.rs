@@ -94,6 +94,34 @@ fn a_key_given_twice_is_named_with_its_line() {
     assert_eq!(e.lines().count(), 1, "{e}");
 }
 
+/// A `[strategy]` key of the wrong type, or one the strategy does not take, is named with its
+/// own line (toml alone points at the table's header), the first in the file's order.
+#[test]
+fn a_bad_strategy_key_is_named_with_its_line() {
+    let base = load_default();
+    let line_of = |text: &str, key: &str| {
+        text.lines()
+            .position(|l| l.starts_with(&format!("{key} =")))
+            .unwrap()
+            + 1
+    };
+    let typed = set(&base, "theta", "\"0.1\"");
+    let e = check(&typed).unwrap_err().to_string();
+    let want = format!(
+        "line {}: [strategy] theta: invalid type: string \"0.1\", expected f32",
+        line_of(&typed, "theta")
+    );
+    assert!(e.contains(&want), "{e}");
+    // Softmax takes τ alone: RBE-Softmax's τ_MT, written before τ_LT and θ, is named.
+    let other = set(&base, "strategy", "\"softmax\"");
+    let e = check(&other).unwrap_err().to_string();
+    let want = format!(
+        "line {}: [strategy] tau_mt: unknown field `tau_mt`, expected `tau`",
+        line_of(&other, "tau_mt")
+    );
+    assert!(e.contains(&want), "{e}");
+}
+
 #[test]
 fn wrong_types_are_errors() {
     let e = check(&set(&load_default(), "num_envs", "\"many\""))
