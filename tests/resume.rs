@@ -426,11 +426,15 @@ fn resume_refuses_what_it_cannot_continue_with_one_line_and_exit_2() {
 
 /// `vec-train sweep` of `cfg` over seeds 0 and 1 into `out`, with `extra` flags.
 fn sweep(cfg: &Path, out: &Path, extra: &[&str]) -> Command {
+    sweep_seeds(cfg, out, 2, extra)
+}
+
+fn sweep_seeds(cfg: &Path, out: &Path, seeds: u32, extra: &[&str]) -> Command {
     let mut c = bin();
     c.arg("sweep")
         .arg("--configs")
         .arg(cfg)
-        .args(["--seeds", "2", "--out"])
+        .args(["--seeds", &seeds.to_string(), "--out"])
         .arg(out)
         .args(extra);
     c
@@ -504,8 +508,9 @@ fn an_interrupted_batched_ddpg_sweep_continues_as_a_batch() {
     interrupted_batch_continues("sweep-batch-ddpg", LANDER);
 }
 
-/// Interrupt a 2-seed batched sweep of `config` once both runs have saved, rerun it, and compare
-/// each run with the same seed trained alone: CSVs and checkpoint.
+/// Interrupt a 3-seed sweep of `config` batched by 2 once the first batch's runs have saved,
+/// rerun it, and compare each run of that batch with the same seed trained alone: CSVs and
+/// checkpoint. The signal ends the sweep with its batch: the third seed's batch does not start.
 fn interrupted_batch_continues(tag: &str, config: &str) {
     let d = tmp(tag);
     let cfg = write_config(&d, config);
@@ -513,12 +518,16 @@ fn interrupted_batch_continues(tag: &str, config: &str) {
     let batched = ["--batch-seeds", "2"];
     let runs = ["run-s0", "run-s1"];
     interrupt_once_saved(
-        sweep(&cfg, &out, &batched),
+        sweep_seeds(&cfg, &out, 3, &batched),
         &runs.map(|r| out.join(r).join("resume.bin")),
+    );
+    assert!(
+        !out.join("run-s2").exists(),
+        "a batch started after the signal"
     );
     let cut = runs.map(|r| summary(&out.join(r))["env_steps"].as_u64());
     assert_eq!(cut[0], cut[1], "the runs of a batch stop at one iteration");
-    let again = sweep(&cfg, &out, &batched).output().unwrap();
+    let again = sweep_seeds(&cfg, &out, 3, &batched).output().unwrap();
     common::assert_success(&again);
     let text = String::from_utf8_lossy(&again.stdout);
     assert!(

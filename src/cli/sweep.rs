@@ -359,11 +359,11 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
                 }
                 let names: Vec<&str> = group.iter().map(|r| r.4.as_str()).collect();
                 crate::say!(
-                    "[{}–{}/{total}] {}: {} seeds resumed batched at env step {}",
+                    "[{}–{}/{total}] {}: {} resumed batched at env step {}",
                     group[0].1 + 1,
                     group[group.len() - 1].1 + 1,
                     names.join(", "),
-                    group.len(),
+                    seeds(group.len()),
                     group[0].0
                 );
                 let runs = group
@@ -374,16 +374,17 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
                 for ((_, i, _, _, name), r) in group.iter().zip(results) {
                     report_run(*i, total, name, r, &mut failed);
                 }
+                failed.stop_if_signalled(&args.out)?;
             }
         }
         for group in fresh.chunks(batch) {
             let names: Vec<&str> = group.iter().map(|(_, _, _, n)| n.as_str()).collect();
             crate::say!(
-                "[{}–{}/{total}] {}: {} seeds batched",
+                "[{}–{}/{total}] {}: {} batched",
                 group[0].0 + 1,
                 group[group.len() - 1].0 + 1,
                 names.join(", "),
-                group.len()
+                seeds(group.len())
             );
             let runs = group
                 .iter()
@@ -393,6 +394,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
             for ((i, _, _, name), r) in group.iter().zip(results) {
                 report_run(*i, total, name, r, &mut failed);
             }
+            failed.stop_if_signalled(&args.out)?;
         }
         if let Some(e) = failed.first.take() {
             return Err(name_every_interrupted_run(e, failed.interrupted, &args.out));
@@ -483,6 +485,29 @@ fn name_every_interrupted_run(e: anyhow::Error, stopped: usize, out: &Path) -> a
 struct Failures {
     first: Option<anyhow::Error>,
     interrupted: usize,
+}
+
+impl Failures {
+    /// After a batch that a signal stopped, no further batch starts: the sweep ends as a run
+    /// alone does, naming the stopped runs (a rerun continues them and trains the rest).
+    fn stop_if_signalled(&mut self, out: &Path) -> anyhow::Result<()> {
+        if self.interrupted == 0 {
+            return Ok(());
+        }
+        match self.first.take() {
+            Some(e) => Err(name_every_interrupted_run(e, self.interrupted, out)),
+            None => Ok(()),
+        }
+    }
+}
+
+/// "1 seed", "N seeds".
+fn seeds(n: usize) -> String {
+    if n == 1 {
+        "1 seed".into()
+    } else {
+        format!("{n} seeds")
+    }
 }
 
 /// One line per trained run.
