@@ -202,6 +202,27 @@ fn a_short_run_writes_its_outputs_and_eval_scores_the_checkpoint() {
         3,
         "header + evals at 6400 and 12800 steps: {evals}"
     );
+    // A budget off the evaluation cadence ends with a final evaluation, after the last metrics
+    // row of the same step: that row carries it, as eval.csv's last row and summary.json do.
+    let out = args("r2").args(["--total-steps", "9600"]).output().unwrap();
+    common::assert_success(&out);
+    let cell = |file: &str, column: &str| {
+        let text = std::fs::read_to_string(runs.join("r2").join(file)).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        let i = header.iter().position(|h| *h == column).unwrap();
+        let last: Vec<String> = text
+            .lines()
+            .last()
+            .unwrap()
+            .split(',')
+            .map(String::from)
+            .collect();
+        (last[0].clone(), last[i].parse::<f64>().unwrap())
+    };
+    let (m_steps, m_eval) = cell("metrics.csv", "eval_return");
+    let (e_index, e_mean) = cell("eval.csv", "mean");
+    assert_eq!((m_steps.as_str(), e_index.as_str()), ("9600", "1"));
+    assert!((m_eval - e_mean).abs() < 1e-3, "{m_eval} vs {e_mean}");
 
     // Never overwrite without --force.
     let out = args("r1").output().unwrap();

@@ -750,6 +750,8 @@ impl Ending<'_> {
         let last_eval_steps = slot.rec.results.last().map(|(s, _, _)| *s);
         if finished && last_eval_steps != Some(slot.st.env_steps) && learner.updates() > 0 {
             slot.evaluate(policy, learner, i, start)?;
+            let mean = slot.st.last_eval;
+            slot.rec.set_last_eval_return(mean);
             learner.save_checkpoint(i, &slot.dir.join(CHECKPOINT_FILE))?;
         }
         let (updates, wall) = slot

@@ -201,15 +201,33 @@ impl Record {
         );
     }
 
+    /// The final evaluation, made after the last row of `metrics.csv` at the same env step:
+    /// that row's `eval_return` becomes its mean (it held the evaluation before).
+    pub(crate) fn set_last_eval_return(&mut self, mean: f64) {
+        let body = self.metrics.trim_end_matches('\n');
+        let Some(start) = body.rfind('\n').map(|i| i + 1) else {
+            return;
+        };
+        let mut cells: Vec<String> = body[start..].split(',').map(str::to_string).collect();
+        if start == 0 || cells.len() != 10 {
+            return; // the header alone: no row to amend
+        }
+        cells[6] = fmt_opt(mean);
+        self.metrics.truncate(start);
+        self.metrics.push_str(&cells.join(","));
+        self.metrics.push('\n');
+    }
+
     pub(crate) fn eval(&mut self, steps: u64, wall: f64, updates: u64, e: EvalResult) {
+        // min and max are single episodes' f32 returns: written as the f32 they are.
         let _ = writeln!(
             self.evals,
             "{},{steps},{wall:.3},{updates},{:.3},{:.3},{},{},{:.2},{}",
             self.results.len(),
             e.mean,
             e.std,
-            e.min,
-            e.max,
+            e.min as f32,
+            e.max as f32,
             e.mean_length,
             e.episodes
         );
