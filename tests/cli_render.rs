@@ -123,6 +123,34 @@ fn bad_render_input_is_one_line_and_exit_2() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+/// `--config` belongs to a checkpoint's run: beside --policy it is refused (it was ignored, a
+/// file that does not exist too).
+#[test]
+fn a_config_without_a_checkpoint_is_refused() {
+    let out = bin()
+        .args(["render", "--env", "Acrobot-v1", "--policy", "random"])
+        .args([
+            "--config",
+            "/nonexistent.toml",
+            "--out",
+            "/nonexistent/r.gif",
+        ])
+        .output()
+        .unwrap();
+    common::assert_refused(&out, "--config is the config of a --checkpoint's run");
+    // So is a step cap past the time limit, which would not cap anything.
+    let out = bin()
+        .args(["render", "--env", "Acrobot-v1", "--policy", "random"])
+        .args(["--max-steps", "600", "--out"])
+        .arg(std::env::temp_dir().join(format!("vt-never-{}.gif", std::process::id())))
+        .output()
+        .unwrap();
+    common::assert_refused(
+        &out,
+        "--max-steps 600 is past Acrobot-v1's time limit of 500",
+    );
+}
+
 /// SIGTERM during a render stops it with exit 143 and removes the GIF it had begun: no
 /// `.gif.tmp` is left, and no GIF is written under the name asked for.
 #[test]

@@ -266,6 +266,19 @@ fn report_and_sweep_refuse_mixed_envs_and_unfinished_runs() {
         &format!("or `vec-train --resume {}`", unfinished.display()),
     );
     std::fs::remove_dir_all(&unfinished).unwrap();
+    // --config goes with --strategies, not --configs (it was ignored).
+    refused(
+        &[
+            "sweep",
+            "--configs",
+            "a.toml",
+            "--config",
+            "b.toml",
+            "--out",
+            &s(&root),
+        ],
+        "--config is the one config --strategies runs",
+    );
     // A sweep's --out is a folder.
     let file = root.join("a-file");
     std::fs::write(&file, "").unwrap();

@@ -44,6 +44,12 @@ pub struct RenderArgs {
 }
 
 pub fn run(args: RenderArgs) -> anyhow::Result<i32> {
+    // clap drops `requires` when --policy, which conflicts with --checkpoint, is given.
+    anyhow::ensure!(
+        args.config.is_none() || args.checkpoint.is_some(),
+        "--config is the config of a --checkpoint's run; --policy {} takes none",
+        args.policy.as_deref().unwrap_or("")
+    );
     let asked_env = args.env.as_deref().map(EnvId::parse).transpose()?;
     let (env, env_options, policy, weights) = match (&args.checkpoint, &args.policy) {
         (Some(ck), _) => {
@@ -116,6 +122,13 @@ pub fn run(args: RenderArgs) -> anyhow::Result<i32> {
         args.max_steps != Some(0),
         "--max-steps must be at least 1 (got 0)"
     );
+    let limit = env_options.time_limit(env);
+    if let Some(m) = args.max_steps.filter(|&m| m > limit) {
+        anyhow::bail!(
+            "--max-steps {m} is past {env}'s time limit of {limit} steps, where every episode \
+             ends; give at most {limit}"
+        );
+    }
     let mut actor = if args.policy.as_deref() == Some("heuristic") {
         Actor::Heuristic
     } else {

@@ -195,6 +195,12 @@ pub const MAX_SEEDS: u64 = 100_000;
 pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1 (got 0)");
     anyhow::ensure!(
+        args.config.is_none() || args.configs.is_empty(),
+        "--config is the one config --strategies runs; with --configs each variant is its own \
+         file, so name `{}` in --configs or leave it out",
+        args.config.as_deref().unwrap_or(Path::new("")).display()
+    );
+    anyhow::ensure!(
         !args.out.exists() || args.out.is_dir(),
         "--out `{}` is a file; the sweep writes its runs and report into a folder",
         args.out.display()
