@@ -142,12 +142,15 @@ impl Kept {
 pub fn ensure_fits(need: u64, what: impl FnOnce() -> (String, String)) -> anyhow::Result<()> {
     // Kept replay buffers are free to the next run: it takes them over.
     if let Some(avail) = available_bytes().map(|a| a + KEPT.bytes.load(Ordering::Relaxed)) {
-        if need > avail / 10 * 9 {
+        // A tenth is left to the rest of the process and the system.
+        let usable = avail / 10 * 9;
+        if need > usable {
             let (subject, hint) = what();
             anyhow::bail!(
-                "{subject} needs at least {:.1} GB of memory, more than the {:.1} GB available; \
-                 {hint}",
+                "{subject} needs at least {:.1} GB of memory, more than the {:.1} GB it may use \
+                 (90 % of the {:.1} GB available); {hint}",
                 need as f64 / 1e9,
+                usable as f64 / 1e9,
                 avail as f64 / 1e9
             );
         }
