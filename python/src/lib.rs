@@ -649,6 +649,14 @@ impl RawVecEnv {
             )));
         }
         let s = states.as_slice().map_err(value_error)?;
+        // A NaN or infinite state would make every later observation NaN.
+        if let Some(i) = s.iter().position(|x| !x.is_finite()) {
+            return Err(value_error(format!(
+                "set_acrobot_state: the state of instance {} holds {} (every value must be finite)",
+                i / 4,
+                s[i]
+            )));
+        }
         let mut batch = self.lock()?;
         let a = batch.acrobot(self.id, "set_acrobot_state")?;
         for (i, row) in s.chunks_exact(4).enumerate() {

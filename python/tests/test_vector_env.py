@@ -202,6 +202,24 @@ def test_bad_input_raises_one_clear_exception_and_the_env_stays_usable():
         vec_train.make_vec("Acrobot-v1", num_envs=2, backend="cuda")
     with pytest.raises(RuntimeError, match="reset"):
         vec_train.make_vec("Acrobot-v1", num_envs=2).step(np.zeros(2, dtype=np.int64))
+    # The constructor's seed is checked as reset's is (1.9, "1" and True became seed 1).
+    for bad in (1.9, "1", True):
+        with pytest.raises(TypeError, match="seed must be one int"):
+            vec_train.make_vec("Acrobot-v1", num_envs=2, seed=bad)
+    with pytest.raises(ValueError, match="seed must be in 0..2"):
+        vec_train.make_vec("Acrobot-v1", num_envs=2, seed=-1)
+    with pytest.raises(ValueError, match="max_episode_steps must be at least 1"):
+        vec_train.make_vec("Acrobot-v1", num_envs=2, max_episode_steps=-1)
+    with pytest.raises(TypeError, match="velocity_iterations must be an int"):
+        vec_train.make_vec("LunarLander-v3", num_envs=2, velocity_iterations=1.5)
+    # A non-finite state is refused; a closed env says so for the state calls too.
+    with pytest.raises(ValueError, match="must be finite"):
+        envs.set_acrobot_state(np.full((4, 4), np.nan))
+    envs.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        envs.acrobot_state()
+    with pytest.raises(RuntimeError, match="closed"):
+        envs.set_acrobot_state(np.zeros((4, 4)))
 
 
 def test_gymnasium_make_vec_finds_the_registered_envs():

@@ -26,6 +26,20 @@ _LUNAR_HIGH = np.array([2.5, 2.5, 10.0, 10.0, 2 * np.pi, 10.0, 1.0, 1.0], dtype=
 BACKENDS = ("cpu", "wgpu", "auto")
 
 
+def _check_seed(seed: Any) -> int:
+    """One int seed for the whole batch, 0 ≤ seed < 2**64 (the constructor's and reset's)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed must be one int for the whole batch, got {type(seed).__name__}")
+    if not 0 <= seed < 2**64:
+        raise ValueError(f"seed must be in 0..2**64, got {seed}")
+    return int(seed)
+
+
+# Options that are whole numbers ≥ 1, checked here so a wrong one is named (the extension's
+# unsigned conversion says only "out of range").
+_COUNT_OPTIONS = ("max_episode_steps", "velocity_iterations", "position_iterations")
+
+
 def _observation_space(env_id: str) -> spaces.Box:
     if env_id == "Acrobot-v1":
         return spaces.Box(low=-_ACROBOT_HIGH, high=_ACROBOT_HIGH, dtype=np.float32)
@@ -90,6 +104,7 @@ class VecTrainEnv(VectorEnv):
             raise ValueError(f"render_envs must be an int in 1..{num_envs}, got {render_envs!r}")
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % (2**63))
+        seed = _check_seed(seed)
         known = {
             "max_episode_steps", "precision", "reward", "enable_wind", "wind_power",
             "turbulence_power", "velocity_iterations", "position_iterations",
@@ -99,7 +114,15 @@ class VecTrainEnv(VectorEnv):
             raise TypeError(
                 f"unknown option(s) {', '.join(unknown)} for {env_id}; known: {', '.join(sorted(known))}"
             )
-        self._seed = int(seed)
+        for name in _COUNT_OPTIONS:
+            v = options.get(name)
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise TypeError(f"{name} must be an int, got {type(v).__name__}")
+            if not 1 <= v < 2**32:
+                raise ValueError(f"{name} must be at least 1 (and below 2**32), got {v}")
+        self._seed = seed
         self._raw = _vec_train.RawVecEnv(env_id, int(num_envs), self._seed, backend, **options)
         self.env_id = env_id
         # "cpu" or "wgpu" (what "auto" chose), and the adapter or why auto took the CPU.
@@ -140,13 +163,7 @@ class VecTrainEnv(VectorEnv):
         if options:
             raise ValueError(f"reset options are not supported (got {sorted(options)})")
         if seed is not None:
-            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-                raise TypeError(
-                    f"seed must be one int for the whole batch, got {type(seed).__name__}"
-                )
-            if seed < 0:
-                raise ValueError(f"seed must be ≥ 0, got {seed}")
-            self._seed = int(seed)
+            self._seed = _check_seed(seed)
             obs = self._raw.reset(self._seed)
         elif self._step_raw is None:  # the first reset
             obs = self._raw.reset(self._seed)
@@ -223,10 +240,14 @@ class VecTrainEnv(VectorEnv):
 
     def acrobot_state(self) -> np.ndarray:
         """Acrobot only: the internal state (θ1, θ2, dθ1, dθ2) of every instance, (N, 4) f64."""
+        if self._raw is None:
+            raise RuntimeError("the env is closed")
         return self._raw.acrobot_state()
 
     def set_acrobot_state(self, states) -> None:
-        """Acrobot only: start every instance's episode from ``states`` (N, 4)."""
+        """Acrobot only: start every instance's episode from ``states`` (N, 4), finite."""
+        if self._raw is None:
+            raise RuntimeError("the env is closed")
         s = np.ascontiguousarray(states, dtype=np.float64)
         self._raw.set_acrobot_state(s)
 

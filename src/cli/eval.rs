@@ -33,12 +33,26 @@ pub struct EvalArgs {
 fn resolve_checkpoint(path: &std::path::Path) -> anyhow::Result<PathBuf> {
     if path.is_dir() {
         let file = path.join(CHECKPOINT_FILE);
-        anyhow::ensure!(
-            file.is_file(),
-            "`{}` is a folder with no {CHECKPOINT_FILE} in it (a run writes \
-             `runs/<name>/{CHECKPOINT_FILE}`; pass the run folder or that file)",
-            path.display()
-        );
+        if !file.is_file() {
+            // A run that failed before its first checkpoint says why in its summary.
+            let status = std::fs::read_to_string(path.join("summary.json"))
+                .ok()
+                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+                .and_then(|v| v.get("status")?.as_str().map(str::to_string))
+                .filter(|s| s != "completed");
+            match status {
+                Some(s) => anyhow::bail!(
+                    "`{}` has no {CHECKPOINT_FILE}: the run stopped before its first one \
+                     (summary.json: {s})",
+                    path.display()
+                ),
+                None => anyhow::bail!(
+                    "`{}` is a folder with no {CHECKPOINT_FILE} in it (a run writes \
+                     `runs/<name>/{CHECKPOINT_FILE}`; pass the run folder or that file)",
+                    path.display()
+                ),
+            }
+        }
         return Ok(file);
     }
     anyhow::ensure!(

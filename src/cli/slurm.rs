@@ -62,13 +62,21 @@ fn path_word(p: &Path) -> String {
     shell_word(&p.to_string_lossy())
 }
 
+/// sbatch's time forms: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M`, `D-H:M:S`, each field digits.
+fn is_slurm_time(t: &str) -> bool {
+    let digits = |f: &str| !f.is_empty() && f.bytes().all(|b| b.is_ascii_digit());
+    let (days, rest) = match t.split_once('-') {
+        Some((d, rest)) => (Some(d), rest),
+        None => (None, t),
+    };
+    let fields: Vec<&str> = rest.split(':').collect();
+    days.is_none_or(digits) && (1..=3).contains(&fields.len()) && fields.iter().all(|f| digits(f))
+}
+
 /// Check the flag values Slurm would otherwise reject only at submission.
 pub fn validate(r: &SlurmArgs) -> anyhow::Result<()> {
     anyhow::ensure!(r.slurm_cpus >= 1, "--slurm-cpus must be at least 1 (got 0)");
-    let time_ok = !r.slurm_time.is_empty()
-        && r.slurm_time
-            .bytes()
-            .all(|b| b.is_ascii_digit() || b == b':' || b == b'-');
+    let time_ok = is_slurm_time(&r.slurm_time);
     anyhow::ensure!(
         time_ok,
         "--slurm-time `{}` is not a Slurm time (minutes, MM:SS, HH:MM:SS or D-HH:MM:SS)",
@@ -300,6 +308,12 @@ mod tests {
         })
         .unwrap_err();
         assert!(e.to_string().contains("--slurm-time `soon`"), "{e}");
+        for bad in [":::", "1:2:3:4", "1--2", "-5", "5-", "1::2", ""] {
+            assert!(!is_slurm_time(bad), "{bad:?}");
+        }
+        for good in ["30", "30:00", "04:00:00", "2-12", "2-12:30", "2-12:30:00"] {
+            assert!(is_slurm_time(good), "{good:?}");
+        }
         let e = validate(&SlurmArgs {
             slurm_mem: Some("lots".into()),
             ..ok.clone()

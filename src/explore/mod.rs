@@ -95,7 +95,7 @@ impl StrategyConfig {
             "greedy" => StrategyConfig::Greedy,
             o => {
                 return Err(format!(
-                "unknown strategy `{o}`; known: epsilon-greedy, softmax, rbe-softmax, vdbe-softmax, greedy"
+                "unknown strategy `{o}`; known: epsilon-greedy, softmax, rbe-softmax, vdbe-softmax (and greedy, which evaluates and does not train)"
             ))
             }
         })
