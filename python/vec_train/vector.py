@@ -35,9 +35,10 @@ def _check_seed(seed: Any) -> int:
     return int(seed)
 
 
-# Options that are whole numbers ≥ 1, checked here so a wrong one is named (the extension's
-# unsigned conversion says only "out of range").
-_COUNT_OPTIONS = ("max_episode_steps", "velocity_iterations", "position_iterations")
+# Options that are whole numbers (with their least value), checked here so a wrong one is named
+# (the extension's unsigned conversion says only "out of range"); 0 position iterations is
+# Box2D's uncorrected solver.
+_COUNT_OPTIONS = {"max_episode_steps": 1, "velocity_iterations": 1, "position_iterations": 0}
 
 
 def _observation_space(env_id: str) -> spaces.Box:
@@ -114,14 +115,14 @@ class VecTrainEnv(VectorEnv):
             raise TypeError(
                 f"unknown option(s) {', '.join(unknown)} for {env_id}; known: {', '.join(sorted(known))}"
             )
-        for name in _COUNT_OPTIONS:
+        for name, least in _COUNT_OPTIONS.items():
             v = options.get(name)
             if v is None:
                 continue
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
                 raise TypeError(f"{name} must be an int, got {type(v).__name__}")
-            if not 1 <= v < 2**32:
-                raise ValueError(f"{name} must be at least 1 (and below 2**32), got {v}")
+            if not least <= v < 2**32:
+                raise ValueError(f"{name} must be at least {least} (and below 2**32), got {v}")
         self._seed = seed
         self._raw = _vec_train.RawVecEnv(env_id, int(num_envs), self._seed, backend, **options)
         self.env_id = env_id
