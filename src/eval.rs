@@ -281,8 +281,14 @@ mod tests {
     use super::*;
     use crate::backend::mlp::init_weights;
 
-    fn load_tensors(path: &Path) -> HashMap<String, Tensor> {
-        candle_core::safetensors::load(path, &Device::Cpu).unwrap()
+    /// Rewrite the checkpoint at `path` with every tensor converted to `dtype`.
+    fn resave_as(path: &Path, dtype: candle_core::DType) {
+        let tensors: HashMap<String, Tensor> = candle_core::safetensors::load(path, &Device::Cpu)
+            .unwrap()
+            .into_iter()
+            .map(|(k, t)| (k, t.to_dtype(dtype).unwrap()))
+            .collect();
+        candle_core::safetensors::save(&tensors, path).unwrap();
     }
 
     #[test]
@@ -310,21 +316,13 @@ mod tests {
             e.contains("does not match the network [6, 16, 16, 3]"),
             "{e}"
         );
-        let ints: HashMap<String, Tensor> = load_tensors(&path)
-            .into_iter()
-            .map(|(k, t)| (k, t.to_dtype(candle_core::DType::I64).unwrap()))
-            .collect();
-        candle_core::safetensors::save(&ints, &path).unwrap();
+        resave_as(&path, candle_core::DType::I64);
         let e = load_checkpoint(&path, &shape, "q").unwrap_err().to_string();
         assert!(
             e.contains("holds I64, not floating-point parameters"),
             "{e}"
         );
-        let doubles: HashMap<String, Tensor> = load_tensors(&path)
-            .into_iter()
-            .map(|(k, t)| (k, t.to_dtype(candle_core::DType::F64).unwrap()))
-            .collect();
-        candle_core::safetensors::save(&doubles, &path).unwrap();
+        resave_as(&path, candle_core::DType::F64);
         assert!(load_checkpoint(&path, &shape, "q").is_ok());
         std::fs::write(&path, b"not a safetensors file").unwrap();
         let e = load_checkpoint(&path, &shape, "q").unwrap_err().to_string();

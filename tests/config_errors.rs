@@ -105,21 +105,26 @@ fn a_bad_strategy_key_is_named_with_its_line() {
             .unwrap()
             + 1
     };
-    let typed = set(&base, "theta", "\"0.1\"");
-    let e = check(&typed).unwrap_err().to_string();
-    let want = format!(
-        "line {}: [strategy] theta: invalid type: string \"0.1\", expected f32",
-        line_of(&typed, "theta")
-    );
-    assert!(e.contains(&want), "{e}");
     // Softmax takes τ alone: RBE-Softmax's τ_MT, written before τ_LT and θ, is named.
-    let other = set(&base, "strategy", "\"softmax\"");
-    let e = check(&other).unwrap_err().to_string();
-    let want = format!(
-        "line {}: [strategy] tau_mt: unknown field `tau_mt`, expected `tau`",
-        line_of(&other, "tau_mt")
-    );
-    assert!(e.contains(&want), "{e}");
+    for (key, value, named, why) in [
+        (
+            "theta",
+            "\"0.1\"",
+            "theta",
+            "invalid type: string \"0.1\", expected f32",
+        ),
+        (
+            "strategy",
+            "\"softmax\"",
+            "tau_mt",
+            "unknown field `tau_mt`, expected `tau`",
+        ),
+    ] {
+        let text = set(&base, key, value);
+        let e = check(&text).unwrap_err().to_string();
+        let want = format!("line {}: [strategy] {named}: {why}", line_of(&text, named));
+        assert!(e.contains(&want), "{e}");
+    }
 }
 
 #[test]
