@@ -46,14 +46,18 @@ pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
             message = format!("{message} `{at}`");
         }
     }
-    match e.span().and_then(|span| text.get(..span.start)) {
-        Some(before) => {
-            let line = before.matches('\n').count() + 1;
-            let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-            format!("line {line}, column {column}: {message}")
-        }
+    match error_place(text, e) {
+        Some((line, column)) => format!("line {line}, column {column}: {message}"),
         None => message,
     }
+}
+
+/// The line and column (from 1) where a TOML error points, if it does.
+fn error_place(text: &str, e: &toml::de::Error) -> Option<(usize, usize)> {
+    let before = e.span().and_then(|span| text.get(..span.start))?;
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    Some((line, column))
 }
 
 /// The `[strategy]` key an error is about, where toml can only point at the table: the table is
@@ -65,12 +69,7 @@ fn strategy_key_error(text: &str, file: &toml::Table, e: &toml::de::Error) -> Op
     let header = text
         .lines()
         .position(|l| l.trim_start().starts_with("[strategy]"))?;
-    let at = e
-        .span()
-        .and_then(|s| text.get(..s.start))?
-        .matches('\n')
-        .count();
-    if at != header {
+    if error_place(text, e)?.0 != header + 1 {
         return None;
     }
     let name = table.get("strategy")?.clone();

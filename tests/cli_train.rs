@@ -363,18 +363,18 @@ fn a_non_finite_loss_exits_1_naming_the_update_and_keeps_the_metrics() {
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert!(s["status"].as_str().unwrap().starts_with("failed"), "{s}");
-    // Without a checkpoint, eval says the run failed before one, not only that there is none.
-    if !dir.join("checkpoint.safetensors").is_file() {
-        let out = bin()
-            .args(["eval", "--checkpoint"])
-            .arg(&dir)
-            .output()
-            .unwrap();
-        common::assert_refused(
-            &out,
-            "the run stopped before its first one (summary.json: failed",
-        );
-    }
+    // The loss is NaN before the first evaluation, so there is no checkpoint, and eval says the
+    // run failed before one, not only that there is none.
+    assert!(!dir.join("checkpoint.safetensors").is_file(), "{err}");
+    let out = bin()
+        .args(["eval", "--checkpoint"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    common::assert_refused(
+        &out,
+        "the run stopped before its first one (summary.json: failed",
+    );
     std::fs::remove_dir_all(&d).unwrap();
 }
 

@@ -89,15 +89,10 @@ pub fn main() -> i32 {
         // failure of a command whose result may be that output (`report --json > F`).
         Ok(0) if crate::stdout::write_failed() => 1,
         Ok(code) => code,
-        Err(e) if e.downcast_ref::<Abandoned>().is_some() => {
+        Err(e) if stopped_by(&e).is_some() => {
+            // Not an error: the command stopped where asked and says what it left.
             eprintln!("vec-train: {e}");
-            e.downcast_ref::<Abandoned>().map_or(1, |a| 128 + a.signal)
-        }
-        Err(e) if e.downcast_ref::<Interrupted>().is_some() => {
-            // Not an error: the run stopped where asked and says how to continue.
-            eprintln!("vec-train: {e}");
-            e.downcast_ref::<Interrupted>()
-                .map_or(1, |i| 128 + i.signal)
+            stopped_by(&e).map_or(1, |signal| 128 + signal)
         }
         Err(e) => {
             // `{:#}` appends each source; the crate's errors quote their cause in their own message
@@ -110,6 +105,14 @@ pub fn main() -> i32 {
             }
         }
     }
+}
+
+/// The signal that stopped a command: a run that saved its state (`Interrupted`), or a command
+/// that removed the output it had begun (`Abandoned`).
+fn stopped_by(e: &anyhow::Error) -> Option<i32> {
+    e.downcast_ref::<Interrupted>()
+        .map(|i| i.signal)
+        .or_else(|| e.downcast_ref::<Abandoned>().map(|a| a.signal))
 }
 
 /// clap's error text as the one line every other error is: its paragraphs (the error, the

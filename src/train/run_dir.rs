@@ -162,6 +162,11 @@ pub(crate) struct MetricRow {
     pub loss: f64,
 }
 
+/// `metrics.csv`'s columns, in the order [`Record::metric`] writes them.
+const METRICS_HEADER: &str = "env_steps,episodes,wall_seconds,steps_per_second,\
+                              gradient_updates,train_return,eval_return,mean_epsilon,\
+                              mean_delta_r,loss";
+
 /// The run's in-memory record, flushed to disk at every evaluation and at the end.
 pub(crate) struct Record {
     pub dir: PathBuf,
@@ -175,9 +180,7 @@ impl Record {
     pub(crate) fn new(dir: PathBuf) -> Self {
         Self {
             dir,
-            metrics: "env_steps,episodes,wall_seconds,steps_per_second,gradient_updates,\
-                      train_return,eval_return,mean_epsilon,mean_delta_r,loss\n"
-                .into(),
+            metrics: format!("{METRICS_HEADER}\n"),
             evals: "eval,env_steps,wall_seconds,gradient_updates,mean,std,min,max,mean_length,episodes\n"
                 .into(),
             results: Vec::new(),
@@ -204,15 +207,20 @@ impl Record {
     /// The final evaluation, made after the last row of `metrics.csv` at the same env step:
     /// that row's `eval_return` becomes its mean (it held the evaluation before).
     pub(crate) fn set_last_eval_return(&mut self, mean: f64) {
+        let columns: Vec<&str> = METRICS_HEADER.split(',').collect();
+        let Some(at) = columns.iter().position(|c| *c == "eval_return") else {
+            return;
+        };
         let body = self.metrics.trim_end_matches('\n');
+        // The header alone has no row to amend.
         let Some(start) = body.rfind('\n').map(|i| i + 1) else {
             return;
         };
         let mut cells: Vec<String> = body[start..].split(',').map(str::to_string).collect();
-        if start == 0 || cells.len() != 10 {
-            return; // the header alone: no row to amend
+        if cells.len() != columns.len() {
+            return;
         }
-        cells[6] = fmt_opt(mean);
+        cells[at] = fmt_opt(mean);
         self.metrics.truncate(start);
         self.metrics.push_str(&cells.join(","));
         self.metrics.push('\n');
