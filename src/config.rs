@@ -254,6 +254,22 @@ pub enum LrSchedule {
     Cosine,
 }
 
+/// A schedule other than the linear default shapes the decay to an `_end` rate; without one
+/// the rate is constant and the key would be left unused (refused, as ε-greedy's unused keys are).
+pub fn check_schedule_has_end(
+    table: &str,
+    schedule: LrSchedule,
+    has_end: bool,
+) -> Result<(), String> {
+    match schedule {
+        LrSchedule::Cosine if !has_end => Err(format!(
+            "{table}.learning_rate_schedule = \"cosine\" shapes the decay to a learning_rate_end, \
+             and none is set (the rate stays constant); set an end rate, or leave the schedule out"
+        )),
+        _ => Ok(()),
+    }
+}
+
 impl LrSchedule {
     /// Whether this is the linear default (left out of a written config, so configs and resume
     /// states written before the key existed read the same).

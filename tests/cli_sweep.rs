@@ -87,6 +87,22 @@ fn sweep_trains_reports_and_resumes() {
     );
     assert_eq!(std::fs::read_dir(&other).unwrap().count(), 1, "only od/");
     std::fs::remove_dir_all(&other).unwrap();
+    // Without figures the file alone makes the folders it goes in, as the figures do.
+    let tables = other.join("new").join("report.md");
+    vec_train_ok(&[
+        "report",
+        o,
+        "--out",
+        tables.to_str().unwrap(),
+        "--no-figures",
+    ]);
+    let written = std::fs::read_to_string(&tables).unwrap();
+    assert!(
+        written.contains("| Acrobot-v1 | rbe-softmax | 2 |"),
+        "{written}"
+    );
+    assert!(!other.join("new").join("figures").exists());
+    std::fs::remove_dir_all(&other).unwrap();
     // Second invocation: nothing is retrained.
     let r = vec_train(&args);
     assert_eq!(r.status.code(), Some(0));

@@ -378,6 +378,29 @@ fn a_non_finite_loss_exits_1_naming_the_update_and_keeps_the_metrics() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+/// A `--resume` of a folder another process holds is refused as in use even before that run's
+/// first evaluation wrote its resume state (it said the state was missing); once the folder is
+/// free, the missing state is the reason. The lock is this test's own, held as a run holds it.
+#[test]
+fn a_resume_of_a_folder_in_use_says_so_before_its_first_state() {
+    let d = tmp("in-use-early");
+    let dir = d.join("early");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(small_config(&d, &[]), dir.join("config.toml")).unwrap();
+    let lock = std::fs::File::create(dir.join(".vec-train.lock")).unwrap();
+    lock.try_lock().unwrap();
+    let resume = || {
+        bin()
+            .args(["--resume", dir.to_str().unwrap()])
+            .output()
+            .unwrap()
+    };
+    common::assert_refused(&resume(), "is in use by another vec-train process");
+    drop(lock);
+    common::assert_refused(&resume(), "it has no resume.bin");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
 /// A run folder in use by one process is refused to a second one (`--force` over it, or a
 /// `--resume` of it), which would remove or rewrite the first one's files; the first runs on,
 /// and once it has gone (killed, so no clean exit released anything) the folder is free again.

@@ -496,6 +496,65 @@ fn strategy_keys_that_would_be_ignored_are_named() {
     check(&vdbe("0.5")).unwrap();
 }
 
+/// Learner keys another key switches off are refused when set away from their defaults, as
+/// ε-greedy's are: a hard-copy period beside Polyak averaging, a schedule's shape with no end
+/// rate, a clip of target smoothing noise that is off. At their defaults they set nothing.
+#[test]
+fn learner_keys_that_would_be_ignored_are_named() {
+    let dqn = load_default();
+    let ddpg = lunar("lunar-rb-ddpg.toml");
+    let no_end = |text: &str, keys: &[&str]| {
+        text.lines()
+            .filter(|l| {
+                !keys
+                    .iter()
+                    .any(|k| l.trim_start().starts_with(&format!("{k} =")))
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    let dqn_no_end = no_end(&dqn, &["learning_rate_end"]);
+    let ddpg_no_end = no_end(
+        &ddpg,
+        &["actor_learning_rate_end", "critic_learning_rate_end"],
+    );
+    let cosine = |t: &str, table: &str| {
+        t.replace(
+            &format!("[{table}]\n"),
+            &format!("[{table}]\nlearning_rate_schedule = \"cosine\"\n"),
+        )
+    };
+    let clip = ddpg.replace("[ddpg]\n", "[ddpg]\ntarget_noise_clip = 0.3\n");
+    for (text, want) in [
+        (
+            set(&dqn, "target_update", "500"),
+            "dqn.target_update = 500 is the period of hard target copies",
+        ),
+        (
+            cosine(&dqn_no_end, "dqn"),
+            "dqn.learning_rate_schedule = \"cosine\" shapes the decay to a learning_rate_end",
+        ),
+        (
+            cosine(&ddpg_no_end, "ddpg"),
+            "ddpg.learning_rate_schedule = \"cosine\"",
+        ),
+        (
+            clip.clone(),
+            "ddpg.target_noise_clip = 0.3 clips the target smoothing noise",
+        ),
+    ] {
+        let m = check_user(&text).unwrap_err().to_string();
+        assert!(m.contains(want) && m.contains("test.toml"), "{want}: {m}");
+        assert!(!m.contains('\n'), "one line: {m}");
+    }
+    // The shipped values, a schedule with its end, and the clip beside its noise are fine.
+    check_user(&set(&dqn, "target_update", "250")).unwrap();
+    check_user(&cosine(&dqn, "dqn")).unwrap();
+    check_user(&cosine(&ddpg, "ddpg")).unwrap();
+    check_user(&dqn_no_end).unwrap();
+    check_user(&clip.replace("[ddpg]\n", "[ddpg]\ntarget_noise = 0.2\n")).unwrap();
+}
+
 /// `strategy` written as a key at the top (or as an array of tables) is named as the table it is.
 #[test]
 fn a_strategy_outside_its_table_says_where_it_goes() {

@@ -63,6 +63,11 @@ pub fn run(args: ReportArgs) -> anyhow::Result<i32> {
     let (report, md) =
         crate::report::document(&records, args.ours.as_deref(), args.alpha, figures_in)?;
     if let Some(out) = &args.out {
+        // The figures create the folder they go in; with --no-figures the file alone must too.
+        if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent)
+                .map_err(|e| anyhow::anyhow!("cannot create `{}`: {e}", parent.display()))?;
+        }
         crate::train::write_atomic(out, md.as_bytes())
             .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", out.display()))?;
     }

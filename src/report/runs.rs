@@ -559,18 +559,30 @@ pub fn to_markdown(r: &Report) -> String {
                 .join(", ")
         ));
     }
-    if !r.comparisons.is_empty() {
+    if let Some(first) = r.comparisons.first() {
+        // One variant of ours heads the table; variants of several settings (each compared with
+        // the baselines of its own setting) get a column of their own.
+        let one = r.comparisons.iter().all(|c| c.ours == first.ours);
+        let (head, rule) = if one {
+            (format!("{} vs", first.ours), "")
+        } else {
+            ("variant | vs".to_string(), "---|")
+        };
         s.push_str(&format!(
-            "\n| env | {} vs | % improvement | % std reduction | Welch t (H, p) | Mann–Whitney U (H, p) |\n|---|---|---|---|---|---|\n",
-            r.comparisons[0].ours
+            "\n| env | {head} | % improvement | % std reduction | Welch t (H, p) | Mann–Whitney U (H, p) |\n|---|{rule}---|---|---|---|---|\n"
         ));
         let test = |t: &Option<OneSided>| {
             t.map(|t| format!("({}, {:.3e})", u8::from(t.reject), t.p_value))
                 .unwrap_or("–".into())
         };
         for c in &r.comparisons {
+            let ours = if one {
+                String::new()
+            } else {
+                format!("{} | ", c.ours)
+            };
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} |\n",
+                "| {} | {ours}{} | {} | {} | {} | {} |\n",
                 c.env,
                 c.baseline,
                 stats::fmt_percent(c.percent_improvement),
@@ -579,9 +591,14 @@ pub fn to_markdown(r: &Report) -> String {
                 test(&c.mann_whitney)
             ));
         }
+        let h1 = if one {
+            format!("{} scores higher", first.ours)
+        } else {
+            "each row's variant scores higher than the baseline beside it".to_string()
+        };
         s.push_str(&format!(
-            "\nOne-sided tests of H1: {} scores higher, α = {}.\n",
-            r.comparisons[0].ours, r.alpha
+            "\nOne-sided tests of H1: {h1}, α = {}.\n",
+            r.alpha
         ));
     }
     s
@@ -690,6 +707,42 @@ mod tests {
         let md = to_markdown(&r);
         assert!(
             md.contains("differ in more than the strategy: `reward`"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| rbe-softmax [reward = \"gymnasium\"] vs |"),
+            "{md}"
+        );
+
+        // With a paper-height baseline as well, each setting's RBE-Softmax has its comparison,
+        // and the table names which of ours each row is (one header cannot).
+        for s in 0..4 {
+            runs.push(with_config(
+                "softmax",
+                s,
+                -180.0 - s as f64,
+                "\"paper-height\"",
+            ));
+        }
+        let (differing, vs) = variants(&runs);
+        let r = build(differing, &vs, "rbe-softmax", 0.05);
+        let pairs: Vec<(&str, &str)> = r
+            .comparisons
+            .iter()
+            .map(|c| (c.ours.as_str(), c.baseline.as_str()))
+            .collect();
+        assert_eq!(pairs.len(), 2, "{pairs:?}");
+        let md = to_markdown(&r);
+        for (ours, baseline) in pairs {
+            assert_eq!(ours.split(' ').nth(1), baseline.split(' ').nth(1));
+            assert!(
+                md.contains(&format!("| Acrobot-v1 | {ours} | {baseline} |")),
+                "{md}"
+            );
+        }
+        assert!(md.contains("| env | variant | vs |"), "{md}");
+        assert!(
+            md.contains("each row's variant scores higher than the baseline beside it"),
             "{md}"
         );
     }

@@ -283,6 +283,11 @@ pub fn resumable_config(dir: &std::path::Path) -> anyhow::Result<TrainConfig> {
     let path = dir.join("config.toml");
     let cfg = TrainConfig::load(&path)?;
     cfg.validate(&path.display().to_string())?;
+    // A run still training there may not have written its first state yet: that it is in use
+    // is the reason to give, not the missing state.
+    if dir.join(run_dir::LOCK_FILE).is_file() {
+        drop(run_dir::lock_run_dir(dir)?);
+    }
     if !dir.join(resume::STATE_FILE).is_file() {
         anyhow::bail!(
             "cannot resume {d}: it has no {} (the run stopped before its first evaluation, or \

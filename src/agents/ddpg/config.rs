@@ -3,7 +3,8 @@
 
 use crate::backend::MlpShape;
 use crate::config::{
-    check_positive_f32, is_default, is_one, ActingNetwork, LoopParams, LrSchedule, Updates,
+    check_positive_f32, check_schedule_has_end, is_default, is_one, ActingNetwork, LoopParams,
+    LrSchedule, Updates,
 };
 use serde::{Deserialize, Serialize};
 
@@ -160,6 +161,11 @@ impl DdpgConfig {
             let Some(v) = v else { continue };
             check_positive_f32(&format!("ddpg.{name}"), v)?;
         }
+        check_schedule_has_end(
+            "ddpg",
+            self.learning_rate_schedule,
+            self.actor_learning_rate_end.is_some() || self.critic_learning_rate_end.is_some(),
+        )?;
         for (name, h) in [
             ("actor_hidden", &self.actor_hidden),
             ("critic_hidden", &self.critic_hidden),
@@ -216,6 +222,13 @@ impl DdpgConfig {
         if !(self.target_noise_clip > 0.0 && self.target_noise_clip.is_finite()) {
             return Err(format!(
                 "ddpg.target_noise_clip = {} must be a finite number > 0",
+                self.target_noise_clip
+            ));
+        }
+        if self.target_noise == 0.0 && self.target_noise_clip != default_target_noise_clip() {
+            return Err(format!(
+                "ddpg.target_noise_clip = {} clips the target smoothing noise, which is off \
+                 (ddpg.target_noise = 0); set target_noise > 0, or leave target_noise_clip out",
                 self.target_noise_clip
             ));
         }

@@ -3,7 +3,8 @@
 
 use crate::backend::MlpShape;
 use crate::config::{
-    check_positive_f32, is_default, is_one, ActingNetwork, LoopParams, LrSchedule, Updates,
+    check_positive_f32, check_schedule_has_end, is_default, is_one, ActingNetwork, LoopParams,
+    LrSchedule, Updates,
 };
 use serde::{Deserialize, Serialize};
 
@@ -109,6 +110,11 @@ impl DqnConfig {
         if let Some(end) = self.learning_rate_end {
             check_positive_f32("dqn.learning_rate_end", end)?;
         }
+        check_schedule_has_end(
+            "dqn",
+            self.learning_rate_schedule,
+            self.learning_rate_end.is_some(),
+        )?;
         crate::backend::MlpShape::check_hidden("dqn.hidden =", &self.hidden)?;
         if self.target_update == 0 {
             return Err("dqn.target_update = 0 must be ≥ 1".into());
@@ -116,6 +122,15 @@ impl DqnConfig {
         if let Some(t) = self.polyak_tau {
             if !(t > 0.0 && t <= 1.0) {
                 return Err(format!("dqn.polyak_tau = {t} is outside (0, 1]"));
+            }
+            // A key at its default sets nothing (a run folder's config.toml writes it); another
+            // value meant hard copies the run would not make.
+            if self.target_update != Self::default().target_update {
+                return Err(format!(
+                    "dqn.target_update = {} is the period of hard target copies, which \
+                     dqn.polyak_tau = {t} replaces; leave one of the two out",
+                    self.target_update
+                ));
             }
         }
         if self.acting_network == ActingNetwork::Target && self.polyak_tau.is_none() {
