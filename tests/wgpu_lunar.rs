@@ -570,6 +570,60 @@ fn fused_actor_critic_steps_as_on_the_cpu() {
     }
 }
 
+/// The Softmax candidate set as large as the WGSL lander takes (`MAX_CANDIDATE_WORK`: 48
+/// candidates of a 64-64 critic) acts as on the CPU; past it, the build is refused with the
+/// count that fits (on lavapipe a larger set silently acted with μ(s) alone), and ε-greedy,
+/// which scores no candidates, is not.
+#[test]
+fn the_largest_candidate_set_acts_as_on_the_cpu_and_a_larger_one_is_refused() {
+    let _one = serial();
+    let Some(ctx) = context() else { return };
+    let ac_config = |hidden: &[usize], k: usize, s: &str| {
+        let mut cfg = config(EnvId::LunarLanderContinuous, FUSED_ENVS, 22);
+        let sizes = |input: usize, output: usize| {
+            let mut v = vec![input];
+            v.extend(hidden);
+            v.push(output);
+            MlpShape::new(v)
+        };
+        cfg.policy = Policy::ActorCritic(ActorCritic {
+            actor: sizes(8, 2),
+            critic: sizes(10, 1),
+            strategy: strategy(s),
+            candidates: k,
+            candidate_sigma: 0.3,
+            action_noise: 0.0,
+        });
+        cfg
+    };
+    let softmax = "strategy = \"softmax\"\ntau = 5.0";
+    check_fused(
+        "48 candidates",
+        &ac_config(&[64, 64], 48, softmax),
+        ctx.clone(),
+        1,
+        8,
+    );
+    for (hidden, k, fits) in [(vec![64, 64], 54, 53), (vec![400, 300], 16, 2)] {
+        let cfg = ac_config(&hidden, k, softmax);
+        let e = WgpuLunar::new(ctx.clone(), &cfg, LunarActions::Policy)
+            .err()
+            .unwrap_or_else(|| panic!("{hidden:?} k {k} was built"))
+            .to_string();
+        assert!(
+            e.contains(&format!("candidates = {k} with a critic of"))
+                && e.contains(&format!("lower `candidates` to {fits} or fewer")),
+            "{e}"
+        );
+    }
+    let eg = ac_config(
+        &[400, 300],
+        16,
+        "strategy = \"epsilon-greedy\"\nepsilon = 0.1",
+    );
+    WgpuLunar::new(ctx, &eg, LunarActions::Policy).unwrap();
+}
+
 /// Wind and turbulence (Gymnasium's `enable_wind`, §B.4 step 6): the WGSL lander's f64 tanh and
 /// sin (math64.wgsl) against the C library's, on random episodes of both landers.
 #[test]

@@ -20,7 +20,7 @@ use super::lunar_layout::{
 use super::WORKGROUP;
 use crate::backend::actor_critic;
 use crate::backend::mlp::{check_shape, check_weights, init_weights};
-use crate::backend::{Backend, BackendConfig, MlpShape, Policy, Rollout, StepStats};
+use crate::backend::{ActorCritic, Backend, BackendConfig, MlpShape, Policy, Rollout, StepStats};
 use crate::envs::lunar_lander::consts::{ACTION_DIM, CHUNKS, OBS_DIM};
 use crate::envs::lunar_lander::lander::Action;
 use crate::envs::EnvId;
@@ -145,6 +145,30 @@ fn check_wgsl_shape(what: &str, shape: &MlpShape) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The most critic multiply-adds (k candidates × the critic's parameters) one instance's Softmax
+/// branch may take on the WGSL lander. act.wgsl scores an instance's k candidates one after
+/// another in one invocation; on lavapipe, past about 5.5·10⁵ of them (k = 114–120 of a 64-64
+/// critic, k = 16 of a 400-300 one) every instance silently took μ(s), as with k = 1, while the
+/// CPU backend explored. Why is not known (no real GPU has run the kernel yet), so larger sets
+/// are refused at half that, rather than trained without exploring (docs/design.md §L).
+pub const MAX_CANDIDATE_WORK: usize = 1 << 18;
+
+/// The refusal of a Softmax candidate set past [`MAX_CANDIDATE_WORK`] on the WGSL lander.
+fn check_candidate_work(ac: &ActorCritic) -> anyhow::Result<()> {
+    let work = ac.candidates * ac.critic.num_params();
+    ensure!(
+        ac.strategy.tau().is_none() || work <= MAX_CANDIDATE_WORK,
+        "candidates = {} with a critic of {:?} is {work} multiply-adds per Softmax step of an \
+         instance, more than the {MAX_CANDIDATE_WORK} the WGSL lander is known to score \
+         correctly (docs/design.md §L); lower `candidates` to {} or fewer, or train on \
+         --backend cpu",
+        ac.candidates,
+        ac.critic.sizes,
+        (MAX_CANDIDATE_WORK / ac.critic.num_params()).max(1)
+    );
+    Ok(())
+}
+
 /// The policy's parameters in `base` and its initial flat weights (empty for random actions).
 fn set_policy(
     base: &mut Params,
@@ -179,6 +203,7 @@ fn set_policy(
             actor_critic::validate(ac, OBS_DIM, bounds)?;
             check_wgsl_shape("actor", &ac.actor)?;
             check_wgsl_shape("critic", &ac.critic)?;
+            check_candidate_work(ac)?;
             base.set_shape(&ac.actor);
             for (j, &s) in ac.critic.sizes.iter().enumerate() {
                 let at = CRITIC_SIZES_AT + j;
