@@ -767,6 +767,19 @@ impl TrainConfig {
             Algorithm::Dqn => self.dqn().validate().map_err(invalid)?,
             Algorithm::Ddpg => self.ddpg().validate().map_err(invalid)?,
         }
+        if algorithm == Algorithm::Ddpg && self.strategy.tau().is_some() {
+            // DDPG's Softmax picks among μ(s) and its perturbations (docs/method.md §2): with
+            // no perturbation it only ever takes μ(s), which `greedy` is refused for above.
+            let d = self.ddpg();
+            if d.candidates < 2 || d.candidate_sigma == 0.0 {
+                return Err(invalid(format!(
+                    "ddpg.candidates = {} and candidate_sigma = {} leave the Softmax no action \
+                     but μ(s), so the run would not explore; give at least 2 candidates and \
+                     candidate_sigma > 0",
+                    d.candidates, d.candidate_sigma
+                )));
+            }
+        }
         // A stop signal (Ctrl-C, Slurm's SIGTERM before the time limit) is answered between
         // collects, after the collect's updates: a U far past any run's would keep it waiting.
         let lp = self.loop_params();

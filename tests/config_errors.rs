@@ -555,6 +555,42 @@ fn learner_keys_that_would_be_ignored_are_named() {
     check_user(&clip.replace("[ddpg]\n", "[ddpg]\ntarget_noise = 0.2\n")).unwrap();
 }
 
+/// DDPG settings that pass their ranges but stop the run exploring or averaging: a Softmax
+/// strategy with one candidate or no spread takes μ(s) alone, and Polyak rates that round to 0
+/// in f32 never move the average (1e-60 scored as a frozen actor). ε-greedy, which scores no
+/// candidates, may keep one.
+#[test]
+fn ddpg_settings_that_stop_exploring_or_averaging_are_refused() {
+    let ddpg = lunar("lunar-rb-ddpg.toml");
+    for (text, want) in [
+        (
+            set(&ddpg, "candidates", "1"),
+            "ddpg.candidates = 1 and candidate_sigma = 0.3 leave",
+        ),
+        (
+            set(&ddpg, "candidate_sigma", "0.0"),
+            "candidate_sigma = 0 leave the Softmax",
+        ),
+        (
+            set(&ddpg, "polyak_tau", "1e-60"),
+            "ddpg.polyak_tau = 1e-60 is outside the learner's f32 range",
+        ),
+        (
+            set(&ddpg, "eval_polyak_tau", "1e-60"),
+            "ddpg.eval_polyak_tau = 1e-60 is outside",
+        ),
+        (
+            set(&load_default(), "polyak_tau", "1e-60"),
+            "dqn.polyak_tau = 1e-60 is outside",
+        ),
+    ] {
+        let m = check(&text).unwrap_err().to_string();
+        assert!(m.contains(want) && m.contains("test.toml"), "{want}: {m}");
+    }
+    let eg = lunar("lunar-ddpg-epsilon-greedy.toml");
+    check(&set(&eg, "candidates", "1")).unwrap();
+}
+
 /// `strategy` written as a key at the top (or as an array of tables) is named as the table it is.
 #[test]
 fn a_strategy_outside_its_table_says_where_it_goes() {

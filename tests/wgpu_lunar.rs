@@ -624,6 +624,33 @@ fn the_largest_candidate_set_acts_as_on_the_cpu_and_a_larger_one_is_refused() {
     WgpuLunar::new(ctx, &eg, LunarActions::Policy).unwrap();
 }
 
+/// Solver iteration counts the CPU lander refuses are refused on the WGSL lander too (they ran
+/// there: 0 velocity iterations crashed every heuristic episode).
+#[test]
+fn solver_iterations_out_of_range_are_refused_as_on_the_cpu() {
+    let _one = serial();
+    let Some(ctx) = context() else { return };
+    for (v, p, want) in [
+        (0, 3, "velocity_iterations = 0 is outside 1..=10000"),
+        (
+            6,
+            20_000,
+            "position_iterations = 20000 is outside 0..=10000",
+        ),
+    ] {
+        let mut cfg = config(EnvId::LunarLander, 8, 1);
+        cfg.env_options.lunar.velocity_iterations = v;
+        cfg.env_options.lunar.position_iterations = p;
+        let e = WgpuLunar::new(ctx.clone(), &cfg, LunarActions::Random)
+            .err()
+            .unwrap_or_else(|| panic!("{v}/{p} iterations were built"))
+            .to_string();
+        assert!(e.contains(want), "{e}");
+        let cpu = CpuBackend::new(&cfg).err().expect("the CPU lander refuses");
+        assert!(cpu.to_string().contains(want), "{cpu}");
+    }
+}
+
 /// Wind and turbulence (Gymnasium's `enable_wind`, §B.4 step 6): the WGSL lander's f64 tanh and
 /// sin (math64.wgsl) against the C library's, on random episodes of both landers.
 #[test]

@@ -136,14 +136,15 @@ pub struct EnvOptions {
 }
 
 impl EnvOptions {
-    /// Reject options no env can run with.
+    /// Reject options no env can run with; every backend checks them (`backend::check_runs`),
+    /// so the lander's solver settings are refused on the WGSL lander as on the CPU one.
     pub fn validate(&self) -> Result<(), EnvError> {
         if self.max_episode_steps == Some(0) {
             return Err(EnvError::Invalid(
                 "max_episode_steps = 0: an episode needs at least one step".into(),
             ));
         }
-        Ok(())
+        self.lunar.validate().map_err(EnvError::Invalid)
     }
 
     /// The time limit of `id` under these options.

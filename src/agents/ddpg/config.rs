@@ -178,10 +178,13 @@ impl DdpgConfig {
                 self.polyak_tau
             ));
         }
+        // The averages move in f32: a rate that rounds to 0 there never moves them.
+        check_positive_f32("ddpg.polyak_tau", self.polyak_tau)?;
         if let Some(t) = self.eval_polyak_tau {
             if !(t > 0.0 && t <= 1.0) {
                 return Err(format!("ddpg.eval_polyak_tau = {t} is outside (0, 1]"));
             }
+            check_positive_f32("ddpg.eval_polyak_tau", t)?;
         }
         if !(self.max_grad_norm >= 0.0 && self.max_grad_norm.is_finite()) {
             return Err(format!(

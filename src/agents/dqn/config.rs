@@ -123,6 +123,8 @@ impl DqnConfig {
             if !(t > 0.0 && t <= 1.0) {
                 return Err(format!("dqn.polyak_tau = {t} is outside (0, 1]"));
             }
+            // The average moves in f32: a rate that rounds to 0 there never moves it.
+            check_positive_f32("dqn.polyak_tau", t)?;
             // A key at its default sets nothing (a run folder's config.toml writes it); another
             // value meant hard copies the run would not make.
             if self.target_update != Self::default().target_update {
