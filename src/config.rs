@@ -438,6 +438,10 @@ pub fn check_positive_f32(name: &str, v: f64) -> Result<(), String> {
     Ok(())
 }
 
+/// The largest run seed: 2^63 − 1, the largest integer TOML holds, so that the run's own
+/// `config.toml` reads back (a larger u64 was written and then refused by `report`).
+pub const MAX_SEED: u64 = i64::MAX as u64;
+
 /// The most gradient updates one collect may ask for (`TrainConfig::validate`).
 pub const MAX_UPDATES_PER_COLLECT: usize = 1 << 16;
 
@@ -677,6 +681,13 @@ impl TrainConfig {
             message,
         };
         let env = EnvId::parse(&self.env).map_err(|e| invalid(format!("env: {e}")))?;
+        if self.seed > MAX_SEED {
+            return Err(invalid(format!(
+                "seed = {} is above {MAX_SEED} (2^63 − 1), the largest integer a TOML file \
+                 holds: the run's config.toml could not be read back",
+                self.seed
+            )));
+        }
         if self.reward == RewardKind::PaperHeight && env != EnvId::Acrobot {
             return Err(invalid(format!(
                 "reward = \"paper-height\" is the paper's Acrobot reward; {env} has only its \

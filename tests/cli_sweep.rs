@@ -357,7 +357,7 @@ fn report_and_sweep_refuse_mixed_envs_and_unfinished_runs() {
 
 /// `--ours` must name the strategy of one of the report's runs (a typo would otherwise leave the
 /// comparisons out without a word); left out, a report of baselines alone says why it compares
-/// none. A sweep checks the same before it trains, and a seed range past u64 is refused.
+/// none. A sweep checks the same before it trains, and a seed range past 2^63 − 1 is refused.
 #[test]
 fn report_and_sweep_refuse_an_ours_of_no_run() {
     let root = std::env::temp_dir().join(format!("vec-train-ours-{}", std::process::id()));
@@ -396,8 +396,9 @@ fn report_and_sweep_refuse_an_ours_of_no_run() {
         &args.iter().map(String::as_str).collect::<Vec<_>>(),
         "--ours rbe-softmax: no run of the report has that strategy (its runs': softmax)",
     );
-    // Seeds u64::MAX − 1 and u64::MAX are the two largest; one more is past them.
-    let args = sweep(&["--seed-start", "18446744073709551615"]);
+    // Seeds 2^63 − 2 and 2^63 − 1 are the two largest (TOML's integers end there); one more
+    // is past them.
+    let args = sweep(&["--seed-start", "9223372036854775807"]);
     refused(
         &args.iter().map(String::as_str).collect::<Vec<_>>(),
         "runs past the largest seed",
@@ -405,7 +406,7 @@ fn report_and_sweep_refuse_an_ours_of_no_run() {
     let jobs = root.join("jobs");
     let args = sweep(&[
         "--seed-start",
-        "18446744073709551614",
+        "9223372036854775806",
         "--emit",
         "slurm",
         jobs.to_str().unwrap(),

@@ -7,7 +7,7 @@
 
 use crate::cli::slurm::{self, JobSpec, SlurmArgs};
 use crate::cli::train::{resolve, TrainArgs};
-use crate::config::TrainConfig;
+use crate::config::{TrainConfig, MAX_SEED};
 use crate::report::runs;
 use crate::train::resume::STATE_FILE;
 use crate::train::{train, Interrupted, Progress, RunOptions};
@@ -258,15 +258,19 @@ pub fn run(args: SweepArgs) -> anyhow::Result<i32> {
     let mut plan = Vec::new();
     for (variant, v) in &variants {
         let (cfg, path) = resolve(v)?;
-        // The last seed, not one past it: seed u64::MAX is a seed like any other.
-        let last = args.seed_start.checked_add(args.seeds - 1).ok_or_else(|| {
-            anyhow::anyhow!(
-                "--seed-start {} with --seeds {} runs past the largest seed, {}",
-                args.seed_start,
-                args.seeds,
-                u64::MAX
-            )
-        })?;
+        // The last seed, not one past it: seed MAX_SEED is a seed like any other.
+        let last = args
+            .seed_start
+            .checked_add(args.seeds - 1)
+            .filter(|&l| l <= MAX_SEED)
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--seed-start {} with --seeds {} runs past the largest seed, {MAX_SEED} \
+                     (2^63 − 1, the largest integer a run's config.toml holds)",
+                    args.seed_start,
+                    args.seeds,
+                )
+            })?;
         for seed in args.seed_start..=last {
             let mut cfg = cfg.clone();
             cfg.seed = seed;
