@@ -607,16 +607,34 @@ impl TrainConfig {
     }
 
     /// What a valid config will not do that its user may expect, one line each (printed before
-    /// the run starts): a budget that never reaches `learning_starts` collects only.
+    /// the run starts): a budget that never reaches `learning_starts`, or that ends with the
+    /// collect which reaches it, collects only.
     pub fn warnings(&self) -> Vec<String> {
         let table = self.algorithm().name();
-        let starts = self.loop_params().learning_starts as u64;
+        let lp = self.loop_params();
+        let starts = lp.learning_starts as u64;
         let mut w = Vec::new();
+        let per_collect = (self.num_envs as u64)
+            .saturating_mul(lp.rollout_steps as u64)
+            .max(1);
+        let collects = self.total_steps.div_ceil(per_collect);
+        // The updates a collect earns run beside the next collect (docs/design.md §D), once
+        // the buffer holds `learning_starts` rows (at least one).
+        let filled_by = starts.max(1).div_ceil(per_collect);
         if self.total_steps <= starts {
             w.push(format!(
                 "total_steps = {} is not more than {table}.learning_starts = {starts}: the run \
                  only collects, with no gradient update and no evaluation",
                 self.total_steps
+            ));
+        } else if collects <= filled_by {
+            w.push(format!(
+                "total_steps = {} is {collects} collect(s) of num_envs × rollout_steps = \
+                 {per_collect} env steps, and the updates a collect earns run beside the next \
+                 one: the run only collects, with no gradient update and no evaluation (it \
+                 needs at least {} env steps)",
+                self.total_steps,
+                (filled_by + 1) * per_collect
             ));
         }
         w

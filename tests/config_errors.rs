@@ -321,6 +321,21 @@ fn the_replay_capacity_is_what_the_run_can_fill() {
             && w[0].contains("total_steps = 1000 is not more than dqn.learning_starts = 1000"),
         "{w:?}"
     );
+    // Past learning_starts, but in the one collect that reaches it: its updates would run
+    // beside a next collect that the budget leaves out.
+    let one = |total: u64| {
+        check(&format!("env = \"Acrobot-v1\"\nnum_envs = 64\ntotal_steps = {total}\n[dqn]\nrollout_steps = 8\nlearning_starts = 100\n"))
+            .unwrap()
+            .warnings()
+    };
+    let w = one(512);
+    assert!(
+        w.len() == 1
+            && w[0].contains("is 1 collect(s) of num_envs × rollout_steps = 512 env steps")
+            && w[0].contains("at least 1024 env steps"),
+        "{w:?}"
+    );
+    assert!(one(513).is_empty());
 }
 
 /// The keys `[dqn]` and `[ddpg]` share (the loop's: gamma, sizes, U) are checked alike in both,
