@@ -186,6 +186,9 @@ def test_bad_input_raises_one_clear_exception_and_the_env_stays_usable():
 
     with pytest.raises(ValueError, match="unknown env id 'CartPole-v1'"):
         vec_train.make_vec("CartPole-v1", num_envs=2)
+    for bad in (None, b"Acrobot-v1"):
+        with pytest.raises(TypeError, match="env_id must be a str"):
+            vec_train.make_vec(bad, num_envs=2)
     with pytest.raises(ValueError, match="at least 1"):
         vec_train.make_vec("Acrobot-v1", num_envs=0)
     with pytest.raises(MemoryError, match="num_envs=4000000000 .*lower num_envs"):

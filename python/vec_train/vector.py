@@ -81,6 +81,8 @@ class VecTrainEnv(VectorEnv):
         render_envs: int | None = None,
         **options: Any,
     ):
+        if not isinstance(env_id, str):
+            raise TypeError(f"env_id must be a str, got {type(env_id).__name__}")
         if env_id.startswith("vec_train/"):
             env_id = env_id[len("vec_train/"):]
         if env_id not in _vec_train.KNOWN_ENVS:
