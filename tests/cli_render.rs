@@ -158,39 +158,47 @@ fn a_signal_stops_a_render_and_leaves_nothing() {
     let d = common::tmp_dir("vt-render", "sigterm");
     let gif = d.join("long.gif");
     let tmp = d.join("long.gif.tmp");
-    let mut child = bin()
-        .args(["render", "--env", "LunarLander-v3", "--policy", "heuristic"])
-        .args(["--episodes", "1000", "--out"])
-        .arg(&gif)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // The temporary GIF is created after the handlers are installed.
-    let start = std::time::Instant::now();
-    while !tmp.exists() {
-        if let Some(status) = child.try_wait().unwrap() {
-            panic!("render ended ({status}) before it began its GIF");
+    // One SIGTERM stops it between steps, with its line; two back to back (GNU `timeout` signals
+    // the command and then its process group) exit at once, and the temporary GIF goes too.
+    for signals in [1, 2] {
+        let mut child = bin()
+            .args(["render", "--env", "LunarLander-v3", "--policy", "heuristic"])
+            .args(["--episodes", "1000", "--out"])
+            .arg(&gif)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The temporary GIF is created after the handlers are installed.
+        let start = std::time::Instant::now();
+        while !tmp.exists() {
+            if let Some(status) = child.try_wait().unwrap() {
+                panic!("render ended ({status}) before it began its GIF");
+            }
+            assert!(
+                start.elapsed().as_secs() < 60,
+                "no {} after 60 s",
+                tmp.display()
+            );
+            std::thread::sleep(std::time::Duration::from_millis(20));
         }
-        assert!(
-            start.elapsed().as_secs() < 60,
-            "no {} after 60 s",
-            tmp.display()
-        );
-        std::thread::sleep(std::time::Duration::from_millis(20));
+        let pid = child.id().to_string();
+        let kills = vec![format!("kill -TERM {pid}"); signals].join("; ");
+        let sent = std::process::Command::new("sh")
+            .args(["-c", &kills])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(143), "{signals}: {stderr}");
+        if signals == 1 {
+            assert!(
+                stderr.contains("interrupted by SIGTERM; no GIF written"),
+                "{stderr}"
+            );
+        }
+        assert!(!tmp.exists() && !gif.exists(), "{signals} signal(s)");
     }
-    let sent = std::process::Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
-    let out = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(143), "{stderr}");
-    assert!(
-        stderr.contains("interrupted by SIGTERM; no GIF written"),
-        "{stderr}"
-    );
-    assert!(!tmp.exists() && !gif.exists());
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -146,15 +146,19 @@ pub fn run(args: RenderArgs) -> anyhow::Result<i32> {
     // GIF.
     super::train::install_signal_handlers()?;
     let tmp = out.with_extension("gif.tmp");
+    // A second signal exits at once (`interrupt`), and removes the temporary GIF as it goes.
+    crate::train::interrupt::remove_on_forced_exit(&tmp);
     let summary = match render_gif(&tmp, &opts, &mut actor) {
         Ok(s) => s,
         Err(e) => {
             let _ = std::fs::remove_file(&tmp);
+            crate::train::interrupt::keep_on_forced_exit();
             return Err(e);
         }
     };
-    std::fs::rename(&tmp, &out)
-        .map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", out.display()))?;
+    let renamed = std::fs::rename(&tmp, &out);
+    crate::train::interrupt::keep_on_forced_exit();
+    renamed.map_err(|e| anyhow::anyhow!("cannot write `{}`: {e}", out.display()))?;
     let returns: Vec<String> = summary.returns.iter().map(|r| format!("{r:.1}")).collect();
     crate::say!(
         "wrote {} ({} frames): {} episode(s) of {env}, returns [{}], lengths {:?}",
