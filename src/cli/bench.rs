@@ -264,6 +264,14 @@ pub fn run(mut args: BenchArgs) -> anyhow::Result<i32> {
                 .collect::<Vec<_>>()
                 .join(" ")
         );
+        // `--steps` counts whole dispatches (or collects): say when that rounded it up.
+        if let Some(asked) = args.steps.filter(|&s| s != result.steps_per_repeat) {
+            crate::say!(
+                "each repetition ran {} steps of every instance: --steps {asked} rounded up to \
+                 whole dispatches",
+                result.steps_per_repeat
+            );
+        }
     }
     Ok(0)
 }

@@ -24,6 +24,13 @@ pub fn uniform_action(u: f32, n: usize) -> u32 {
 /// `inv_tau` below, and its WGSL twin's) is finite. Past that 0 · ∞ is NaN in every weight, and
 /// the sampler returns its last action whatever the Q-values.
 pub fn check_tau(tau: f32) -> Result<(), String> {
+    if tau.is_infinite() && tau > 0.0 {
+        // A value past f32's range reads as inf: say so rather than print "inf".
+        return Err(format!(
+            "tau is past f32's largest value, {:e}; give a finite τ > 0",
+            f32::MAX
+        ));
+    }
     if !(tau > 0.0 && tau.is_finite()) {
         return Err(format!("tau = {tau} must be > 0"));
     }
