@@ -664,22 +664,14 @@ mod tests {
     /// that differs, and RBE-Softmax is compared only with the baseline of its own setting.
     #[test]
     fn variants_are_config_identities_and_comparisons_stay_within_a_setting() {
+        // Four seeds of `strategy` scoring `base`, `base` − 1, … on `reward`.
+        let push = |runs: &mut Vec<RunRecord>, strategy: &str, base: f64, reward: &str| {
+            runs.extend((0..4).map(|s| with_config(strategy, s, base - s as f64, reward)));
+        };
         let mut runs = Vec::new();
-        for s in 0..4 {
-            runs.push(with_config(
-                "rbe-softmax",
-                s,
-                -80.0 - s as f64,
-                "\"gymnasium\"",
-            ));
-            runs.push(with_config("softmax", s, -90.0 - s as f64, "\"gymnasium\""));
-            runs.push(with_config(
-                "rbe-softmax",
-                s,
-                -170.0 - s as f64,
-                "\"paper-height\"",
-            ));
-        }
+        push(&mut runs, "rbe-softmax", -80.0, "\"gymnasium\"");
+        push(&mut runs, "softmax", -90.0, "\"gymnasium\"");
+        push(&mut runs, "rbe-softmax", -170.0, "\"paper-height\"");
         let (differing, vs) = variants(&runs);
         let r = build(differing, &vs, "rbe-softmax", 0.05);
         assert_eq!(r.rows.len(), 3, "{:#?}", r.rows);
@@ -716,14 +708,7 @@ mod tests {
 
         // With a paper-height baseline as well, each setting's RBE-Softmax has its comparison,
         // and the table names which of ours each row is (one header cannot).
-        for s in 0..4 {
-            runs.push(with_config(
-                "softmax",
-                s,
-                -180.0 - s as f64,
-                "\"paper-height\"",
-            ));
-        }
+        push(&mut runs, "softmax", -180.0, "\"paper-height\"");
         let (differing, vs) = variants(&runs);
         let r = build(differing, &vs, "rbe-softmax", 0.05);
         let pairs: Vec<(&str, &str)> = r
