@@ -614,9 +614,7 @@ impl TrainConfig {
         let lp = self.loop_params();
         let starts = lp.learning_starts as u64;
         let mut w = Vec::new();
-        let per_collect = (self.num_envs as u64)
-            .saturating_mul(lp.rollout_steps as u64)
-            .max(1);
+        let per_collect = self.steps_per_collect().max(1);
         let collects = self.total_steps.div_ceil(per_collect);
         // The updates a collect earns run beside the next collect (docs/design.md §D), once
         // the buffer holds `learning_starts` rows (at least one).
@@ -640,13 +638,18 @@ impl TrainConfig {
         w
     }
 
+    /// Env steps of one collect, all instances: `num_envs × rollout_steps`.
+    pub fn steps_per_collect(&self) -> u64 {
+        (self.num_envs as u64).saturating_mul(self.loop_params().rollout_steps as u64)
+    }
+
     /// Rows the replay buffer holds: `buffer_size`, or fewer where the run collects fewer
     /// (`total_steps` rounded up to whole collects of `rollout_steps` steps of every instance):
     /// a buffer that never wraps samples the same, and memory is not reserved for rows that
     /// never come.
     pub fn replay_capacity(&self) -> usize {
         let lp = self.loop_params();
-        let per_collect = (self.num_envs as u64).saturating_mul(lp.rollout_steps as u64);
+        let per_collect = self.steps_per_collect();
         let collected = self
             .total_steps
             .div_ceil(per_collect.max(1))

@@ -35,10 +35,8 @@ fn resolve_checkpoint(path: &std::path::Path) -> anyhow::Result<PathBuf> {
         let file = path.join(CHECKPOINT_FILE);
         if !file.is_file() {
             // A run that failed before its first checkpoint says why in its summary.
-            let status = std::fs::read_to_string(path.join("summary.json"))
-                .ok()
-                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-                .and_then(|v| v.get("status")?.as_str().map(str::to_string))
+            let status = crate::train::run_dir::read_summary(path)
+                .map(|s| s.status)
                 .filter(|s| s != "completed");
             match status {
                 Some(s) => anyhow::bail!(

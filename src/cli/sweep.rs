@@ -106,10 +106,7 @@ fn task_flags(args: &SweepArgs, cwd: &Path) -> Vec<String> {
 
 /// Whether `dir` holds a completed run.
 fn completed(dir: &Path) -> bool {
-    std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .is_some_and(|v| v["status"] == "completed")
+    crate::train::run_dir::read_summary(dir).is_some_and(|s| s.status == "completed")
 }
 
 /// A run folder of the plan that holds a run (completed or interrupted) of another config than

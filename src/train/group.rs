@@ -158,10 +158,7 @@ impl Slot {
 /// The backend whose state `dir/resume.bin` holds, as the run's `summary.json` names it (CPU
 /// when it names none: the only backend that saved states before the WGSL ones did).
 fn saved_backend(dir: &Path) -> BackendChoice {
-    let named = std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<Summary>(&t).ok())
-        .map(|s| s.backend);
+    let named = super::run_dir::read_summary(dir).map(|s| s.backend);
     match named.as_deref() {
         Some("wgpu") => BackendChoice::Wgpu,
         _ => BackendChoice::Cpu,

@@ -270,15 +270,11 @@ pub fn resumable_config(dir: &std::path::Path) -> anyhow::Result<TrainConfig> {
     if !dir.is_dir() {
         anyhow::bail!("cannot resume {d}: no such run folder");
     }
-    if let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) {
-        if let Ok(s) = serde_json::from_str::<Summary>(&text) {
-            if s.status == "completed" {
-                anyhow::bail!(
-                    "cannot resume {d}: the run completed ({} env steps)",
-                    s.env_steps
-                );
-            }
-        }
+    if let Some(s) = run_dir::read_summary(dir).filter(|s| s.status == "completed") {
+        anyhow::bail!(
+            "cannot resume {d}: the run completed ({} env steps)",
+            s.env_steps
+        );
     }
     let path = dir.join("config.toml");
     let cfg = TrainConfig::load(&path)?;

@@ -68,9 +68,9 @@ const MAGIC_V1: &str = "vec-train-resume/1";
 /// The sections of a state file, its version's CRC-32 checked: a bit flipped on the disk or a
 /// cut-short copy would otherwise resume into another run than the one that stopped.
 fn checked_body(bytes: &[u8]) -> Result<&[u8], String> {
-    let mut r = Reader::new(bytes);
-    match r.any_section().ok().as_deref() {
-        Some(MAGIC) => {
+    match read_magic(&mut Reader::new(bytes)) {
+        None => Err(not_a_state_file()),
+        Some(2) => {
             let Some(split) = bytes.len().checked_sub(4) else {
                 return Err("it ends early (cut short)".into());
             };
@@ -85,23 +85,21 @@ fn checked_body(bytes: &[u8]) -> Result<&[u8], String> {
             }
             Ok(body)
         }
-        Some(MAGIC_V1) => Ok(bytes),
-        _ => Err(format!(
-            "not a {MAGIC} file (written by another version of vec-train?)"
-        )),
+        Some(_) => Ok(bytes),
     }
 }
 
-/// Expect either version's first section.
-fn read_magic(r: &mut Reader<'_>) -> Result<(), crate::snapshot::SnapshotError> {
-    let name = r.any_section()?;
-    if name == MAGIC || name == MAGIC_V1 {
-        Ok(())
-    } else {
-        Err(crate::snapshot::SnapshotError::Invalid(format!(
-            "not a {MAGIC} file"
-        )))
+/// Either version's first section read: its version (1 or 2), or None for another file.
+fn read_magic(r: &mut Reader<'_>) -> Option<u8> {
+    match r.any_section().ok().as_deref() {
+        Some(MAGIC) => Some(2),
+        Some(MAGIC_V1) => Some(1),
+        _ => None,
     }
+}
+
+fn not_a_state_file() -> String {
+    format!("not a {MAGIC} file (written by another version of vec-train?)")
 }
 
 /// The loop's own counters between two iterations.
@@ -183,7 +181,8 @@ pub fn saved_env_steps(dir: &Path) -> anyhow::Result<u64> {
         .map_err(|e| fail(&e))?;
     let mut r = Reader::new(&head);
     (|| -> Result<u64, crate::snapshot::SnapshotError> {
-        read_magic(&mut r)?;
+        read_magic(&mut r)
+            .ok_or_else(|| crate::snapshot::SnapshotError::Invalid(not_a_state_file()))?;
         let _config: String = r.get()?;
         r.section("loop")?;
         let st: LoopState = r.get()?;
@@ -207,7 +206,7 @@ pub(crate) fn load(dir: &Path, p: Parts<'_>) -> anyhow::Result<()> {
     let fail = |e: &dyn std::fmt::Display| anyhow::anyhow!("cannot resume from {name}: {e}");
     let body = checked_body(&bytes).map_err(|e| fail(&e))?;
     let mut r = Reader::new(body);
-    read_magic(&mut r).map_err(|e| fail(&e))?;
+    read_magic(&mut r).ok_or_else(|| fail(&not_a_state_file()))?;
     let saved: String = r.get().map_err(|e| fail(&e))?;
     if saved != p.config {
         let first = crate::config::first_difference(p.config, &saved)

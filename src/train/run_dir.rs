@@ -87,6 +87,12 @@ pub fn lock_run_dir(dir: &Path) -> Result<std::fs::File, RunDirError> {
     }
 }
 
+/// The `summary.json` of the run folder `dir`, if it has one that reads.
+pub fn read_summary(dir: &Path) -> Option<Summary> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
 /// `summary.json`.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Summary {
